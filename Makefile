@@ -1,0 +1,30 @@
+# Quick start: `make demo` (the main job) and `make test` (the tests).
+# Each creates .venv and installs everything on first use.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+PKGS := udv_model udv_msgs_py udv_steering_ctrl udv_sim_bridge udv_supervisor
+STAMP := $(VENV)/.installed
+
+.PHONY: venv demo test bench lint clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/package.xml)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip setuptools wheel
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PKGS),-e src/$(p))
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/udv launch mission
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+bench: $(STAMP)
+	$(PY) -m udv_supervisor.bench
+
+clean:
+	rm -rf $(VENV) build install log

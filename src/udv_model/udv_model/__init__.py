@@ -1,0 +1,1 @@
+"""Physical model of the unmanned deformable vehicle: paper numbers, derived parameters, COM slider electromechanics, 2-DOF and single-track vehicle models, fuzzy inference engine. Pure numpy, no rclpy."""

@@ -1,0 +1,1 @@
+"""Upper-level hybrid automaton (paper section 4.1) that selects the mode Q1-Q4, arbitrates slider commands and (de)activates the controllers; plus the udv command line: launcher, recorder, library loop."""
