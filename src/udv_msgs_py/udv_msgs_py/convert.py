@@ -1,0 +1,219 @@
+"""Conversions between the domain dataclasses and standard ROS 2 messages.
+
+``*_to_msg`` builds a message; ``*_from_msg`` validates one and returns the
+dataclass, raising :class:`BadMessage` with a reason a diagnostic can show
+(wrong names or lengths, non-finite values, out-of-limit commands). Nodes
+catch it, count it and never pass the message on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, UInt8
+
+from udv_model.signals import (SLIDER_NAMES, STEER_NAMES, WHEEL_NAMES, DriveCommand,
+                               DriveStatus, ImuReading, SensorFrame, SliderCommand,
+                               SliderReading, SteeringReading, WheelReading)
+
+
+class BadMessage(ValueError):
+    """A message that must not reach the control law or an actuator."""
+
+
+# -- time --------------------------------------------------------------------
+
+def ns_to_time(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def time_to_ns(t: Time) -> int:
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def ns_to_s(ns: int) -> float:
+    return ns * 1e-9
+
+
+def clock_msg(ns: int) -> Clock:
+    return Clock(clock=ns_to_time(ns))
+
+
+def _finite(what: str, values: Sequence[float]) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise BadMessage(f"{what}: non-finite value {v!r}")
+
+
+# -- joint states ----------------------------------------------------------------
+
+def _joint_state(ns: int, names: Sequence[str], pos: Sequence[float],
+                 vel: Sequence[float] = (), eff: Sequence[float] = ()) -> JointState:
+    msg = JointState()
+    msg.header.stamp = ns_to_time(ns)
+    msg.name = list(names)
+    msg.position = [float(x) for x in pos]
+    msg.velocity = [float(x) for x in vel]
+    msg.effort = [float(x) for x in eff]
+    return msg
+
+
+def _check_joint_state(what: str, msg: JointState, names: Sequence[str], need_vel: bool) -> None:
+    if list(msg.name) != list(names):
+        raise BadMessage(f"{what}: joint names {list(msg.name)} != expected {list(names)}")
+    if len(msg.position) != len(names):
+        raise BadMessage(f"{what}: {len(msg.position)} positions for {len(names)} joints")
+    if need_vel and len(msg.velocity) != len(names):
+        raise BadMessage(f"{what}: {len(msg.velocity)} velocities for {len(names)} joints")
+    _finite(what, list(msg.position) + list(msg.velocity) + list(msg.effort))
+
+
+def wheels_to_msg(ns: int, r: WheelReading) -> JointState:
+    return _joint_state(ns, WHEEL_NAMES, r.position, r.velocity)
+
+
+def wheels_from_msg(msg: JointState) -> WheelReading:
+    _check_joint_state("wheels", msg, WHEEL_NAMES, True)
+    return WheelReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
+
+
+def steering_to_msg(ns: int, r: SteeringReading) -> JointState:
+    return _joint_state(ns, STEER_NAMES, (r.angle,))
+
+
+def steering_from_msg(msg: JointState) -> SteeringReading:
+    _check_joint_state("steering", msg, STEER_NAMES, False)
+    return SteeringReading(ns_to_s(time_to_ns(msg.header.stamp)), float(msg.position[0]))
+
+
+def slider_to_msg(ns: int, r: SliderReading, applied: Sequence[float] = ()) -> JointState:
+    return _joint_state(ns, SLIDER_NAMES, r.position, r.velocity, applied)
+
+
+def slider_from_msg(msg: JointState) -> SliderReading:
+    _check_joint_state("slider", msg, SLIDER_NAMES, True)
+    return SliderReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
+
+
+# -- IMU -------------------------------------------------------------------------
+
+def imu_to_msg(ns: int, r: ImuReading, frame: str = "base_link") -> Imu:
+    msg = Imu()
+    msg.header.stamp = ns_to_time(ns)
+    msg.header.frame_id = frame
+    msg.orientation_covariance[0] = -1.0  # no orientation estimate (REP-145)
+    msg.angular_velocity.x = float(r.roll_rate)
+    msg.angular_velocity.y = float(r.pitch_rate)
+    msg.angular_velocity.z = float(r.yaw_rate)
+    msg.linear_acceleration.x = float(r.accel_x)
+    msg.linear_acceleration.y = float(r.accel_y)
+    msg.linear_acceleration.z = float(r.accel_z)
+    return msg
+
+
+def imu_from_msg(msg: Imu) -> ImuReading:
+    w, a = msg.angular_velocity, msg.linear_acceleration
+    _finite("imu", (w.x, w.y, w.z, a.x, a.y, a.z))
+    return ImuReading(ns_to_s(time_to_ns(msg.header.stamp)), w.z, a.x, a.y, w.x, w.y, a.z)
+
+
+# -- drive status ----------------------------------------------------------------------
+
+def drive_status_to_msg(ns: int, s: DriveStatus) -> DiagnosticArray:
+    arr = DiagnosticArray()
+    arr.header.stamp = ns_to_time(ns)
+    st = DiagnosticStatus()
+    st.name = "slider_drive"
+    st.hardware_id = "com_slider"
+    st.level = DiagnosticStatus.ERROR if s.fault else (
+        DiagnosticStatus.OK if s.enabled else DiagnosticStatus.WARN)
+    st.message = "fault" if s.fault else ("enabled" if s.enabled else "disabled")
+    st.values = [KeyValue(key="enabled", value="true" if s.enabled else "false"),
+                 KeyValue(key="fault", value="true" if s.fault else "false")]
+    arr.status = [st]
+    return arr
+
+
+def drive_status_from_msg(msg: DiagnosticArray) -> DriveStatus:
+    for st in msg.status:
+        if st.name == "slider_drive":
+            kv = {k.key: k.value for k in st.values}
+            if kv.get("enabled") not in ("true", "false") or kv.get("fault") not in ("true", "false"):
+                raise BadMessage(f"drive_status: keys enabled/fault must be 'true' or 'false', got {kv}")
+            return DriveStatus(ns_to_s(time_to_ns(msg.header.stamp)), kv["enabled"] == "true",
+                               kv["fault"] == "true")
+    raise BadMessage("drive_status: no status named 'slider_drive'")
+
+
+# -- commands --------------------------------------------------------------------------
+
+def _array(values: Sequence[float], label: str) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+SLIDER_CMD_LABEL = ",".join(SLIDER_NAMES)
+DRIVE_CMD_LABEL = "speed,front_wheel_angle,slider_enable"
+
+
+def slider_cmd_to_msg(c: SliderCommand) -> Float64MultiArray:
+    return _array(c.voltage, SLIDER_CMD_LABEL)
+
+
+def slider_cmd_from_msg(msg: Float64MultiArray, limit: float) -> SliderCommand:
+    """Validate a forward command: 2 finite voltages within +-limit."""
+    data = list(msg.data)
+    if len(data) != 2:
+        raise BadMessage(f"slider command: expected 2 voltages [u_x, u_y], got {len(data)}")
+    _finite("slider command", data)
+    for v in data:
+        if abs(v) > limit:
+            raise BadMessage(f"slider command: {v:.6g} V is beyond the {limit:g} V limit")
+    return SliderCommand((data[0], data[1]))
+
+
+def drive_cmd_to_msg(c: DriveCommand) -> Float64MultiArray:
+    return _array((c.speed, c.front_wheel_angle, 1.0 if c.slider_enable else 0.0), DRIVE_CMD_LABEL)
+
+
+def drive_cmd_from_msg(msg: Float64MultiArray, max_speed: float, max_angle: float) -> DriveCommand:
+    data = list(msg.data)
+    if len(data) != 3:
+        raise BadMessage(f"drive command: expected 3 values [speed, angle, enable], got {len(data)}")
+    _finite("drive command", data)
+    speed, angle, enable = data
+    if abs(speed) > max_speed:
+        raise BadMessage(f"drive command: speed {speed:.6g} m/s beyond the {max_speed:g} m/s limit")
+    if abs(angle) > max_angle:
+        raise BadMessage(f"drive command: angle {angle:.6g} rad beyond the {max_angle:g} rad limit")
+    if enable not in (0.0, 1.0):
+        raise BadMessage(f"drive command: enable must be 0 or 1, got {enable!r}")
+    return DriveCommand(speed, angle, enable == 1.0)
+
+
+def float_array(values: Sequence[float], labels: Sequence[str]) -> Float64MultiArray:
+    """Telemetry array with one labelled dimension per entry."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(values), stride=len(values))]
+    msg.data = [float(v) for v in values]
+    return msg
+
+
+def mode_msg(mode: int) -> UInt8:
+    return UInt8(data=int(mode))
+
+
+def transition_msg(name: str, src: int, dst: int, t: float) -> String:
+    return String(data=f"{name} Q{int(src)}->Q{int(dst)} t={t:.3f}")
+
+
+def frame_from_parts(imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
+                     slider: SliderReading, drive: DriveStatus) -> SensorFrame:
+    return SensorFrame(imu.stamp, imu, wheels, steering, slider, drive)

@@ -1,0 +1,190 @@
+"""Helpers shared by the thin rclpy adapters: parameters, sync, diagnostics.
+
+* :func:`declare_and_load` declares a node's parameters from its frozen
+  dataclass (types, ranges, descriptions) and builds the validated instance;
+  a bad value raises :class:`udv_model.config.ParameterError` naming it.
+* :class:`StepSync` collects one message per topic for the same stamp (one
+  control step) and hands the complete set on, so that what a node computes
+  never depends on the order in which DDS delivered the topics.
+* :class:`Diagnostics` keeps counters and publishes ``/diagnostics``.
+* :func:`run_node` is the common ``main()``: spin, catch shutdown, exit
+  with a message (not a traceback) on a parameter error.
+"""
+
+from __future__ import annotations
+
+import sys
+import typing
+from typing import Any, Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from udv_model import config
+from udv_model.config import ParameterError
+
+
+def _ptype(tp: Any) -> int:
+    if tp is bool:
+        return ParameterType.PARAMETER_BOOL
+    if tp is int:
+        return ParameterType.PARAMETER_INTEGER
+    if tp is float:
+        return ParameterType.PARAMETER_DOUBLE
+    if tp is str:
+        return ParameterType.PARAMETER_STRING
+    if typing.get_origin(tp) is tuple:
+        elem = typing.get_args(tp)[0]
+        return {float: ParameterType.PARAMETER_DOUBLE_ARRAY, int: ParameterType.PARAMETER_INTEGER_ARRAY,
+                str: ParameterType.PARAMETER_STRING_ARRAY, bool: ParameterType.PARAMETER_BOOL_ARRAY}[elem]
+    raise ParameterError(f"unsupported parameter type {tp!r}")
+
+
+def declare_and_load(node: Node, cls: type, extra_ok: tuple[str, ...] = ("use_sim_time",)) -> Any:
+    """Declare every field of ``cls`` as a ROS parameter; return the instance."""
+    dflt = config.defaults(cls)
+    for name, tp, f in config.flat_fields(cls):
+        m = f.metadata
+        desc = ParameterDescriptor(name=name, type=_ptype(tp), read_only=True,
+                                   description=(m.get("description", "") +
+                                                (f" [{m['unit']}]" if m.get("unit") else "")))
+        lo, hi = m.get("lo"), m.get("hi")
+        if (lo is not None or hi is not None) and tp in (int, float):
+            if tp is float:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(lo if lo is not None else -1e300),
+                    to_value=float(hi if hi is not None else 1e300), step=0.0)]
+            else:
+                desc.integer_range = [IntegerRange(from_value=int(lo if lo is not None else -2**62),
+                                                   to_value=int(hi if hi is not None else 2**62), step=0)]
+        default = dflt[name]
+        if isinstance(default, tuple):
+            default = list(default)
+        try:
+            node.declare_parameter(name, default, desc)
+        except Exception as exc:  # rclpy raises several types for bad overrides
+            raise ParameterError(f"parameter '{name}': {exc}") from exc
+    values = {}
+    for name, _tp, _f in config.flat_fields(cls):
+        v = node.get_parameter(name).value
+        values[name] = v
+    return config.build(cls, values)
+
+
+class StepSync:
+    """Group messages of several topics by control-step stamp.
+
+    ``add(key, stamp_ns, value)`` stores one part; once every key in
+    ``keys`` has a part for a stamp, ``on_complete(stamp_ns, parts)`` runs.
+    Incomplete older steps are dropped (and counted) when a newer step
+    completes: the graph never acts on a mix of two steps.
+    """
+
+    def __init__(self, keys: tuple[str, ...], on_complete: Callable[[int, dict], None],
+                 max_pending: int = 64) -> None:
+        self.keys = keys
+        self.on_complete = on_complete
+        self.max_pending = max_pending
+        self.pending: dict[int, dict[str, Any]] = {}
+        self.last_done: int | None = None
+        self.dropped = 0
+        self.duplicates = 0
+        self.late = 0
+
+    def add(self, key: str, stamp_ns: int, value: Any) -> None:
+        if self.last_done is not None and stamp_ns <= self.last_done:
+            self.late += 1
+            return
+        parts = self.pending.setdefault(stamp_ns, {})
+        if key in parts:
+            self.duplicates += 1
+        parts[key] = value
+        if len(parts) == len(self.keys):
+            del self.pending[stamp_ns]
+            stale = [s for s in self.pending if s < stamp_ns]
+            for s in stale:
+                del self.pending[s]
+            self.dropped += len(stale)
+            self.last_done = stamp_ns
+            self.on_complete(stamp_ns, parts)
+        elif len(self.pending) > self.max_pending:
+            oldest = min(self.pending)
+            del self.pending[oldest]
+            self.dropped += 1
+
+
+class Diagnostics:
+    """Counters for rejected input and a ``/diagnostics`` publisher."""
+
+    def __init__(self, node: Node, name: str, hardware_id: str = "udv") -> None:
+        from udv_msgs_py.topics import topic
+
+        t = topic("diagnostics")
+        self.node = node
+        self.name = name
+        self.hardware_id = hardware_id
+        # Node.create_publisher: never lifecycle-managed, health is always reported.
+        self.pub = Node.create_publisher(node, t.msg_class, t.name, t.qos_profile)
+        self.rejected: dict[str, int] = {}
+        self.last_reject = ""
+        self.values: dict[str, str] = {}
+        self.level = DiagnosticStatus.OK
+        self.message = "ok"
+
+    def reject(self, what: str, why: str) -> None:
+        self.rejected[what] = self.rejected.get(what, 0) + 1
+        self.last_reject = f"{what}: {why}"
+        if self.rejected[what] in (1, 10, 100, 1000) or self.rejected[what] % 10000 == 0:
+            self.node.get_logger().warning(f"rejected {what} (#{self.rejected[what]}): {why}")
+        self.publish(DiagnosticStatus.WARN, f"rejected {what}: {why}")
+
+    def publish(self, level: int | None = None, message: str | None = None) -> None:
+        st = DiagnosticStatus()
+        st.name = self.name
+        st.hardware_id = self.hardware_id
+        st.level = self.level if level is None else level
+        st.message = self.message if message is None else message
+        vals = dict(self.values)
+        vals["rejected_total"] = str(sum(self.rejected.values()))
+        for k, v in sorted(self.rejected.items()):
+            vals[f"rejected.{k}"] = str(v)
+        if self.last_reject:
+            vals["last_rejection"] = self.last_reject
+        st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.node.get_clock().now().to_msg()
+        arr.status = [st]
+        self.pub.publish(arr)
+
+
+class Finished(Exception):
+    """Raised from a callback when a node's run is complete (clean exit 0)."""
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Common ``main``: init, build, spin, shut down cleanly; exit code."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except ParameterError as exc:
+        print(f"[{getattr(node, 'get_name', lambda: 'udv')()}] parameter error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException, Finished):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,136 @@
+"""The topic contract: the single definition of every topic of the graph.
+
+Name, standard message type, units (SI, REP-103), frame, rate, QoS,
+publisher and subscribers. Nodes take names, types and QoS from here and
+nowhere else; the README's table is generated from it (``udv topics``), so
+that a lower computer can implement its side from the README alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+#: Control-loop data: every message counts (lockstep waits for it), so
+#: reliable. Volatile, so that a restarted node never acts on a stale
+#: message; the sim bridge starts stepping only once the graph is matched.
+QOS_CONTROL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+#: Latched state (mode, transitions): late joiners get the current value.
+QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS_LATCHED_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /clock: reliable so that lockstep never loses a tick.
+QOS_CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+#: /diagnostics as in diagnostic_updater.
+QOS_DIAG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+QOS_NAMES = {"control": QOS_CONTROL, "latched": QOS_LATCHED,
+             "latched-log": QOS_LATCHED_LOG, "clock": QOS_CLOCK, "diagnostics": QOS_DIAG}
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the contract."""
+
+    key: str
+    name: str
+    type_name: str  # e.g. "sensor_msgs/msg/Imu"
+    qos: str  # key of QOS_NAMES
+    publisher: str
+    subscribers: str
+    rate: str
+    frame: str
+    units: str
+    description: str
+
+    @property
+    def qos_profile(self) -> QoSProfile:
+        return QOS_NAMES[self.qos]
+
+    @property
+    def msg_class(self) -> type:
+        pkg, _, cls = self.type_name.split("/")
+        module = __import__(f"{pkg}.msg", fromlist=[cls])
+        return getattr(module, cls)
+
+
+_T = Topic
+TOPICS: tuple[Topic, ...] = (
+    _T("clock", "/clock", "rosgraph_msgs/msg/Clock", "clock", "udv_sim_bridge (lockstep only)",
+       "all nodes (use_sim_time)", "control rate", "-", "s",
+       "Simulation time. The sim bridge owns the clock in lockstep and publishes it before each step's sensors."),
+    _T("imu", "/udv/imu", "sensor_msgs/msg/Imu", "control", "lower computer / udv_sim_bridge",
+       "udv_steering_ctrl, recorder", "control rate", "base_link",
+       "angular_velocity rad/s, linear_acceleration m/s^2",
+       "IMU on the rear body's bottom plate (section 6.1). angular_velocity.z is the yaw rate. orientation_covariance[0] = -1 (no orientation)."),
+    _T("wheels", "/udv/wheels/joint_states", "sensor_msgs/msg/JointState", "control",
+       "lower computer / udv_sim_bridge", "udv_supervisor, udv_steering_ctrl, recorder", "control rate",
+       "-", "position rad, velocity rad/s",
+       "Hub-motor encoders, names wheel_fl, wheel_fr, wheel_rl, wheel_rr (exactly 4)."),
+    _T("steering", "/udv/steering/joint_states", "sensor_msgs/msg/JointState", "control",
+       "lower computer / udv_sim_bridge", "udv_supervisor, udv_steering_ctrl, recorder", "control rate",
+       "-", "position rad (positive = left turn)", "Front-wheel angle delta, name front_steer (exactly 1)."),
+    _T("slider", "/udv/slider/joint_states", "sensor_msgs/msg/JointState", "control",
+       "lower computer / udv_sim_bridge", "udv_supervisor, udv_steering_ctrl, recorder", "control rate",
+       "base_link (X slider + = rearward)", "position m, velocity m/s, effort = applied voltage V",
+       "COM slider encoders, names slider_x, slider_y (exactly 2). Position 0 = rail centre."),
+    _T("drive_status", "/udv/slider/drive_status", "diagnostic_msgs/msg/DiagnosticArray", "control",
+       "lower computer / udv_sim_bridge", "udv_supervisor, recorder", "control rate", "-", "-",
+       "Slider drive status, one status named 'slider_drive' with keys enabled (true/false) and fault (true/false). Stamped like the sensors of the same step."),
+    _T("voltage_cmd", "/udv/slider/voltage_cmd", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_supervisor (arbiter)", "lower computer / udv_sim_bridge, recorder",
+       "one per sensor step", "-", "V",
+       "The one slider command the lower computer obeys: [u_x, u_y] (forward_command_controller convention, dim label 'slider_x,slider_y'). |u| <= voltage limit, finite."),
+    _T("steering_cmd", "/udv/steering_ctrl/slider_cmd", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_steering_ctrl (while active)", "udv_supervisor, recorder", "one per sensor step while active", "-", "V",
+       "Steering controller's request [u_x, u_y]; Y is always 0 (Q1 drives only the X slider)."),
+    _T("steering_state", "/udv/steering_ctrl/state", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_steering_ctrl (while active)", "recorder", "one per sensor step while active", "-",
+       "see labels", "Telemetry [t s, K s^2/m^2, K_d, Ke, Kec, kp, ki, kd, u_x V, K_measured (NaN = not steady)]; dim labels name each entry."),
+    _T("cmd_drive", "/udv/cmd_drive", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_driver (scenario) or an operator", "lower computer / udv_sim_bridge, recorder", "control rate",
+       "-", "m/s, rad, 0/1",
+       "Driver input [speed m/s, front-wheel angle rad, stability-control switch 0/1]. The lower computer forwards the switch to the slider drive."),
+    _T("mode", "/udv/mode", "std_msgs/msg/UInt8", "latched", "udv_supervisor", "any", "on change", "-", "-",
+       "Current mode of the hybrid automaton: 1 = Q1 steady-state steering, 2 = Q2 walking, 3 = Q3 straight driving, 4 = Q4 parked."),
+    _T("transitions", "/udv/mode_transitions", "std_msgs/msg/String", "latched-log", "udv_supervisor", "any",
+       "on change", "-", "-", "Each transition as 'S31 Q3->Q1 t=12.345'."),
+    _T("ground_truth", "/udv/sim/ground_truth", "nav_msgs/msg/Odometry", "control", "udv_sim_bridge",
+       "recorder", "control rate", "odom -> base_link", "m, rad, m/s, rad/s",
+       "Simulated truth (pose, body velocities). Not available on the robot; never used by a controller."),
+    _T("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "every node",
+       "operator, recorder", "1 Hz and on events", "-", "-",
+       "Node health: rejected inputs per kind, last rejection, loop statistics, lockstep state."),
+)
+
+BY_KEY = {t.key: t for t in TOPICS}
+BY_NAME = {t.name: t for t in TOPICS}
+
+
+def topic(key: str) -> Topic:
+    return BY_KEY[key]
+
+
+def markdown_table() -> str:
+    """The contract as the README's markdown table."""
+    head = "| topic | type | QoS | publisher | subscribers | rate | frame | units | meaning |\n"
+    head += "|---|---|---|---|---|---|---|---|---|\n"
+    rows = []
+    for t in TOPICS:
+        rows.append(f"| `{t.name}` | `{t.type_name}` | {t.qos} | {t.publisher} | {t.subscribers} | "
+                    f"{t.rate} | {t.frame} | {t.units} | {t.description} |")
+    qos = "\n\nQoS: " + "; ".join(
+        f"**{k}** = {p.reliability.name.lower()}, {p.durability.name.lower()}, keep last {p.depth}"
+        for k, p in QOS_NAMES.items())
+    return head + "\n".join(rows) + qos + "\n"

@@ -1,0 +1,65 @@
+"""udv_driver: plays a scenario's driver inputs on ``/udv/cmd_drive``.
+
+It stands for the human driver (or a mission planner): speed, front-wheel
+angle and the stability-control switch as functions of time. In lockstep it
+answers every ``/clock`` tick with the command for that time, so the sim
+bridge gets exactly one driver command per step; in real time it publishes
+at the control rate on the wall clock.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+from rclpy.node import Node
+
+from udv_model.config import param
+from udv_model.params import DEFAULT_VEHICLE
+from udv_msgs_py import convert
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.topics import topic
+from udv_sim_bridge.scenarios import SCENARIOS, by_name
+
+
+@dataclass(frozen=True)
+class DriverParams:
+    scenario: str = param("mission", "scenario to drive", choices=SCENARIOS)
+    realtime: bool = param(False, "publish on the wall clock instead of answering /clock")
+    rate_hz: float = param(1000.0, "real time: publish rate", lo=1.0, hi=10000.0, unit="Hz")
+
+
+class DriverNode(Node):
+    def __init__(self) -> None:
+        super().__init__("udv_driver")
+        self.p: DriverParams = declare_and_load(self, DriverParams)
+        self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
+        self.diag = Diagnostics(self, "udv_driver")
+        t = topic("cmd_drive")
+        self.pub = self.create_publisher(t.msg_class, t.name, t.qos_profile)
+        self.count = 0
+        if self.p.realtime:
+            self.t0 = time.monotonic()
+            self.create_timer(1.0 / self.p.rate_hz, self._tick)
+        else:
+            c = topic("clock")
+            self.create_subscription(c.msg_class, c.name, self._on_clock, c.qos_profile)
+
+    def _publish(self, t: float) -> None:
+        self.pub.publish(convert.drive_cmd_to_msg(self.scenario.drive(t)))
+        self.count += 1
+
+    def _on_clock(self, msg) -> None:
+        self._publish(convert.ns_to_s(convert.time_to_ns(msg.clock)))
+
+    def _tick(self) -> None:
+        self._publish(time.monotonic() - self.t0)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(DriverNode, args))
+
+
+if __name__ == "__main__":
+    main()

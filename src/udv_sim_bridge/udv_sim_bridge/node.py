@@ -1,0 +1,218 @@
+"""udv_sim_bridge: the simulated plant standing in for the lower computer.
+
+A thin adapter around a :class:`udv_sim_bridge.plant.PlantBackend`. Per step
+it publishes ``/clock`` (lockstep only) and the sensor topics, all stamped
+with the step's time, and takes the slider voltage command
+(``/udv/slider/voltage_cmd``) and the driver's command (``/udv/cmd_drive``).
+
+Two clocks:
+
+* **lockstep** (default): the bridge owns the clock and advances a step only
+  when both commands for that step have arrived, so a run is deterministic
+  whatever the machine's load. It starts once the graph is matched (every
+  sensor topic has ``expect_subscribers`` readers and both command topics a
+  writer), and stops after the scenario's duration.
+* **real time** (``realtime:=true``): a wall-clock timer steps the plant at
+  the control rate with the latest commands; a command older than
+  ``command_timeout_s`` is replaced by a hold (0 V), as a lower computer does.
+
+Every command is validated (length, finiteness, limits); a bad one is
+counted on ``/diagnostics`` and replaced by a hold for that step.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+
+from udv_model.config import param
+from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
+from udv_model.signals import HOLD, DriveCommand, SliderCommand
+from udv_msgs_py import convert
+from udv_msgs_py.convert import BadMessage
+from udv_msgs_py.node_tools import Diagnostics, Finished, declare_and_load, run_node
+from udv_msgs_py.topics import topic
+from udv_sim_bridge.plant import PlantParams, SimulatedPlant
+from udv_sim_bridge.scenarios import SCENARIOS, by_name
+
+SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
+
+
+@dataclass(frozen=True)
+class SimBridgeParams:
+    scenario: str = param("mission", "scenario (initial speed and duration)", choices=SCENARIOS)
+    duration_s: float = param(0.0, "run length; 0 = the scenario's own", lo=0.0, hi=1e6, unit="s")
+    realtime: bool = param(False, "step on the wall clock instead of lockstep")
+    expect_subscribers: int = param(2, "lockstep starts when every sensor topic has this many readers", lo=0, hi=100)
+    start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
+    stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
+    command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
+                                     lo=0.001, hi=10.0, unit="s")
+    plant: PlantParams = field(default_factory=PlantParams)
+
+
+class SimBridgeNode(Node):
+    def __init__(self) -> None:
+        super().__init__("udv_sim_bridge")
+        self.p: SimBridgeParams = declare_and_load(self, SimBridgeParams)
+        self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
+        self.duration = self.p.duration_s or self.scenario.duration
+        self.plant = SimulatedPlant(self.p.plant)
+        self.plant.reset(self.p.plant.seed, self.scenario.initial_speed)
+        self.n_steps = int(round(self.duration / self.plant.dt))
+        self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim")
+        self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).qos_profile)
+                     for k in SENSOR_KEYS + ("ground_truth",)}
+        self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
+                                               topic("clock").qos_profile)
+        tv, td = topic("voltage_cmd"), topic("cmd_drive")
+        self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile)
+        self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile)
+        self.voltage: SliderCommand | None = None
+        self.drive: DriveCommand | None = None
+        self.last_drive = DriveCommand()
+        self.last_voltage_wall = 0.0
+        self.started = False
+        self.wall_start = time.monotonic()
+        self.step_wall = time.monotonic()
+        self.steps_done = 0
+        if self.p.realtime:
+            self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
+            self.started = True
+        else:
+            self.start_timer = self.create_timer(0.05, self._try_start)
+        self.diag_timer = self.create_timer(1.0, self._diag_tick)
+
+    # -- messages in -----------------------------------------------------
+    def _on_voltage(self, msg) -> None:
+        try:
+            cmd = convert.slider_cmd_from_msg(msg, DEFAULT_SLIDER.x.u_max)
+        except BadMessage as exc:
+            self.diag.reject("voltage_cmd", str(exc))
+            cmd = HOLD
+        self.voltage = cmd
+        self.last_voltage_wall = time.monotonic()
+        self._maybe_advance()
+
+    def _on_drive(self, msg) -> None:
+        try:
+            cmd = convert.drive_cmd_from_msg(msg, self.p.plant.max_speed, self.p.plant.max_front_wheel_angle)
+        except BadMessage as exc:
+            self.diag.reject("cmd_drive", str(exc))
+            cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
+        self.drive = cmd
+        self.last_drive = cmd
+        self._maybe_advance()
+
+    # -- lockstep --------------------------------------------------------
+    def _graph_ready(self) -> bool:
+        for k in SENSOR_KEYS:
+            if self.pubs[k].get_subscription_count() < self.p.expect_subscribers:
+                return False
+        return (self.count_publishers(topic("voltage_cmd").name) > 0
+                and self.count_publishers(topic("cmd_drive").name) > 0)
+
+    def _try_start(self) -> None:
+        if self.started:
+            return
+        if self._graph_ready():
+            self.started = True
+            self.start_timer.cancel()
+            self.get_logger().info(f"graph matched: lockstep run of '{self.p.scenario}', {self.n_steps} steps")
+            self._publish_step()
+        elif time.monotonic() - self.wall_start > self.p.start_timeout_s:
+            self.get_logger().error("graph not matched within start_timeout_s; giving up")
+            raise Finished()
+
+    def _maybe_advance(self) -> None:
+        if self.p.realtime or not self.started or self.voltage is None or self.drive is None:
+            return
+        self.plant.step(self.voltage, self.drive)
+        self.voltage = None
+        self.drive = None
+        self.steps_done += 1
+        if self.steps_done >= self.n_steps:
+            self._finish()
+        self._publish_step()
+
+    def _publish_step(self) -> None:
+        ns = self.plant.time_ns
+        if not self.p.realtime:
+            self.clock_pub.publish(convert.clock_msg(ns))
+        self._publish_sensors(ns)
+        self.step_wall = time.monotonic()
+
+    def _publish_sensors(self, ns: int) -> None:
+        f = self.plant.observe()
+        self.pubs["imu"].publish(convert.imu_to_msg(ns, f.imu))
+        self.pubs["wheels"].publish(convert.wheels_to_msg(ns, f.wheels))
+        self.pubs["steering"].publish(convert.steering_to_msg(ns, f.steering))
+        self.pubs["slider"].publish(convert.slider_to_msg(ns, f.slider, self.plant.applied))
+        self.pubs["drive_status"].publish(convert.drive_status_to_msg(ns, f.drive))
+        self.pubs["ground_truth"].publish(self._odometry(ns))
+
+    def _odometry(self, ns: int):
+        from nav_msgs.msg import Odometry
+        import math
+
+        tr = self.plant.truth()
+        ux, vy, r, psi, x, y = tr.state
+        od = Odometry()
+        od.header.stamp = convert.ns_to_time(ns)
+        od.header.frame_id = "odom"
+        od.child_frame_id = "base_link"
+        od.pose.pose.position.x = x
+        od.pose.pose.position.y = y
+        od.pose.pose.orientation.z = math.sin(psi / 2)
+        od.pose.pose.orientation.w = math.cos(psi / 2)
+        od.twist.twist.linear.x = ux
+        od.twist.twist.linear.y = vy
+        od.twist.twist.angular.z = r
+        return od
+
+    # -- real time ---------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        now = time.monotonic()
+        cmd = self.voltage if (self.voltage is not None and now - self.last_voltage_wall
+                               <= self.p.command_timeout_s) else HOLD
+        if self.steps_done > 0 and cmd is HOLD and self.voltage is not None:
+            self.diag.values["stale_commands"] = str(int(self.diag.values.get("stale_commands", "0")) + 1)
+        self.plant.step(cmd, self.last_drive)
+        self.steps_done += 1
+        self._publish_sensors(self.get_clock().now().nanoseconds)
+        if self.steps_done >= self.n_steps:
+            self._finish()
+
+    # -- health ------------------------------------------------------------
+    def _diag_tick(self) -> None:
+        level, msg = DiagnosticStatus.OK, "running"
+        if not self.started:
+            level, msg = DiagnosticStatus.WARN, "waiting for the graph to match"
+        elif not self.p.realtime and time.monotonic() - self.step_wall > self.p.stall_warning_s:
+            missing = [n for n, v in (("voltage_cmd", self.voltage), ("cmd_drive", self.drive)) if v is None]
+            level, msg = DiagnosticStatus.ERROR, f"lockstep stalled at step {self.steps_done}: waiting for {missing}"
+            self.get_logger().warning(msg)
+        self.diag.values.update({"step": str(self.steps_done), "sim_time_s": f"{self.plant.time_ns * 1e-9:.3f}",
+                                 "mode": "realtime" if self.p.realtime else "lockstep"})
+        for k, v in self.plant.interventions.items():
+            self.diag.values[f"lower_computer.{k}"] = str(v)
+        self.diag.publish(level, msg)
+
+    def _finish(self) -> None:
+        wall = time.monotonic() - self.wall_start
+        self.diag.values.update({"step": str(self.steps_done), "finished": "true"})
+        self.diag.publish(DiagnosticStatus.OK, "finished")
+        self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall")
+        raise Finished()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(SimBridgeNode, args))
+
+
+if __name__ == "__main__":
+    main()

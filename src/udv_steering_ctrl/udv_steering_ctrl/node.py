@@ -1,0 +1,97 @@
+"""udv_steering_ctrl: the Q1 controller as a ROS 2 lifecycle node.
+
+A thin adapter around :class:`udv_steering_ctrl.controller.SteeringController`:
+sensor messages -> ``SensorFrame`` -> ``step`` -> ``/udv/steering_ctrl/slider_cmd``.
+It configures itself at start and stays *inactive*; the supervisor activates
+it on entering Q1 and deactivates it on leaving. Inactive, it computes and
+publishes nothing. Active, it answers every sensor step with exactly one
+command (a hold, 0 V, when that step's input was bad), so a lockstep graph
+never waits on it.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.node import Node
+
+from udv_model.signals import HOLD, SensorFrame
+from udv_msgs_py import convert
+from udv_msgs_py.frames import FrameAssembler
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.topics import topic
+from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
+
+
+class SteeringCtrlNode(LifecycleNode):
+    def __init__(self) -> None:
+        super().__init__("udv_steering_ctrl")
+        self.params: SteeringParams = declare_and_load(self, SteeringParams)
+        self.ctrl = SteeringController(self.params)
+        self.active = False
+        self.steps = 0
+        self.diag = Diagnostics(self, "udv_steering_ctrl")
+
+    # -- lifecycle ---------------------------------------------------------
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        tc, ts = topic("steering_cmd"), topic("steering_state")
+        # Plain publishers (not lifecycle-managed): the node gates them itself.
+        self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.qos_profile)
+        self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.qos_profile)
+        self.frames = FrameAssembler(self, self.diag, self._on_frame)
+        self.diag_timer = self.create_timer(1.0, self._publish_diag)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self.ctrl.reset()
+        self.active = True
+        self.get_logger().info("activated (Q1): driving the X slider")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().info("deactivated: no slider commands")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        return TransitionCallbackReturn.SUCCESS
+
+    # -- control step ----------------------------------------------------
+    def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
+        if not self.active:
+            return
+        self.steps += 1
+        t = convert.ns_to_s(stamp_ns)
+        if frame is None:
+            cmd = HOLD
+        else:
+            try:
+                cmd = self.ctrl.step(frame)
+            except ValueError as exc:  # non-finite internals: hold, report
+                self.diag.reject("control_step", str(exc))
+                self.ctrl.reset()
+                cmd = HOLD
+        self.cmd_pub.publish(convert.slider_cmd_to_msg(cmd))
+        self.state_pub.publish(convert.float_array(self.ctrl.state_vector(t, cmd.voltage[0]), STATE_LABELS))
+
+    def _publish_diag(self) -> None:
+        self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
+                                 "controller": self.params.controller, "k_source": self.params.k_source})
+        self.diag.publish()
+
+
+def _make() -> SteeringCtrlNode:
+    node = SteeringCtrlNode()
+    node.trigger_configure()
+    return node
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(_make, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""Reading recorded runs: rosbag2 MCAP directories, decoded with rosbags.
+
+Used by ``udv launch``'s summary and by the tests that compare the node
+graph with the library loop. Decoding uses the definitions embedded in the
+bag, so a bag from another machine or version reads the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from udv_steering_ctrl.controller import STATE_LABELS
+
+
+class BagError(ValueError):
+    """A directory that is not a readable rosbag2 bag."""
+
+
+def _reader(path: Path):
+    from rosbags.rosbag2 import Reader
+
+    path = Path(path)
+    if not path.is_dir():
+        raise BagError(f"{path}: not a directory")
+    if not (path / "metadata.yaml").exists():
+        raise BagError(f"{path}: no metadata.yaml (not a rosbag2 bag, or not closed)")
+    try:
+        return Reader(path)
+    except Exception as exc:  # rosbags raises several kinds
+        raise BagError(f"{path}: {exc}") from exc
+
+
+def read_topics(path: Path, topics: Iterable[str]) -> dict[str, list[tuple[int, object]]]:
+    """``{topic: [(log_time_ns, message), ...]}`` for the given topics."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    want = set(topics)
+    out: dict[str, list] = {t: [] for t in want}
+    with _reader(path) as reader:
+        conns = [c for c in reader.connections if c.topic in want]
+        for conn, ns, raw in reader.messages(connections=conns):
+            out[conn.topic].append((ns, store.deserialize_cdr(raw, conn.msgtype)))
+    return out
+
+
+def topic_counts(path: Path) -> dict[str, int]:
+    with _reader(path) as reader:
+        return {c.topic: c.msgcount for c in reader.connections}
+
+
+@dataclass
+class RunSummary:
+    transitions: list[str]
+    mode_sequence: list[int]
+    K_before: float | None
+    K_after: float | None
+    slider_x_min: float
+    slider_x_max: float
+    slider_x_final: float
+    duration_s: float
+    K_t: np.ndarray
+    K: np.ndarray
+    counts: dict[str, int]
+
+
+def summarize(path: Path) -> RunSummary:
+    data = read_topics(path, ["/udv/mode_transitions", "/udv/steering_ctrl/state",
+                              "/udv/slider/joint_states", "/udv/mode"])
+    transitions = [m.data for _ns, m in data["/udv/mode_transitions"]]
+    modes = [int(m.data) for _ns, m in data["/udv/mode"]]
+    seq = [4] + [int(s.split("->Q")[1].split()[0]) for s in transitions] if transitions else modes[:1]
+    iK = STATE_LABELS.index("K")
+    it = STATE_LABELS.index("t")
+    st = data["/udv/steering_ctrl/state"]
+    K_t = np.array([m.data[it] for _ns, m in st])
+    K = np.array([m.data[iK] for _ns, m in st])
+    xs = np.array([m.position[0] for _ns, m in data["/udv/slider/joint_states"]])
+    times = [ns for _ns, _m in data["/udv/slider/joint_states"] for ns in [_ns]]
+    return RunSummary(transitions, seq, float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
+                      float(xs.min()) if len(xs) else 0.0, float(xs.max()) if len(xs) else 0.0,
+                      float(xs[-1]) if len(xs) else 0.0,
+                      (times[-1] - times[0]) * 1e-9 if len(times) > 1 else 0.0, K_t, K, topic_counts(path))

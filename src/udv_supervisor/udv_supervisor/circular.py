@@ -1,0 +1,188 @@
+"""Section 6.2: the fixed-front-wheel-angle steady-state test, in simulation.
+
+The ``circular-test`` scenario (``udv_sim_bridge.scenarios``) drives three
+left and three right runs on the 15 m circle without control, then the same
+with the stability control switched on; in each run the speed is raised so
+that a_y grows by at most 0.5 m/s^2 per step up to 5 m/s^2. This module runs
+that scenario through the library loop and evaluates it as the paper does:
+at the end of each speed step the sensors (wheel speed, IMU yaw rate) are
+averaged, then R (Eq. 38), a_y (Eq. 39), alpha1 - alpha2 (Eq. 40, degrees,
+with R0 the radius measured at the lowest speed) and K by the corrected
+Eq. 41 (K = (alpha1 - alpha2)[rad] / (a_y L), fitted below 0.3 g). The
+characteristic speed is u_ch = 1/sqrt(K).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from udv_model import handling, paper
+from udv_model.params import DEFAULT_VEHICLE
+from udv_sim_bridge.plant import PlantParams
+from udv_sim_bridge.scenarios import circular_test
+from udv_steering_ctrl.controller import SteeringParams
+from udv_supervisor.loop import run
+
+
+@dataclass
+class CircularPoint:
+    controlled: bool
+    direction: int
+    run: int
+    speed: float
+    yaw_rate: float
+    delta: float
+    radius: float
+    lateral_accel: float
+    alpha_diff_deg: float
+
+
+@dataclass
+class CircularResult:
+    points: list[CircularPoint] = field(default_factory=list)
+    K_before: float = math.nan
+    K_after: float = math.nan
+    slider_x_after: float = math.nan
+
+    def _sel(self, controlled: bool) -> list[CircularPoint]:
+        return [p for p in self.points if p.controlled == controlled]
+
+    @staticmethod
+    def kmh(K: float) -> float:
+        return math.sqrt(1.0 / K) * 3.6 if K > 0 else math.inf
+
+    def as_json(self) -> dict:
+        def pts(c: bool) -> list[dict]:
+            return [{"direction": p.direction, "run": p.run, "speed_mps": p.speed, "yaw_rate": p.yaw_rate,
+                     "radius_m": p.radius, "lateral_accel": p.lateral_accel, "alpha_diff_deg": p.alpha_diff_deg,
+                     "yaw_rate_gain": p.yaw_rate / p.delta} for p in self._sel(c)]
+        return {"K_before": self.K_before, "K_after": self.K_after,
+                "characteristic_speed_kmh_before": self.kmh(self.K_before),
+                "characteristic_speed_kmh_after": self.kmh(self.K_after),
+                "slider_x_after_m": self.slider_x_after,
+                "points_before": pts(False), "points_after": pts(True)}
+
+    def text(self) -> str:
+        j = self.as_json()
+        return "\n".join([
+            "udv circular-test: section 6.2, fixed front-wheel angle, R0 = 15 m, a_y up to 5 m/s^2,",
+            "  3 runs left + 3 right, without and with control; K by the corrected Eq. 41 below 0.3 g",
+            f"  {'':30s}{'this run':>12s}{'paper':>12s}",
+            f"  {'K before control [s^2/m^2]':30s}{self.K_before:12.5f}{paper.K_UNCONTROLLED:12.5f}",
+            f"  {'K after control [s^2/m^2]':30s}{self.K_after:12.5f}{paper.K_DESIRED:12.5f}",
+            f"  {'u_ch before [km/h]':30s}{j['characteristic_speed_kmh_before']:12.1f}{'> 105':>12s}",
+            f"  {'u_ch after [km/h]':30s}{j['characteristic_speed_kmh_after']:12.1f}{'~75':>12s}",
+            f"  X slider with control: {self.slider_x_after:+.3f} m"])
+
+
+def run_circular_test(seed: int = 0, params_file: str | None = None, progress: bool = False,
+                      control_rate_hz: float = 200.0, t_step: float = 3.0,
+                      runs_per_direction: int | None = None) -> CircularResult:
+    """Run and evaluate the section 6.2 test (library loop).
+
+    200 Hz is plenty for steady states (each point is a 1 s mean after the
+    speed has settled); the plant integrates at 4x that.
+    """
+    L = DEFAULT_VEHICLE.L
+    sc = circular_test(L, t_step=t_step)
+    runs = sc.meta["runs"]
+    if runs_per_direction is not None:  # a shorter test: the first n runs of each case
+        keep, seen = [], {}
+        for c, plan in runs:
+            key = (c, plan.direction)
+            seen[key] = seen.get(key, 0) + 1
+            if seen[key] <= runs_per_direction:
+                keep.append((c, plan))
+        runs = keep
+        sc = _subset(sc, runs)
+    steering = SteeringParams(control_rate_hz=control_rate_hz)
+    plant = PlantParams(control_rate_hz=control_rate_hz, substeps=4, seed=seed)
+    if progress:
+        print(f"circular test: {len(runs)} runs, {sc.duration:.0f} s simulated ...", file=sys.stderr, flush=True)
+    tr = run(sc, seed=seed, steering=steering, plant=plant)
+    run_len, settle = sc.meta["run_len"], sc.meta["settle"]
+    res = CircularResult()
+    counts: dict = {}
+    for i, (controlled, plan) in enumerate(runs):
+        key = (controlled, plan.direction)
+        counts[key] = counts.get(key, 0) + 1
+        t_run = i * run_len
+        rows = []
+        for j in range(len(plan.speeds)):
+            t1 = t_run + settle + (j + 1) * plan.t_step
+            sel = (tr.t >= t1 - plan.t_measure) & (tr.t < t1)
+            u, w, d = float(np.mean(tr.speed[sel])), float(np.mean(tr.yaw_rate[sel])), float(np.mean(tr.delta[sel]))
+            rows.append((u, w, d))
+        R0 = abs(handling.turn_radius(rows[0][0], rows[0][1]))
+        for u, w, d in rows:
+            R = abs(float(handling.turn_radius(u, w)))
+            ay = abs(float(handling.lateral_acceleration(u, w)))
+            ad = float(handling.slip_angle_difference_deg(R, R0, L))
+            res.points.append(CircularPoint(controlled, plan.direction, counts[key], u, w, d, R, ay, ad))
+        if controlled:
+            res.slider_x_after = float(tr.slider_x[int((t_run + run_len) / (1.0 / control_rate_hz)) - 1])
+    for controlled in (False, True):
+        pts = res._sel(controlled)
+        fit = handling.fit_stability_factor([p.alpha_diff_deg for p in pts], [p.lateral_accel for p in pts], L)
+        if controlled:
+            res.K_after = fit.K
+        else:
+            res.K_before = fit.K
+    return res
+
+
+def _subset(sc, runs):
+    from dataclasses import replace
+
+    from udv_model.signals import DriveCommand
+
+    run_len, settle = sc.meta["run_len"], sc.meta["settle"]
+
+    def drive(t: float) -> DriveCommand:
+        i = min(int(t // run_len), len(runs) - 1)
+        controlled, plan = runs[i]
+        tr = t - i * run_len
+        j = max(0, min(int((tr - settle) // plan.t_step), len(plan.speeds) - 1)) if tr > settle else 0
+        return DriveCommand(plan.speeds[j], plan.delta, controlled)
+
+    meta = dict(sc.meta, runs=runs)
+    return replace(sc, duration=run_len * len(runs), drive=drive, meta=meta)
+
+
+def plot_circular(res: CircularResult, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    L = DEFAULT_VEHICLE.L
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    for controlled, label, mk in ((False, "without control", "o"), (True, "with control", "s")):
+        pts = res._sel(controlled)
+        a1.plot([p.lateral_accel for p in pts], [p.alpha_diff_deg for p in pts], mk, ms=4, label=label)
+        a2.plot([p.speed * 3.6 for p in pts], [p.yaw_rate / p.delta for p in pts], mk, ms=4, label=label)
+        K = res.K_after if controlled else res.K_before
+        u = np.linspace(0.5, 45.0, 200)
+        a2.plot(u * 3.6, u / L / (1 + K * u * u), "-", lw=1,
+                label=f"Eq. 7, K = {K:.5f} (u_ch {res.kmh(K):.0f} km/h)")
+    a1.axvline(paper.TYRE_LINEAR_LIMIT_G * paper.GRAVITY, color="grey", ls=":", label="0.3 g")
+    a1.set_xlabel("lateral acceleration a_y [m/s²]")
+    a1.set_ylabel("α1 − α2 [deg] (Eq. 40)")
+    a1.set_title("Fig. 12(a): slip-angle difference")
+    a1.legend(fontsize=8)
+    a1.grid(alpha=0.3)
+    u = np.linspace(0.5, 45.0, 200)
+    a2.plot(u * 3.6, u / L, "k--", lw=0.8, label="neutral steer u/L")
+    a2.set_xlabel("speed u_x [km/h]")
+    a2.set_ylabel("yaw-rate gain ω_r/δ [1/s]")
+    a2.set_title("Fig. 12(b): yaw-rate gain")
+    a2.set_ylim(0, 25)
+    a2.legend(fontsize=8)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

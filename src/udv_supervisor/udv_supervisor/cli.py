@@ -1,0 +1,229 @@
+"""The ``udv`` command line.
+
+  udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
+  udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
+  udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
+  udv topics        the topic contract as a markdown table
+  udv params        every node's parameters as markdown tables
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from udv_model import config, paper
+from udv_model.config import ParameterError
+
+
+def _load(cls, params_file: str | None, node: str, overrides: dict | None = None):
+    values = config.load_yaml(params_file, node) if params_file else {}
+    values.update(overrides or {})
+    return config.build(cls, values)
+
+
+# -- launch --------------------------------------------------------------------
+
+def cmd_launch(a: argparse.Namespace) -> int:
+    from udv_supervisor import bagtools
+    from udv_supervisor.launcher import LaunchConfig, default_bag_dir, launch
+    from udv_sim_bridge.scenarios import SCENARIOS
+
+    if a.scenario not in SCENARIOS:
+        print(f"udv launch: unknown scenario {a.scenario!r}; choose one of {', '.join(SCENARIOS)}", file=sys.stderr)
+        return 2
+    if a.params and not Path(a.params).is_file():
+        print(f"udv launch: parameter file {a.params} does not exist", file=sys.stderr)
+        return 2
+    record = None if a.no_record else Path(a.record) if a.record else default_bag_dir(a.scenario)
+    cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, a.realtime, record,
+                       a.rate, a.duration)
+    print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
+          f"{a.rate:g} Hz" + (f", recording to {record}" if record else ""), flush=True)
+    res = launch(cfg)
+    print(f"run {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (node logs: {res.log_dir})")
+    if not res.ok:
+        print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
+    if record is not None and (record / "metadata.yaml").exists():
+        s = bagtools.summarize(record)
+        print(summary_text(s, record))
+    return 0 if res.ok else 1
+
+
+def summary_text(s, bag: Path) -> str:
+    lines = ["", "Mode timeline: " + (" -> ".join(f"Q{m}" for m in s.mode_sequence))]
+    for t in s.transitions:
+        lines.append(f"  {t}")
+    if s.K_before is not None:
+        lines.append(f"Stability factor K (Q1): {s.K_before:.5f} -> {s.K_after:.5f} s^2/m^2 "
+                     f"(target {paper.K_DESIRED}, paper Fig. 9: {paper.K_UNCONTROLLED} -> {paper.K_DESIRED})")
+    else:
+        lines.append("Stability factor K: the steering controller never ran (no Q1)")
+    lines.append(f"X slider: travel [{s.slider_x_min:+.3f}, {s.slider_x_max:+.3f}] m, final {s.slider_x_final:+.3f} m "
+                 f"(paper: {paper.SLIDER_X_AT_K_DESIRED} m)")
+    lines.append(f"Bag: {bag}  ({sum(s.counts.values())} messages, {len(s.counts)} topics, "
+                 f"{s.duration_s:.1f} s)")
+    return "\n".join(lines)
+
+
+# -- library loop --------------------------------------------------------------------
+
+def run_steering(controller: str, seed: int = 0, params_file: str | None = None, duration: float = 10.0):
+    """The section 5.1 steady turn in the library loop; returns (trace, metrics)."""
+    from udv_model.params import DEFAULT_VEHICLE
+    from udv_sim_bridge.plant import PlantParams
+    from udv_sim_bridge.scenarios import steady_turn
+    from udv_steering_ctrl.controller import SteeringParams
+    from udv_supervisor.core import SupervisorParams
+    from udv_supervisor.loop import run
+    from udv_supervisor.metrics import step_metrics
+
+    steering = _load(SteeringParams, params_file, "udv_steering_ctrl", {"controller": controller})
+    plant = _load(PlantParams, None, "udv_sim_bridge", {"seed": seed,
+                                                       "control_rate_hz": steering.control_rate_hz})
+    if params_file:
+        sim_vals = {k[len("plant."):]: v for k, v in config.load_yaml(params_file, "udv_sim_bridge").items()
+                    if k.startswith("plant.")}
+        sim_vals.update({"seed": seed, "control_rate_hz": steering.control_rate_hz})
+        plant = config.build(PlantParams, sim_vals)
+    sup_vals = {k[len("core."):]: v for k, v in (config.load_yaml(params_file, "udv_supervisor").items()
+                                                 if params_file else []) if k.startswith("core.")}
+    supervisor = config.build(SupervisorParams, sup_vals)
+    sc = steady_turn(DEFAULT_VEHICLE.L, duration=duration)
+    tr = run(sc, seed=seed, steering=steering, supervisor=supervisor, plant=plant)
+    q1 = [t for t, name, _s, dst in tr.transitions if dst == 1]
+    if not q1:
+        raise RuntimeError("the steady turn never reached Q1")
+    m = step_metrics(tr.t, tr.K, steering.k_desired, q1[0])
+    return tr, m, q1[0]
+
+
+def cmd_sim(a: argparse.Namespace) -> int:
+    tr, m, t_on = run_steering(a.controller, a.seed, a.params, a.duration)
+    out = {"controller": a.controller, "K_initial": float(tr.K[0]), "K_final": m.final,
+           "slider_x_final_m": float(tr.slider_x[-1]), "steady_state_error_pct": m.steady_state_error_pct,
+           "overshoot_pct": m.overshoot_pct, "rise_time_s": m.rise_time_s, "settling_time_s": m.settling_time_s}
+    if a.plot:
+        plot_steering({a.controller: (tr, t_on)}, a.plot)
+    if a.json:
+        print(json.dumps(out))
+        return 0
+    ref = paper.TABLE5[a.controller]
+    print(f"udv sim steering --controller {a.controller} (seed {a.seed}): section 5.1 steady turn at 0.3 g")
+    print(f"  control on (Q1) at t = {t_on:.3f} s; K {out['K_initial']:.5f} -> {out['K_final']:.5f} s^2/m^2; "
+          f"X slider final {out['slider_x_final_m']:+.4f} m")
+    print(f"  {'':26s}{'this run':>10s}{'paper (Table 5)':>18s}")
+    for key, label in (("steady_state_error_pct", "steady-state error [%]"), ("overshoot_pct", "overshoot [%]"),
+                       ("rise_time_s", "rise time 10-90 % [s]"), ("settling_time_s", "settling time 2 % [s]")):
+        print(f"  {label:26s}{out[key]:10.3f}{ref[key]:18.2f}")
+    return 0
+
+
+def plot_steering(runs: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for name, (tr, _t_on) in runs.items():
+        ax1.plot(tr.t, tr.K, label=name)
+        ax2.plot(tr.t, tr.slider_x, label=name)
+    ax1.axhline(paper.K_DESIRED, color="k", ls="--", lw=0.8, label="K_d = 0.0024")
+    ax1.set_ylabel("stability factor K [s²/m²]")
+    ax1.set_title("Steady turn at 0.3 g (paper Fig. 9)")
+    ax1.legend()
+    ax1.grid(alpha=0.3)
+    ax2.axhline(paper.SLIDER_X_AT_K_DESIRED, color="k", ls="--", lw=0.8, label="-0.289 m")
+    ax2.set_ylabel("X slider position [m]")
+    ax2.set_xlabel("time [s]")
+    ax2.legend()
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cmd_circular(a: argparse.Namespace) -> int:
+    from udv_supervisor.circular import run_circular_test, plot_circular
+
+    res = run_circular_test(seed=a.seed, params_file=a.params, progress=not a.json and sys.stderr.isatty())
+    if a.plot:
+        plot_circular(res, a.plot)
+    if a.json:
+        print(json.dumps(res.as_json()))
+        return 0
+    print(res.text())
+    return 0
+
+
+def cmd_topics(_a: argparse.Namespace) -> int:
+    from udv_msgs_py.topics import markdown_table
+
+    print(markdown_table())
+    return 0
+
+
+def cmd_params(_a: argparse.Namespace) -> int:
+    from udv_sim_bridge.driver_node import DriverParams
+    from udv_sim_bridge.node import SimBridgeParams
+    from udv_steering_ctrl.controller import SteeringParams
+    from udv_supervisor.node import SupervisorNodeParams
+
+    for node, cls in (("udv_steering_ctrl", SteeringParams), ("udv_supervisor", SupervisorNodeParams),
+                      ("udv_sim_bridge", SimBridgeParams), ("udv_driver", DriverParams)):
+        print(f"\n#### {node}\n\n| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|")
+        for r in config.describe(cls):
+            d = r["default"]
+            d = f"{d:.6g}" if isinstance(d, float) and math.isfinite(d) else d
+            print(f"| `{r['name']}` | {r['type']} | {d} | {r['range']} | {r['unit']} | {r['description']} |")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="udv", description="UDV stability stack: launch, simulate, inspect.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    la = sub.add_parser("launch", help="run a scenario through the node graph (one process per node)")
+    la.add_argument("scenario")
+    la.add_argument("--params", help="ROS 2 parameter YAML passed to every node")
+    la.add_argument("--seed", type=int, default=0)
+    la.add_argument("--realtime", action="store_true", help="wall clock instead of lockstep")
+    la.add_argument("--record", help="bag directory (default bags/<time>_<scenario>/)")
+    la.add_argument("--no-record", action="store_true")
+    la.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
+    la.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
+    la.set_defaults(func=cmd_launch)
+    si = sub.add_parser("sim", help="the library loop, without ROS")
+    si.add_argument("what", choices=["steering"])
+    si.add_argument("--controller", choices=["pid", "fuzzy-pid"], default="fuzzy-pid")
+    si.add_argument("--json", action="store_true")
+    si.add_argument("--plot")
+    si.add_argument("--seed", type=int, default=0)
+    si.add_argument("--params")
+    si.add_argument("--duration", type=float, default=10.0)
+    si.set_defaults(func=cmd_sim)
+    ci = sub.add_parser("circular-test", help="section 6.2 fixed-steering-angle test, library loop")
+    ci.add_argument("--json", action="store_true")
+    ci.add_argument("--plot")
+    ci.add_argument("--seed", type=int, default=0)
+    ci.add_argument("--params")
+    ci.set_defaults(func=cmd_circular)
+    sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
+    sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ParameterError, FileNotFoundError, FileExistsError) as exc:
+        print(f"udv {args.cmd}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

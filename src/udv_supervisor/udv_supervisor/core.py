@@ -1,0 +1,114 @@
+"""The supervisor's pure step: flags, automaton, and slider-command arbitration.
+
+One call per control step, in this order (the node and the library loop
+both follow it, which is what makes them agree step for step):
+
+1. ``decide(frame)``: the flags U from the measured signals, then at most
+   one transition of the automaton H (section 4.1).
+2. The controller that was active *before* this step's decision
+   (``decision.expected``) has computed its command from the same frame.
+3. ``arbitrate(decision, commands)``: the one command the lower computer
+   gets. Only the controller of the current mode drives a slider; in Q3 and
+   Q4 both sliders hold (0 V); on the step of a transition both hold, and the
+   newly active controller starts, from a reset state, on the next step.
+   A command from a controller that is not the active one is a conflict:
+   it is ignored and counted.
+
+STydot (the guards into Q1 and Q2) is read as "slider motion under control
+is demanded and possible": the lower computer reports the slider drive as
+enabled (the operator's stability-control switch is on) and free of faults.
+See ``flags.py`` for why a measured slider speed cannot be the reading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from udv_model.config import param
+from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
+from udv_model.signals import HOLD, SensorFrame, SliderCommand
+from udv_supervisor.automaton import Automaton, Transition, controller_for
+from udv_supervisor.flags import FlagDetector, Flags, FlagThresholds, Signals
+from udv_supervisor.modes import Mode
+
+
+@dataclass(frozen=True)
+class ThresholdParams:
+    delta_on: float = param(0.005, "STdelta goes to 1 above this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
+    delta_off: float = param(0.002, "STdelta goes back to 0 below this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
+    u_x_on: float = param(0.3, "STux goes to 1 above this |speed|", lo=0.0, hi=10.0, unit="m/s")
+    u_x_off: float = param(0.1, "STux goes back to 0 below this |speed|", lo=0.0, hi=10.0, unit="m/s")
+    theta_dot_on: float = param(0.05, "STthetadot goes to 1 above this max |leg joint speed|", lo=0.0, hi=10.0, unit="rad/s")
+    theta_dot_off: float = param(0.02, "STthetadot goes back to 0 below this", lo=0.0, hi=10.0, unit="rad/s")
+    debounce_s: float = param(0.2, "a raw flag change must persist this long", lo=0.0, hi=5.0, unit="s")
+
+    def validate(self) -> None:
+        self.to_thresholds().validate()
+
+    def to_thresholds(self) -> FlagThresholds:
+        return FlagThresholds(self.delta_on, self.delta_off, self.u_x_on, self.u_x_off,
+                              self.theta_dot_on, self.theta_dot_off, self.debounce_s)
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    flags: ThresholdParams = field(default_factory=ThresholdParams)
+    wheel_radius: float = param(DEFAULT_VEHICLE.wheel_radius, "hub-motor wheel radius for u_x", lo=0.05, hi=1.0, unit="m")
+    voltage_limit: float = param(DEFAULT_SLIDER.x.u_max, "slider voltage limit", lo=0.1, hi=100.0, unit="V")
+    sensor_timeout_s: float = param(0.1, "a sensor step older than this is stale (real time)", lo=0.001, hi=10.0, unit="s")
+
+
+@dataclass(frozen=True)
+class Decision:
+    t: float
+    flags: Flags
+    mode: Mode
+    transition: Transition | None
+    #: Controller whose command for this step the arbiter waits for.
+    expected: str | None
+    #: Controller active from the next step on.
+    active: str | None
+
+
+@dataclass
+class SupervisorCore:
+    params: SupervisorParams = field(default_factory=SupervisorParams)
+    conflicts: int = 0
+    rejected: int = 0
+
+    def __post_init__(self) -> None:
+        self.detector = FlagDetector(self.params.flags.to_thresholds())
+        self.automaton = Automaton()
+
+    @property
+    def mode(self) -> Mode:
+        return self.automaton.mode
+
+    def signals(self, frame: SensorFrame, theta_dot: float = 0.0) -> Signals:
+        return Signals(delta=frame.steering.angle, u_x=frame.wheels.speed(self.params.wheel_radius),
+                       theta_dot=theta_dot, slider_enabled=frame.drive.enabled,
+                       slider_healthy=not frame.drive.fault)
+
+    def decide(self, frame: SensorFrame, theta_dot: float = 0.0) -> Decision:
+        expected = controller_for(self.automaton.mode)
+        flags = self.detector.update(frame.stamp, self.signals(frame, theta_dot))
+        tr = self.automaton.step(frame.stamp, flags)
+        return Decision(frame.stamp, flags, self.automaton.mode, tr, expected,
+                        controller_for(self.automaton.mode))
+
+    def arbitrate(self, decision: Decision, commands: dict[str, SliderCommand]) -> SliderCommand:
+        """The command for the lower computer this step (see module doc)."""
+        for name in commands:
+            if name != decision.expected:
+                self.conflicts += 1
+        if decision.transition is not None or decision.expected is None:
+            return HOLD
+        cmd = commands.get(decision.expected)
+        if cmd is None:
+            return HOLD
+        v = cmd.voltage
+        if len(v) != 2 or not all(math.isfinite(x) and abs(x) <= self.params.voltage_limit for x in v):
+            self.rejected += 1
+            return HOLD
+        return cmd

@@ -1,0 +1,186 @@
+"""``udv launch``: start every node as its own process, run, shut down cleanly.
+
+There is no ``ros2 launch`` in a pip-installed ROS 2, so this is the
+project's launcher. Each node is started through its console-script entry
+point (the same executable colcon would install), with ``--ros-args``
+parameters; ``--params FILE`` passes a ROS 2 parameter YAML to every node.
+
+Lockstep (default): the sim bridge owns ``/clock``, the other nodes run on
+sim time, and the run ends when the sim bridge has stepped through the
+scenario. The launcher then stops the nodes with SIGINT (SIGKILL after a
+grace period) and the recorder last, so the bag is closed with every
+message. Whatever happens (a node dying, Ctrl-C, an exception), every
+child process is stopped before ``launch`` returns.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: Start order: the recorder first (it must see everything), the clock owner last.
+NODE_ORDER = ("udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_driver", "udv_sim_bridge")
+
+
+def repo_root() -> Path:
+    here = Path(__file__).resolve()
+    for p in here.parents:
+        if (p / "Makefile").exists() and (p / "src").is_dir():
+            return p
+    return Path.cwd()
+
+
+def default_bag_dir(scenario: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d_%H%M%S")
+    return repo_root() / "bags" / f"{stamp}_{scenario}"
+
+
+def executable(name: str) -> str:
+    """The node's console script, next to this interpreter first."""
+    cand = Path(sys.executable).parent / name
+    if cand.exists():
+        return str(cand)
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f"entry script '{name}' not found (is the workspace installed? run 'make venv')")
+    return found
+
+
+@dataclass
+class LaunchConfig:
+    scenario: str
+    params_file: Path | None = None
+    seed: int = 0
+    realtime: bool = False
+    record: Path | None = None  # None: do not record
+    control_rate_hz: float = 1000.0
+    duration_s: float = 0.0
+    timeout_s: float = 3600.0
+    extra: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p overrides
+    quiet: bool = True
+
+
+@dataclass
+class LaunchResult:
+    bag: Path | None
+    returncodes: dict[str, int]
+    wall_s: float
+    log_dir: Path
+    ok: bool
+
+
+def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
+    p: list[str] = []
+    sim_time = "false" if cfg.realtime else "true"
+    if name == "udv_sim_bridge":
+        n_sub = 3 if cfg.record is not None else 2
+        p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
+              f"expect_subscribers:={n_sub}", f"plant.seed:={cfg.seed}",
+              f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
+    else:
+        p += [f"use_sim_time:={sim_time}"]
+    if name == "udv_driver":
+        p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
+              f"rate_hz:={cfg.control_rate_hz}"]
+    if name == "udv_steering_ctrl":
+        p += [f"control_rate_hz:={cfg.control_rate_hz}"]
+    if name == "udv_supervisor" and cfg.realtime:
+        p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
+    if name == "udv_recorder":
+        p += [f"output:={cfg.record}"]
+    p += cfg.extra.get(name, [])
+    args = [executable(name), "--ros-args"]
+    if cfg.params_file is not None:
+        args += ["--params-file", str(cfg.params_file)]
+    for item in p:
+        args += ["-p", item]
+    return args
+
+
+def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 5.0) -> None:
+    for name in order:
+        proc = procs.get(name)
+        if proc is None or proc.poll() is not None:
+            continue
+        try:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=grace)
+        except ProcessLookupError:
+            pass
+
+
+def launch(cfg: LaunchConfig) -> LaunchResult:
+    nodes = [n for n in NODE_ORDER if n != "udv_recorder" or cfg.record is not None]
+    if cfg.record is not None:
+        cfg.record = Path(cfg.record)
+        if cfg.record.exists():
+            raise FileExistsError(f"bag directory {cfg.record} already exists")
+        log_dir = cfg.record.parent / (cfg.record.name + ".logs")
+    else:
+        import tempfile
+
+        log_dir = Path(tempfile.mkdtemp(prefix=f"udv_{cfg.scenario}_"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    procs: dict[str, subprocess.Popen] = {}
+    logs = []
+    t0 = time.monotonic()
+    ok = False
+    try:
+        for name in nodes:
+            log = open(log_dir / f"{name}.log", "w")
+            logs.append(log)
+            procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
+                                           env=env, start_new_session=True)
+            if name == "udv_recorder":
+                _wait_for_line(log_dir / f"{name}.log", "recording", procs[name], 30.0)
+        sim = procs["udv_sim_bridge"]
+        while True:
+            rc = sim.poll()
+            if rc is not None:
+                ok = rc == 0
+                break
+            dead = [n for n, p in procs.items() if n != "udv_sim_bridge" and p.poll() is not None]
+            if dead:
+                print(f"udv launch: node(s) {', '.join(dead)} exited early; stopping the run "
+                      f"(logs in {log_dir})", file=sys.stderr)
+                break
+            if time.monotonic() - t0 > cfg.timeout_s:
+                print(f"udv launch: timeout after {cfg.timeout_s} s; stopping", file=sys.stderr)
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)  # let the last messages reach the recorder
+    except KeyboardInterrupt:
+        print("udv launch: interrupted; stopping the nodes", file=sys.stderr)
+    finally:
+        order = [n for n in ("udv_sim_bridge", "udv_driver", "udv_steering_ctrl", "udv_supervisor",
+                             "udv_recorder") if n in procs]
+        _stop(procs, order)
+        for log in logs:
+            log.close()
+    codes = {n: p.returncode for n, p in procs.items()}
+    ok = ok and all(c == 0 for c in codes.values())
+    return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok)
+
+
+def _wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: float) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            raise RuntimeError(f"{path.stem} exited at start:\n{path.read_text()}")
+        if path.exists() and needle in path.read_text():
+            return
+        time.sleep(0.05)
+    raise RuntimeError(f"{path.stem} did not start within {timeout} s")

@@ -1,0 +1,98 @@
+"""Round trips and rejections of the topic contract's conversions."""
+
+import math
+
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from udv_model.signals import (DriveCommand, DriveStatus, ImuReading, SliderCommand, SliderReading,
+                               SteeringReading, WheelReading)
+from udv_msgs_py import convert
+from udv_msgs_py.convert import BadMessage
+from udv_msgs_py.topics import BY_NAME, TOPICS, markdown_table
+
+NS = 12_345_678_901
+
+
+def test_time_round_trip():
+    assert convert.time_to_ns(convert.ns_to_time(NS)) == NS
+    assert convert.ns_to_time(NS).sec == 12 and convert.ns_to_time(NS).nanosec == 345_678_901
+
+
+def test_sensor_round_trips():
+    imu = ImuReading(NS * 1e-9, 0.1, -0.2, 2.9, 0.01, -0.02, 9.8)
+    assert convert.imu_from_msg(convert.imu_to_msg(NS, imu)) == imu
+    w = WheelReading(NS * 1e-9, (1.0, 2.0, 3.0, 4.0), (5.0, 6.0, 7.0, 8.0))
+    assert convert.wheels_from_msg(convert.wheels_to_msg(NS, w)) == w
+    s = SteeringReading(NS * 1e-9, 0.02)
+    assert convert.steering_from_msg(convert.steering_to_msg(NS, s)) == s
+    sl = SliderReading(NS * 1e-9, (-0.289, 0.01), (0.1, -0.2))
+    assert convert.slider_from_msg(convert.slider_to_msg(NS, sl)) == sl
+    d = DriveStatus(NS * 1e-9, True, False)
+    back = convert.drive_status_from_msg(convert.drive_status_to_msg(NS, d))
+    assert (back.enabled, back.fault, back.stamp) == (True, False, d.stamp)
+
+
+def test_commands_round_trip():
+    c = SliderCommand((-3.5, 1.25))
+    assert convert.slider_cmd_from_msg(convert.slider_cmd_to_msg(c), 24.0) == c
+    d = DriveCommand(15.0, 0.02, True)
+    assert convert.drive_cmd_from_msg(convert.drive_cmd_to_msg(d), 40.0, 0.6) == d
+
+
+@pytest.mark.parametrize("data, why", [
+    ([1.0], "expected 2"), ([1.0, 2.0, 3.0], "expected 2"), ([math.nan, 0.0], "non-finite"),
+    ([math.inf, 0.0], "non-finite"), ([0.0, 24.5], "beyond the 24 V limit"), ([-30.0, 0.0], "beyond")])
+def test_bad_slider_commands_are_rejected(data, why):
+    msg = Float64MultiArray(data=data)
+    with pytest.raises(BadMessage, match=why):
+        convert.slider_cmd_from_msg(msg, 24.0)
+
+
+@pytest.mark.parametrize("data, why", [([1.0, 0.0], "expected 3"), ([50.0, 0.0, 0.0], "speed"),
+                                      ([1.0, 1.0, 0.0], "angle"), ([1.0, 0.0, 0.5], "enable"),
+                                      ([math.nan, 0.0, 0.0], "non-finite")])
+def test_bad_drive_commands_are_rejected(data, why):
+    with pytest.raises(BadMessage, match=why):
+        convert.drive_cmd_from_msg(Float64MultiArray(data=data), 40.0, 0.6)
+
+
+def test_bad_joint_states_are_rejected():
+    msg = convert.wheels_to_msg(NS, WheelReading(0.0, (0.0,) * 4, (0.0,) * 4))
+    msg.velocity = [0.0, 0.0, 0.0]
+    with pytest.raises(BadMessage, match="3 velocities for 4 joints"):
+        convert.wheels_from_msg(msg)
+    msg = convert.slider_to_msg(NS, SliderReading(0.0, (0.0, 0.0), (0.0, 0.0)))
+    msg.name = ["slider_y", "slider_x"]
+    with pytest.raises(BadMessage, match="joint names"):
+        convert.slider_from_msg(msg)
+    msg = convert.steering_to_msg(NS, SteeringReading(0.0, 0.0))
+    msg.position = [math.nan]
+    with pytest.raises(BadMessage, match="non-finite"):
+        convert.steering_from_msg(msg)
+    imu = convert.imu_to_msg(NS, ImuReading(0.0, 0.0, 0.0, 0.0))
+    imu.angular_velocity.z = math.inf
+    with pytest.raises(BadMessage, match="non-finite"):
+        convert.imu_from_msg(imu)
+
+
+def test_drive_status_needs_its_keys():
+    arr = convert.drive_status_to_msg(NS, DriveStatus(0.0, True))
+    arr.status[0].values[0].value = "yes"
+    with pytest.raises(BadMessage, match="enabled/fault"):
+        convert.drive_status_from_msg(arr)
+    arr.status[0].name = "other"
+    with pytest.raises(BadMessage, match="slider_drive"):
+        convert.drive_status_from_msg(arr)
+
+
+def test_contract_is_complete_and_standard():
+    allowed = {"std_msgs", "sensor_msgs", "geometry_msgs", "nav_msgs", "diagnostic_msgs", "rosgraph_msgs"}
+    assert len(BY_NAME) == len(TOPICS)
+    for t in TOPICS:
+        assert t.type_name.split("/")[0] in allowed, t.name
+        assert t.msg_class.__name__ == t.type_name.split("/")[-1]
+        assert t.name in markdown_table()
+    assert BY_NAME["/udv/slider/voltage_cmd"].type_name == "std_msgs/msg/Float64MultiArray"
+    assert BY_NAME["/udv/imu"].type_name == "sensor_msgs/msg/Imu"
+    assert BY_NAME["/udv/mode"].qos == "latched"
