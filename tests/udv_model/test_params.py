@@ -18,7 +18,7 @@ from udv_model.params import (
     make_vehicle,
 )
 
-from udv_model import paper
+from udv_model import paper, params
 
 
 def _K(m, L, a, b, C1, C2):

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import typing
 from typing import Any, Callable
@@ -22,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from udv_model import config
@@ -120,7 +122,8 @@ class StepSync:
 class Diagnostics:
     """Counters for rejected input and a ``/diagnostics`` publisher."""
 
-    def __init__(self, node: Node, name: str, hardware_id: str = "udv") -> None:
+    def __init__(self, node: Node, name: str, hardware_id: str = "udv",
+                 stamp_ns: Callable[[], int] | None = None) -> None:
         from udv_msgs_py.topics import topic
 
         t = topic("diagnostics")
@@ -134,6 +137,8 @@ class Diagnostics:
         self.values: dict[str, str] = {}
         self.level = DiagnosticStatus.OK
         self.message = "ok"
+        #: Where the header stamp comes from (default: the node's clock).
+        self.stamp_ns = stamp_ns
 
     def reject(self, what: str, why: str) -> None:
         self.rejected[what] = self.rejected.get(what, 0) + 1
@@ -156,7 +161,11 @@ class Diagnostics:
             vals["last_rejection"] = self.last_reject
         st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
         arr = DiagnosticArray()
-        arr.header.stamp = self.node.get_clock().now().to_msg()
+        if self.stamp_ns is not None:
+            ns = self.stamp_ns()
+            arr.header.stamp.sec, arr.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+        else:
+            arr.header.stamp = self.node.get_clock().now().to_msg()
         arr.status = [st]
         self.pub.publish(arr)
 
@@ -172,9 +181,23 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        # EventsExecutor: callbacks dispatched from middleware events instead of
+        # rebuilding a wait set per spin; several times less overhead per
+        # message in rclpy on Jazzy (measured: see README, "Performance").
+        executor = EventsExecutor() if os.environ.get("UDV_EXECUTOR", "single") == "events" \
+            else SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        prof_dir = os.environ.get("UDV_PROFILE_DIR")
+        if prof_dir:  # developer aid: cProfile each node, stats written at exit
+            import cProfile
+
+            prof = cProfile.Profile()
+            try:
+                prof.runcall(executor.spin)
+            finally:
+                prof.dump_stats(os.path.join(prof_dir, f"{node.get_name()}.prof"))
+        else:
+            executor.spin()
     except ParameterError as exc:
         print(f"[{getattr(node, 'get_name', lambda: 'udv')()}] parameter error: {exc}", file=sys.stderr)
         code = 2

@@ -107,7 +107,7 @@ TOPICS: tuple[Topic, ...] = (
     _T("transitions", "/udv/mode_transitions", "std_msgs/msg/String", "latched-log", "udv_supervisor", "any",
        "on change", "-", "-", "Each transition as 'S31 Q3->Q1 t=12.345'."),
     _T("ground_truth", "/udv/sim/ground_truth", "nav_msgs/msg/Odometry", "control", "udv_sim_bridge",
-       "recorder", "control rate", "odom -> base_link", "m, rad, m/s, rad/s",
+       "recorder", "control rate / ground_truth_decimation", "odom -> base_link", "m, rad, m/s, rad/s",
        "Simulated truth (pose, body velocities). Not available on the robot; never used by a controller."),
     _T("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "diagnostics", "every node",
        "operator, recorder", "1 Hz and on events", "-", "-",

@@ -52,6 +52,7 @@ class SimBridgeParams:
     stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
     command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
                                      lo=0.001, hi=10.0, unit="s")
+    ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     plant: PlantParams = field(default_factory=PlantParams)
 
 
@@ -64,7 +65,10 @@ class SimBridgeNode(Node):
         self.plant = SimulatedPlant(self.p.plant)
         self.plant.reset(self.p.plant.seed, self.scenario.initial_speed)
         self.n_steps = int(round(self.duration / self.plant.dt))
-        self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim")
+        # In lockstep the bridge's own clock is the wall clock; its diagnostics
+        # carry the simulation time like every other message of the run.
+        self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim",
+                                None if self.p.realtime else (lambda: self.plant.time_ns))
         self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).qos_profile)
                      for k in SENSOR_KEYS + ("ground_truth",)}
         self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
@@ -153,7 +157,8 @@ class SimBridgeNode(Node):
         self.pubs["steering"].publish(convert.steering_to_msg(ns, f.steering))
         self.pubs["slider"].publish(convert.slider_to_msg(ns, f.slider, self.plant.applied))
         self.pubs["drive_status"].publish(convert.drive_status_to_msg(ns, f.drive))
-        self.pubs["ground_truth"].publish(self._odometry(ns))
+        if self.steps_done % self.p.ground_truth_decimation == 0:
+            self.pubs["ground_truth"].publish(self._odometry(ns))
 
     def _odometry(self, ns: int):
         from nav_msgs.msg import Odometry

@@ -34,12 +34,12 @@ class GainParams:
     kp0: float = param(paper.FPID_KP0, "initial proportional gain kp0 (section 4.2-2)", lo=0.0, hi=1e3)
     ki0: float = param(paper.FPID_KI0, "initial integral gain ki0 (section 4.2-2)", lo=0.0, hi=1e3, unit="1/s")
     kd0: float = param(paper.FPID_KD0, "initial derivative gain kd0 (section 4.2-2)", lo=0.0, hi=1e3, unit="s")
-    k_e: float = param(70.0, "quantisation factor Ke = k_e (K - K_d) (docs/parameters.md)", lo=1e-3, hi=1e7, unit="m^2/s^2")
-    k_ec: float = param(20.0, "quantisation factor Kec = k_ec d(K - K_d)/dt", lo=1e-3, hi=1e7, unit="m^2/s")
-    k_u: float = param(8.0, "output scale: volts per unit of PID output", lo=1e-3, hi=1e4, unit="V")
-    i_max: float = param(1.0, "integrator clamp on integral(Ke)", lo=0.0, hi=1e3, unit="s")
-    integral_band: float = param(0.1, "integral separation: integrate only while |Ke| <= this", lo=0.0, hi=0.1)
-    derivative_tau: float = param(0.01, "time constant of the derivative filter", lo=0.0, hi=1.0, unit="s")
+    k_e: float = param(40.0, "quantisation factor Ke = k_e (K - K_d) (docs/parameters.md)", lo=1e-3, hi=1e7, unit="m^2/s^2")
+    k_ec: float = param(3.4, "quantisation factor Kec = k_ec d(K - K_d)/dt", lo=1e-3, hi=1e7, unit="m^2/s")
+    k_u: float = param(50.0, "output scale: volts per unit of PID output", lo=1e-3, hi=1e4, unit="V")
+    i_max: float = param(0.02, "integrator clamp on integral(Ke)", lo=0.0, hi=1e3, unit="s")
+    integral_band: float = param(0.02, "integral separation: integrate only while |Ke| <= this", lo=0.0, hi=0.1)
+    derivative_tau: float = param(0.07, "time constant of the derivative filter", lo=0.0, hi=1.0, unit="s")
 
 
 @dataclass(frozen=True)

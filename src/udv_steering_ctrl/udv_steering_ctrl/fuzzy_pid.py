@@ -50,6 +50,8 @@ class FuzzyPidGains:
     integral_band: float = 0.1
     derivative_tau: float = 0.01
     fuzzy: bool = True
+    ke_sign: float = 1.0
+    kec_sign: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -106,7 +108,7 @@ class FuzzyPid:
         kec = min(max(self.dke * g.k_ec / g.k_e, self._KEC[0]), self._KEC[1])
         kp, ki, kd = g.kp0, g.ki0, g.kd0
         if self.engine is not None:
-            dkp, dki, dkd = self.engine.evaluate(ke, kec)
+            dkp, dki, dkd = self.engine.evaluate(g.ke_sign * ke, g.kec_sign * kec)
             kp, ki, kd = max(kp + dkp, 0.0), max(ki + dki, 0.0), max(kd + dkd, 0.0)
         # The P and D terms act on the quantised error Ke (clipped: a far-off
         # K does not ask for more than the edge of the universe).

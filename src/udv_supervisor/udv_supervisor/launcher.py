@@ -21,6 +21,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -138,6 +139,10 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     logs = []
     t0 = time.monotonic()
     ok = False
+    restore = None
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (e.g. from `timeout` or CI) must stop the children too.
+        restore = signal.signal(signal.SIGTERM, _terminate)
     try:
         for name in nodes:
             log = open(log_dir / f"{name}.log", "w")
@@ -170,9 +175,15 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
         _stop(procs, order)
         for log in logs:
             log.close()
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
     codes = {n: p.returncode for n, p in procs.items()}
     ok = ok and all(c == 0 for c in codes.values())
     return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok)
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: float) -> None:

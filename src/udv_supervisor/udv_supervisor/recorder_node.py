@@ -14,15 +14,18 @@ lockstep, as rosbag2 does with ``use_sim_time``). The bag is closed, and
 
 from __future__ import annotations
 
+import signal
 import struct
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import rclpy
 from rclpy.node import Node
 
 from udv_model.config import param
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic
 
 #: Types whose first field is a builtin_interfaces/Time (a Header's stamp, or Clock).
@@ -55,6 +58,20 @@ def rosbags_qos(t: Topic):
                liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
 
 
+#: Reader history of the recorder: it may fall this many messages behind a
+#: publisher without losing one (the contract's depth is for the controllers).
+RECORDER_DEPTH = 20000
+
+
+def recorder_qos(t: Topic):
+    """The contract's QoS with a deep reader history."""
+    from copy import copy
+
+    q = copy(t.qos_profile)
+    q.depth = max(q.depth, RECORDER_DEPTH)
+    return q
+
+
 @dataclass(frozen=True)
 class RecorderParams:
     output: str = param("", "bag directory to create (must not exist)")
@@ -83,6 +100,7 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.conns = {}
         self.last_ns = 0
+        self.last_msg_wall = time.monotonic()
         self.closed = False
         self.diag = Diagnostics(self, "udv_recorder")
         for t in TOPICS:
@@ -90,13 +108,14 @@ class RecorderNode(Node):
                                                             offered_qos_profiles=[rosbags_qos(t)])
             self.counts[t.name] = 0
             self.create_subscription(t.msg_class, t.name, lambda raw, t=t: self._on_raw(t, raw),
-                                     t.qos_profile, raw=True)
+                                     recorder_qos(t), raw=True)
         self.create_timer(1.0, self._diag_tick)
         self.get_logger().info(f"recording {len(TOPICS)} topics to {out}")
 
     def _on_raw(self, t: Topic, raw: bytes) -> None:
         if self.closed:
             return
+        self.last_msg_wall = time.monotonic()
         ns = stamp_from_cdr(raw) if t.type_name in _STAMPED_TYPES else None
         if ns is None or ns == 0:
             ns = max(self.get_clock().now().nanoseconds, self.last_ns)
@@ -117,7 +136,46 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(RecorderNode, args))
+    """Spin until SIGINT/SIGTERM, then drain what is still queued, then close.
+
+    rclpy's own signal handler would shut the context down at once and drop
+    the messages still in the reader queues; the recorder installs its own
+    and keeps taking messages until none arrive for ``DRAIN_QUIET_S``.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from udv_model.config import ParameterError
+
+    stop = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        while not stop:
+            ex.spin_once(timeout_sec=0.1)
+        t0 = time.monotonic()
+        while time.monotonic() - node.last_msg_wall < DRAIN_QUIET_S and time.monotonic() - t0 < DRAIN_MAX_S:
+            ex.spin_once(timeout_sec=0.02)
+    except ParameterError as exc:
+        print(f"[udv_recorder] parameter error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+#: Drain on stop: until no message came for this long, at most DRAIN_MAX_S.
+DRAIN_QUIET_S = 0.5
+DRAIN_MAX_S = 30.0
 
 
 if __name__ == "__main__":

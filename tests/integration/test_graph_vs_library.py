@@ -1,0 +1,58 @@
+"""The node graph in lockstep and the library loop agree (real processes, DDS).
+
+Both run the same cores in the same order on the same seed; the graph only
+adds serialisation. A rate of 200 Hz keeps the suite fast; the agreement
+does not depend on it.
+"""
+
+import numpy as np
+import pytest
+
+from udv_model.params import DEFAULT_VEHICLE
+from udv_sim_bridge.plant import PlantParams
+from udv_sim_bridge.scenarios import by_name
+from udv_steering_ctrl.controller import SteeringParams
+from udv_supervisor import bagtools
+from udv_supervisor.launcher import LaunchConfig, launch
+from udv_supervisor.loop import run
+
+pytestmark = pytest.mark.integration
+RATE = 200.0
+
+
+def _library(scenario: str, seed: int):
+    return run(by_name(scenario, DEFAULT_VEHICLE.L), seed=seed,
+               steering=SteeringParams(control_rate_hz=RATE), plant=PlantParams(control_rate_hz=RATE, seed=seed))
+
+
+def _graph(scenario: str, seed: int, bag):
+    res = launch(LaunchConfig(scenario, seed=seed, record=bag, control_rate_hz=RATE, timeout_s=240))
+    assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
+    return bagtools.summarize(bag)
+
+
+def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
+    seed = 11
+    s = _graph("steady-turn", seed, tmp_path / "bag")
+    lib = _library("steady-turn", seed)
+    assert s.mode_sequence == lib.mode_sequence() == [4, 3, 1]
+    assert len(s.K_t) > 0.5 * RATE * 5  # Q1 for more than 5 s
+    idx = np.searchsorted(lib.t, s.K_t - 1e-9)
+    assert np.allclose(lib.t[idx], s.K_t, atol=1e-9)
+    rel = np.abs(s.K - lib.K[idx]) / lib.K[idx]
+    assert rel.max() < 0.01, f"graph and library differ by up to {rel.max():.3%}"
+    # The run itself reached the target: K within 1 % of 0.0024.
+    assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
+
+
+def test_mission_mode_sequence_and_recording(tmp_path):
+    s = _graph("mission", 3, tmp_path / "bag")
+    assert s.mode_sequence == [4, 3, 1, 3, 4]
+    assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34"]
+    assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
+    # Every contract topic is in the bag, with the control topics at one message per step.
+    steps = int(round(21.0 * RATE))
+    assert s.counts["/udv/slider/voltage_cmd"] == steps
+    assert s.counts["/clock"] == steps
+    assert s.counts["/udv/cmd_drive"] == steps
+    assert s.counts["/udv/mode_transitions"] == 4
