@@ -89,7 +89,9 @@ def test_slider_b0_is_paper_value_exactly():
         assert ax.Ka * ax.Kt * ax.r_g / ax.J == pytest.approx(0.08, rel=1e-12)
         assert ax.r_g == pytest.approx(0.02 / (2 * math.pi), rel=1e-15)
         assert ax.J == pytest.approx(ax.J_drive + ax.payload_mass * ax.r_g**2, rel=1e-15)
-        assert 0.2 <= ax.a <= 0.5
+        # Damping derived from the rated speed: b0 * u_max / a = 1 m/s.
+        assert ax.top_speed == pytest.approx(params.RATED_SLIDER_SPEED, rel=1e-12)
+        assert ax.a == pytest.approx(paper.SLIDER_B0 * ax.u_max / params.RATED_SLIDER_SPEED, rel=1e-12)
         assert ax.u_max == 24.0
         assert ax.soft_limit < ax.hard_stop
     assert DEFAULT_SLIDER.x == DEFAULT_SLIDER.y

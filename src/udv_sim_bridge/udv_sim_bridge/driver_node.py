@@ -39,6 +39,7 @@ class DriverNode(Node):
         t = topic("cmd_drive")
         self.pub = self.create_publisher(t.msg_class, t.name, t.qos_profile)
         self.count = 0
+        self.last_clock_ns: int | None = None
         if self.p.realtime:
             self.t0 = time.monotonic()
             self.create_timer(1.0 / self.p.rate_hz, self._tick)
@@ -51,7 +52,11 @@ class DriverNode(Node):
         self.count += 1
 
     def _on_clock(self, msg) -> None:
-        self._publish(convert.ns_to_s(convert.time_to_ns(msg.clock)))
+        ns = convert.time_to_ns(msg.clock)
+        if self.last_clock_ns is not None and ns <= self.last_clock_ns:
+            return  # a re-published step: answered already (one command per step)
+        self.last_clock_ns = ns
+        self._publish(convert.ns_to_s(ns))
 
     def _tick(self) -> None:
         self._publish(time.monotonic() - self.t0)

@@ -48,6 +48,10 @@ class SimBridgeParams:
     duration_s: float = param(0.0, "run length; 0 = the scenario's own", lo=0.0, hi=1e6, unit="s")
     realtime: bool = param(False, "step on the wall clock instead of lockstep")
     expect_subscribers: int = param(2, "lockstep starts when every sensor topic has this many readers", lo=0, hi=100)
+    expect_clock_subscribers: int = param(0, "... and /clock this many (each use_sim_time node has one, the driver two)",
+                                          lo=0, hi=100)
+    resend_after_s: float = param(1.0, "lockstep: re-publish a step nobody answered after this long (dedup by stamp)",
+                                  lo=0.01, hi=600.0, unit="s")
     start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
     stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
     command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
@@ -84,11 +88,15 @@ class SimBridgeNode(Node):
         self.wall_start = time.monotonic()
         self.step_wall = time.monotonic()
         self.steps_done = 0
+        self.resends = 0
+        self.resends_this_step = 0
+        self.last_step_msgs: list = []
         if self.p.realtime:
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
         else:
             self.start_timer = self.create_timer(0.05, self._try_start)
+            self.resend_timer = self.create_timer(min(0.1, self.p.resend_after_s), self._check_stall)
         self.diag_timer = self.create_timer(1.0, self._diag_tick)
 
     # -- messages in -----------------------------------------------------
@@ -114,6 +122,8 @@ class SimBridgeNode(Node):
 
     # -- lockstep --------------------------------------------------------
     def _graph_ready(self) -> bool:
+        if self.clock_pub.get_subscription_count() < self.p.expect_clock_subscribers:
+            return False
         for k in SENSOR_KEYS:
             if self.pubs[k].get_subscription_count() < self.p.expect_subscribers:
                 return False
@@ -145,20 +155,42 @@ class SimBridgeNode(Node):
 
     def _publish_step(self) -> None:
         ns = self.plant.time_ns
+        self.last_step_msgs = []
         if not self.p.realtime:
-            self.clock_pub.publish(convert.clock_msg(ns))
+            self.last_step_msgs.append((self.clock_pub, convert.clock_msg(ns)))
         self._publish_sensors(ns)
         self.step_wall = time.monotonic()
+        self.resends_this_step = 0
 
     def _publish_sensors(self, ns: int) -> None:
         f = self.plant.observe()
-        self.pubs["imu"].publish(convert.imu_to_msg(ns, f.imu))
-        self.pubs["wheels"].publish(convert.wheels_to_msg(ns, f.wheels))
-        self.pubs["steering"].publish(convert.steering_to_msg(ns, f.steering))
-        self.pubs["slider"].publish(convert.slider_to_msg(ns, f.slider, self.plant.applied))
-        self.pubs["drive_status"].publish(convert.drive_status_to_msg(ns, f.drive))
+        msgs = [(self.pubs["imu"], convert.imu_to_msg(ns, f.imu)),
+                (self.pubs["wheels"], convert.wheels_to_msg(ns, f.wheels)),
+                (self.pubs["steering"], convert.steering_to_msg(ns, f.steering)),
+                (self.pubs["slider"], convert.slider_to_msg(ns, f.slider, self.plant.applied)),
+                (self.pubs["drive_status"], convert.drive_status_to_msg(ns, f.drive))]
         if self.steps_done % self.p.ground_truth_decimation == 0:
-            self.pubs["ground_truth"].publish(self._odometry(ns))
+            msgs.append((self.pubs["ground_truth"], self._odometry(ns)))
+        if not self.p.realtime:
+            self.last_step_msgs.extend(msgs[:5])
+            msgs = self.last_step_msgs + msgs[5:]
+        for pub, msg in msgs:
+            pub.publish(msg)
+
+    def _resend(self) -> None:
+        """A step nobody answered: publish the very same messages again.
+
+        Every subscriber groups by stamp and ignores a step it has already
+        handled, and the driver answers each clock time once, so a resend
+        only reaches the nodes that missed the step (a discovery race at
+        start-up). It is counted on /diagnostics.
+        """
+        self.resends += 1
+        self.resends_this_step += 1
+        self.get_logger().warning(f"step {self.steps_done} unanswered for {self.p.resend_after_s} s: re-publishing it")
+        for pub, msg in self.last_step_msgs:
+            pub.publish(msg)
+        self.step_wall = time.monotonic()
 
     def _odometry(self, ns: int):
         from nav_msgs.msg import Odometry
@@ -179,6 +211,10 @@ class SimBridgeNode(Node):
         od.twist.twist.angular.z = r
         return od
 
+    def _check_stall(self) -> None:
+        if self.started and self.last_step_msgs and time.monotonic() - self.step_wall > self.p.resend_after_s:
+            self._resend()
+
     # -- real time ---------------------------------------------------------
     def _realtime_tick(self) -> None:
         now = time.monotonic()
@@ -197,11 +233,12 @@ class SimBridgeNode(Node):
         level, msg = DiagnosticStatus.OK, "running"
         if not self.started:
             level, msg = DiagnosticStatus.WARN, "waiting for the graph to match"
-        elif not self.p.realtime and time.monotonic() - self.step_wall > self.p.stall_warning_s:
+        elif not self.p.realtime and self.resends_this_step * self.p.resend_after_s > self.p.stall_warning_s:
             missing = [n for n, v in (("voltage_cmd", self.voltage), ("cmd_drive", self.drive)) if v is None]
             level, msg = DiagnosticStatus.ERROR, f"lockstep stalled at step {self.steps_done}: waiting for {missing}"
             self.get_logger().warning(msg)
         self.diag.values.update({"step": str(self.steps_done), "sim_time_s": f"{self.plant.time_ns * 1e-9:.3f}",
+                                 "resent_steps": str(self.resends),
                                  "mode": "realtime" if self.p.realtime else "lockstep"})
         for k, v in self.plant.interventions.items():
             self.diag.values[f"lower_computer.{k}"] = str(v)

@@ -161,14 +161,17 @@ def plot_circular(res: CircularResult, path: str) -> None:
 
     L = DEFAULT_VEHICLE.L
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for controlled, label, mk in ((False, "without control", "o"), (True, "with control", "s")):
+    for controlled, label, mk, col in ((False, "without control", "o", "tab:blue"),
+                                       (True, "with control", "s", "tab:red")):
         pts = res._sel(controlled)
-        a1.plot([p.lateral_accel for p in pts], [p.alpha_diff_deg for p in pts], mk, ms=4, label=label)
-        a2.plot([p.speed * 3.6 for p in pts], [p.yaw_rate / p.delta for p in pts], mk, ms=4, label=label)
+        a1.plot([p.lateral_accel for p in pts], [p.alpha_diff_deg for p in pts], mk, ms=4, color=col, label=label)
+        a2.plot([p.speed * 3.6 for p in pts], [p.yaw_rate / p.delta for p in pts], mk, ms=4, color=col,
+                label=f"{label} (measured)")
         K = res.K_after if controlled else res.K_before
         u = np.linspace(0.5, 45.0, 200)
-        a2.plot(u * 3.6, u / L / (1 + K * u * u), "-", lw=1,
-                label=f"Eq. 7, K = {K:.5f} (u_ch {res.kmh(K):.0f} km/h)")
+        a2.plot(u * 3.6, u / L / (1 + K * u * u), "-", lw=1, color=col,
+                label=f"Eq. 7 with fitted K = {K:.5f}")
+        a2.axvline(res.kmh(K), color=col, ls=":", lw=1, label=f"u_ch = {res.kmh(K):.0f} km/h")
     a1.axvline(paper.TYRE_LINEAR_LIMIT_G * paper.GRAVITY, color="grey", ls=":", label="0.3 g")
     a1.set_xlabel("lateral acceleration a_y [m/s²]")
     a1.set_ylabel("α1 − α2 [deg] (Eq. 40)")

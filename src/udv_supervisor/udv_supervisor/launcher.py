@@ -82,8 +82,11 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     sim_time = "false" if cfg.realtime else "true"
     if name == "udv_sim_bridge":
         n_sub = 3 if cfg.record is not None else 2
+        # /clock readers: the time source of every use_sim_time node, plus the
+        # driver's and the recorder's own subscriptions.
+        n_clock = 6 if cfg.record is not None else 4
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
-              f"expect_subscribers:={n_sub}", f"plant.seed:={cfg.seed}",
+              f"expect_subscribers:={n_sub}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}", f"plant.seed:={cfg.seed}",
               f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
     else:
         p += [f"use_sim_time:={sim_time}"]
