@@ -108,13 +108,13 @@ def test_steering_ctrl_rejects_bad_frames_and_holds(probe, tmp_path):
         fut = cli.call_async(req)
         assert probe.spin_until(lambda: fut.done(), 10) and fut.result().success
         probe.spin_for(0.3)
-        bad = {1: dict(imu_nan=True), 3: dict(wheels_short=True), 5: dict(x=math.inf)}
+        bad = {1: dict(imu_nan=True), 3: dict(wheels_short=True), 5: dict(x=math.inf), 6: dict(x=0.5)}
         for k in range(8):
             _publish_frame(pubs, 1_000_000 * (k + 1), **bad.get(k, {}))
             assert probe.spin_until(lambda: len(out) > k, 5), f"no command for step {k}"
         _assert_safe(out)
-        assert [list(out[k].data) for k in bad] == [[0.0, 0.0]] * 3  # bad steps hold
+        assert [list(out[k].data) for k in bad] == [[0.0, 0.0]] * len(bad)  # bad steps hold
         assert all(out[k].data[0] < 0.0 for k in range(8) if k not in bad)  # good steps get control
-        assert probe.spin_until(lambda: diag_values(diags, "udv_steering_ctrl").get("rejected.slider") == "1", 5)
+        assert probe.spin_until(lambda: diag_values(diags, "udv_steering_ctrl").get("rejected.slider") == "2", 5)
         vals = diag_values(diags, "udv_steering_ctrl")
         assert vals["rejected.imu"] == "1" and vals["rejected.wheels"] == "1"

@@ -96,3 +96,23 @@ def test_contract_is_complete_and_standard():
     assert BY_NAME["/udv/slider/voltage_cmd"].type_name == "std_msgs/msg/Float64MultiArray"
     assert BY_NAME["/udv/imu"].type_name == "sensor_msgs/msg/Imu"
     assert BY_NAME["/udv/mode"].qos == "latched"
+
+
+@pytest.mark.parametrize("make, what", [
+    (lambda: convert.slider_to_msg(NS, SliderReading(0.0, (0.5, 0.0), (0.0, 0.0))), "outside the sensor range"),
+    (lambda: convert.wheels_to_msg(NS, WheelReading(0.0, (0.0,) * 4, (1e4,) * 4)), "outside the sensor range"),
+    (lambda: convert.steering_to_msg(NS, SteeringReading(0.0, 3.0)), "outside the sensor range"),
+])
+def test_out_of_range_sensor_values_are_rejected(make, what):
+    msg = make()
+    names = list(msg.name)
+    fn = (convert.slider_from_msg if names[0].startswith("slider") else
+          convert.wheels_from_msg if names[0].startswith("wheel") else convert.steering_from_msg)
+    with pytest.raises(BadMessage, match=what):
+        fn(msg)
+
+
+def test_out_of_range_imu_is_rejected():
+    imu = convert.imu_to_msg(NS, ImuReading(0.0, 50.0, 0.0, 0.0))
+    with pytest.raises(BadMessage, match="angular_velocity 50 is outside"):
+        convert.imu_from_msg(imu)

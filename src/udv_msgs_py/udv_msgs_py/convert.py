@@ -26,6 +26,25 @@ class BadMessage(ValueError):
     """A message that must not reach the control law or an actuator."""
 
 
+#: Physical ranges of the lower computer's sensors; a reading outside its
+#: range is a sensor fault, not a state of the vehicle.
+SENSOR_RANGES = {
+    "imu.angular_velocity": 10.0,  # rad/s (a +-573 deg/s gyro)
+    "imu.linear_acceleration": 160.0,  # m/s^2 (+-16 g)
+    "wheels.velocity": 300.0,  # rad/s (75 m/s at r = 0.25 m)
+    "steering.position": 1.2,  # rad, beyond any steering lock
+    "slider.position": 0.36,  # m: the rail's hard stops are +-0.35 m
+    "slider.velocity": 5.0,  # m/s
+}
+
+
+def _in_range(what: str, key: str, values: Sequence[float]) -> None:
+    lim = SENSOR_RANGES[key]
+    for v in values:
+        if abs(v) > lim:
+            raise BadMessage(f"{what}: {key.split('.')[1]} {v:.6g} is outside the sensor range +-{lim:g}")
+
+
 # -- time --------------------------------------------------------------------
 
 def ns_to_time(ns: int) -> Time:
@@ -79,6 +98,7 @@ def wheels_to_msg(ns: int, r: WheelReading) -> JointState:
 
 def wheels_from_msg(msg: JointState) -> WheelReading:
     _check_joint_state("wheels", msg, WHEEL_NAMES, True)
+    _in_range("wheels", "wheels.velocity", msg.velocity)
     return WheelReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
 
 
@@ -88,6 +108,7 @@ def steering_to_msg(ns: int, r: SteeringReading) -> JointState:
 
 def steering_from_msg(msg: JointState) -> SteeringReading:
     _check_joint_state("steering", msg, STEER_NAMES, False)
+    _in_range("steering", "steering.position", msg.position)
     return SteeringReading(ns_to_s(time_to_ns(msg.header.stamp)), float(msg.position[0]))
 
 
@@ -97,6 +118,8 @@ def slider_to_msg(ns: int, r: SliderReading, applied: Sequence[float] = ()) -> J
 
 def slider_from_msg(msg: JointState) -> SliderReading:
     _check_joint_state("slider", msg, SLIDER_NAMES, True)
+    _in_range("slider", "slider.position", msg.position)
+    _in_range("slider", "slider.velocity", msg.velocity)
     return SliderReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
 
 
@@ -119,6 +142,8 @@ def imu_to_msg(ns: int, r: ImuReading, frame: str = "base_link") -> Imu:
 def imu_from_msg(msg: Imu) -> ImuReading:
     w, a = msg.angular_velocity, msg.linear_acceleration
     _finite("imu", (w.x, w.y, w.z, a.x, a.y, a.z))
+    _in_range("imu", "imu.angular_velocity", (w.x, w.y, w.z))
+    _in_range("imu", "imu.linear_acceleration", (a.x, a.y, a.z))
     return ImuReading(ns_to_s(time_to_ns(msg.header.stamp)), w.z, a.x, a.y, w.x, w.y, a.z)
 
 

@@ -41,7 +41,10 @@ class DriverNode(Node):
         self.count = 0
         self.last_clock_ns: int | None = None
         if self.p.realtime:
-            self.t0 = time.monotonic()
+            # The scenario's time starts with the plant: at the first sensor step.
+            self.t0: float | None = None
+            sl = topic("slider")
+            self.create_subscription(sl.msg_class, sl.name, self._on_first_step, sl.qos_profile)
             self.create_timer(1.0 / self.p.rate_hz, self._tick)
         else:
             c = topic("clock")
@@ -58,8 +61,12 @@ class DriverNode(Node):
         self.last_clock_ns = ns
         self._publish(convert.ns_to_s(ns))
 
+    def _on_first_step(self, _msg) -> None:
+        if self.t0 is None:
+            self.t0 = time.monotonic()
+
     def _tick(self) -> None:
-        self._publish(time.monotonic() - self.t0)
+        self._publish(0.0 if self.t0 is None else time.monotonic() - self.t0)
 
 
 def main(args: list[str] | None = None) -> None:
