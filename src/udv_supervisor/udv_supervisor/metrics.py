@@ -3,7 +3,8 @@
 For a response y(t) that starts at y0 when control switches on (t_on) and
 should reach the target r:
 
-* steady-state error [%]: |mean(y over the last ``tail_s``) - r| / |r| * 100;
+* steady-state error [%]: |mean(y over the last ``tail_s``) - r| / |r| * 100
+  (relative to the step when r = 0);
 * overshoot [%]: max excursion beyond r, as a share of the step |r - y0|;
 * rise time [s]: from the first crossing of 10 % of the step to the first
   crossing of 90 %;
@@ -49,7 +50,7 @@ def step_metrics(t: np.ndarray, y: np.ndarray, target: float, t_on: float,
     ts, ys = t[i0:], y[i0:]
     tail = ys[ts >= ts[-1] - tail_s]
     final = float(np.mean(tail))
-    sse = abs(final - target) / abs(target) * 100.0
+    sse = abs(final - target) / abs(target if target != 0 else step) * 100.0
     progress = (ys - y0) / step  # 0 at start, 1 at target
     over = max(0.0, float(np.max(progress)) - 1.0) * 100.0
 
