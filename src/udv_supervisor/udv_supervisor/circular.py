@@ -81,7 +81,7 @@ class CircularResult:
 
 def run_circular_test(seed: int = 0, params_file: str | None = None, progress: bool = False,
                       control_rate_hz: float = 200.0, t_step: float = 3.0,
-                      runs_per_direction: int | None = None) -> CircularResult:
+                      runs_per_direction: int | None = None, substeps: int = 4) -> CircularResult:
     """Run and evaluate the section 6.2 test (library loop).
 
     200 Hz is plenty for steady states (each point is a 1 s mean after the
@@ -100,7 +100,7 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
         runs = keep
         sc = _subset(sc, runs)
     steering = SteeringParams(control_rate_hz=control_rate_hz)
-    plant = PlantParams(control_rate_hz=control_rate_hz, substeps=4, seed=seed)
+    plant = PlantParams(control_rate_hz=control_rate_hz, substeps=substeps, seed=seed)
     if progress:
         print(f"circular test: {len(runs)} runs, {sc.duration:.0f} s simulated ...", file=sys.stderr, flush=True)
     tr = run(sc, seed=seed, steering=steering, plant=plant)
