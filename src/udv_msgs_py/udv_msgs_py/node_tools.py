@@ -131,7 +131,7 @@ class Diagnostics:
         self.name = name
         self.hardware_id = hardware_id
         # Node.create_publisher: never lifecycle-managed, health is always reported.
-        self.pub = Node.create_publisher(node, t.msg_class, t.name, t.qos_profile)
+        self.pub = Node.create_publisher(node, t.msg_class, t.name, t.pub_qos)
         self.rejected: dict[str, int] = {}
         self.last_reject = ""
         self.values: dict[str, str] = {}

@@ -35,6 +35,9 @@ QOS_DIAG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
+#: History of every volatile topic's publisher (see Topic.pub_qos).
+PUBLISHER_DEPTH = 2000
+
 QOS_NAMES = {"control": QOS_CONTROL, "latched": QOS_LATCHED,
              "latched-log": QOS_LATCHED_LOG, "clock": QOS_CLOCK, "diagnostics": QOS_DIAG}
 
@@ -57,6 +60,22 @@ class Topic:
     @property
     def qos_profile(self) -> QoSProfile:
         return QOS_NAMES[self.qos]
+
+    @property
+    def pub_qos(self) -> QoSProfile:
+        """The publishers' QoS: the topic's, with a history of PUBLISHER_DEPTH.
+
+        A reliable writer can only resend what its history still holds. A
+        reader stalled for a moment (the recorder flushing a chunk) gets the
+        gap resent from this history, so a deep writer history loses nothing,
+        while the controllers' readers stay shallow (they want the latest).
+        """
+        from copy import copy
+
+        q = copy(self.qos_profile)
+        if q.durability == DurabilityPolicy.VOLATILE:
+            q.depth = max(q.depth, PUBLISHER_DEPTH)
+        return q
 
     @property
     def msg_class(self) -> type:

@@ -37,7 +37,7 @@ class DriverNode(Node):
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.diag = Diagnostics(self, "udv_driver")
         t = topic("cmd_drive")
-        self.pub = self.create_publisher(t.msg_class, t.name, t.qos_profile)
+        self.pub = self.create_publisher(t.msg_class, t.name, t.pub_qos)
         self.count = 0
         self.last_clock_ns: int | None = None
         if self.p.realtime:

@@ -73,10 +73,10 @@ class SimBridgeNode(Node):
         # carry the simulation time like every other message of the run.
         self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim",
                                 None if self.p.realtime else (lambda: self.plant.time_ns))
-        self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).qos_profile)
+        self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in SENSOR_KEYS + ("ground_truth",)}
         self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
-                                               topic("clock").qos_profile)
+                                               topic("clock").pub_qos)
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile)
         self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile)

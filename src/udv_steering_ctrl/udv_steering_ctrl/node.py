@@ -38,8 +38,8 @@ class SteeringCtrlNode(LifecycleNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         tc, ts = topic("steering_cmd"), topic("steering_state")
         # Plain publishers (not lifecycle-managed): the node gates them itself.
-        self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.qos_profile)
-        self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.qos_profile)
+        self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
+        self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
         self.frames = FrameAssembler(self, self.diag, self._on_frame)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS

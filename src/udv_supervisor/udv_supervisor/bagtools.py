@@ -53,6 +53,34 @@ def topic_counts(path: Path) -> dict[str, int]:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
+def info(path: Path) -> dict:
+    """What ``udv bag info`` prints: topics, types, counts, rates, duration, modes."""
+    path = Path(path)
+    with _reader(path) as reader:
+        start, end = reader.start_time, reader.end_time
+        dur = max(end - start, 0) * 1e-9
+        topics = [{"topic": c.topic, "type": c.msgtype, "count": c.msgcount,
+                   "rate_hz": (c.msgcount / dur) if dur > 0 else 0.0} for c in reader.connections]
+        storage = reader.metadata.get("storage_identifier", "") if hasattr(reader, "metadata") else ""
+    timeline = []
+    data = read_topics(path, ["/udv/mode_transitions"])
+    for ns, m in data["/udv/mode_transitions"]:
+        timeline.append({"t_s": (ns - start) * 1e-9, "transition": m.data})
+    return {"path": str(path), "storage": storage or "mcap", "start_ns": start, "duration_s": dur,
+            "messages": sum(t["count"] for t in topics), "topics": sorted(topics, key=lambda t: t["topic"]),
+            "mode_timeline": timeline}
+
+
+def info_text(d: dict) -> str:
+    lines = [f"bag:       {d['path']}", f"duration:  {d['duration_s']:.3f} s", f"messages:  {d['messages']}",
+             "", f"{'topic':34s} {'type':38s} {'count':>8s} {'rate Hz':>9s}"]
+    for t in d["topics"]:
+        lines.append(f"{t['topic']:34s} {t['type']:38s} {t['count']:8d} {t['rate_hz']:9.1f}")
+    lines += ["", "mode timeline:"]
+    lines += [f"  {e['t_s']:9.3f} s  {e['transition']}" for e in d["mode_timeline"]] or ["  (no transitions)"]
+    return "\n".join(lines)
+
+
 @dataclass
 class RunSummary:
     transitions: list[str]

@@ -3,6 +3,7 @@
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
+  udv bag info DIR [--json]
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
 """
@@ -160,6 +161,18 @@ def cmd_circular(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bag(a: argparse.Namespace) -> int:
+    from udv_supervisor import bagtools
+
+    try:
+        d = bagtools.info(Path(a.dir))
+    except bagtools.BagError as exc:
+        print(f"udv bag info: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(d) if a.json else bagtools.info_text(d))
+    return 0
+
+
 def cmd_topics(_a: argparse.Namespace) -> int:
     from udv_msgs_py.topics import markdown_table
 
@@ -211,6 +224,11 @@ def build_parser() -> argparse.ArgumentParser:
     ci.add_argument("--seed", type=int, default=0)
     ci.add_argument("--params")
     ci.set_defaults(func=cmd_circular)
+    bg = sub.add_parser("bag", help="inspect a recorded run")
+    bg.add_argument("what", choices=["info"])
+    bg.add_argument("dir")
+    bg.add_argument("--json", action="store_true")
+    bg.set_defaults(func=cmd_bag)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
     return p

@@ -8,8 +8,8 @@ parameters; ``--params FILE`` passes a ROS 2 parameter YAML to every node.
 Lockstep (default): the sim bridge owns ``/clock``, the other nodes run on
 sim time, and the run ends when the sim bridge has stepped through the
 scenario. The launcher then stops the nodes with SIGINT (SIGKILL after a
-grace period) and the recorder last, so the bag is closed with every
-message. Whatever happens (a node dying, Ctrl-C, an exception), every
+grace period), so the bag is closed with every message (the recorder stops first and drains what is still queued).
+Whatever happens (a node dying, Ctrl-C, an exception), every
 child process is stopped before ``launch`` returns.
 """
 
@@ -108,7 +108,7 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     return args
 
 
-def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 5.0) -> None:
+def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 35.0) -> None:
     for name in order:
         proc = procs.get(name)
         if proc is None or proc.poll() is not None:
@@ -173,8 +173,11 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     except KeyboardInterrupt:
         print("udv launch: interrupted; stopping the nodes", file=sys.stderr)
     finally:
-        order = [n for n in ("udv_sim_bridge", "udv_driver", "udv_steering_ctrl", "udv_supervisor",
-                             "udv_recorder") if n in procs]
+        # The recorder first: once the sim bridge has stopped nothing new is
+        # published, and the recorder drains its queues while every publisher
+        # is still alive (a publisher that exits takes its unsent samples along).
+        order = [n for n in ("udv_sim_bridge", "udv_recorder", "udv_driver", "udv_steering_ctrl",
+                             "udv_supervisor") if n in procs]
         _stop(procs, order)
         for log in logs:
             log.close()

@@ -74,7 +74,7 @@ class SupervisorNode(Node):
 
     def _pub(self, key: str):
         t = topic(key)
-        return self.create_publisher(t.msg_class, t.name, t.qos_profile)
+        return self.create_publisher(t.msg_class, t.name, t.pub_qos)
 
     # -- inputs ------------------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
