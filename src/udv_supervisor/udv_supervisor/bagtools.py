@@ -7,6 +7,7 @@ bag, so a bag from another machine or version reads the same.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -20,18 +21,24 @@ class BagError(ValueError):
     """A directory that is not a readable rosbag2 bag."""
 
 
+@contextlib.contextmanager
 def _reader(path: Path):
+    """An open rosbags Reader; any failure, opening or reading, is a BagError."""
     from rosbags.rosbag2 import Reader
 
     path = Path(path)
     if not path.is_dir():
         raise BagError(f"{path}: not a directory")
     if not (path / "metadata.yaml").exists():
-        raise BagError(f"{path}: no metadata.yaml (not a rosbag2 bag, or not closed)")
+        raise BagError(f"{path}: no metadata.yaml (not a rosbag2 bag, or not closed; "
+                       "a bag cut short by a crash needs repair)")
     try:
-        return Reader(path)
-    except Exception as exc:  # rosbags raises several kinds
-        raise BagError(f"{path}: {exc}") from exc
+        with Reader(path) as reader:
+            yield reader
+    except BagError:
+        raise
+    except Exception as exc:  # rosbags raises several kinds; all mean "unreadable"
+        raise BagError(f"{path}: unreadable bag: {exc}") from exc
 
 
 def read_topics(path: Path, topics: Iterable[str]) -> dict[str, list[tuple[int, object]]]:
