@@ -3,7 +3,7 @@
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 PY := $(VENV)/bin/python
-PKGS := udv_model udv_msgs_py udv_steering_ctrl udv_sim_bridge udv_supervisor
+PKGS := udv_model udv_msgs_py udv_steering_ctrl udv_walking_ctrl udv_sim_bridge udv_supervisor
 STAMP := $(VENV)/.installed
 
 .PHONY: venv demo test bench lint clean

@@ -1,0 +1,210 @@
+"""ADRC of section 4.2-3: discrete ESO stability, observer convergence, TD, SEF, anti-windup."""
+
+import math
+
+import numpy as np
+import pytest
+
+from udv_model import paper, slider
+from udv_model.params import DEFAULT_SLIDER
+from udv_walking_ctrl.adrc import (
+    Adrc,
+    AdrcParams,
+    AdrcParamsY,
+    TrackingDifferentiator,
+    eso_error_matrix,
+    eso_gains,
+    euler_eso_error_matrix,
+    fhan,
+)
+
+DT = 1e-3  # the 1 kHz control rate
+AXIS = DEFAULT_SLIDER.x
+AXES = [pytest.param(AdrcParams(), id="X"), pytest.param(AdrcParamsY(), id="Y")]
+
+
+def _char_poly(M):
+    """Characteristic polynomial coefficients from trace, principal minors and
+    determinant (no eigenvalue solver: the triple root is ill-conditioned)."""
+    c2 = sum(M[i, i] * M[j, j] - M[i, j] * M[j, i] for i in range(3) for j in range(i + 1, 3))
+    return np.array([1.0, -np.trace(M), c2, -np.linalg.det(M)])
+
+
+def test_parameters_are_the_papers():
+    assert (AdrcParams().omega_o, AdrcParams().omega_c, AdrcParams().b0) == (
+        paper.ADRC_X_OMEGA_O, paper.ADRC_X_OMEGA_C, paper.SLIDER_B0)
+    assert (AdrcParamsY().omega_o, AdrcParamsY().omega_c, AdrcParamsY().b0) == (
+        paper.ADRC_Y_OMEGA_O, paper.ADRC_Y_OMEGA_C, paper.SLIDER_B0)
+    c = Adrc(AdrcParamsY(), DT)
+    assert (c.kp, c.kd) == (paper.ADRC_Y_OMEGA_C ** 2, 2 * paper.ADRC_Y_OMEGA_C)  # Eq. 37
+
+
+@pytest.mark.parametrize("p", AXES)
+def test_discrete_eso_poles_are_exp_minus_w0_dt_inside_the_unit_circle(p):
+    M = eso_error_matrix(p.omega_o, DT)
+    beta = math.exp(-p.omega_o * DT)
+    # Characteristic polynomial is exactly (z - beta)^3 ...
+    np.testing.assert_allclose(_char_poly(M), np.poly([beta] * 3), rtol=0, atol=1e-12)
+    # ... and the eigenvalues lie inside the unit circle.
+    eig = np.linalg.eigvals(M)
+    assert np.all(np.abs(eig) < 1.0)
+    np.testing.assert_allclose(np.abs(eig), beta, atol=1e-4)
+    # The error decays: M^k -> 0.
+    assert np.abs(np.linalg.matrix_power(M, 60)).max() < 1e-12
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 250.0, 500.0, 1000.0, 10000.0])
+def test_discrete_eso_is_stable_at_any_rate_while_forward_euler_is_not(rate_hz):
+    """Documented contrast: forward Euler's poles are 1 - w0 dt. At 1 kHz they
+    are 0 (X) and -0.2 (Y), inside the circle but not exp(-w0 dt); at 500 Hz
+    the Y observer (w0 dt = 2.4) is unstable. The current observer is not."""
+    dt = 1.0 / rate_hz
+    for w0 in (paper.ADRC_X_OMEGA_O, paper.ADRC_Y_OMEGA_O):
+        rho = max(abs(np.linalg.eigvals(eso_error_matrix(w0, dt))))
+        assert rho < 1.0
+        np.testing.assert_allclose(_char_poly(euler_eso_error_matrix(w0, dt)),
+                                   np.poly([1.0 - w0 * dt] * 3), rtol=1e-9, atol=1e-9)
+        euler_stable = abs(1.0 - w0 * dt) < 1.0
+        assert euler_stable == (w0 * dt < 2.0)
+    if rate_hz == 1000.0:
+        assert 1.0 - paper.ADRC_X_OMEGA_O * dt == pytest.approx(0.0)
+        assert 1.0 - paper.ADRC_Y_OMEGA_O * dt == pytest.approx(-0.2)
+    if rate_hz == 500.0:
+        M = euler_eso_error_matrix(paper.ADRC_Y_OMEGA_O, dt)
+        assert np.abs(np.linalg.matrix_power(M, 60)).max() > 1e6  # diverges
+
+
+def test_current_observer_gains_tend_to_the_continuous_ones():
+    w0 = paper.ADRC_X_OMEGA_O
+    dt = 1e-7
+    l1, l2, l3 = eso_gains(w0, dt)
+    np.testing.assert_allclose([l1 / dt, l2 / dt, l3 / dt], [3 * w0, 3 * w0 ** 2, w0 ** 3], rtol=1e-3)
+
+
+@pytest.mark.parametrize("p", AXES)
+def test_eso_converges_to_state_and_constant_total_disturbance(p):
+    """Open loop on the slider plant with a constant unknown voltage offset d:
+    y'' = -a y' + b0 (u + d) = f + b0 u with f = -a y' + b0 d."""
+    c = Adrc(p, DT)
+    d = -3.0  # V, unknown to the controller
+    u = 6.0
+    s = np.array([0.0, 0.0])
+    c.reset(0.0)
+    for _ in range(1500):
+        c.step(0.0, s[0])           # ESO update with y(k) and last period's voltage
+        c.notify_applied(u)         # open loop: the plant gets u, not the SEF's output
+        s = slider.step(s, u + d, DT, AXIS)
+    c.step(0.0, s[0])
+    z1, z2, z3 = c.z
+    f_true = -AXIS.a * s[1] + AXIS.b0 * d
+    assert abs(s[1]) > 0.1  # the slider is moving: a real test of z2 and z3
+    assert z1 == pytest.approx(s[0], abs=1e-9)
+    assert z2 == pytest.approx(s[1], abs=1e-5)
+    assert z3 == pytest.approx(f_true, abs=1e-3)
+    assert abs(f_true) > 0.3
+
+
+@pytest.mark.parametrize("p", AXES)
+def test_closed_loop_step_reaches_target_without_hitting_the_rail(p):
+    c = Adrc(p, DT, u_max=AXIS.u_max)
+    s = np.array([0.0, 0.0])
+    target = 0.2
+    ys = []
+    for _ in range(2500):
+        out = c.step(target, s[0])
+        assert abs(out.u) <= AXIS.u_max
+        s = slider.step(s, out.u, DT, AXIS)
+        ys.append(s[0])
+    ys = np.array(ys)
+    assert ys[-1] == pytest.approx(target, abs=1e-6)
+    assert ys.max() < target + 1e-3                 # < 0.5 % overshoot
+    assert np.abs(ys).max() < AXIS.soft_limit       # never near the rail
+    t_settle = np.argmax(np.abs(ys - target) < 2e-3) * DT
+    assert t_settle < 1.2  # a TD profile at r = 1 m/s^2 needs 2 sqrt(0.2/1) = 0.89 s
+    assert np.abs(np.diff(ys[-200:])).max() < 1e-7  # at rest
+
+
+def test_closed_loop_rejects_a_constant_disturbance():
+    c = Adrc(AdrcParams(), DT)
+    s = np.array([0.0, 0.0])
+    for _ in range(3000):
+        out = c.step(0.1, s[0])
+        s = slider.step(s, out.u + 4.0, DT, AXIS)  # +4 V unknown offset
+    assert s[0] == pytest.approx(0.1, abs=1e-6)
+    assert out.u == pytest.approx(-4.0, abs=1e-3)
+
+
+def test_td_tracks_a_step_with_bounded_acceleration():
+    r, h0 = 1.0, 0.005
+    td = TrackingDifferentiator(r, h0, DT)
+    target = 0.1
+    rd1, rd2 = [], []
+    for _ in range(2000):
+        a, b = td.step(target)
+        rd1.append(a)
+        rd2.append(b)
+    rd1, rd2 = np.array(rd1), np.array(rd2)
+    acc = np.diff(np.concatenate([[0.0], rd2])) / DT
+    assert np.abs(acc).max() <= r * (1 + 1e-9)
+    assert rd1[-1] == pytest.approx(target, abs=1e-9) and abs(rd2[-1]) < 1e-9
+    assert rd1.max() < target * (1 + 1e-3)
+    # With |y''| <= r from rest, reaching 90 % takes at least sqrt(2 * 0.09 / r).
+    t90 = np.argmax(rd1 >= 0.9 * target) * DT
+    assert math.sqrt(2 * 0.9 * target / r) <= t90 < 2 * math.sqrt(target / r) + 0.05
+
+
+def test_fhan_drives_toward_the_target_from_both_sides():
+    # Eq. 28 as printed lacks sgn(v); without it one side would be pushed away.
+    assert fhan(-0.1, 0.0, 1.0, 0.005) == 1.0   # below the target: accelerate up
+    assert fhan(0.1, 0.0, 1.0, 0.005) == -1.0
+    assert fhan(0.0, 0.0, 1.0, 0.005) == 0.0
+
+
+@pytest.mark.parametrize("p", AXES)
+def test_saturated_voltage_feeds_the_observer(p):
+    """A huge reference step (TD made almost transparent) saturates the SEF;
+    the observer, fed the saturated voltage, keeps estimating the real plant.
+    Fed the unsaturated u0 (~1e3 V), z3 would have to explain the missing
+    b0 * (u0 - u_max) ~ 80 m/s^2 as disturbance."""
+    p = type(p)(td_r=1e4, td_h0=DT)
+    c = Adrc(p, DT)
+    s = np.array([0.0, 0.0])
+    n_sat = 0
+    worst = np.zeros(3)
+    for _ in range(600):
+        out = c.step(0.15, s[0])
+        n_sat += out.saturated
+        assert abs(out.u) == pytest.approx(min(abs(out.u), AXIS.u_max))
+        u_applied = c.u_applied
+        assert u_applied == out.u
+        s_new = slider.step(s, out.u, DT, AXIS)
+        f_true = -AXIS.a * s[1]
+        worst = np.maximum(worst, np.abs([out.z1 - s[0], out.z2 - s[1], out.z3 - f_true]))
+        s = s_new
+    assert n_sat > 100
+    assert np.abs(s[0]) < AXIS.hard_stop  # no end-stop impact in this window
+    assert worst[0] < 1e-4 and worst[1] < 5e-3 and worst[2] < 0.2
+
+
+def test_notify_applied_is_what_the_observer_predicts_with():
+    c = Adrc(AdrcParams(), DT)
+    c.step(0.0, 0.0)
+    c.notify_applied(0.0)
+    c.step(0.0, 0.0)
+    assert c.z == (0.0, 0.0, 0.0)  # zero applied, no motion: nothing to explain
+    c.notify_applied(10.0)
+    c.step(0.0, 0.0)
+    assert c.z[2] < -0.1  # 10 V applied but no motion: a disturbance opposes it
+
+
+def test_bad_inputs_raise():
+    c = Adrc(AdrcParams(), DT)
+    for bad in (math.nan, math.inf):
+        with pytest.raises(ValueError):
+            c.step(bad, 0.0)
+        with pytest.raises(ValueError):
+            c.step(0.0, bad)
+    with pytest.raises(ValueError):
+        Adrc(AdrcParams(), 0.0)
+    with pytest.raises(ValueError):
+        Adrc(AdrcParams(omega_o=-1.0), DT)
