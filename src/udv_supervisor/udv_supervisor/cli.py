@@ -2,6 +2,7 @@
 
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
+  udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv bag info DIR [--json]
   udv topics        the topic contract as a markdown table
@@ -14,6 +15,8 @@ import argparse
 import json
 import math
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from udv_model import config, paper
@@ -103,6 +106,11 @@ def run_steering(controller: str, seed: int = 0, params_file: str | None = None,
 
 
 def cmd_sim(a: argparse.Namespace) -> int:
+    if a.what == "walking":
+        return cmd_sim_walking(a)
+    if a.controller not in ("pid", "fuzzy-pid"):
+        print(f"udv sim steering: --controller must be pid or fuzzy-pid, not {a.controller!r}", file=sys.stderr)
+        return 2
     tr, m, t_on = run_steering(a.controller, a.seed, a.params, a.duration)
     out = {"controller": a.controller, "K_initial": float(tr.K[0]), "K_final": m.final,
            "slider_x_final_m": float(tr.slider_x[-1]), "steady_state_error_pct": m.steady_state_error_pct,
@@ -121,6 +129,64 @@ def cmd_sim(a: argparse.Namespace) -> int:
                        ("rise_time_s", "rise time 10-90 % [s]"), ("settling_time_s", "settling time 2 % [s]")):
         print(f"  {label:26s}{out[key]:10.3f}{ref[key]:18.2f}")
     return 0
+
+
+WALK_KEYS = ("controller", "zmp_x_max_error_m", "zmp_y_max_error_m", "zmp_x_overshoot_pct", "zmp_y_overshoot_pct",
+             "zmp_x_steady_state_error_m", "zmp_y_steady_state_error_m", "level_max_x", "level_max_y",
+             "level_share_1_2_x", "level_share_1_2_y", "slider_x_overshoot_pct", "slider_y_overshoot_pct")
+
+
+def cmd_sim_walking(a: argparse.Namespace) -> int:
+    from udv_supervisor.walk_loop import run_walking
+    from udv_walking_ctrl.controller import CONTROLLERS
+
+    if a.controller not in CONTROLLERS:
+        print(f"udv sim walking: --controller must be one of {', '.join(CONTROLLERS)}", file=sys.stderr)
+        return 2
+    tr = run_walking(a.controller, duration=a.duration if a.duration != 10.0 else 6.0, seed=a.seed)
+    # NaN (e.g. the slider overshoot of the PID, which has no slider target) is null in JSON.
+    out = {k: (None if isinstance(tr.metrics[k], float) and math.isnan(tr.metrics[k]) else tr.metrics[k])
+           for k in WALK_KEYS}
+    if a.plot:
+        plot_walking(tr, a.plot)
+    if a.json:
+        print(json.dumps(out))
+        return 0
+    print(f"udv sim walking --controller {a.controller} (seed {a.seed}): section 5.2, first {tr.t[-1]:.1f} s")
+    for k in WALK_KEYS[1:]:
+        v = out[k]
+        text = "-" if v is None else f"{v:.4f}" if isinstance(v, float) else str(v)
+        print(f"  {k:28s} {text:>10s}")
+    return 0
+
+
+def plot_walking(tr, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i, name in enumerate("XY"):
+        ax[0, i].plot(tr.t, tr.zmp_d[:, i], "k--", lw=1, label="desired ZMP (gait plan)")
+        ax[0, i].plot(tr.t, tr.zmp[:, i], lw=1, label="ZMP from the load cells")
+        ax[0, i].set_ylabel(f"{name} ZMP [m]")
+        ax[0, i].legend(fontsize=8)
+        ax[1, i].step(tr.t, tr.level[:, i], where="post")
+        ax[1, i].set_ylabel(f"{name} stability level")
+        ax[1, i].set_yticks([1, 2, 3, 4, 5])
+        ax[2, i].plot(tr.t, tr.slider[:, i], lw=1, label="slider")
+        if not np.all(np.isnan(tr.target[:, i])):
+            ax[2, i].plot(tr.t, tr.target[:, i], "k--", lw=0.8, label="target (TD output)")
+        ax[2, i].set_ylabel(f"{name} slider [m]")
+        ax[2, i].set_xlabel("time [s]")
+        ax[2, i].legend(fontsize=8)
+        for r in range(3):
+            ax[r, i].grid(alpha=0.3)
+    fig.suptitle(f"Walking stability, {tr.metrics['controller']} (paper Fig. 10)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def plot_steering(runs: dict, path: str) -> None:
@@ -210,13 +276,14 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
     la.set_defaults(func=cmd_launch)
     si = sub.add_parser("sim", help="the library loop, without ROS")
-    si.add_argument("what", choices=["steering"])
-    si.add_argument("--controller", choices=["pid", "fuzzy-pid"], default="fuzzy-pid")
+    si.add_argument("what", choices=["steering", "walking"])
+    si.add_argument("--controller", default=None,
+                    help="steering: pid | fuzzy-pid (default); walking: pid | vufc-adrc | vufc-adrc-kmeans (default)")
     si.add_argument("--json", action="store_true")
     si.add_argument("--plot")
     si.add_argument("--seed", type=int, default=0)
     si.add_argument("--params")
-    si.add_argument("--duration", type=float, default=10.0)
+    si.add_argument("--duration", type=float, default=10.0, help="steering 10 s, walking 6 s by default")
     si.set_defaults(func=cmd_sim)
     ci = sub.add_parser("circular-test", help="section 6.2 fixed-steering-angle test, library loop")
     ci.add_argument("--json", action="store_true")
@@ -236,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "what", None) in ("steering", "walking") and args.controller is None:
+        args.controller = "fuzzy-pid" if args.what == "steering" else "vufc-adrc-kmeans"
     try:
         return args.func(args)
     except (ParameterError, FileNotFoundError, FileExistsError) as exc:

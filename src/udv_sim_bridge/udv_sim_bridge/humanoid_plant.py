@@ -1,0 +1,206 @@
+"""The humanoid-state plant: legs on the planned gait, sliders, disturbances.
+
+What the sim bridge plays in walking mode (section 3.2, 5.2, 6.1):
+
+* the legs follow the gait plan (``udv_model.gait``) through a joint servo
+  model: a first-order lag of ``servo_tau`` plus a seeded, slowly varying
+  tracking error (``joint_error``);
+* the X and Y sliders follow Eq. 4 (``udv_model.slider``) with the rail
+  guard and voltage limit of the lower computer;
+* the true ZMP is Eq. 15 over the multi-body model (``udv_model.humanoid``,
+  sliders included), from the links' positions and their finite-difference
+  accelerations, plus the moment of external pushes on the torso;
+* disturbances, all seeded: pushes (a Poisson train of horizontal force
+  pulses at torso height), ground unevenness (each touch-down lands on a
+  ground patch a few mm high or low: a short vertical acceleration pulse of
+  the body at the impact, which moves the ZMP through Eq. 15), and the joint
+  tracking error above;
+* the sensors of the prototype (section 6.1): four load cells at the corners
+  of each sole (``udv_model.load_cells``) with noise, and the slider encoders.
+
+The walking controller sees only the load cells (their centre of pressure is
+the measured ZMP, as in the paper's test) and the slider encoders.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from udv_model import gait, humanoid, load_cells, slider
+from udv_model.config import param
+from udv_model.params import DEFAULT_SLIDER, SliderParams
+
+
+@dataclass(frozen=True)
+class WalkDisturbances:
+    push_rate_hz: float = param(0.6, "mean rate of pushes on the torso (Poisson)", lo=0.0, hi=20.0, unit="1/s")
+    push_force_n: float = param(40.0, "largest push force (uniform in [0.3, 1] of it)", lo=0.0, hi=2000.0, unit="N")
+    push_duration_s: float = param(0.15, "duration of a push pulse", lo=0.001, hi=2.0, unit="s")
+    push_height_m: float = param(1.1, "height at which pushes act", lo=0.0, hi=3.0, unit="m")
+    ground_step_m: float = param(0.002, "touch-down height error (uniform +-)", lo=0.0, hi=0.1, unit="m")
+    impact_duration_s: float = param(0.04, "duration of a touch-down impact", lo=0.001, hi=0.5, unit="s")
+    joint_error_rad: float = param(0.002, "joint tracking error amplitude (per joint, smooth)", lo=0.0, hi=0.2, unit="rad")
+    joint_error_max_hz: float = param(2.0, "highest frequency in the joint tracking error", lo=0.01, hi=50.0, unit="Hz")
+    servo_delay_s: float = param(0.01, "joint servo latency: the joints follow the plan this much late",
+                                 lo=0.0, hi=0.5, unit="s")
+    load_cell_noise_n: float = param(3.0, "load-cell noise (1 sigma)", lo=0.0, hi=500.0, unit="N")
+
+    def scaled(self, k: float) -> "WalkDisturbances":
+        """All disturbance amplitudes times ``k`` (used to randomise training data)."""
+        from dataclasses import replace
+
+        return replace(self, push_force_n=self.push_force_n * k, ground_step_m=self.ground_step_m * k,
+                       joint_error_rad=self.joint_error_rad * k)
+
+
+@dataclass(frozen=True)
+class WalkFrame:
+    t: float
+    load_cells: np.ndarray  # (8,) N, load_cells.CELL_NAMES order
+    cell_positions: np.ndarray  # (8, 2) m, where the plan puts the cells
+    slider_position: tuple[float, float]
+    slider_velocity: tuple[float, float]
+    joints: np.ndarray  # (12,) measured joint angles, right then left [rad]
+    zmp_true: tuple[float, float]
+    zmp_desired: tuple[float, float]
+    support: str
+
+
+class HumanoidPlant:
+    """Walking plant stepped at ``dt`` with slider voltages (X, Y)."""
+
+    def __init__(self, duration: float, dt: float, seed: int = 0,
+                 disturbances: WalkDisturbances = WalkDisturbances(),
+                 sliders: SliderParams = DEFAULT_SLIDER, plan: gait.GaitPlan | None = None) -> None:
+        self.dt = dt
+        self.d = disturbances
+        self.sliders = sliders
+        self.delay = int(round(disturbances.servo_delay_s / dt))
+        self.k0 = self.delay + 2  # first sample run: its two predecessors prime Eq. 15's differences
+        self.plan = plan if plan is not None else gait.plan(duration + (self.k0 + 2) * dt, dt)
+        self.hp = self.plan.params
+        self.masses = humanoid.link_masses(self.hp)
+        self.m_total = float(self.masses.sum())
+        self.rng = np.random.default_rng(seed)
+        self.n = len(self.plan.t)
+        self._make_disturbances(duration)
+        self.s = np.zeros((2, 2))
+        # Start at plan sample k0 with the two samples before it in the
+        # finite-difference history, so the first ZMP has its accelerations.
+        self._hist: list[np.ndarray] = []
+        for k in (self.k0 - 2, self.k0 - 1):
+            self.q = self._joint_targets(k)
+            self._hist.append(self._positions(k))
+        self.k = self.k0
+        self.q = self._joint_targets(self.k0)
+        self.applied = (0.0, 0.0)
+        self.interventions: dict[str, int] = {}
+        # The cells sit at the sole's corners, load_cell_inset from its edges.
+        inset = 2 * self.hp.load_cell_inset
+        self.sole = load_cells.Sole(self.hp.foot_length - inset, self.hp.foot_width - inset)
+
+    # -- disturbances ------------------------------------------------------
+    def _make_disturbances(self, duration: float) -> None:
+        d, rng, t = self.d, self.rng, self.plan.t
+        self.push = np.zeros((self.n, 2))
+        n_push = rng.poisson(d.push_rate_hz * duration) if d.push_rate_hz > 0 else 0
+        for _ in range(n_push):
+            t0 = rng.uniform(0.0, duration)
+            ang = rng.uniform(0, 2 * math.pi)
+            f = d.push_force_n * rng.uniform(0.3, 1.0)
+            sel = (t >= t0) & (t < t0 + d.push_duration_s)
+            shape = np.sin(math.pi * (t[sel] - t0) / d.push_duration_s)
+            self.push[sel] += np.outer(shape, [f * math.cos(ang), f * math.sin(ang)])
+        # Smooth joint tracking error: three random sinusoids per joint.
+        f = rng.uniform(0.2, d.joint_error_max_hz, (12, 3))
+        ph = rng.uniform(0, 2 * math.pi, (12, 3))
+        amp = d.joint_error_rad / math.sqrt(1.5)  # RMS of the sum = joint_error_rad
+        self.joint_err = amp * np.sin(2 * math.pi * f[None] * t[:, None, None] + ph[None]).sum(-1)
+        # Touch-downs: the first sample of each double-support phase.
+        sup = self.plan.support
+        td = np.nonzero((sup[1:] == "double") & (sup[:-1] != "double"))[0] + 1
+        self.impact = np.zeros(self.n)  # vertical body acceleration [m/s^2]
+        for i in td:
+            h = rng.uniform(-d.ground_step_m, d.ground_step_m)
+            T = d.impact_duration_s
+            sel = (t >= t[i]) & (t < t[i] + T)
+            # a raised cosine of displacement h over T: peak acceleration 2 pi^2 h / T^2
+            self.impact[sel] += 2 * math.pi**2 * h / T**2 * np.cos(2 * math.pi * (t[sel] - t[i]) / T)
+
+    def _joint_targets(self, k: int) -> np.ndarray:
+        """Where the servos put the joints at plan sample k: the plan, late, plus the error."""
+        j = max(k - self.delay, 0)
+        return np.concatenate([self.plan.joints_right[j], self.plan.joints_left[j]]) + self.joint_err[k]
+
+    def _count(self, what: str) -> None:
+        self.interventions[what] = self.interventions.get(what, 0) + 1
+
+    # -- body ----------------------------------------------------------------
+    def _positions(self, k: int) -> np.ndarray:
+        p = self.plan
+        return humanoid.link_com_positions(p.hip[k], self.q[:6], self.q[6:], self.hp,
+                                           (float(self.s[0, 0]), float(self.s[1, 0])))
+
+    def _true_zmp(self, k: int, pos: np.ndarray) -> tuple[np.ndarray, float]:
+        """Eq. 15 with finite-difference accelerations, pushes and impacts."""
+        self._hist.append(pos)
+        if len(self._hist) > 3:
+            self._hist.pop(0)
+        if len(self._hist) == 3:
+            acc = (self._hist[2] - 2 * self._hist[1] + self._hist[0]) / (self.dt * self.dt)
+        else:
+            acc = np.zeros_like(pos)
+        acc = acc.copy()
+        acc[:, 2] += self.impact[k]
+        w = self.masses * (acc[:, 2] + self.hp.g)
+        den = float(w.sum())
+        mz = self.masses * pos[:, 2]
+        F = self.push[k]
+        h = self.d.push_height_m
+        zx = (float(w @ pos[:, 0]) - float(mz @ acc[:, 0]) + F[0] * h) / den
+        zy = (float(w @ pos[:, 1]) - float(mz @ acc[:, 1]) + F[1] * h) / den
+        return np.array([zx, zy]), den
+
+    def _feet(self, k: int):
+        p = self.plan
+        sup = p.support[k]
+        left = tuple(p.sole_left[k]) if sup in ("left", "double") else None
+        right = tuple(p.sole_right[k]) if sup in ("right", "double") else None
+        return left, right
+
+    # -- interface -----------------------------------------------------------
+    def observe(self) -> WalkFrame:
+        k = min(self.k, self.n - 1)
+        pos = self._positions(k)
+        zmp, F = self._true_zmp(k, pos)
+        left, right = self._feet(k)
+        forces = load_cells.cell_forces(F, (float(zmp[0]), float(zmp[1])), left, right, self.sole)
+        forces = forces + self.d.load_cell_noise_n * self.rng.standard_normal(8) * (forces > 0)
+        cells = load_cells.cell_positions(tuple(self.plan.sole_left[k]), tuple(self.plan.sole_right[k]), self.sole)
+        return WalkFrame(float(self.plan.t[k] - self.plan.t[self.k0]), np.maximum(forces, 0.0), cells,
+                         (float(self.s[0, 0]), float(self.s[1, 0])), (float(self.s[0, 1]), float(self.s[1, 1])),
+                         self.q.copy(), (float(zmp[0]), float(zmp[1])),
+                         (float(self.plan.zmp_desired[k, 0]), float(self.plan.zmp_desired[k, 1])), str(self.plan.support[k]))
+
+    def step(self, u: tuple[float, float]) -> None:
+        out = []
+        for i, (v, ax) in enumerate(zip(u, self.sliders.axes)):
+            if not math.isfinite(v):
+                self._count("non_finite_voltage")
+                v = 0.0
+            if abs(v) > ax.u_max:
+                self._count("voltage_clamped")
+                v = math.copysign(ax.u_max, v)
+            v, why = slider.rail_guard(float(self.s[i, 0]), float(self.s[i, 1]), v, ax)
+            if why:
+                self._count(why)
+            out.append(v)
+        self.applied = (out[0], out[1])
+        self.s = slider.step(self.s, np.array(out), self.dt, self.sliders)
+        # Joint servo: lag toward the plan plus a slowly varying tracking error.
+        self.k += 1
+        k = min(self.k, self.n - 1)
+        self.q = self._joint_targets(k)

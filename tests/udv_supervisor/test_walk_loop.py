@@ -1,0 +1,68 @@
+"""The walking library loop: safe commands, determinism, the JSON contract.
+
+Section 5.2's comparisons are not reproduced yet (README, "Walking"); these
+tests hold what already must be true of every run.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from udv_model.params import DEFAULT_SLIDER
+from udv_sim_bridge.humanoid_plant import HumanoidPlant, WalkDisturbances
+from udv_supervisor import cli
+from udv_supervisor.walk_loop import run_walking
+
+
+@pytest.fixture(scope="module")
+def kmeans_run():
+    return run_walking("vufc-adrc-kmeans", duration=1.5, seed=4)
+
+
+def test_commands_are_finite_within_limits_and_sliders_stay_on_the_rail(kmeans_run):
+    tr = kmeans_run
+    assert np.all(np.isfinite(tr.u)) and np.all(np.abs(tr.u) <= DEFAULT_SLIDER.x.u_max)
+    assert np.all(np.abs(tr.slider) < DEFAULT_SLIDER.x.soft_limit)
+    assert set(np.unique(tr.level)) <= {0, 1, 2, 3, 4, 5}
+
+
+def test_same_seed_same_run_other_seed_other_disturbances(kmeans_run):
+    again = run_walking("vufc-adrc-kmeans", duration=1.5, seed=4)
+    assert np.array_equal(again.zmp, kmeans_run.zmp, equal_nan=True)
+    other = run_walking("vufc-adrc-kmeans", duration=1.5, seed=5)
+    assert not np.array_equal(other.zmp, kmeans_run.zmp, equal_nan=True)
+
+
+def test_measured_zmp_is_the_true_zmp_without_sensor_noise():
+    quiet = WalkDisturbances(push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0, load_cell_noise_n=0.0)
+    p = HumanoidPlant(0.3, 1e-3, 0, quiet)
+    from udv_model import load_cells
+
+    for _ in range(200):
+        f = p.observe()
+        p.step((0.0, 0.0))
+        cop = load_cells.centre_of_pressure(f.load_cells, f.cell_positions)
+        assert cop == pytest.approx(f.zmp_true, abs=1e-9)  # true ZMP inside the sole: the COP is it
+
+
+def test_the_slider_moves_the_zmp_by_its_mass_share():
+    quiet = WalkDisturbances(push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0, load_cell_noise_n=0.0)
+    a, b = HumanoidPlant(0.5, 1e-3, 0, quiet), HumanoidPlant(0.5, 1e-3, 0, quiet)
+    for _ in range(400):  # push b's X slider forward, then let it stop
+        fa, fb = a.observe(), b.observe()
+        a.step((0.0, 0.0))
+        b.step((24.0 if fb.t < 0.1 else (-24.0 if fb.t < 0.185 else 0.0), 0.0))
+    fa, fb = a.observe(), b.observe()
+    shift = fb.zmp_true[0] - fa.zmp_true[0]
+    share = DEFAULT_SLIDER.x.payload_mass / 200.0
+    assert fb.slider_position[0] > 0.01
+    assert shift == pytest.approx(share * fb.slider_position[0], rel=0.05)
+
+
+def test_cli_walking_json_keys(capsys):
+    assert cli.main(["sim", "walking", "--controller", "pid", "--duration", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert tuple(out) == cli.WALK_KEYS and out["controller"] == "pid"
+    assert out["slider_x_overshoot_pct"] is None  # the PID has no slider target
+    assert cli.main(["sim", "walking", "--controller", "fuzzy-pid"]) == 2
