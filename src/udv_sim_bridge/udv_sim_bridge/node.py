@@ -50,6 +50,7 @@ class SimBridgeParams:
     expect_subscribers: int = param(2, "lockstep starts when every sensor topic has this many readers", lo=0, hi=100)
     expect_clock_subscribers: int = param(0, "... and /clock this many (each use_sim_time node has one, the driver two)",
                                           lo=0, hi=100)
+    wait_for_recorder: bool = param(False, "lockstep: start only after /udv/recorder/ready")
     resend_after_s: float = param(1.0, "lockstep: re-publish a step nobody answered after this long (dedup by stamp)",
                                   lo=0.01, hi=600.0, unit="s")
     start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
@@ -80,6 +81,9 @@ class SimBridgeNode(Node):
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile)
         self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile)
+        self.recorder_ready = False
+        tr = topic("recorder_ready")
+        self.create_subscription(tr.msg_class, tr.name, self._on_recorder_ready, tr.qos_profile)
         self.voltage: SliderCommand | None = None
         self.drive: DriveCommand | None = None
         self.last_drive = DriveCommand()
@@ -120,8 +124,13 @@ class SimBridgeNode(Node):
         self.last_drive = cmd
         self._maybe_advance()
 
+    def _on_recorder_ready(self, msg) -> None:
+        self.recorder_ready = bool(msg.data)
+
     # -- lockstep --------------------------------------------------------
     def _graph_ready(self) -> bool:
+        if self.p.wait_for_recorder and not self.recorder_ready:
+            return False
         if self.clock_pub.get_subscription_count() < self.p.expect_clock_subscribers:
             return False
         for k in SENSOR_KEYS:

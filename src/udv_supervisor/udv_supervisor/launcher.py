@@ -30,6 +30,10 @@ from pathlib import Path
 NODE_ORDER = ("udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_driver", "udv_sim_bridge")
 
 
+RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode", "/udv/mode_transitions",
+                         "/udv/steering_ctrl/slider_cmd", "/udv/steering_ctrl/state")
+
+
 def repo_root() -> Path:
     here = Path(__file__).resolve()
     for p in here.parents:
@@ -86,7 +90,8 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
         # driver's and the recorder's own subscriptions.
         n_clock = 6 if cfg.record is not None else 4
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
-              f"expect_subscribers:={n_sub}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}", f"plant.seed:={cfg.seed}",
+              f"expect_subscribers:={n_sub}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
+              f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
               f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
     else:
         p += [f"use_sim_time:={sim_time}"]
@@ -98,7 +103,8 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if name == "udv_supervisor" and cfg.realtime:
         p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
     if name == "udv_recorder":
-        p += [f"output:={cfg.record}"]
+        # Topics whose publishers the sim bridge cannot see matched to the recorder.
+        p += [f"output:={cfg.record}", f"ready_topics:={','.join(RECORDER_READY_TOPICS)}"]
     p += cfg.extra.get(name, [])
     args = [executable(name), "--ros-args"]
     if cfg.params_file is not None:

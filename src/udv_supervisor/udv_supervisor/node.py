@@ -69,7 +69,11 @@ class SupervisorNode(Node):
         self.steps = 0
         self.held_steps = 0
         self.mode_pub.publish(convert.mode_msg(int(self.core.mode)))
-        self.create_timer(0.001 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog)
+        # Wall clock: in lockstep, sim time stands still while a step waits.
+        from rclpy.clock import Clock, ClockType
+
+        self.create_timer(0.001 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
 
     def _pub(self, key: str):

@@ -75,6 +75,8 @@ def recorder_qos(t: Topic):
 @dataclass(frozen=True)
 class RecorderParams:
     output: str = param("", "bag directory to create (must not exist)")
+    ready_topics: str = param("", "comma-separated topics that must have a matched publisher before "
+                                  "/udv/recorder/ready is published")
 
 
 class RecorderNode(Node):
@@ -99,6 +101,7 @@ class RecorderNode(Node):
         store = get_typestore(Stores.ROS2_JAZZY)
         self.counts: dict[str, int] = {}
         self.conns = {}
+        self.subs = {}
         self.last_ns = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
@@ -107,9 +110,25 @@ class RecorderNode(Node):
             self.conns[t.name] = self.writer.add_connection(t.name, t.type_name, typestore=store,
                                                             offered_qos_profiles=[rosbags_qos(t)])
             self.counts[t.name] = 0
-            self.create_subscription(t.msg_class, t.name, lambda raw, t=t: self._on_raw(t, raw),
-                                     recorder_qos(t), raw=True)
+            self.subs[t.name] = self.create_subscription(
+                t.msg_class, t.name, lambda raw, t=t: self._on_raw(t, raw), recorder_qos(t), raw=True)
         self.create_timer(1.0, self._diag_tick)
+        from udv_msgs_py.topics import topic
+
+        rt = topic("recorder_ready")
+        self.ready_pub = self.create_publisher(rt.msg_class, rt.name, rt.pub_qos)
+        self.ready_wait = [n.strip() for n in self.p.ready_topics.split(",") if n.strip()]
+        unknown = [n for n in self.ready_wait if n not in self.subs]
+        if unknown:
+            from udv_model.config import ParameterError
+
+            raise ParameterError(f"parameter 'ready_topics': not recorded topics: {unknown}")
+        self.ready_checks = 0
+        # Wall clock: with use_sim_time a ROS timer would wait for /clock,
+        # which only starts once this is ready.
+        from rclpy.clock import Clock, ClockType
+
+        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(TOPICS)} topics to {out}")
 
     def _on_raw(self, t: Topic, raw: bytes) -> None:
@@ -122,6 +141,18 @@ class RecorderNode(Node):
         self.last_ns = max(self.last_ns, ns)
         self.writer.write(self.conns[t.name], ns, raw)
         self.counts[t.name] += 1
+
+    def _check_ready(self) -> None:
+        missing = [n for n in self.ready_wait if self.subs[n].get_publisher_count() == 0]
+        self.ready_checks += 1
+        if missing and self.ready_checks % 100 == 0:
+            self.get_logger().info(f"waiting for publishers of {missing}")
+        if not missing:
+            from std_msgs.msg import Bool
+
+            self.ready_pub.publish(Bool(data=True))
+            self.ready_timer.cancel()
+            self.get_logger().info("every awaited publisher is matched: ready")
 
     def _diag_tick(self) -> None:
         self.diag.values.update({f"count{k}": str(v) for k, v in self.counts.items()})
