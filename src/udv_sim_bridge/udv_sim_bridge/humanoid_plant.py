@@ -41,7 +41,7 @@ class WalkDisturbances:
     push_duration_s: float = param(0.15, "duration of a push pulse", lo=0.001, hi=2.0, unit="s")
     push_height_m: float = param(1.1, "height at which pushes act", lo=0.0, hi=3.0, unit="m")
     ground_step_m: float = param(0.002, "touch-down height error (uniform +-)", lo=0.0, hi=0.1, unit="m")
-    impact_duration_s: float = param(0.04, "duration of a touch-down impact", lo=0.001, hi=0.5, unit="s")
+    impact_duration_s: float = param(0.1, "duration of a touch-down impact (ground and sole compliance)", lo=0.001, hi=0.5, unit="s")
     joint_error_rad: float = param(0.002, "joint tracking error amplitude (per joint, smooth)", lo=0.0, hi=0.2, unit="rad")
     joint_error_max_hz: float = param(2.0, "highest frequency in the joint tracking error", lo=0.01, hi=50.0, unit="Hz")
     servo_delay_s: float = param(0.01, "joint servo latency: the joints follow the plan this much late",
@@ -129,6 +129,8 @@ class HumanoidPlant:
             sel = (t >= t[i]) & (t < t[i] + T)
             # a raised cosine of displacement h over T: peak acceleration 2 pi^2 h / T^2
             self.impact[sel] += 2 * math.pi**2 * h / T**2 * np.cos(2 * math.pi * (t[sel] - t[i]) / T)
+        # The feet stay on the ground: the body never falls faster than half of g.
+        np.maximum(self.impact, -0.5 * self.hp.g, out=self.impact)
 
     def _joint_targets(self, k: int) -> np.ndarray:
         """Where the servos put the joints at plan sample k: the plan, late, plus the error."""

@@ -4,6 +4,7 @@
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
+  udv levels train --samples 100000 [--seed N] --out FILE
   udv bag info DIR [--json]
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
@@ -227,6 +228,36 @@ def cmd_circular(a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_levels(a: argparse.Namespace) -> int:
+    """``udv levels train``: section 4.2-1's data set and K-means, centres beside Table 1."""
+    from udv_sim_bridge.walk_data import training_data
+    from udv_walking_ctrl.levels import save_levels, train_levels
+
+    if a.samples < 10 * paper.KMEANS_LEVELS:
+        print(f"udv levels train: --samples must be at least {10 * paper.KMEANS_LEVELS}", file=sys.stderr)
+        return 2
+    per = paper.KMEANS_SAMPLES_PER_STEP
+    steps = max(1, a.samples // per)
+    bar = None
+    if sys.stderr.isatty():
+        def bar(done, total):
+            print(f"\rsimulating walkers {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
+    e, ec = training_data(n_steps=steps, samples_per_step=per, seed=a.seed, progress=bar)
+    levels = train_levels(e, ec, seed=a.seed, source=f"udv levels train --samples {a.samples} --seed {a.seed}")
+    save_levels(levels, Path(a.out))
+    print(f"udv levels train: {len(e)} samples ({steps} steps x {per}), K-means into {paper.KMEANS_LEVELS} levels "
+          f"per axis, weights {paper.KMEANS_WEIGHTS}; written to {a.out}")
+    print(f"  {'level':6s} {'|ZMPe_x| m':>11s} {'|ZMPec_x|':>11s} {'|ZMPe_y| m':>11s} {'|ZMPec_y|':>11s}   "
+          f"Table 1: {'e_x':>7s} {'ec_x':>7s} {'e_y':>7s} {'ec_y':>7s}")
+    cx, cy = levels.centres("x"), levels.centres("y")
+    for i in range(paper.KMEANS_LEVELS):
+        t1 = paper.TABLE1[i]
+        print(f"  L{i + 1:<5d} {cx[i][0]:11.4f} {cx[i][1]:11.4f} {cy[i][0]:11.4f} {cy[i][1]:11.4f}   "
+              f"         {t1[0]:7.4f} {t1[1]:7.4f} {t1[2]:7.4f} {t1[3]:7.4f}")
+    print("  (ZMPec here in m/s; Table 1 gives no unit)")
+    return 0
+
+
 def cmd_bag(a: argparse.Namespace) -> int:
     from udv_supervisor import bagtools
 
@@ -291,6 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
     ci.add_argument("--seed", type=int, default=0)
     ci.add_argument("--params")
     ci.set_defaults(func=cmd_circular)
+    lv = sub.add_parser("levels", help="K-means stability levels (section 4.2-1)")
+    lv.add_argument("what", choices=["train"])
+    lv.add_argument("--samples", type=int, default=paper.KMEANS_STEPS * paper.KMEANS_SAMPLES_PER_STEP)
+    lv.add_argument("--seed", type=int, default=0)
+    lv.add_argument("--out", required=True)
+    lv.set_defaults(func=cmd_levels)
     bg = sub.add_parser("bag", help="inspect a recorded run")
     bg.add_argument("what", choices=["info"])
     bg.add_argument("dir")
