@@ -306,7 +306,7 @@ def test_second_derivative_exact_for_quadratics_on_uneven_grid():
         hm.second_derivative(x[:2], t[:2])
 
 
-def test_load_cells_at_the_sole_corners_and_cop():
+def test_load_cells_at_the_sole_corners():
     cells = P.load_cell_positions
     corners = P.sole_corners
     assert cells.shape == (4, 2)
@@ -317,14 +317,7 @@ def test_load_cells_at_the_sole_corners_and_cop():
         assert d[k] == pytest.approx([P.load_cell_inset] * 2)
     centre = [P.sole_offset_x, 0.0]
     assert cells.mean(0) == pytest.approx(centre)
-    ankles = np.array([[0.1, -0.15], [0.3, 0.15]])
-    equal = np.ones((2, 4))
-    assert hm.cop_from_load_cells(equal, ankles, P) == pytest.approx(ankles.mean(0) + centre)
-    one = np.zeros((2, 4))
-    one[1, 2] = 100.0
-    assert hm.cop_from_load_cells(one, ankles, P) == pytest.approx(ankles[1] + cells[2])
-    with pytest.raises(ValueError):
-        hm.cop_from_load_cells(np.zeros((2, 4)), ankles, P)
+    # The COP of the cells is udv_model.load_cells.centre_of_pressure (tests/udv_model/test_load_cells.py).
 
 
 @pytest.mark.parametrize("field, value", [

@@ -54,7 +54,6 @@ __all__ = [
     "BodySeries",
     "HumanoidParams",
     "compose",
-    "cop_from_load_cells",
     "eq16_angles",
     "leg_fk",
     "leg_fk_3d",
@@ -592,17 +591,3 @@ def standing_posture(params: HumanoidParams = DEFAULT_HUMANOID, hip_height: floa
         out.append(leg_ik_3d(hj, hj - [0.0, 0.0, H - params.ankle_height], params))
     return hip, out[0], out[1]
 
-
-def cop_from_load_cells(forces, ankle_xy, params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
-    """Centre of pressure from the 4 load cells of each foot (section 6.1).
-
-    ``forces`` ``(..., F, 4)`` vertical forces [N] (cells in
-    :attr:`HumanoidParams.load_cell_positions` order) of ``F`` flat feet whose
-    ankles project to ``ankle_xy`` ``(..., F, 2)``. Returns ``(..., 2)``.
-    """
-    f = np.asarray(forces, float)
-    r = np.asarray(ankle_xy, float)[..., None, :] + params.load_cell_positions  # (...,F,4,2)
-    tot = f.sum(axis=(-1, -2))
-    if np.any(tot <= 0):
-        raise ValueError("centre of pressure undefined: total load <= 0")
-    return np.einsum("...fc,...fcj->...j", f, r) / tot[..., None]

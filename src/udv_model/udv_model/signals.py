@@ -12,7 +12,7 @@ that is what makes the paper's -0.289 m raise K).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 WHEEL_NAMES = ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
 STEER_NAMES = ("front_steer",)
@@ -146,19 +146,3 @@ class DriveCommand:
 
     def check(self) -> None:
         _finite("drive command", self.speed, self.front_wheel_angle)
-
-
-@dataclass
-class Counters:
-    """Rejected-input bookkeeping that every node reports on /diagnostics."""
-
-    counts: dict[str, int] = field(default_factory=dict)
-    last: str = ""
-
-    def reject(self, what: str, why: str) -> None:
-        self.counts[what] = self.counts.get(what, 0) + 1
-        self.last = f"{what}: {why}"
-
-    @property
-    def total(self) -> int:
-        return sum(self.counts.values())

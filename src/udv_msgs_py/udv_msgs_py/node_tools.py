@@ -23,7 +23,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from udv_model import config
@@ -181,11 +180,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        # EventsExecutor: callbacks dispatched from middleware events instead of
-        # rebuilding a wait set per spin; several times less overhead per
-        # message in rclpy on Jazzy (measured: see README, "Performance").
-        executor = EventsExecutor() if os.environ.get("UDV_EXECUTOR", "single") == "events" \
-            else SingleThreadedExecutor()
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each node, stats written at exit
