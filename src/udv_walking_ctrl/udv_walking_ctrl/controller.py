@@ -156,6 +156,11 @@ def resolve_levels(spec: str) -> Levels:
     return load_levels(spec)
 
 
+#: Per-axis telemetry fields of :meth:`WalkingController.step`, in order (keys ``<field>_x`` / ``<field>_y``).
+_TEL_FIELDS = ("e", "ec", "level", "zeta", "xi", "gamma", "yd", "rd1", "rd2", "z1", "z2", "z3",
+               "pid_i", "u", "saturated", "soft_limited")
+
+
 class _Axis:
     """State of one axis."""
 
@@ -197,6 +202,7 @@ class WalkingController:
         tau = params.ec_filter_tau
         self._alpha = self.dt / (tau + self.dt)
         self._y_lim = params.soft_limit - params.target_margin
+        self._tel_keys = tuple(tuple(f"{k}_{ax.name}" for k in _TEL_FIELDS) for ax in self._axes)
         self.last: dict[str, Any] = {}
 
     @property
@@ -291,22 +297,10 @@ class WalkingController:
             if self._use_adrc and ax.started:
                 ax.adrc.notify_applied(u)
             us[i] = u
-            tel[f"e_{n}"] = e
-            tel[f"ec_{n}"] = ec
-            tel[f"level_{n}"] = level
-            tel[f"zeta_{n}"] = zeta
-            tel[f"xi_{n}"] = xi
-            tel[f"gamma_{n}"] = gamma
-            tel[f"yd_{n}"] = yd
-            tel[f"rd1_{n}"] = rd1
-            tel[f"rd2_{n}"] = rd2
-            tel[f"z1_{n}"] = z1
-            tel[f"z2_{n}"] = z2
-            tel[f"z3_{n}"] = z3
-            tel[f"pid_i_{n}"] = ax.integral
-            tel[f"u_{n}"] = u
-            tel[f"saturated_{n}"] = saturated
-            tel[f"soft_limited_{n}"] = limited
+            # Telemetry keys are built once (__init__): formatting 16 f-string
+            # keys per axis every period cost about a third of the step.
+            tel.update(zip(self._tel_keys[i], (e, ec, level, zeta, xi, gamma, yd, rd1, rd2, z1, z2, z3,
+                                               ax.integral, u, saturated, limited)))
         self.last = tel
         return us[0], us[1], tel
 
