@@ -163,23 +163,36 @@ def test_com_obeys_the_lipm(walk):
     assert 0.02 < walk.com[:, 1].max() < DEFAULT_HUMANOID.hip_spacing / 2
 
 
-def test_desired_zmp_is_the_lipm_zmp(walk):
+def test_lipm_zmp_is_the_reference(walk):
     z = gait.lipm_zmp(walk.com, walk.com_acc)
-    assert np.array_equal(z, walk.zmp_desired)
-    assert np.abs(walk.zmp_desired - walk.zmp_reference).max() < 1e-9
+    assert np.array_equal(z, walk.zmp_lipm)
+    assert np.abs(walk.zmp_lipm - walk.zmp_reference).max() < 1e-9
     # from the COM samples alone (finite differences)
     fd = gait.lipm_zmp(walk.com, hm.second_derivative(walk.com, walk.t))
-    assert np.abs(fd - walk.zmp_desired)[1:-1].max() < 1e-4
+    assert np.abs(fd - walk.zmp_lipm)[1:-1].max() < 1e-4
+
+
+def test_desired_zmp_is_eq15_over_the_planned_links(walk):
+    """Section 4.2-1: the ideal ZMP is solved from the designed gait (Eq. 15
+    over every link), which differs from the LIPM point-mass ZMP."""
+    body = hm.zmp_series(walk.t, walk.hip, walk.joints_right, walk.joints_left)
+    assert np.array_equal(walk.zmp_desired, body.zmp)
+    # the swing leg and pelvis motion move it off the LIPM ZMP by centimetres
+    d = np.abs(walk.zmp_desired - walk.zmp_lipm)[5:-5]
+    assert 0.02 < d[:, 0].max() < 0.08
+    # centred sliders: the slider term of Eq. 15 is included and at rest
+    moved = hm.zmp_series(walk.t, walk.hip, walk.joints_right, walk.joints_left,
+                          slider_xy=np.tile([0.1, 0.0], (len(walk.t), 1)))
+    assert np.abs(moved.zmp[:, 0] - walk.zmp_desired[:, 0]).min() > 0.01
 
 
 def test_desired_zmp_inside_the_support_polygon_every_sample(walk, shaped):
     for p in (walk, shaped):
-        margin = gait.zmp_support_margin(p)
-        assert margin.shape == p.t.shape
-        assert margin.min() > 0.02
+        for z in (p.zmp_desired, p.zmp_lipm):
+            margin = gait.zmp_support_margin(p, z)
+            assert margin.shape == p.t.shape
+            assert margin.min() > 0.02
         assert gait.zmp_in_support(p)
-        fd = gait.lipm_zmp(p.com, hm.second_derivative(p.com, p.t))
-        assert gait.zmp_in_support(p, fd, margin=0.02)
     # the check can fail: the COM ground projection leaves the soles
     assert not gait.zmp_in_support(walk, walk.com[:, :2])
     assert not gait.zmp_in_support(walk, walk.zmp_desired + [0.0, 0.2])

@@ -406,7 +406,8 @@ class GaitPlan:
     joints_right: np.ndarray  #: (N, 6) [rad]
     joints_left: np.ndarray  #: (N, 6) [rad]
     zmp_reference: np.ndarray  #: (N, 2) reference the COM was solved from [m]
-    zmp_desired: np.ndarray  #: (N, 2) LIPM ZMP c - (z_c/g) c'' of the plan [m]
+    zmp_lipm: np.ndarray  #: (N, 2) LIPM ZMP c - (z_c/g) c'' of the plan (= the reference) [m]
+    zmp_desired: np.ndarray  #: (N, 2) the gait's ideal ZMP: Eq. 15 over the planned links, sliders centred [m]
     gait: GaitParams
     params: HumanoidParams
 
@@ -490,7 +491,12 @@ def plan(duration: float, dt: float, params: HumanoidParams = DEFAULT_HUMANOID,
         com=com, com_vel=com_v, com_acc=com_a, hip=hip,
         joints_right=qr, joints_left=ql,
         zmp_reference=zmp_reference(t, gait, params),
-        zmp_desired=lipm_zmp(com, com_a, gait.com_height, gait.g),
+        zmp_lipm=lipm_zmp(com, com_a, gait.com_height, gait.g),
+        # Section 4.2-1: "the ideal ZMP ... was solved based on the designed
+        # walking gait": Eq. 15 over every link of the planned motion, not
+        # the LIPM's single point mass (the swing leg and the pelvis height
+        # move it by up to 6 cm in X; docs/parameters.md, section 13).
+        zmp_desired=humanoid.zmp_series(t, hip, qr, ql, params).zmp,
         gait=gait, params=params,
     )
 
