@@ -1,8 +1,10 @@
 """Reading recorded runs: rosbag2 MCAP directories, decoded with rosbags.
 
-Used by ``udv launch``'s summary and by the tests that compare the node
-graph with the library loop. Decoding uses the definitions embedded in the
-bag, so a bag from another machine or version reads the same.
+Used by ``udv launch``'s summary, ``udv bag info``, ``udv bag repair`` and
+by the tests that compare the node graph with the library loop. Decoding
+uses the definitions embedded in the bag, so a bag from another machine or
+version reads the same. Writing and repair live in
+:mod:`udv_supervisor.mcap_bag`.
 """
 
 from __future__ import annotations
@@ -17,8 +19,9 @@ import numpy as np
 from udv_steering_ctrl.controller import STATE_LABELS
 
 
-class BagError(ValueError):
-    """A directory that is not a readable rosbag2 bag."""
+from udv_supervisor.mcap_bag import BagError, RepairReport, repair as _repair
+
+__all__ = ["BagError", "info", "info_text", "read_topics", "repair", "summarize", "topic_counts"]
 
 
 @contextlib.contextmanager
@@ -30,8 +33,9 @@ def _reader(path: Path):
     if not path.is_dir():
         raise BagError(f"{path}: not a directory")
     if not (path / "metadata.yaml").exists():
-        raise BagError(f"{path}: no metadata.yaml (not a rosbag2 bag, or not closed; "
-                       "a bag cut short by a crash needs repair)")
+        hint = (f"; a bag cut short by a crash: run 'udv bag repair {path}'" if any(path.glob("*.mcap"))
+                else " (not a rosbag2 bag, or not closed)")
+        raise BagError(f"{path}: no metadata.yaml{hint}")
     try:
         with Reader(path) as reader:
             yield reader
@@ -39,6 +43,16 @@ def _reader(path: Path):
         raise
     except Exception as exc:  # rosbags raises several kinds; all mean "unreadable"
         raise BagError(f"{path}: unreadable bag: {exc}") from exc
+
+
+def repair(path: Path, out: Path | None = None) -> RepairReport:
+    """``udv bag repair``: a valid bag from what a crash left; then checked with rosbags."""
+    rep = _repair(Path(path), Path(out) if out is not None else None)
+    with _reader(rep.output) as reader:  # the result must open where the user will open it
+        n = sum(c.msgcount for c in reader.connections)
+    if n != rep.messages:
+        raise BagError(f"{rep.output}: repaired bag reads back {n} messages, wrote {rep.messages}")
+    return rep
 
 
 def read_topics(path: Path, topics: Iterable[str]) -> dict[str, list[tuple[int, object]]]:

@@ -6,6 +6,7 @@
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
   udv bag info DIR [--json]
+  udv bag repair DIR [--out NEW_DIR]   rebuild a bag a crash cut short (originals untouched)
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
 """
@@ -261,6 +262,14 @@ def cmd_levels(a: argparse.Namespace) -> int:
 def cmd_bag(a: argparse.Namespace) -> int:
     from udv_supervisor import bagtools
 
+    if a.what == "repair":
+        try:
+            print(bagtools.repair(Path(a.dir), Path(a.out) if a.out else None).text())
+        except bagtools.BagError as exc:
+            print(f"udv bag repair: {exc}", file=sys.stderr)
+            return 2
+        return 0
+
     try:
         d = bagtools.info(Path(a.dir))
     except bagtools.BagError as exc:
@@ -329,9 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
     lv.add_argument("--out", required=True)
     lv.set_defaults(func=cmd_levels)
     bg = sub.add_parser("bag", help="inspect a recorded run")
-    bg.add_argument("what", choices=["info"])
+    bg.add_argument("what", choices=["info", "repair"])
     bg.add_argument("dir")
     bg.add_argument("--json", action="store_true")
+    bg.add_argument("--out", help="repair: write the repaired bag to this new directory "
+                                  "(default: <stem>.repaired.mcap + metadata.yaml inside DIR)")
     bg.set_defaults(func=cmd_bag)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)

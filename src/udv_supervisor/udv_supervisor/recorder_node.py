@@ -1,15 +1,30 @@
-"""udv_recorder: records every topic of the contract to a rosbag2 MCAP bag.
+"""udv_recorder: records every topic of the contract to a crash-safe rosbag2 MCAP bag.
 
-The bag is a rosbag2 directory (``metadata.yaml`` + ``*.mcap``, storage
-``mcap``) written with the rosbags writer (``version=9``, MCAP plugin), with
-the full ROS 2 message definitions embedded and each topic's offered QoS, so
-that rosbags, the mcap reader and Foxglove open it without our code.
+The bag is a rosbag2 directory (``metadata.yaml`` + ``<name>.mcap``,
+storage ``mcap``) written by :class:`udv_supervisor.mcap_bag.BagWriter`: the
+full ROS 2 message definitions embedded, each topic's offered QoS in its
+channel metadata and in ``metadata.yaml``, so that rosbags, the mcap reader
+and Foxglove open it without our code.
 
-Messages are taken raw (the CDR bytes, no re-encoding). Log time: the
-message's header stamp when it has one (so that in lockstep a step's
-messages share the step's time), otherwise the node's clock (sim time in
-lockstep, as rosbag2 does with ``use_sim_time``). The bag is closed, and
-``metadata.yaml`` written, on SIGINT/SIGTERM.
+Crash safety: chunks are closed and handed to the OS every
+``flush_period_s`` (50 ms), so a SIGKILL loses at most that much of what the
+recorder had received; ``udv bag repair`` rebuilds summary and
+``metadata.yaml``. On SIGINT/SIGTERM the recorder keeps taking what is still
+queued until nothing arrives for ``DRAIN_QUIET_S``, then closes the bag and
+writes ``metadata.yaml``.
+
+Messages are taken raw (the CDR bytes, no re-encoding), several per executor
+wake-up. Log time: the message's header stamp when it has one (so that in
+lockstep a step's messages share the step's time), otherwise the node's
+clock (sim time in lockstep, as rosbag2 does with ``use_sim_time``). The
+MCAP message's ``sequence`` is the publisher's DDS sequence number.
+
+Accounting (both modes, reported on ``/diagnostics`` every second and kept
+in ``metadata.yaml``'s ``custom_data``): per topic the messages received,
+those lost (gaps in a publisher's sequence numbers, see
+:mod:`udv_supervisor.seqtrack`) and the samples the middleware itself
+reported lost (the ``message_lost`` QoS event). In lockstep both must be
+zero; in real time a non-zero count turns the status to WARN.
 """
 
 from __future__ import annotations
@@ -22,11 +37,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
-from udv_model.config import param
+from udv_model.config import ParameterError, param
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
-from udv_msgs_py.topics import TOPICS, Topic
+from udv_msgs_py.topics import TOPICS, Topic, topic
+from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
+from udv_supervisor.seqtrack import SequenceTracker
 
 #: Types whose first field is a builtin_interfaces/Time (a Header's stamp, or Clock).
 _STAMPED_TYPES = {"sensor_msgs/msg/Imu", "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry",
@@ -46,21 +65,42 @@ def stamp_from_cdr(raw: bytes) -> int | None:
     return sec * 1_000_000_000 + nsec
 
 
-def rosbags_qos(t: Topic):
-    """The contract's QoS as the rosbags ``Qos`` stored in metadata.yaml."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+_INFINITE_NS = 2**63 - 1
 
-    p = t.qos_profile
-    zero = QosTime(sec=0, nsec=0)
-    return Qos(history=QosHistory(int(p.history)), depth=p.depth,
-               reliability=QosReliability(int(p.reliability)), durability=QosDurability(int(p.durability)),
-               deadline=zero, lifespan=zero, liveliness=QosLiveliness(int(p.liveliness)),
-               liveliness_lease_duration=zero, avoid_ros_namespace_conventions=False)
+
+def _dur_ns(d) -> int:
+    """A QoS duration in ns; infinite is stored as 0 (rmw's 'default' = infinite)."""
+    ns = int(d.nanoseconds)
+    return 0 if ns >= _INFINITE_NS or ns < 0 else ns
+
+
+def offered_qos(profile, contract: Topic) -> dict:
+    """A discovered publisher's QoS as rosbag2 stores it.
+
+    DDS discovery carries reliability, durability, liveliness and the
+    durations but not the history: rmw reports UNKNOWN and depth 0, so the
+    history and depth are the contract's publisher QoS (what every project
+    publisher uses).
+    """
+    pq = contract.pub_qos
+    return qos_profile_dict(pq.history.name.lower(), pq.depth, profile.reliability.name.lower(),
+                            profile.durability.name.lower(), profile.liveliness.name.lower(),
+                            _dur_ns(profile.deadline), _dur_ns(profile.lifespan),
+                            _dur_ns(profile.liveliness_lease_duration))
+
+
+def contract_qos(t: Topic) -> dict:
+    """The contract's publisher QoS (for a topic nobody published)."""
+    q = t.pub_qos
+    return qos_profile_dict(q.history.name.lower(), q.depth, q.reliability.name.lower(),
+                            q.durability.name.lower(), q.liveliness.name.lower())
 
 
 #: Reader history of the recorder: it may fall this many messages behind a
 #: publisher without losing one (the contract's depth is for the controllers).
 RECORDER_DEPTH = 20000
+#: Messages taken from one subscription per executor wake-up.
+TAKE_BATCH = 500
 
 
 def recorder_qos(t: Topic):
@@ -77,6 +117,11 @@ class RecorderParams:
     output: str = param("", "bag directory to create (must not exist)")
     ready_topics: str = param("", "comma-separated topics that must have a matched publisher before "
                                   "/udv/recorder/ready is published")
+    flush_period_s: float = param(0.05, "close the open chunk and flush it to the OS at least this often "
+                                        "(wall time and log time); bounds the loss on SIGKILL",
+                                  lo=0.001, hi=10.0, unit="s")
+    chunk_kib: int = param(64, "MCAP chunk size", lo=1, hi=65536, unit="KiB")
+    compression: str = param("none", "MCAP chunk compression", choices=("none", "zstd", "lz4"))
 
 
 class RecorderNode(Node):
@@ -84,64 +129,96 @@ class RecorderNode(Node):
         super().__init__("udv_recorder")
         self.p: RecorderParams = declare_and_load(self, RecorderParams)
         if not self.p.output:
-            from udv_model.config import ParameterError
-
             raise ParameterError("parameter 'output': a bag directory is required")
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
-
         out = Path(self.p.output)
         if out.exists():
-            from udv_model.config import ParameterError
-
             raise ParameterError(f"parameter 'output': {out} already exists (rosbag2 never overwrites)")
+        self.ready_wait = [n.strip() for n in self.p.ready_topics.split(",") if n.strip()]
+        names = {t.name for t in TOPICS}
+        unknown = [n for n in self.ready_wait if n not in names]
+        if unknown:
+            raise ParameterError(f"parameter 'ready_topics': not recorded topics: {unknown}")
         out.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
-        store = get_typestore(Stores.ROS2_JAZZY)
-        self.counts: dict[str, int] = {}
-        self.conns = {}
+        self.writer = BagWriter(out, chunk_bytes=self.p.chunk_kib * 1024, flush_period_s=self.p.flush_period_s,
+                                compression=self.p.compression)
+        self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        self.seq = SequenceTracker()
+        self.dds_lost: dict[str, int] = {t.name: 0 for t in TOPICS}
+        self.counts: dict[str, int] = {t.name: 0 for t in TOPICS}
+        self.conns: dict[str, int] = {}
         self.subs = {}
         self.last_ns = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
+        #: Wall time (ns, system clock) of SIGINT/SIGTERM: later messages are not recorded.
+        self.stop_ns: int | None = None
+        self.after_stop = 0
         self.diag = Diagnostics(self, "udv_recorder")
         for t in TOPICS:
-            self.conns[t.name] = self.writer.add_connection(t.name, t.type_name, typestore=store,
-                                                            offered_qos_profiles=[rosbags_qos(t)])
-            self.counts[t.name] = 0
+            ev = SubscriptionEventCallbacks(message_lost=lambda info, t=t: self._on_lost(t, info))
             self.subs[t.name] = self.create_subscription(
-                t.msg_class, t.name, lambda raw, t=t: self._on_raw(t, raw), recorder_qos(t), raw=True)
-        self.create_timer(1.0, self._diag_tick)
-        from udv_msgs_py.topics import topic
-
+                t.msg_class, t.name, lambda raw, info, t=t: self._on_raw(t, raw, info), recorder_qos(t),
+                raw=True, event_callbacks=ev)
+        # Wall clock for every timer: with use_sim_time a ROS timer would wait
+        # for /clock, which only starts once this is ready.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._diag_tick, clock=steady)
+        self.create_timer(self.p.flush_period_s / 2, self.writer.tick, clock=steady)
         rt = topic("recorder_ready")
         self.ready_pub = self.create_publisher(rt.msg_class, rt.name, rt.pub_qos)
-        self.ready_wait = [n.strip() for n in self.p.ready_topics.split(",") if n.strip()]
-        unknown = [n for n in self.ready_wait if n not in self.subs]
-        if unknown:
-            from udv_model.config import ParameterError
-
-            raise ParameterError(f"parameter 'ready_topics': not recorded topics: {unknown}")
         self.ready_checks = 0
-        # Wall clock: with use_sim_time a ROS timer would wait for /clock,
-        # which only starts once this is ready.
-        from rclpy.clock import Clock, ClockType
-
-        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
         self.get_logger().info(f"recording {len(TOPICS)} topics to {out}")
 
-    def _on_raw(self, t: Topic, raw: bytes) -> None:
+    # -- messages ------------------------------------------------------------
+    def _channel(self, t: Topic) -> int:
+        cid = self.conns.get(t.name)
+        if cid is None:
+            # Registered at the first message, with the QoS its publishers offer (as rosbag2 does).
+            infos = self.get_publishers_info_by_topic(t.name)
+            profiles = [offered_qos(i.qos_profile, t) for i in infos] or [contract_qos(t)]
+            cid = self.conns[t.name] = self.writer.add_topic(t.name, t.type_name, profiles)
+        return cid
+
+    def _on_raw(self, t: Topic, raw: bytes, info: dict) -> None:
+        self._record(t, raw, info)
+        # Take what else is queued on this topic now: one executor wake-up per
+        # message costs more than the recording itself.
+        sub = self.subs[t.name]
+        try:
+            with sub.handle:
+                for _ in range(TAKE_BATCH):
+                    r = sub.handle.take_message(sub.msg_type, True)
+                    if r is None:
+                        break
+                    self._record(t, r[0], r[1])
+        except Exception:  # InvalidHandle while shutting down
+            pass
+
+    def _record(self, t: Topic, raw: bytes, info: dict) -> None:
         if self.closed:
+            return
+        if self.stop_ns is not None and info and (info.get("source_timestamp") or 0) > self.stop_ns:
+            self.after_stop += 1  # published after the stop request: not part of the recording
             return
         self.last_msg_wall = time.monotonic()
         ns = stamp_from_cdr(raw) if t.type_name in _STAMPED_TYPES else None
         if ns is None or ns == 0:
             ns = max(self.get_clock().now().nanoseconds, self.last_ns)
         self.last_ns = max(self.last_ns, ns)
-        self.writer.write(self.conns[t.name], ns, raw)
+        seq = info.get("publication_sequence_number") if info else None
+        self.writer.write(self._channel(t), ns, raw, seq or 0)
         self.counts[t.name] += 1
+        sub = self.subs[t.name]
+        if self.seq.add(t.name, seq, sub.get_publisher_count):
+            a = self.seq.account(t.name)
+            if a.lost in (1, 10, 100, 1000) or a.lost % 10000 == 0:
+                self.get_logger().warning(f"{t.name}: {a.lost} message(s) lost so far (sequence gaps)")
 
+    def _on_lost(self, t: Topic, info) -> None:
+        self.dds_lost[t.name] = int(info.total_count)
+
+    # -- readiness, health -----------------------------------------------------
     def _check_ready(self) -> None:
         missing = [n for n in self.ready_wait if self.subs[n].get_publisher_count() == 0]
         self.ready_checks += 1
@@ -154,16 +231,50 @@ class RecorderNode(Node):
             self.ready_timer.cancel()
             self.get_logger().info("every awaited publisher is matched: ready")
 
+    def accounting(self) -> dict[str, str]:
+        """Per-topic received / lost counts (the diagnostics and metadata.yaml's custom_data)."""
+        vals: dict[str, str] = {"mode": "lockstep" if self.lockstep else "realtime"}
+        lost = dds = 0
+        for name in self.counts:
+            a = self.seq.account(name)
+            vals[f"received.{name}"] = str(self.counts[name])
+            vals[f"sent.{name}"] = str(a.sent)
+            vals[f"lost.{name}"] = str(a.lost)
+            if a.before_join:
+                vals[f"before_join.{name}"] = str(a.before_join)
+            if self.dds_lost[name]:
+                vals[f"dds_lost.{name}"] = str(self.dds_lost[name])
+            lost += a.lost
+            dds += self.dds_lost[name]
+        vals["lost_total"] = str(lost)
+        vals["dds_lost_total"] = str(dds)
+        vals["received_total"] = str(sum(self.counts.values()))
+        vals["chunks_flushed"] = str(self.writer.flushes)
+        return vals
+
     def _diag_tick(self) -> None:
-        self.diag.values.update({f"count{k}": str(v) for k, v in self.counts.items()})
-        self.diag.publish()
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        vals = self.accounting()
+        self.diag.values.update(vals)
+        n = int(vals["lost_total"]) + int(vals["dds_lost_total"])
+        if n:
+            self.diag.publish(DiagnosticStatus.WARN, f"{n} message(s) lost (see lost.* and dds_lost.*)")
+        else:
+            self.diag.publish(DiagnosticStatus.OK, "recording, nothing lost")
 
     def close(self) -> None:
         if not self.closed:
             self.closed = True
-            self.writer.close()
+            for t in TOPICS:  # every contract topic is listed, also those nobody published
+                if t.name not in self.conns:
+                    self.conns[t.name] = self.writer.add_topic(t.name, t.type_name, [contract_qos(t)])
+            custom = {f"udv_recorder.{k}": v for k, v in self.accounting().items()}
+            self.writer.close(custom)
             total = sum(self.counts.values())
-            print(f"[udv_recorder] wrote {total} messages to {self.p.output}", file=sys.stderr)
+            print(f"[udv_recorder] wrote {total} messages to {self.p.output} "
+                  f"(lost: {custom['udv_recorder.lost_total']}, published after the stop and not recorded: "
+                  f"{self.after_stop})", file=sys.stderr)
 
 
 def main(args: list[str] | None = None) -> None:
@@ -171,17 +282,18 @@ def main(args: list[str] | None = None) -> None:
 
     rclpy's own signal handler would shut the context down at once and drop
     the messages still in the reader queues; the recorder installs its own
-    and keeps taking messages until none arrive for ``DRAIN_QUIET_S``.
+    and keeps taking messages until none published before the signal
+    (DDS source timestamp, same clock on one host) arrived for
+    ``DRAIN_QUIET_S``: everything sent before the stop is in the bag, also
+    when the rest of the graph keeps running.
     """
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from udv_model.config import ParameterError
-
     stop = []
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.append(signum))
+        signal.signal(sig, lambda signum, frame: stop.append(time.time_ns()))
     node = None
     code = 0
     try:
@@ -190,6 +302,8 @@ def main(args: list[str] | None = None) -> None:
         ex.add_node(node)
         while not stop:
             ex.spin_once(timeout_sec=0.1)
+        node.stop_ns = stop[0]
+        node.last_msg_wall = time.monotonic()
         t0 = time.monotonic()
         while time.monotonic() - node.last_msg_wall < DRAIN_QUIET_S and time.monotonic() - t0 < DRAIN_MAX_S:
             ex.spin_once(timeout_sec=0.02)
