@@ -6,6 +6,8 @@
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
   udv bag info DIR [--json]
+  udv replay DIR [--rate R] [--loop] [--topics T ...] [--start S] [--duration D]
+  udv resim DIR --node {steering,walking} [--params FILE] [--out DIR2] [--json]
   udv bag repair DIR [--out NEW_DIR]   rebuild a bag a crash cut short (originals untouched)
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
@@ -344,6 +346,10 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--out", help="repair: write the repaired bag to this new directory "
                                   "(default: <stem>.repaired.mcap + metadata.yaml inside DIR)")
     bg.set_defaults(func=cmd_bag)
+    from udv_supervisor import replay, resim
+
+    replay.add_parser(sub)
+    resim.add_parser(sub)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
     return p
