@@ -13,9 +13,10 @@ continues starts a stream when it is 1 (a new publisher) or when there are
 fewer streams than matched publishers (a publisher met mid-run: its earlier
 numbers count as ``before_join``, not as lost); otherwise it continues the
 highest stream below it and the difference is counted as lost. With one
-publisher per topic, as in the contract's control topics, this is exact;
-with several it is exact as long as no two writers' numbers collide after a
-loss (a loss is never hidden, at worst attributed to the wrong publisher).
+publisher per topic, as in the contract's control topics, this is exact.
+With several it is an estimate: a gap can be found a few messages late or
+in another publisher's stream, and it can be missed when the writers'
+numbers run in step (a loss in one looks like the next number of another).
 """
 
 from __future__ import annotations
@@ -63,6 +64,9 @@ class SequenceTracker:
         if len(tails) < max(1, publishers()):
             tails.append(seq)
             a.before_join += seq - 1
+            return 0
+        if seq in tails:
+            a.duplicates += 1
             return 0
         below = [i for i, t in enumerate(tails) if t < seq]
         if not below:
