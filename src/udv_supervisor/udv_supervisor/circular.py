@@ -15,8 +15,7 @@ characteristic speed is u_ch = 1/sqrt(K).
 from __future__ import annotations
 
 import math
-import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import circular_test
 from udv_steering_ctrl.controller import SteeringParams
 from udv_supervisor.loop import run
+from udv_supervisor.progress import Progress
 
 
 @dataclass
@@ -101,9 +101,10 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
         sc = _subset(sc, runs)
     steering = SteeringParams(control_rate_hz=control_rate_hz)
     plant = PlantParams(control_rate_hz=control_rate_hz, substeps=substeps, seed=seed)
-    if progress:
-        print(f"circular test: {len(runs)} runs, {sc.duration:.0f} s simulated ...", file=sys.stderr, flush=True)
-    tr = run(sc, seed=seed, steering=steering, plant=plant)
+    bar = Progress(sc.duration, f"circular test, {len(runs)} runs", unit=" s sim", enabled=progress)
+    sc = replace(sc, drive=_ticking(sc.drive, bar))  # the loop asks the driver once a step
+    with bar:
+        tr = run(sc, seed=seed, steering=steering, plant=plant)
     run_len, settle = sc.meta["run_len"], sc.meta["settle"]
     res = CircularResult()
     counts: dict = {}
@@ -135,6 +136,14 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
     return res
 
 
+def _ticking(drive, bar: Progress):
+    """``drive`` that also reports the simulated time to ``bar``."""
+    def ticking(t: float):
+        bar.update(t)
+        return drive(t)
+    return ticking
+
+
 def _subset(sc, runs):
     from dataclasses import replace
 
@@ -154,38 +163,7 @@ def _subset(sc, runs):
 
 
 def plot_circular(res: CircularResult, path: str) -> None:
-    import matplotlib
+    """Fig. 12 of the test (the same figure ``udv report`` draws from a bag)."""
+    from udv_supervisor.report import fig12_steady_state
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    L = DEFAULT_VEHICLE.L
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for controlled, label, mk, col in ((False, "without control", "o", "tab:blue"),
-                                       (True, "with control", "s", "tab:red")):
-        pts = res._sel(controlled)
-        a1.plot([p.lateral_accel for p in pts], [p.alpha_diff_deg for p in pts], mk, ms=4, color=col, label=label)
-        a2.plot([p.speed * 3.6 for p in pts], [p.yaw_rate / p.delta for p in pts], mk, ms=4, color=col,
-                label=f"{label} (measured)")
-        K = res.K_after if controlled else res.K_before
-        u = np.linspace(0.5, 45.0, 200)
-        a2.plot(u * 3.6, u / L / (1 + K * u * u), "-", lw=1, color=col,
-                label=f"Eq. 7 with fitted K = {K:.5f}")
-        a2.axvline(res.kmh(K), color=col, ls=":", lw=1, label=f"u_ch = {res.kmh(K):.0f} km/h")
-    a1.axvline(paper.TYRE_LINEAR_LIMIT_G * paper.GRAVITY, color="grey", ls=":", label="0.3 g")
-    a1.set_xlabel("lateral acceleration a_y [m/s²]")
-    a1.set_ylabel("α1 − α2 [deg] (Eq. 40)")
-    a1.set_title("Fig. 12(a): slip-angle difference")
-    a1.legend(fontsize=8)
-    a1.grid(alpha=0.3)
-    u = np.linspace(0.5, 45.0, 200)
-    a2.plot(u * 3.6, u / L, "k--", lw=0.8, label="neutral steer u/L")
-    a2.set_xlabel("speed u_x [km/h]")
-    a2.set_ylabel("yaw-rate gain ω_r/δ [1/s]")
-    a2.set_title("Fig. 12(b): yaw-rate gain")
-    a2.set_ylim(0, 25)
-    a2.legend(fontsize=8)
-    a2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig12_steady_state(path, res.points, res.points, res.K_before, res.K_after, "fitted, Eq. 41")

@@ -8,6 +8,7 @@
   udv bag info DIR [--json]
   udv replay DIR [--rate R] [--loop] [--topics T ...] [--start S] [--duration D]
   udv resim DIR --node {steering,walking} [--params FILE] [--out DIR2] [--json]
+  udv report DIR --out OUT   metrics.json, paper-style figures and index.html of a bag
   udv bag repair DIR [--out NEW_DIR]   rebuild a bag a crash cut short (originals untouched)
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
@@ -165,32 +166,10 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
 
 
 def plot_walking(tr, path: str) -> None:
-    import matplotlib
+    """Fig. 10 of a library-loop trace (the same figure ``udv report`` draws from a bag)."""
+    from udv_supervisor.report import fig10_walking
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
-    for i, name in enumerate("XY"):
-        ax[0, i].plot(tr.t, tr.zmp_d[:, i], "k--", lw=1, label="desired ZMP (gait plan)")
-        ax[0, i].plot(tr.t, tr.zmp[:, i], lw=1, label="ZMP from the load cells")
-        ax[0, i].set_ylabel(f"{name} ZMP [m]")
-        ax[0, i].legend(fontsize=8)
-        ax[1, i].step(tr.t, tr.level[:, i], where="post")
-        ax[1, i].set_ylabel(f"{name} stability level")
-        ax[1, i].set_yticks([1, 2, 3, 4, 5])
-        ax[2, i].plot(tr.t, tr.slider[:, i], lw=1, label="slider")
-        if not np.all(np.isnan(tr.target[:, i])):
-            ax[2, i].plot(tr.t, tr.target[:, i], "k--", lw=0.8, label="target (TD output)")
-        ax[2, i].set_ylabel(f"{name} slider [m]")
-        ax[2, i].set_xlabel("time [s]")
-        ax[2, i].legend(fontsize=8)
-        for r in range(3):
-            ax[r, i].grid(alpha=0.3)
-    fig.suptitle(f"Walking stability, {tr.metrics['controller']} (paper Fig. 10)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig10_walking(tr, path)
 
 
 def plot_steering(runs: dict, path: str) -> None:
@@ -241,11 +220,10 @@ def cmd_levels(a: argparse.Namespace) -> int:
         return 2
     per = paper.KMEANS_SAMPLES_PER_STEP
     steps = max(1, a.samples // per)
-    bar = None
-    if sys.stderr.isatty():
-        def bar(done, total):
-            print(f"\rsimulating walkers {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
-    e, ec = training_data(n_steps=steps, samples_per_step=per, seed=a.seed, progress=bar)
+    from udv_supervisor.progress import Progress
+
+    with Progress(steps, "simulating walkers") as bar:  # drawn on a terminal only
+        e, ec = training_data(n_steps=steps, samples_per_step=per, seed=a.seed, progress=bar)
     levels = train_levels(e, ec, seed=a.seed, source=f"udv levels train --samples {a.samples} --seed {a.seed}")
     save_levels(levels, Path(a.out))
     print(f"udv levels train: {len(e)} samples ({steps} steps x {per}), K-means into {paper.KMEANS_LEVELS} levels "
@@ -279,6 +257,12 @@ def cmd_bag(a: argparse.Namespace) -> int:
         return 2
     print(json.dumps(d) if a.json else bagtools.info_text(d))
     return 0
+
+
+def _cmd_report(a: argparse.Namespace) -> int:
+    from udv_supervisor.report import cmd_report
+
+    return cmd_report(a)
 
 
 def cmd_topics(_a: argparse.Namespace) -> int:
@@ -346,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--out", help="repair: write the repaired bag to this new directory "
                                   "(default: <stem>.repaired.mcap + metadata.yaml inside DIR)")
     bg.set_defaults(func=cmd_bag)
+    rp = sub.add_parser("report", help="metrics, figures and an HTML page of a recorded run")
+    rp.add_argument("dir")
+    rp.add_argument("--out", required=True, help="report directory (created; files in it are replaced)")
+    rp.set_defaults(func=_cmd_report)
     from udv_supervisor import replay, resim
 
     replay.add_parser(sub)

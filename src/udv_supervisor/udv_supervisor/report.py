@@ -1,0 +1,838 @@
+"""``udv report DIR --out OUT``: metrics, paper-style figures and an HTML page of a recorded run.
+
+Reads a rosbag2 MCAP bag with rosbags (decoding with the definitions the bag
+embeds, like :mod:`udv_supervisor.bagtools`) and writes into OUT:
+
+* ``metrics.json``: the mode timeline; per steering segment (Q1) the Table 5
+  figures of :func:`udv_supervisor.metrics.step_metrics` on the stability
+  factor K, K before and after, the characteristic speed ``u_ch = 1/sqrt(K)``;
+  the steady points of fixed-angle driving (section 6.2, Eq. 38-41) when the
+  bag has them; per walking segment (Q2) the measures of
+  :func:`udv_supervisor.walk_loop.walking_metrics` (ZMP tracking errors,
+  overshoot, steady-state error) and the level histogram; message drops
+  and rejected inputs as the nodes' ``/diagnostics`` report them;
+* PNG figures modelled on the paper's, each only when its data is in the bag:
+  ``fig9_steering.png`` (K and X slider against time), ``fig10_walking.png``
+  (desired and actual X/Y ZMP, levels, slider displacements),
+  ``fig12_steady_state.png`` (alpha1 - alpha2 against a_y; yaw-rate gain
+  against speed with the neutral-steer line and u_ch), ``fig13_zmp.png``
+  (ZMP from the load cells against the simulated ZMP, levels);
+* ``index.html``: the figures with the metrics.
+
+The figure functions take plain traces, so the library loop uses the same
+ones (``udv sim walking --plot`` draws Fig. 10 with :func:`fig10_walking`,
+``udv circular-test --plot`` Fig. 12 with :func:`fig12_steady_state`).
+
+Walking telemetry: any ``std_msgs/Float64MultiArray`` topic whose layout
+labels (comma-separated, as ``/udv/steering_ctrl/state``) include the desired
+ZMP ``zmp_d_x, zmp_d_y`` (or ``zmp_desired_*``), the measured ZMP ``zmp_x,
+zmp_y`` (or ``zmp_measured_*``, or the error ``e_x, e_y`` = measured -
+desired) and ``level_x, level_y``. Optional: ``zmp_true_x, zmp_true_y`` (the
+simulated ZMP, for Fig. 13), ``rd1_x, rd1_y`` (the ADRC's slider target),
+``support`` (a code per support phase; without it the phases follow the
+default gait timing from the start of the Q2 segment). Slider positions come
+from ``/udv/slider/joint_states``.
+
+Assumptions, stated in ``metrics.json``: speed from the wheel encoders uses
+the default wheel radius, K outside Q1 (the grey line of Fig. 9) is Eq. 8 at
+the measured slider position with the default vehicle.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from udv_model import paper
+from udv_model.params import DEFAULT_VEHICLE
+from udv_msgs_py.topics import topic
+from udv_supervisor.bagtools import BagError, _reader
+
+# -- topics --------------------------------------------------------------------
+
+T_MODE = topic("mode").name
+T_TRANSITIONS = topic("transitions").name
+T_STEER_STATE = topic("steering_state").name
+T_SLIDER = topic("slider").name
+T_IMU = topic("imu").name
+T_WHEELS = topic("wheels").name
+T_STEERING = topic("steering").name
+T_CMD = topic("cmd_drive").name
+T_DIAG = topic("diagnostics").name
+_FIXED = {T_MODE, T_TRANSITIONS, T_STEER_STATE, T_SLIDER, T_IMU, T_WHEELS, T_STEERING, T_CMD, T_DIAG}
+#: Float64MultiArray topics that are commands, never walking telemetry.
+_NOT_TELEMETRY = {T_CMD, T_STEER_STATE, topic("voltage_cmd").name, topic("steering_cmd").name}
+
+MODE_NAMES = {1: "Q1 steady-state steering", 2: "Q2 walking", 3: "Q3 straight driving", 4: "Q4 parked"}
+
+FIGURES = {
+    "fig9": ("fig9_steering.png", "Fig. 9: stability factor K and X slider against time (steady-state steering)"),
+    "fig10": ("fig10_walking.png", "Fig. 10: desired and actual ZMP, stability levels and slider displacements"),
+    "fig12": ("fig12_steady_state.png", "Fig. 12: steady-state response, slip-angle difference and yaw-rate gain"),
+    "fig13": ("fig13_zmp.png", "Fig. 13: ZMP from the load cells against the simulated ZMP, stability levels"),
+}
+
+
+class ReportError(ValueError):
+    """A bag that holds nothing this report can use, or an unusable OUT."""
+
+
+# -- reading ---------------------------------------------------------------------
+
+@dataclass
+class Series:
+    """Samples of one topic: times [s from bag start] and rows of values."""
+
+    t: np.ndarray
+    v: np.ndarray  # (N, k)
+    labels: tuple[str, ...] = ()
+
+    def col(self, name: str) -> np.ndarray:
+        return self.v[:, self.labels.index(name)]
+
+    def between(self, t0: float, t1: float) -> "Series":
+        sel = (self.t >= t0) & (self.t <= t1)
+        return Series(self.t[sel], self.v[sel], self.labels)
+
+
+@dataclass
+class BagData:
+    """What the report needs from a bag, decoded into arrays."""
+
+    path: Path
+    start_ns: int
+    duration_s: float
+    counts: dict[str, int]
+    types: dict[str, str]
+    modes: list[tuple[float, int]] = field(default_factory=list)
+    transitions: list[tuple[float, str]] = field(default_factory=list)
+    series: dict[str, Series] = field(default_factory=dict)  # topic -> samples
+    diagnostics: list[tuple[float, str, int, str, dict[str, str]]] = field(default_factory=list)
+
+
+def _row(tp: str, m) -> tuple[list[float], tuple[str, ...]] | None:
+    """Values (and labels) of one decoded message of the topics read as series."""
+    if tp == T_SLIDER:
+        return [m.position[0], m.position[1]], ("x", "y")
+    if tp == T_IMU:
+        return [m.angular_velocity.z, m.linear_acceleration.y], ("yaw_rate", "a_y")
+    if tp == T_WHEELS:
+        return [float(np.mean(m.velocity)) * DEFAULT_VEHICLE.wheel_radius], ("speed",)
+    if tp == T_STEERING:
+        return [m.position[0]], ("delta",)
+    if tp == T_CMD:
+        return list(m.data[:3]), ("speed", "angle", "enable")
+    labels = tuple(m.layout.dim[0].label.split(",")) if m.layout.dim else ()
+    return list(m.data), labels
+
+
+def read_bag(path: Path, progress: Callable[[int, int], None] | None = None) -> BagData:
+    """Decode the report's topics of the bag at ``path``; :class:`BagError` if unreadable."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    path = Path(path)
+    with _reader(path) as reader:
+        start, end = reader.start_time, reader.end_time
+        conns = [c for c in reader.connections
+                 if c.topic in _FIXED or c.msgtype == "std_msgs/msg/Float64MultiArray"]
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        if sum(counts.values()) == 0:
+            raise ReportError(f"{path}: the bag holds no messages")
+        if not conns:
+            raise ReportError(f"{path}: none of the UDV topics (udv topics) is in this bag; "
+                              f"it has {', '.join(sorted(counts)) or 'no topics'}")
+        total = sum(c.msgcount for c in conns)
+        d = BagData(path, start, max(end - start, 0) * 1e-9, counts, types)
+        rows: dict[str, list] = {}
+        labels: dict[str, tuple[str, ...]] = {}
+        times: dict[str, list] = {}
+        for i, (conn, ns, raw) in enumerate(reader.messages(connections=conns)):
+            if progress is not None and i % 2000 == 0:
+                progress(i, total)
+            m = store.deserialize_cdr(raw, conn.msgtype)
+            t = (ns - start) * 1e-9
+            tp = conn.topic
+            if tp == T_MODE:
+                d.modes.append((t, int(m.data)))
+            elif tp == T_TRANSITIONS:
+                d.transitions.append((t, str(m.data)))
+            elif tp == T_DIAG:
+                for st in m.status:
+                    d.diagnostics.append((t, st.name, int(st.level), st.message,
+                                          {kv.key: kv.value for kv in st.values}))
+            else:
+                r = _row(tp, m)
+                if r is None:
+                    continue
+                vals, lab = r
+                if tp in labels and (lab != labels[tp] or len(vals) != len(rows[tp][0])):
+                    continue  # a malformed message: keep the series rectangular
+                labels.setdefault(tp, lab)
+                rows.setdefault(tp, []).append(vals)
+                times.setdefault(tp, []).append(t)
+        if progress is not None:
+            progress(total, total)
+    for tp in rows:
+        d.series[tp] = Series(np.asarray(times[tp], float), np.asarray(rows[tp], float), labels[tp])
+    return d
+
+
+# -- modes -----------------------------------------------------------------------
+
+def mode_timeline(d: BagData) -> list[dict]:
+    """Segments ``{mode, name, t0_s, t1_s, entered_by}`` from ``/udv/mode`` (or the transitions)."""
+    changes: list[tuple[float, int, str | None]] = []
+    if d.modes:
+        for t, m in d.modes:
+            if not changes or changes[-1][1] != m:
+                changes.append((t, m, None))
+    else:
+        changes.append((0.0, 4, None))  # Init is Q4 (section 4.1)
+    for t, s in d.transitions:
+        try:
+            dst = int(s.split("->Q")[1].split()[0])
+        except (IndexError, ValueError):
+            continue
+        if not d.modes:
+            changes.append((t, dst, s))
+        else:  # name the mode change this transition caused (the nearest in time)
+            best = min(range(len(changes)), key=lambda i: abs(changes[i][0] - t) + (changes[i][1] != dst) * 1e9)
+            if changes[best][1] == dst and changes[best][2] is None:
+                changes[best] = (changes[best][0], dst, s)
+    changes.sort(key=lambda c: c[0])
+    out = []
+    for i, (t, m, s) in enumerate(changes):
+        t1 = changes[i + 1][0] if i + 1 < len(changes) else d.duration_s
+        out.append({"mode": m, "name": MODE_NAMES.get(m, f"Q{m}"), "t0_s": t, "t1_s": t1, "entered_by": s})
+    if out:
+        out[0]["t0_s"] = 0.0
+    return out
+
+
+def _segments(timeline: list[dict], mode: int) -> list[tuple[float, float]]:
+    return [(s["t0_s"], s["t1_s"]) for s in timeline if s["mode"] == mode]
+
+
+# -- steering (Q1) -------------------------------------------------------------------
+
+def characteristic_speed(K: float | None) -> float | None:
+    """``u_ch = 1/sqrt(K)`` [m/s] for an understeering vehicle (K > 0), else None."""
+    return 1.0 / math.sqrt(K) if K is not None and math.isfinite(K) and K > 0 else None
+
+
+def steering_segment(d: BagData, t0: float, t1: float) -> dict:
+    """Table 5 figures, K before/after and u_ch of one Q1 segment."""
+    from udv_supervisor.metrics import step_metrics
+
+    out: dict = {"t0_s": t0, "t1_s": t1}
+    st = d.series.get(T_STEER_STATE)
+    if st is None or "K" not in st.labels:
+        out["error"] = f"no {T_STEER_STATE} telemetry"
+        return out
+    seg = st.between(t0, t1)
+    out["samples"] = len(seg.t)
+    if len(seg.t) < 3:
+        out["error"] = f"only {len(seg.t)} controller samples in the segment"
+        return out
+    K = seg.col("K")
+    Kd = float(seg.col("K_d")[-1]) if "K_d" in seg.labels else paper.K_DESIRED
+    out["K_desired"] = Kd
+    try:
+        m = step_metrics(seg.t, K, Kd, t0)
+        out.update(K_before=m.initial, K_after=m.final, steady_state_error_pct=m.steady_state_error_pct,
+                   overshoot_pct=m.overshoot_pct, rise_time_s=m.rise_time_s, settling_time_s=m.settling_time_s)
+    except ValueError as exc:
+        out.update(K_before=float(K[0]), K_after=float(K[-1]), error=f"no Table 5 figures: {exc}")
+    for key in ("before", "after"):
+        u = characteristic_speed(out[f"K_{key}"])
+        out[f"characteristic_speed_{key}_mps"] = u
+        out[f"characteristic_speed_{key}_kmh"] = None if u is None else u * 3.6
+    sl = d.series.get(T_SLIDER)
+    if sl is not None:
+        s = sl.between(t0, t1)
+        if len(s.t):
+            x = s.col("x")
+            out.update(slider_x_start_m=float(x[0]), slider_x_end_m=float(x[-1]), slider_x_min_m=float(x.min()),
+                       slider_x_max_m=float(x.max()))
+    out["paper_table5"] = paper.TABLE5
+    return out
+
+
+# -- steady points (section 6.2, Fig. 12) -------------------------------------------------
+
+def _constant_windows(cmd: Series, tol: float = 1e-9) -> list[tuple[float, float, np.ndarray]]:
+    """Spans over which the driver's command (speed, angle, switch) stays the same."""
+    if len(cmd.t) == 0:
+        return []
+    v = cmd.v
+    jump = np.any(np.abs(np.diff(v, axis=0)) > tol * np.maximum(1.0, np.abs(v[1:])), axis=1)
+    starts = np.concatenate([[0], np.nonzero(jump)[0] + 1])
+    ends = np.concatenate([starts[1:] - 1, [len(cmd.t) - 1]])
+    return [(float(cmd.t[a]), float(cmd.t[b]), v[a]) for a, b in zip(starts, ends)]
+
+
+def steady_points(d: BagData, timeline: list[dict], t_measure: float = 1.0, min_window: float = 2.0,
+                  steady_rel: float = 0.03):
+    """Steady cornering points and, per run of a fixed angle, Eq. 38-41.
+
+    A point is the mean of speed, yaw rate and wheel angle over the last
+    ``t_measure`` s of a span of constant driver command at least
+    ``min_window`` s long, turning, and steady (yaw-rate spread below
+    ``steady_rel`` of its mean). Consecutive points with the same angle and
+    control state and rising speed form a run; its lowest speed gives R0
+    (Eq. 40), as in :mod:`udv_supervisor.circular`. Returns
+    ``(run_points, single_points, K_fit_before, K_fit_after)``: the points of
+    runs of two or more (for Fig. 12a and the K fit), those standing alone
+    (Fig. 12b only), and the fitted K without and with control (NaN when the
+    runs give too few points below 0.3 g).
+    """
+    from udv_model import handling
+    from udv_supervisor.circular import CircularPoint
+
+    need = (T_CMD, T_WHEELS, T_IMU, T_STEERING)
+    if any(k not in d.series for k in need):
+        return [], [], math.nan, math.nan
+    cmd, wh, imu, st = (d.series[k] for k in need)
+    q1 = _segments(timeline, 1)
+    raw = []
+    for ta, tb, c in _constant_windows(cmd):
+        if tb - ta < min_window or abs(c[1]) < 1e-3 or c[0] < 0.5:
+            continue
+        ws = imu.between(tb - t_measure, tb)
+        us, ds = wh.between(tb - t_measure, tb), st.between(tb - t_measure, tb)
+        if len(ws.t) < 3 or len(us.t) < 3 or len(ds.t) < 3:
+            continue
+        w = ws.col("yaw_rate")
+        if abs(np.mean(w)) < 1e-6 or np.std(w) > steady_rel * abs(np.mean(w)):
+            continue
+        controlled = any(a <= tb - t_measure and tb <= b + 1e-9 for a, b in q1)
+        raw.append((controlled, float(c[1]), float(np.mean(us.col("speed"))), float(np.mean(w)),
+                    float(np.mean(ds.col("delta")))))
+    runs: list[list] = []
+    for p in raw:
+        if runs and runs[-1][-1][0] == p[0] and abs(runs[-1][-1][1] - p[1]) < 1e-9 and p[2] > runs[-1][-1][2]:
+            runs[-1].append(p)
+        else:
+            runs.append([p])
+    L = DEFAULT_VEHICLE.L
+    multi, single, count = [], [], {}
+    for r in runs:
+        key = (r[0][0], int(np.sign(r[0][1])))
+        count[key] = count.get(key, 0) + 1
+        R0 = abs(float(handling.turn_radius(r[0][2], r[0][3])))
+        for controlled, _c, u, w, delta in r:
+            R = abs(float(handling.turn_radius(u, w)))
+            pt = CircularPoint(controlled, key[1], count[key], u, w, delta, R,
+                               abs(float(handling.lateral_acceleration(u, w))),
+                               float(handling.slip_angle_difference_deg(R, R0, L)))
+            (multi if len(r) > 1 else single).append(pt)
+    fits = []
+    for controlled in (False, True):
+        pts = [p for p in multi if p.controlled == controlled]
+        try:
+            fits.append(handling.fit_stability_factor([p.alpha_diff_deg for p in pts],
+                                                      [p.lateral_accel for p in pts], L).K)
+        except ValueError:
+            fits.append(math.nan)
+    return multi, single, fits[0], fits[1]
+
+
+def _point_json(p) -> dict:
+    return {"controlled": p.controlled, "direction": p.direction, "run": p.run, "speed_mps": p.speed,
+            "yaw_rate_radps": p.yaw_rate, "front_wheel_angle_rad": p.delta, "radius_m": p.radius,
+            "lateral_accel_mps2": p.lateral_accel, "alpha_diff_deg": p.alpha_diff_deg,
+            "yaw_rate_gain_per_s": p.yaw_rate / p.delta}
+
+
+# -- walking (Q2) ------------------------------------------------------------------------
+
+_ALIASES = {"zmp_d": ("zmp_d", "zmp_desired"), "zmp": ("zmp", "zmp_measured"), "zmp_true": ("zmp_true",),
+            "level": ("level",), "target": ("rd1",), "u": ("u",)}
+
+
+def _pair(s: Series, base: str) -> np.ndarray | None:
+    for name in _ALIASES[base]:
+        if f"{name}_x" in s.labels and f"{name}_y" in s.labels:
+            return np.stack([s.col(f"{name}_x"), s.col(f"{name}_y")], axis=1)
+    return None
+
+
+def walking_telemetry(d: BagData) -> tuple[str, Series] | None:
+    """The first Float64MultiArray topic that carries walking telemetry (see the module doc)."""
+    for tp in sorted(d.series):
+        s = d.series[tp]
+        if tp in _NOT_TELEMETRY or tp in _FIXED:
+            continue
+        has_zmp = _pair(s, "zmp") is not None or ("e_x" in s.labels and "e_y" in s.labels)
+        if _pair(s, "zmp_d") is not None and has_zmp and _pair(s, "level") is not None:
+            return tp, s
+    return None
+
+
+def walk_trace(d: BagData, tel: Series, t0: float, t1: float):
+    """The segment's telemetry as a :class:`udv_supervisor.walk_loop.WalkTrace`."""
+    from udv_model import gait
+    from udv_supervisor.walk_loop import WalkTrace
+
+    s = tel.between(t0, t1)
+    n = len(s.t)
+    nan2 = np.full((n, 2), np.nan)
+    zd = _pair(s, "zmp_d")
+    zmp = _pair(s, "zmp")
+    if zmp is None:
+        zmp = zd + np.stack([s.col("e_x"), s.col("e_y")], axis=1)
+    zt = _pair(s, "zmp_true")
+    target = _pair(s, "target")
+    u = _pair(s, "u")
+    sl = d.series.get(T_SLIDER)
+    if sl is not None and len(sl.t):
+        slider = np.stack([np.interp(s.t, sl.t, sl.col("x")), np.interp(s.t, sl.t, sl.col("y"))], axis=1)
+    else:
+        slider = nan2.copy()
+    if "support" in s.labels:
+        support = s.col("support").astype(int).astype(object)
+        source = "telemetry"
+    else:
+        support = gait.phases(s.t - t0)[0].astype(object)
+        source = "default gait timing from the start of the Q2 segment"
+    tr = WalkTrace(s.t, zmp, nan2.copy() if zt is None else zt, zd, _pair(s, "level"), slider,
+                   nan2.copy() if target is None else target, nan2.copy() if u is None else u, support)
+    return tr, source
+
+
+def walking_segment(tr, controller: str = "recorded") -> dict:
+    """walk_loop's measures of one walking trace, plus the level histogram."""
+    from udv_supervisor.walk_loop import walking_metrics
+
+    out = dict(walking_metrics(tr, controller))
+    for i, ax in enumerate("xy"):
+        lv = tr.level[:, i]
+        lv = lv[lv > 0].astype(int)
+        out[f"level_histogram_{ax}"] = {f"L{k}": int(np.sum(lv == k)) for k in range(1, paper.KMEANS_LEVELS + 1)}
+    return out
+
+
+# -- diagnostics ------------------------------------------------------------------------
+
+def message_drops(d: BagData) -> dict:
+    """Drops and rejected inputs as the nodes' last ``/diagnostics`` say them."""
+    last: dict[str, dict[str, str]] = {}
+    for _t, name, _lvl, _msg, values in d.diagnostics:
+        last.setdefault(name, {}).update(values)
+    drops: dict[str, dict[str, int]] = {}
+    rejected: dict[str, int] = {}
+    for name, vals in last.items():
+        for k, v in vals.items():
+            kl = k.lower()
+            try:
+                n = int(float(v))
+            except ValueError:
+                continue
+            if "drop" in kl or "lost" in kl:
+                drops.setdefault(name, {})[k] = n
+            elif kl == "rejected_total":
+                rejected[name] = n
+    out = {"reported": bool(drops), "by_node": drops,
+           "total": sum(sum(v.values()) for v in drops.values()) if drops else None,
+           "rejected_inputs": rejected}
+    if not drops:
+        out["note"] = ("no node reported drops on /diagnostics" if d.diagnostics
+                       else "the bag has no /diagnostics")
+    return out
+
+
+# -- figures ---------------------------------------------------------------------------
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "legend.fontsize": 8.5})
+    return plt
+
+
+def _shade(ax, spans, label: str, color: str) -> None:
+    for i, (a, b) in enumerate(spans):
+        ax.axvspan(a, b, color=color, alpha=0.12, lw=0, label=label if i == 0 else None)
+
+
+def fig9_steering(path: Path, t_K: np.ndarray, K: np.ndarray, t_slider: np.ndarray, slider_x: np.ndarray,
+                  q1_spans: list[tuple[float, float]] = (), K_model: np.ndarray | None = None,
+                  K_desired: float = paper.K_DESIRED, title: str = "") -> None:
+    """K (controller telemetry, and Eq. 8 at the slider if given) and X slider against time."""
+    from udv_model.vehicle import stability_factor
+
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    if K_model is None and len(t_slider):
+        K_model = stability_factor(np.asarray(slider_x), DEFAULT_VEHICLE)
+    _shade(a1, q1_spans, "Q1, control on", "tab:green")
+    _shade(a2, q1_spans, "Q1, control on", "tab:green")
+    if K_model is not None and len(t_slider):
+        a1.plot(t_slider, K_model, color="0.55", lw=1.2, label="K from the slider position (Eq. 8)")
+    if len(t_K):
+        a1.plot(t_K, K, ".", ms=2, color="tab:blue", label="K, steering controller")
+    a1.axhline(K_desired, color="k", ls="--", lw=0.9, label=f"K_d = {K_desired:g}")
+    a1.axhline(paper.K_UNCONTROLLED, color="tab:red", ls=":", lw=0.9,
+               label=f"uncontrolled, paper {paper.K_UNCONTROLLED:g}")
+    a1.set_ylabel("stability factor K [s²/m²]")
+    a1.set_title(title or "(a) stability factor")
+    a1.legend(loc="best")
+    a1.grid(alpha=0.3)
+    a2.plot(t_slider, slider_x, color="tab:blue", lw=1.2, label="X slider (encoder)")
+    a2.axhline(paper.SLIDER_X_AT_K_DESIRED, color="k", ls="--", lw=0.9,
+               label=f"paper: {paper.SLIDER_X_AT_K_DESIRED} m")
+    a2.set_ylabel("X slider position [m]")
+    a2.set_xlabel("time [s]")
+    a2.set_title("(b) X slider displacement")
+    a2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def fig10_walking(tr, path, title: str | None = None) -> None:
+    """Fig. 10 from a :class:`~udv_supervisor.walk_loop.WalkTrace`: ZMP, levels, sliders (X left, Y right)."""
+    plt = _plt()
+    fig, ax = plt.subplots(3, 2, figsize=(12, 8.5), sharex=True)
+    for i, name in enumerate("XY"):
+        ax[0, i].plot(tr.t, tr.zmp_d[:, i], "k--", lw=1, label="desired ZMP (gait plan)")
+        ax[0, i].plot(tr.t, tr.zmp[:, i], lw=1, color="tab:blue", label="ZMP from the load cells")
+        ax[0, i].set_ylabel(f"{name} ZMP [m]")
+        ax[0, i].set_title(f"({'ab'[i]}) {name} ZMP")
+        ax[0, i].legend(loc="best")
+        ax[1, i].step(tr.t, tr.level[:, i], where="post", color="tab:purple", lw=1)
+        ax[1, i].set_ylabel(f"{name} stability level")
+        ax[1, i].set_yticks([1, 2, 3, 4, 5])
+        ax[1, i].set_ylim(0.5, 5.5)
+        ax[1, i].set_title(f"({'cd'[i]}) {name} stability level (1 = very stable)")
+        ax[2, i].plot(tr.t, tr.slider[:, i], lw=1, color="tab:blue", label="slider (encoder)")
+        if not np.all(np.isnan(tr.target[:, i])):
+            ax[2, i].plot(tr.t, tr.target[:, i], "k--", lw=0.8, label="desired displacement (TD output)")
+        ax[2, i].set_ylabel(f"{name} slider position [m]")
+        ax[2, i].set_xlabel("time [s]")
+        ax[2, i].set_title(f"({'ef'[i]}) {name} slider displacement")
+        ax[2, i].legend(loc="best")
+        for r in range(3):
+            ax[r, i].grid(alpha=0.3)
+    fig.suptitle(title or f"Walking stability, {tr.metrics.get('controller', '')} (paper Fig. 10)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def fig13_zmp(tr, path, title: str | None = None) -> None:
+    """Fig. 13: measured ZMP (load-cell COP) against the simulated ZMP, and the levels."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
+    for i, name in enumerate("XY"):
+        ax[0, i].plot(tr.t, tr.zmp_true[:, i], color="tab:orange", lw=3.0, alpha=0.6,
+                      label="simulated ZMP (multibody)")
+        ax[0, i].plot(tr.t, tr.zmp[:, i], color="tab:blue", lw=0.9, label="measured ZMP (load-cell COP)")
+        ax[0, i].plot(tr.t, tr.zmp_d[:, i], "k--", lw=0.8, label="desired ZMP")
+        ax[0, i].set_ylabel(f"{name} ZMP [m]")
+        ax[0, i].set_title(f"({'ab'[i]}) {name} ZMP")
+        ax[0, i].legend(loc="best")
+        ax[1, i].step(tr.t, tr.level[:, i], where="post", color="tab:purple", lw=1)
+        ax[1, i].set_yticks([1, 2, 3, 4, 5])
+        ax[1, i].set_ylim(0.5, 5.5)
+        ax[1, i].set_ylabel(f"{name} stability level")
+        ax[1, i].set_xlabel("time [s]")
+        ax[1, i].set_title(f"({'cd'[i]}) {name} stability level (1 = very stable)")
+        for r in range(2):
+            ax[r, i].grid(alpha=0.3)
+    fig.suptitle(title or "Walking test: measured against simulated ZMP (paper Fig. 13)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def fig12_steady_state(path, run_points: list, gain_points: list, K_before: float, K_after: float,
+                       K_label: str = "fitted", L: float = DEFAULT_VEHICLE.L) -> None:
+    """Fig. 12: (a) alpha1 - alpha2 against a_y (if any run has 2+ points), (b) yaw-rate gain against speed.
+
+    ``run_points``/``gain_points``: :class:`udv_supervisor.circular.CircularPoint` lists; the curves
+    of (b) are Eq. 7 with ``K_before``/``K_after`` (skipped where NaN), with the neutral-steer
+    line u/L and the characteristic speeds.
+    """
+    plt = _plt()
+    panels = 2 if run_points else 1
+    fig, axes = plt.subplots(1, panels, figsize=(5.2 * panels + 2.0, 4.6), squeeze=False)
+    axes = axes[0]
+    cases = ((False, "without control", "o", "tab:blue", K_before), (True, "with control", "s", "tab:red", K_after))
+    if run_points:
+        a1 = axes[0]
+        for controlled, label, mk, col, _K in cases:
+            pts = [p for p in run_points if p.controlled == controlled]
+            if pts:
+                a1.plot([p.lateral_accel for p in pts], [p.alpha_diff_deg for p in pts], mk, ms=4, color=col,
+                        label=label)
+        a1.axvline(paper.TYRE_LINEAR_LIMIT_G * paper.GRAVITY, color="grey", ls=":", label="0.3 g")
+        a1.set_xlabel("lateral acceleration a_y [m/s²]")
+        a1.set_ylabel("α1 − α2 [deg] (Eq. 40)")
+        a1.set_title("(a) slip-angle difference")
+        a1.legend(loc="best")
+        a1.grid(alpha=0.3)
+    a2 = axes[-1]
+    speeds = [p.speed for p in gain_points]
+    u_top = max([45.0] + [s * 1.2 for s in speeds])  # m/s
+    u = np.linspace(0.5, u_top, 300)
+    for controlled, label, mk, col, K in cases:
+        pts = [p for p in gain_points if p.controlled == controlled]
+        if pts:
+            a2.plot([p.speed * 3.6 for p in pts], [p.yaw_rate / p.delta for p in pts], mk, ms=5, color=col,
+                    label=f"{label} (measured)")
+        if math.isfinite(K):
+            a2.plot(u * 3.6, u / L / (1 + K * u * u), "-", lw=1, color=col,
+                    label=f"Eq. 7, {label}:\nK = {K:.5f} s²/m² ({K_label})")
+            uch = characteristic_speed(K)
+            if uch is not None:
+                a2.axvline(uch * 3.6, color=col, ls=":", lw=1, label=f"u_ch = {uch * 3.6:.0f} km/h")
+    a2.plot(u * 3.6, u / L, "k--", lw=0.8, label="neutral steer u/L")
+    a2.set_xlabel("speed u_x [km/h]")
+    a2.set_ylabel("yaw-rate gain ω_r/δ [1/s]")
+    a2.set_title("(b) yaw-rate gain" if panels == 2 else "yaw-rate gain")
+    a2.set_ylim(0, 25)
+    a2.set_xlim(0, u_top * 3.6)
+    a2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+# -- the report ------------------------------------------------------------------------------
+
+def _clean(x):
+    """JSON-safe: NaN/inf -> None, numpy scalars -> Python."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):  # 10 significant digits: no 1.8170000000000002
+        return float(f"{x:.10g}") if math.isfinite(x) else None
+    return x
+
+
+def build_metrics(d: BagData) -> tuple[dict, dict]:
+    """``(metrics, figure_data)`` of a decoded bag (pure: no files)."""
+    timeline = mode_timeline(d)
+    m: dict = {"bag": str(d.path), "duration_s": d.duration_s, "messages": sum(d.counts.values()),
+               "topics": dict(sorted(d.counts.items())), "mode_timeline": timeline,
+               "assumptions": ["speed = mean wheel speed x the default wheel radius "
+                               f"({DEFAULT_VEHICLE.wheel_radius} m)",
+                               "K outside Q1 (Fig. 9, grey) = Eq. 8 at the measured X slider, default vehicle",
+                               "times in s from the bag's first message"]}
+    m["steering_segments"] = [steering_segment(d, a, b) for a, b in _segments(timeline, 1)]
+    run_pts, single_pts, Kb, Ka = steady_points(d, timeline)
+    m["steady_state_points"] = {
+        "points": [_point_json(p) for p in run_pts + single_pts],
+        "K_fit_before": Kb, "K_fit_after": Ka,
+        "characteristic_speed_kmh_before": None if characteristic_speed(Kb) is None else characteristic_speed(Kb) * 3.6,
+        "characteristic_speed_kmh_after": None if characteristic_speed(Ka) is None else characteristic_speed(Ka) * 3.6,
+        "method": "last 1 s of each constant driver command held 2 s or more while turning; Eq. 38-40 per run "
+                  "of one fixed angle with rising speed (R0 at its lowest speed); K by the corrected Eq. 41 "
+                  "fitted below 0.3 g (needs runs of 2+ points)"}
+    figs: dict = {"timeline": timeline, "steady": (run_pts, single_pts, Kb, Ka)}
+    walks = []
+    tel = walking_telemetry(d)
+    q2 = _segments(timeline, 2)
+    if tel is not None:
+        tp, s = tel
+        spans = q2 or [(float(s.t[0]), float(s.t[-1]))] if len(s.t) else []
+        for a, b in spans:
+            tr, source = walk_trace(d, s, a, b)
+            if len(tr.t) < 10:
+                walks.append({"t0_s": a, "t1_s": b, "error": f"only {len(tr.t)} walking samples"})
+                continue
+            w = walking_segment(tr)
+            w.update(t0_s=a, t1_s=b, topic=tp, support_phases_from=source)
+            walks.append(w)
+            tr.metrics = w
+            figs.setdefault("walk", []).append(tr)
+    elif q2:
+        walks = [{"t0_s": a, "t1_s": b, "error": "no walking telemetry topic in the bag (see udv report's doc)"}
+                 for a, b in q2]
+    m["walking_segments"] = walks
+    m["message_drops"] = message_drops(d)
+    return m, figs
+
+
+def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
+    """Write metrics.json, the figures and index.html of ``bag`` into ``out``; the metrics."""
+    from udv_supervisor.progress import Progress
+
+    bag, out = Path(bag), Path(out)
+    try:
+        inside = out.resolve().is_relative_to(bag.resolve())
+    except OSError:
+        inside = False
+    if bag.is_dir() and inside:
+        raise ReportError(f"{out}: inside the bag directory {bag}; a report never changes a bag")
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"{out}: exists and is not a directory")
+    bar = Progress(1, f"reading {bag.name}", unit=" messages", enabled=progress is not False)
+    with bar:
+        d = read_bag(bag, progress=bar)
+    metrics, figs = build_metrics(d)
+    out.mkdir(parents=True, exist_ok=True)
+    made: list[str] = []
+    skipped: dict[str, str] = {}
+
+    st, sl = d.series.get(T_STEER_STATE), d.series.get(T_SLIDER)
+    q1 = _segments(figs["timeline"], 1)
+    if sl is not None and (q1 or (st is not None and len(st.t))):
+        tK = st.t if st is not None and "K" in st.labels else np.array([])
+        K = st.col("K") if len(tK) else np.array([])
+        segs = [s for s in metrics["steering_segments"] if "K_after" in s]
+        title = "(a) stability factor" + (f": K {segs[0]['K_before']:.5f} → {segs[-1]['K_after']:.5f} s²/m²"
+                                          if segs else "")
+        fig9_steering(out / FIGURES["fig9"][0], tK, K, sl.t, sl.col("x"), q1, title=title)
+        made.append("fig9")
+    else:
+        skipped["fig9"] = "no steady-state steering (Q1) with slider data in the bag"
+
+    run_pts, single_pts, Kb, Ka = figs["steady"]
+    if run_pts or single_pts:
+        label = "fitted, Eq. 41"
+        if not (math.isfinite(Kb) or math.isfinite(Ka)):
+            segs = [s for s in metrics["steering_segments"] if "K_after" in s]
+            if segs:
+                Kb, Ka, label = segs[0]["K_before"], segs[-1]["K_after"], "steering controller"
+        fig12_steady_state(out / FIGURES["fig12"][0], run_pts, run_pts + single_pts, Kb, Ka, label)
+        made.append("fig12")
+    else:
+        skipped["fig12"] = "no steady cornering at a constant driver command (2 s or more) in the bag"
+
+    walks = figs.get("walk", [])
+    if walks:
+        tr = walks[0]
+        n = len(walks)
+        fig10_walking(tr, out / FIGURES["fig10"][0],
+                      f"Walking stability, recorded run (paper Fig. 10)" + (f", first of {n} segments" if n > 1 else ""))
+        made.append("fig10")
+        if not np.all(np.isnan(tr.zmp_true)):
+            fig13_zmp(tr, out / FIGURES["fig13"][0])
+            made.append("fig13")
+        else:
+            skipped["fig13"] = "the walking telemetry has no simulated ZMP (zmp_true_x, zmp_true_y)"
+    else:
+        skipped["fig10"] = skipped["fig13"] = "no walking telemetry in the bag"
+    metrics["figures"] = [FIGURES[k][0] for k in made]
+    metrics["figures_skipped"] = {FIGURES[k][0]: why for k, why in skipped.items()}
+    metrics = _clean(metrics)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out / "index.html").write_text(render_html(metrics, made))
+    return metrics
+
+
+# -- HTML ------------------------------------------------------------------------------------
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.5g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return str(v)
+
+
+def _table(rows: list[dict], keys: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(r.get(k)))}</td>" for k in keys) + "</tr>"
+                   for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _kv(d: dict, skip: tuple[str, ...] = ()) -> str:
+    return "<table>" + "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(_fmt(v))}</td></tr>"
+                               for k, v in d.items() if k not in skip) + "</table>"
+
+
+def render_html(m: dict, made: list[str]) -> str:
+    """index.html: the figures with the metrics (self-contained but for the PNGs beside it)."""
+    e = html.escape
+    parts = [f"<h1>Run report: {e(Path(m['bag']).name)}</h1>",
+             f"<p>Bag <code>{e(m['bag'])}</code>: {m['messages']} messages, {len(m['topics'])} topics, "
+             f"{_fmt(m['duration_s'])} s. Raw numbers: <a href='metrics.json'>metrics.json</a>.</p>",
+             "<h2>Mode timeline</h2>",
+             _table(m["mode_timeline"], ["name", "t0_s", "t1_s", "entered_by"])]
+    if "fig9" in made or m["steering_segments"]:
+        parts.append("<h2>Steady-state steering (Q1)</h2>")
+        if "fig9" in made:
+            parts.append(_img(FIGURES["fig9"]))
+        t5 = paper.TABLE5
+        for i, s in enumerate(m["steering_segments"]):
+            parts.append(f"<h3>Segment {i + 1}: {_fmt(s['t0_s'])} – {_fmt(s['t1_s'])} s</h3>")
+            parts.append(_kv(s, skip=("paper_table5",)))
+        parts.append("<p>Paper, Table 5: " + "; ".join(
+            f"{e(k)}: steady-state error {v['steady_state_error_pct']} %, overshoot {v['overshoot_pct']} %, "
+            f"rise {v['rise_time_s']} s, settling {v['settling_time_s']} s" for k, v in t5.items()) + "</p>")
+    sp = m["steady_state_points"]
+    if "fig12" in made:
+        parts += ["<h2>Steady-state response (section 6.2)</h2>", _img(FIGURES["fig12"]),
+                  _kv(sp, skip=("points",)),
+                  _table(sp["points"], ["controlled", "direction", "run", "speed_mps", "yaw_rate_radps",
+                                        "radius_m", "lateral_accel_mps2", "alpha_diff_deg", "yaw_rate_gain_per_s"])]
+    if m["walking_segments"]:
+        parts.append("<h2>Walking (Q2)</h2>")
+        for k in ("fig10", "fig13"):
+            if k in made:
+                parts.append(_img(FIGURES[k]))
+        for i, w in enumerate(m["walking_segments"]):
+            parts.append(f"<h3>Segment {i + 1}: {_fmt(w['t0_s'])} – {_fmt(w['t1_s'])} s</h3>" + _kv(w))
+    parts += ["<h2>Messages</h2>", _kv(m["message_drops"]),
+              _table([{"topic": k, "count": v} for k, v in m["topics"].items()], ["topic", "count"])]
+    if m["figures_skipped"]:
+        parts += ["<h2>Figures not drawn</h2><ul>"] + [f"<li>{e(k)}: {e(v)}</li>"
+                                                       for k, v in m["figures_skipped"].items()] + ["</ul>"]
+    parts += ["<h2>Assumptions</h2><ul>"] + [f"<li>{e(a)}</li>" for a in m["assumptions"]] + ["</ul>"]
+    style = ("body{font-family:sans-serif;max-width:1250px;margin:1em auto;padding:0 1em}"
+             "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:2px 8px;"
+             "text-align:left;font-size:90%}img{max-width:100%;border:1px solid #ddd}figcaption{color:#444}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>UDV run report</title>"
+            f"<style>{style}</style></head><body>" + "\n".join(parts) + "</body></html>\n")
+
+
+def _img(fig: tuple[str, str]) -> str:
+    name, caption = fig
+    return (f"<figure><img src='{html.escape(name)}' alt='{html.escape(caption)}'>"
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def cmd_report(a) -> int:
+    """``udv report DIR --out OUT``."""
+    import sys
+
+    try:
+        m = write_report(Path(a.dir), Path(a.out))
+    except (BagError, ReportError) as exc:
+        print(f"udv report: {exc}", file=sys.stderr)
+        return 2
+    out = Path(a.out)
+    print(f"udv report: {len(m['figures'])} figures ({', '.join(m['figures']) or 'none'}), metrics.json")
+    for s in m["steering_segments"]:
+        if "K_after" in s:
+            print(f"  Q1 {s['t0_s']:.2f}-{s['t1_s']:.2f} s: K {s['K_before']:.5f} -> {s['K_after']:.5f} s^2/m^2")
+    for w in m["walking_segments"]:
+        if "zmp_x_max_error_m" in w:
+            print(f"  Q2 {w['t0_s']:.2f}-{w['t1_s']:.2f} s: max ZMP error x {w['zmp_x_max_error_m']:.4f} m, "
+                  f"y {w['zmp_y_max_error_m']:.4f} m")
+    print(f"report: {out / 'index.html'}")
+    return 0
