@@ -23,8 +23,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest
 
-bench: $(STAMP)
-	$(PY) -m udv_supervisor.bench
+# Peer libraries for the comparison only (requirements-bench.txt says why --no-deps).
+# BENCH_ARGS=--quick for a smoke run.
+bench: $(STAMP) requirements-bench.txt
+	$(PY) -m pip install --quiet --no-deps -r requirements-bench.txt
+	$(PY) -m udv_supervisor.bench $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) build install log

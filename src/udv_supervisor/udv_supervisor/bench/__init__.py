@@ -1,0 +1,102 @@
+"""``make bench``: the project beside its peers and the middleware, in one run.
+
+Sections (issue 6), each a module of this package:
+
+1. :mod:`.fuzzy`: fuzzy inference per call on Tables 2 and 3 (and 4), the
+   project's engine against scikit-fuzzy's ``ControlSystemSimulation`` and
+   pyfuzzylite on the same sets and rules, with the largest disagreement
+   with scikit-fuzzy on the same 1000 inputs;
+2. :mod:`.steps`: whole control steps (Fuzzy-PID, VUFC-ADRC with level
+   grading) and the ADRC alone beside pyadrc's discrete linear ADRC;
+3.-5. :mod:`.graph`: the node graph in lockstep and in real time beside a
+   bare two-process rclpy ping-pong (:mod:`.pingpong`) with the same
+   messages and QoS, the recorder's lossless message rate and every
+   process's peak memory;
+6. :mod:`.offline`: ``udv levels train`` and ``udv sim walking`` wall times.
+
+Every figure is the median of several repetitions with the spread
+(max - min); the core count and load are printed; figures are only compared
+within one run. The table goes to stdout, ``bench/results.md`` and
+``bench/results.json``. Peer libraries (pyfuzzylite, pyadrc) are optional:
+``make bench`` installs them from ``requirements-bench.txt``; without them
+their columns say "not installed".
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+__all__ = ["Peer", "Row", "median_spread", "percentile", "time_per_call"]
+
+
+@dataclass
+class Peer:
+    """A figure the project's is compared with, measured in the same run.
+
+    ``ratio`` reads like the target: > 1 means the project is better (a
+    speed-up, or the share of a bound when ``ratio_is_share``).
+    """
+
+    name: str
+    value: float | None
+    unit: str
+    spread: float | None = None
+    ratio: float | None = None
+    note: str = ""
+
+
+@dataclass
+class Row:
+    """One line of the results table: the project's figure (median, spread),
+    its peers, the target and whether it holds (``met`` None: no target)."""
+
+    section: int
+    item: str
+    value: float | None
+    unit: str
+    spread: float | None = None
+    peers: list[Peer] = field(default_factory=list)
+    target: str = ""
+    met: bool | None = None
+    note: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def median_spread(values: Sequence[float]) -> tuple[float, float]:
+    """``(median, max - min)``."""
+    if not values:
+        raise ValueError("no values")
+    return statistics.median(values), max(values) - min(values)
+
+
+def percentile(values: Sequence[float], q: float) -> float:
+    """The ``q``-th percentile (0-100), nearest rank on the sorted values."""
+    if not values:
+        raise ValueError("no values")
+    s = sorted(values)
+    k = min(len(s) - 1, max(0, math.ceil(q / 100.0 * len(s)) - 1))
+    return s[k]
+
+
+def time_per_call(fn: Callable[..., Any], args_list: Sequence[tuple], repeats: int = 7,
+                  setup: Callable[[], Any] | None = None) -> tuple[float, float]:
+    """(median, spread) of the seconds per call of ``fn(*args)`` over the
+    argument list, one pass per repeat; ``setup()`` runs untimed before each
+    pass (e.g. a controller reset, so that stamps never go backwards)."""
+    per = []
+    for _ in range(repeats):
+        if setup is not None:
+            setup()
+        t0 = time.perf_counter()
+        for a in args_list:
+            fn(*a)
+        per.append((time.perf_counter() - t0) / len(args_list))
+    return median_spread(per)

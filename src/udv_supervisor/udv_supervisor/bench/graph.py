@@ -1,0 +1,372 @@
+"""Sections 3-5: the node graph beside the middleware's bound, and the recorder.
+
+3. **Lockstep**: ``udv launch mission`` at 1 kHz (through
+   :func:`udv_supervisor.launcher.launch`, ``--no-record``, a shortened
+   ``--duration``): simulated seconds per wall second from the sim bridge's
+   log lines "graph matched" and "finished" (ROS log stamps, wall clock), so
+   process start-up and discovery are not counted. The bound: steps per
+   second of the bare ping-pong (:mod:`.pingpong`) in the same run.
+4. **Real time**: ``udv launch mission --realtime``; a probe node in this
+   process subscribes to the slider's sensor message and to the arbitrated
+   voltage command. Latency = arrival of the first command after a sensor
+   message minus that message's stamp (the bridge stamps at publish, wall
+   clock); a period with no command before the next sensor message is an
+   overrun (the lower computer holds the old command); jitter = |period -
+   1 ms| of consecutive sensor stamps. The first ``settle_s`` are dropped
+   (the nodes are still discovering each other: the bridge does not wait in
+   real time). Beside it: the ping-pong's per-step round trip.
+5. **Recording**: the recorder (``udv_recorder``, as the launcher starts it)
+   alone with the ping-pong blaster publishing the five sensor topics at
+   rising rates; a rate is sustained when the bag holds every message sent
+   (counted with :func:`udv_supervisor.bagtools.topic_counts`-style reading
+   through ``udv bag info --json``, independent of the writer's internals).
+   Also one recorded lockstep mission (the ``make demo`` configuration):
+   lost messages and the rate it ran at. Peak memory (``VmHWM``) of every
+   process is sampled from ``/proc`` during all runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from udv_supervisor.bench import Peer, Row, median_spread, percentile
+
+#: Targets of issue 6.
+LOCKSTEP_SHARE = 0.70
+LATENCY_P99_S = 1e-3
+OVERRUN_SHARE = 1e-3
+
+_LOG_STAMP = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[udv_sim_bridge\]: (.*)$")
+
+
+class MemorySampler:
+    """Peak RSS (``VmHWM``) per child process of this one, by node name."""
+
+    def __init__(self, period: float = 0.2) -> None:
+        self.period = period
+        self.peak_kib: dict[str, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self) -> MemorySampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _run(self) -> None:
+        me = os.getpid()
+        while not self._stop.is_set():
+            self.sample(me)
+            self._stop.wait(self.period)
+
+    def sample(self, parent: int) -> None:
+        for d in Path("/proc").iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                stat = (d / "stat").read_text()
+                ppid = int(stat.rsplit(")", 1)[1].split()[1])
+                if ppid != parent:
+                    continue
+                cmd = (d / "cmdline").read_bytes().split(b"\0")
+                status = (d / "status").read_text()
+            except (OSError, IndexError, ValueError):
+                continue
+            name = _process_name(cmd)
+            m = re.search(r"^VmHWM:\s+(\d+) kB", status, re.M)
+            if m:
+                self.peak_kib[name] = max(self.peak_kib.get(name, 0), int(m.group(1)))
+
+
+def _process_name(cmd: list[bytes]) -> str:
+    args = [c.decode(errors="replace") for c in cmd if c]
+    for a in args[:3]:
+        base = os.path.basename(a)
+        if base.startswith("udv_"):
+            return base
+    if "-m" in args:
+        i = args.index("-m")
+        return args[i + 1] if i + 1 < len(args) else "python -m"
+    return os.path.basename(args[0]) if args else "?"
+
+
+def _bridge_times(log: Path) -> tuple[float | None, float | None]:
+    t_start = t_end = None
+    for line in log.read_text(errors="replace").splitlines():
+        m = _LOG_STAMP.match(line)
+        if not m:
+            continue
+        if m.group(2).startswith("graph matched"):
+            t_start = float(m.group(1))
+        elif m.group(2).startswith("finished"):
+            t_end = float(m.group(1))
+    return t_start, t_end
+
+
+# ---------------------------------------------------------------- ping-pong
+def pingpong(steps: int, env: dict[str, str]) -> dict:
+    """One ping-pong run; ``{"steps_per_s", "rtt_s": [...]}``."""
+    py = sys.executable
+    echo = subprocess.Popen([py, "-m", "udv_supervisor.bench.pingpong", "echo"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps)],
+                             env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        _stop_group(echo)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"ping-pong gave no result: {out.stderr[-500:]}")
+    d = json.loads(lines[-1])
+    if "error" in d:
+        raise RuntimeError(f"ping-pong: {d['error']}")
+    return d
+
+
+def _stop_group(proc: subprocess.Popen, grace: float = 10.0) -> None:
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=grace)
+    except ProcessLookupError:
+        pass
+
+
+# ---------------------------------------------------------------- lockstep
+def lockstep_run(duration: float, record: Path | None = None) -> dict:
+    """One ``udv launch mission`` in lockstep; sim s per wall s and the log dir."""
+    from udv_supervisor.launcher import LaunchConfig, launch
+
+    cfg = LaunchConfig("mission", record=record, duration_s=duration, timeout_s=600.0)
+    res = launch(cfg)
+    if not res.ok:
+        raise RuntimeError(f"lockstep mission failed: {res.returncodes} (logs {res.log_dir})")
+    t0, t1 = _bridge_times(res.log_dir / "udv_sim_bridge.log")
+    if t0 is None or t1 is None or t1 <= t0:
+        raise RuntimeError(f"no start/finish lines in {res.log_dir / 'udv_sim_bridge.log'}")
+    return {"sim_per_wall": duration / (t1 - t0), "stepping_wall_s": t1 - t0, "launch_wall_s": res.wall_s,
+            "log_dir": str(res.log_dir)}
+
+
+# ---------------------------------------------------------------- real time
+class _Probe:
+    """Timestamps the slider sensor message and the arbitrated command."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from udv_msgs_py.topics import topic
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("udv_bench_probe", context=self.ctx)
+        self.sensors: list[tuple[int, int]] = []  # (stamp ns, arrival ns)
+        self.commands: list[int] = []  # arrival ns
+        ts, tc = topic("slider"), topic("voltage_cmd")
+        self.node.create_subscription(ts.msg_class, ts.name, self._on_sensor, ts.qos_profile)
+        self.node.create_subscription(tc.msg_class, tc.name, self._on_cmd, tc.qos_profile)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+
+    def _on_sensor(self, msg) -> None:
+        now = time.time_ns()
+        st = msg.header.stamp
+        self.sensors.append((st.sec * 1_000_000_000 + st.nanosec, now))
+
+    def _on_cmd(self, _msg) -> None:
+        self.commands.append(time.time_ns())
+
+    def _spin(self) -> None:
+        while not self._stop:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def __enter__(self) -> _Probe:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import rclpy
+
+        self._stop = True
+        self.thread.join()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: float,
+                   settle_s: float) -> dict:
+    """Latency, overruns and jitter from the probe's timestamps (module docstring)."""
+    if len(sensors) < 10:
+        raise RuntimeError(f"real-time run: only {len(sensors)} sensor messages seen")
+    t_first = sensors[0][0]
+    s = [x for x in sensors if x[0] - t_first >= settle_s * 1e9]
+    cmds = sorted(commands)
+    lat, overruns = [], 0
+    j = 0
+    for k in range(len(s) - 1):
+        stamp, arrive = s[k]
+        nxt = s[k + 1][1]
+        while j < len(cmds) and cmds[j] < arrive:
+            j += 1
+        if j < len(cmds) and cmds[j] < nxt:
+            lat.append((cmds[j] - stamp) * 1e-9)
+        else:
+            overruns += 1
+    periods = [(s[k + 1][0] - s[k][0]) * 1e-9 for k in range(len(s) - 1)]
+    jit = [abs(p - dt) for p in periods]
+    n = len(s) - 1
+    return {"periods": n, "latency_p50_s": percentile(lat, 50) if lat else None,
+            "latency_p99_s": percentile(lat, 99) if lat else None, "overruns": overruns,
+            "overrun_share": overruns / n if n else None, "jitter_p99_s": percentile(jit, 99),
+            "period_max_s": max(periods)}
+
+
+def realtime_run(duration: float, settle_s: float) -> dict:
+    """One ``udv launch mission --realtime`` with the probe listening."""
+    from udv_supervisor.launcher import LaunchConfig, launch
+
+    with _Probe() as probe:
+        res = launch(LaunchConfig("mission", realtime=True, record=None, duration_s=duration, timeout_s=300.0))
+        time.sleep(0.2)
+    if not res.ok:
+        raise RuntimeError(f"real-time mission failed: {res.returncodes} (logs {res.log_dir})")
+    return realtime_stats(probe.sensors, probe.commands, 1e-3, settle_s)
+
+
+# ---------------------------------------------------------------- recorder
+def _bag_counts(bag: Path) -> dict[str, int]:
+    out = subprocess.run([str(Path(sys.executable).parent / "udv"), "bag", "info", str(bag), "--json"],
+                         capture_output=True, text=True, timeout=120)
+    if out.returncode != 0:
+        raise RuntimeError(f"udv bag info {bag}: {out.stderr.strip()[-300:]}")
+    return {t["topic"]: t["count"] for t in json.loads(out.stdout)["topics"]}
+
+
+def recorder_trial(rate: float, seconds: float, work: Path, env: dict[str, str]) -> dict:
+    """The recorder alone against the blaster at ``rate`` msgs/s."""
+    from udv_msgs_py.topics import topic
+    from udv_supervisor.launcher import executable
+
+    bag = work / f"rec_{int(rate)}"
+    log = work / f"rec_{int(rate)}.log"
+    with open(log, "w") as fh:
+        rec = subprocess.Popen([executable("udv_recorder"), "--ros-args", "-p", f"output:={bag}",
+                                "-p", "use_sim_time:=false"], stdout=fh, stderr=subprocess.STDOUT, env=env,
+                               start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        while "recording" not in log.read_text(errors="replace"):
+            if rec.poll() is not None or time.monotonic() - t0 > 30:
+                raise RuntimeError(f"recorder did not start: {log.read_text()[-500:]}")
+            time.sleep(0.05)
+        out = subprocess.run([sys.executable, "-m", "udv_supervisor.bench.pingpong", "blast", "--rate", str(rate),
+                              "--seconds", str(seconds)], env=env, capture_output=True, text=True, timeout=120)
+    finally:
+        _stop_group(rec, grace=60.0)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"blaster gave no result: {out.stderr[-500:]}")
+    d = json.loads(lines[-1])
+    if "error" in d:
+        raise RuntimeError(f"blaster: {d['error']}")
+    counts = _bag_counts(bag)
+    sent = d["sent"]
+    lost = sum(max(0, n - counts.get(topic(k).name, 0)) for k, n in sent.items())
+    return {"target_rate": rate, "send_rate": d["rate"], "sent": sum(sent.values()), "lost": lost}
+
+
+def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]:
+    """Sections 3-5 (rows and raw data)."""
+    env = dict(os.environ)
+    work = Path(tempfile.mkdtemp(prefix="udv_bench_"))
+    raw: dict = {"work_dir": str(work)}
+    lock_s = 1.0 if quick else 4.0
+    rt_s = 2.0 if quick else 4.0
+    settle = 1.0
+    pp_steps = 500 if quick else 2000
+    reps = 1 if quick else repeats
+    rows: list[Row] = []
+    with MemorySampler() as mem:
+        pps = [pingpong(pp_steps, env) for _ in range(reps)]
+        locks = [lockstep_run(lock_s) for _ in range(reps)]
+        rts = [realtime_run(rt_s, settle) for _ in range(reps)]
+        rec_bag = work / "mission_bag"
+        rec_lock = lockstep_run(lock_s, record=rec_bag)
+        rec_counts = _bag_counts(rec_bag)
+        trials = []
+        for rate in ((2000, 8000) if quick else (2000, 5000, 10000, 20000)):
+            tr = recorder_trial(rate, 1.0 if quick else 2.0, work, env)
+            trials.append(tr)
+            if tr["lost"]:
+                break
+    raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps], lockstep=locks,
+               realtime=rts, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
+               peak_rss_kib=mem.peak_kib)
+    # 3. lockstep
+    bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
+    rate, rate_sp = median_spread([r["sim_per_wall"] for r in locks])
+    rows.append(Row(3, f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", rate, "x",
+                    rate_sp, [Peer("bare rclpy ping-pong, 2 processes, same messages and QoS (steps/s / 1000)",
+                                   bound, "x", bound_sp, rate / bound, "ratio = share of the bound")],
+                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=rate / bound >= LOCKSTEP_SHARE))
+    # 4. real time
+    rtt = [x for p in pps for x in p["rtt_s"]]
+    rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)
+    p50, p50_sp = median_spread([r["latency_p50_s"] for r in rts])
+    p99, p99_sp = median_spread([r["latency_p99_s"] for r in rts])
+    ov, ov_sp = median_spread([r["overrun_share"] for r in rts])
+    jit, jit_sp = median_spread([r["jitter_p99_s"] for r in rts])
+    pp_peer50 = Peer("ping-pong round trip p50", rtt50, "s")
+    pp_peer99 = Peer("ping-pong round trip p99", rtt99, "s")
+    rows.append(Row(4, "real time 1 kHz: sensor-to-command latency p50", p50, "s", p50_sp, [pp_peer50]))
+    rows.append(Row(4, "real time 1 kHz: sensor-to-command latency p99", p99, "s", p99_sp, [pp_peer99],
+                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=p99 < LATENCY_P99_S))
+    rows.append(Row(4, "real time 1 kHz: overruns (periods without a command)", ov, "share", ov_sp,
+                    target=f"< {OVERRUN_SHARE:.1%}", met=ov < OVERRUN_SHARE,
+                    note=f"{sum(r['overruns'] for r in rts)} of {sum(r['periods'] for r in rts)} periods"))
+    rows.append(Row(4, "real time 1 kHz: loop-period jitter p99 (|period - 1 ms|)", jit, "s", jit_sp))
+    # 5. recording
+    ok = [t for t in trials if not t["lost"]]
+    best = max((t["send_rate"] for t in ok), default=0.0)
+    failed = next((t for t in trials if t["lost"]), None)
+    note = (f"first loss at {failed['send_rate']:.0f} msgs/s ({failed['lost']} of {failed['sent']} lost)" if failed
+            else f"no loss at any rate tried (the blaster's own limit: {trials[-1]['send_rate']:.0f} msgs/s)")
+    rows.append(Row(5, "recorder alone: messages/s sustained without loss (5 sensor topics)", best, "msg/s", None,
+                    note=note))
+    from udv_sim_bridge.node import SENSOR_KEYS
+    from udv_msgs_py.topics import topic
+
+    steps = int(round(lock_s * 1000))
+    lost_demo = sum(max(0, steps - rec_counts.get(topic(k).name, 0)) for k in SENSOR_KEYS)
+    total = sum(rec_counts.values())
+    rows.append(Row(5, "recorded lockstep mission: messages/s recorded", total / rec_lock["stepping_wall_s"],
+                    "msg/s", None, [Peer("same mission without recording (sim s per wall s)", rate, "x")],
+                    note=f"{total} messages, sensor messages missing: {lost_demo}; "
+                         f"sim s per wall s with recording {rec_lock['sim_per_wall']:.3f}"))
+    for name in sorted(mem.peak_kib):
+        if name.startswith("udv_") and " " not in name and "." not in name:
+            rows.append(Row(5, f"peak memory (VmHWM) {name}", mem.peak_kib[name] / 1024.0, "MiB"))
+    bare = mem.peak_kib.get("udv_supervisor.bench.pingpong")
+    if bare is not None:
+        rows.append(Row(5, "peak memory (VmHWM) of a bare rclpy process (the ping-pong, for scale)",
+                        bare / 1024.0, "MiB"))
+    return rows, raw

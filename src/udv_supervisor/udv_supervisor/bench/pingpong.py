@@ -1,0 +1,228 @@
+"""The middleware's own limit: a bare two-process rclpy ping-pong, and a blaster.
+
+``python -m udv_supervisor.bench.pingpong echo`` answers every step;
+``... ping --steps N`` plays the sim bridge: per step it publishes what the
+bridge publishes in lockstep (``/clock`` and the five sensor messages, same
+types, sizes and QoS as the topic contract, pre-built, only the stamps
+change), waits for the two commands (``voltage_cmd``, ``cmd_drive``, same
+types and QoS) and goes on. Nothing else runs, so its steps per second bound
+a lockstep graph on this machine, and its per-step round trip bounds the
+sensor-to-command latency. Topics live under ``/bench`` so that nothing else
+answers. ``ping`` prints one JSON line: steps/s and round-trip percentiles.
+
+``... blast --rate R --seconds S`` publishes the five sensor topics on their
+contract names round-robin at ``R`` messages/s in total (1 ms batches), after
+each has a matched reader; it prints one JSON line with the count sent per
+topic, for the recorder's loss test (:mod:`udv_supervisor.bench.graph`).
+
+Each runs under a SingleThreadedExecutor, like the nodes (``run_node``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
+COMMAND_KEYS = ("voltage_cmd", "cmd_drive")
+PREFIX = "/bench"
+
+
+def _messages(ns: int) -> dict:
+    """One step's sensor messages as the sim bridge builds them."""
+    from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
+    from udv_msgs_py import convert
+
+    t = ns * 1e-9
+    return {"clock": convert.clock_msg(ns),
+            "imu": convert.imu_to_msg(ns, ImuReading(t, 0.2, 0.01, 2.9)),
+            "wheels": convert.wheels_to_msg(ns, WheelReading(t, (1.0, 1.1, 1.2, 1.3), (60.0,) * 4)),
+            "steering": convert.steering_to_msg(ns, SteeringReading(t, 0.02)),
+            "slider": convert.slider_to_msg(ns, SliderReading(t, (0.01, -0.02), (0.0, 0.0)), (1.0, 0.0)),
+            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, True))}
+
+
+def _set_stamp(key: str, msg, ns: int) -> None:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    st = msg.clock if key == "clock" else msg.header.stamp
+    st.sec, st.nanosec = sec, nsec
+
+
+def _wait(executor, cond, timeout: float) -> bool:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            return False
+        executor.spin_once(timeout_sec=0.01)
+    return True
+
+
+def echo() -> int:
+    """Answer each complete step (6 messages with one stamp) with both commands."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from udv_model.signals import DriveCommand, SliderCommand
+    from udv_msgs_py import convert
+    from udv_msgs_py.topics import topic
+
+    rclpy.init()
+    node = rclpy.create_node("udv_bench_echo")
+    pubs = {k: node.create_publisher(topic(k).msg_class, PREFIX + topic(k).name, topic(k).pub_qos)
+            for k in COMMAND_KEYS}
+    volt = convert.slider_cmd_to_msg(SliderCommand((1.0, -0.5)))
+    drive = convert.drive_cmd_to_msg(DriveCommand(1.0, 0.05, True))
+    pending: dict[int, int] = {}
+
+    def cb(key: str):
+        def f(msg) -> None:
+            st = msg.clock if key == "clock" else msg.header.stamp
+            ns = st.sec * 1_000_000_000 + st.nanosec
+            c = pending.get(ns, 0) + 1
+            if c == 1 + len(SENSOR_KEYS):
+                pending.pop(ns, None)
+                pubs["voltage_cmd"].publish(volt)
+                pubs["cmd_drive"].publish(drive)
+            else:
+                pending[ns] = c
+        return f
+
+    for k in ("clock",) + SENSOR_KEYS:
+        t = topic(k)
+        node.create_subscription(t.msg_class, PREFIX + t.name, cb(k), t.qos_profile)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        ex.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def ping(steps: int, warmup: int, timeout: float) -> int:
+    """Play the bridge for ``warmup + steps`` steps; print the JSON result."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.topics import topic
+
+    rclpy.init()
+    node = rclpy.create_node("udv_bench_ping")
+    keys = ("clock",) + SENSOR_KEYS
+    pubs = {k: node.create_publisher(topic(k).msg_class, PREFIX + topic(k).name, topic(k).pub_qos) for k in keys}
+    got = {"n": 0}
+
+    def cb(_msg) -> None:
+        got["n"] += 1
+
+    for k in COMMAND_KEYS:
+        t = topic(k)
+        node.create_subscription(t.msg_class, PREFIX + t.name, cb, t.qos_profile)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    out: dict = {}
+    try:
+        matched = _wait(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
+                        and all(node.count_publishers(PREFIX + topic(k).name) > 0 for k in COMMAND_KEYS), timeout)
+        if not matched:
+            print(json.dumps({"error": "echo not matched"}), flush=True)
+            return 1
+        msgs = _messages(0)
+        rtts = []
+        t_start = 0.0
+        for i in range(warmup + steps):
+            if i == warmup:
+                t_start = time.perf_counter()
+            ns = (i + 1) * 1_000_000
+            want = got["n"] + len(COMMAND_KEYS)
+            t0 = time.perf_counter()
+            for k in keys:
+                _set_stamp(k, msgs[k], ns)
+                pubs[k].publish(msgs[k])
+            while got["n"] < want:
+                ex.spin_once(timeout_sec=timeout)
+                if got["n"] < want and time.perf_counter() - t0 > timeout:
+                    print(json.dumps({"error": f"step {i} unanswered for {timeout} s"}), flush=True)
+                    return 1
+            if i >= warmup:
+                rtts.append(time.perf_counter() - t0)
+        wall = time.perf_counter() - t_start
+        out = {"steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "rtt_s": rtts}
+        print(json.dumps(out), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def blast(rate: float, seconds: float, timeout: float) -> int:
+    """Publish the sensor topics at ``rate`` msgs/s in total; print what was sent."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.topics import topic
+
+    rclpy.init()
+    node = rclpy.create_node("udv_bench_blast")
+    pubs = {k: node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in SENSOR_KEYS}
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        if not _wait(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), timeout):
+            print(json.dumps({"error": "recorder not matched"}), flush=True)
+            return 1
+        time.sleep(0.5)  # let the reader's side of the match settle too
+        msgs = _messages(0)
+        n_total = int(rate * seconds)
+        sent = dict.fromkeys(SENSOR_KEYS, 0)
+        per_ms = rate / 1000.0
+        t0 = time.perf_counter()
+        i = 0
+        while i < n_total:
+            due = min(n_total, int((time.perf_counter() - t0) * 1000.0 * per_ms) + 1)
+            while i < due:
+                k = SENSOR_KEYS[i % len(SENSOR_KEYS)]
+                ns = 1_000_000 * (1 + i // len(SENSOR_KEYS))
+                _set_stamp(k, msgs[k], ns)
+                pubs[k].publish(msgs[k])
+                sent[k] += 1
+                i += 1
+            if i < n_total:
+                time.sleep(0.0005)
+        wall = time.perf_counter() - t0
+        ex.spin_once(timeout_sec=0.0)
+        time.sleep(1.0)  # keep the writers alive while the reader catches up (reliable resends)
+        print(json.dumps({"sent": sent, "wall_s": wall, "rate": n_total / wall}), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.pingpong", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="role", required=True)
+    sub.add_parser("echo")
+    pi = sub.add_parser("ping")
+    pi.add_argument("--steps", type=int, default=2000)
+    pi.add_argument("--warmup", type=int, default=200)
+    pi.add_argument("--timeout", type=float, default=10.0)
+    bl = sub.add_parser("blast")
+    bl.add_argument("--rate", type=float, required=True)
+    bl.add_argument("--seconds", type=float, default=2.0)
+    bl.add_argument("--timeout", type=float, default=20.0)
+    a = ap.parse_args(argv)
+    if a.role == "echo":
+        return echo()
+    if a.role == "ping":
+        return ping(a.steps, a.warmup, a.timeout)
+    return blast(a.rate, a.seconds, a.timeout)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""``make bench``'s pure-Python parts in quick form (no timing assertions).
+
+The peer libraries (pyfuzzylite, pyadrc) are bench-only dependencies: where
+they are not installed their figures are skipped, never faked.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import pytest
+
+from udv_supervisor.bench import Row, percentile
+from udv_supervisor.bench.__main__ import main, markdown, run
+from udv_supervisor.bench.graph import realtime_stats
+
+HAVE_FL = importlib.util.find_spec("fuzzylite") is not None
+HAVE_ADRC = importlib.util.find_spec("pyadrc") is not None
+
+
+@pytest.fixture(scope="module")
+def quick_rows() -> list[Row]:
+    rows, _ = run([1, 2], quick=True)
+    return rows
+
+
+def test_fuzzy_rows_and_agreement(quick_rows: list[Row]) -> None:
+    fuzzy = [r for r in quick_rows if r.section == 1]
+    assert [r.item.split(":")[0].split()[:2] for r in fuzzy] == [["Table", "2"], ["Table", "3"], ["Table", "4"]]
+    for r in fuzzy:
+        worst = r.extra["max_diff_of_range_vs_skfuzzy"]
+        assert 0.0 <= worst <= 1e-6, (r.item, worst)
+        assert r.value is not None and r.value > 0.0
+        sk = r.peers[0]
+        assert sk.name.startswith("scikit-fuzzy") and sk.value > 0.0 and sk.ratio > 0.0
+        fl = r.peers[1]
+        if HAVE_FL:
+            assert fl.value > 0.0 and r.extra["pyfuzzylite_max_diff_of_range_vs_skfuzzy"] < 1e-3
+        else:
+            assert fl.value is None and "not installed" in fl.note
+
+
+def test_step_rows(quick_rows: list[Row]) -> None:
+    items = [r.item for r in quick_rows if r.section == 2]
+    for want in ("steering step, pid", "steering step, fuzzy-pid", "walking step (2 axes), vufc-adrc-kmeans"):
+        assert any(i.startswith(want) for i in items), (want, items)
+    adrc = next(r for r in quick_rows if r.item.startswith("ADRC of one axis"))
+    assert adrc.value > 0.0
+    if HAVE_ADRC:
+        assert adrc.peers[0].value > 0.0
+        # Both controllers actually track the step on the same plant.
+        assert adrc.extra["final_error_m"] < 5e-3
+    else:
+        assert adrc.peers[0].value is None
+
+
+def test_table_renders(quick_rows: list[Row]) -> None:
+    md = markdown(quick_rows, "header")
+    lines = md.splitlines()
+    assert lines[2].startswith("| # | measurement")
+    assert sum(1 for ln in lines if ln.startswith("| 1 |")) == 3
+    assert lines[-1].startswith("Targets missed:")
+
+
+def test_main_writes_results(tmp_path) -> None:
+    assert main(["--quick", "--sections", "2", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["cores"] and doc["quick"] is True and len(doc["rows"]) == 6
+    assert "| 2 |" in (tmp_path / "results.md").read_text()
+
+
+def test_bad_sections_is_a_clear_error(capsys) -> None:
+    assert main(["--sections", "9"]) == 2
+    assert main(["--sections", "x"]) == 2
+    assert "--sections" in capsys.readouterr().err
+
+
+def test_realtime_stats_counts_latency_overruns_and_jitter() -> None:
+    ms = 1_000_000
+    sensors = [(k * ms, k * ms + 100_000) for k in range(100)]
+    sensors[50] = (50 * ms + 300_000, 50 * ms + 400_000)  # a late period
+    commands = [k * ms + 400_000 for k in range(100) if k not in (60, 61)]  # two missed steps
+    st = realtime_stats(sensors, commands, 1e-3, settle_s=0.0)
+    assert st["periods"] == 99
+    assert st["overruns"] == 2
+    assert st["latency_p50_s"] == pytest.approx(0.4e-3)
+    assert st["jitter_p99_s"] == pytest.approx(0.3e-3)
+
+
+def test_percentile() -> None:
+    v = list(range(1, 101))
+    assert percentile(v, 50) == 50
+    assert percentile(v, 99) == 99
+    assert percentile(v, 100) == 100
+    with pytest.raises(ValueError):
+        percentile([], 50)
