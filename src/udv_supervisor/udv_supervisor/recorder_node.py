@@ -15,8 +15,8 @@ writes ``metadata.yaml``.
 
 Messages are taken raw (the CDR bytes, no re-encoding), several per executor
 wake-up. Log time: the message's header stamp when it has one (so that in
-lockstep a step's messages share the step's time), otherwise the node's
-clock (sim time in lockstep, as rosbag2 does with ``use_sim_time``). The
+lockstep a step's messages share the step's time, whatever order the
+recorder takes them in), otherwise the node's clock (sim time in lockstep, as rosbag2 does with ``use_sim_time``). The
 MCAP message's ``sequence`` is the publisher's DDS sequence number.
 
 Accounting (both modes, reported on ``/diagnostics`` every second and kept
@@ -94,6 +94,10 @@ def contract_qos(t: Topic) -> dict:
     q = t.pub_qos
     return qos_profile_dict(q.history.name.lower(), q.depth, q.reliability.name.lower(),
                             q.durability.name.lower(), q.liveliness.name.lower())
+
+
+#: A zero header stamp counts as "not filled in" once the clock is past this.
+UNSET_STAMP_AFTER_NS = 10**9
 
 
 #: Reader history of the recorder: it may fall this many messages behind a
@@ -203,7 +207,9 @@ class RecorderNode(Node):
             return
         self.last_msg_wall = time.monotonic()
         ns = stamp_from_cdr(raw) if t.type_name in _STAMPED_TYPES else None
-        if ns is None or ns == 0:
+        if ns is None or ns < 0 or (ns == 0 and self.get_clock().now().nanoseconds > UNSET_STAMP_AFTER_NS):
+            # No stamp, or one never filled in (0 while the clock is far past 0;
+            # in lockstep the first step's stamp 0 is a real time).
             ns = max(self.get_clock().now().nanoseconds, self.last_ns)
         self.last_ns = max(self.last_ns, ns)
         seq = info.get("publication_sequence_number") if info else None

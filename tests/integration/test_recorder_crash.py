@@ -1,0 +1,246 @@
+"""The recorder killed mid-run, and a mission bag decoded message by message (real processes).
+
+Each run is ``udv launch`` in lockstep at 200 Hz (the rate the other graph
+tests use). A signal goes to the recorder once the run's ``/clock`` passes
+``KILL_AT_S``; the launcher then ends the run by itself (a node exited).
+
+* SIGINT / SIGTERM: ``metadata.yaml`` is written, the bag opens with rosbags
+  and with the mcap reader + mcap-ros2-support, every message the recorder
+  received is in it, no publisher sequence has a gap, and every control step
+  from the first to the last ``/clock`` the test saw before the signal is
+  there.
+* SIGKILL: right after the kill the sim bridge (the clock owner) is frozen
+  with SIGSTOP, so the newest ``/clock`` it published is known; ``udv bag
+  repair`` must turn what is left into a valid bag whose steps run without
+  a gap up to at most 0.2 s of sim time before that.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rosutil import Probe
+from udv_msgs_py.topics import topic
+from udv_supervisor import bagtools, cli
+from udv_supervisor.launcher import executable
+from udv_supervisor.mcap_bag import iter_decoded
+
+pytestmark = pytest.mark.integration
+RATE = 200.0
+DT_NS = int(round(1e9 / RATE))
+KILL_AT_S = 1.0
+#: Topics the sim bridge publishes once per step (clock first).
+STEP_TOPICS = ("/clock", "/udv/imu", "/udv/wheels/joint_states", "/udv/steering/joint_states",
+               "/udv/slider/joint_states", "/udv/slider/drive_status")
+
+
+def _children(ppid: int) -> dict[str, int]:
+    """Node name -> pid of the launcher's children."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) != ppid:
+            continue
+        for part in cmd[:2]:
+            name = Path(part.decode(errors="replace")).name
+            if name.startswith("udv_"):
+                out[name] = int(d.name)
+    return out
+
+
+class Run:
+    """``udv launch`` as a process; every process it started is gone after ``stop``."""
+
+    def __init__(self, scenario: str, bag: Path, duration: float) -> None:
+        self.log = open(bag.parent / f"{bag.name}.launch.log", "w")
+        self.proc = subprocess.Popen(
+            [executable("udv"), "launch", scenario, "--rate", str(RATE), "--duration", str(duration),
+             "--record", str(bag)], stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.nodes: dict[str, int] = {}
+
+    def find_nodes(self, timeout: float = 60.0) -> dict[str, int]:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout and self.proc.poll() is None:
+            self.nodes.update(_children(self.proc.pid))
+            if "udv_sim_bridge" in self.nodes:
+                return self.nodes
+            time.sleep(0.1)
+        raise AssertionError(f"graph did not start (see {self.log.name})")
+
+    def wait(self, timeout: float) -> int:
+        return self.proc.wait(timeout=timeout)
+
+    def stop(self) -> None:
+        for pid in self.nodes.values():  # a frozen node could not stop
+            _signal(pid, signal.SIGCONT)
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)  # the launcher stops its nodes
+            try:
+                self.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+        for pid in self.nodes.values():
+            _signal(pid, signal.SIGKILL)
+        self.log.close()
+
+
+def _signal(pid: int, sig: int) -> None:
+    try:
+        os.kill(pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def _clock_probe() -> tuple[Probe, list]:
+    p = Probe("udv_test_clock_probe")
+    t = topic("clock")
+    box: list = []
+    p.node.create_subscription(t.msg_class, t.name, lambda m: box.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                               t.qos_profile)
+    return p, box
+
+
+def _step_stamps(mcap: Path) -> dict[str, list[int]]:
+    out: dict[str, list[int]] = {t: [] for t in STEP_TOPICS}
+    for t, ns, _m in iter_decoded(mcap):
+        if t in out:
+            out[t].append(ns)
+    return out
+
+
+def _assert_steps_without_gap(stamps: dict[str, list[int]]) -> int:
+    """Every step topic holds every step 0, dt, 2dt, ... up to its last; returns the last clock."""
+    for t, ns in stamps.items():
+        s = sorted(set(ns))
+        assert s, f"{t}: nothing recorded"
+        assert s[0] == 0 and s == list(range(0, s[-1] + 1, DT_NS)), f"{t}: steps missing"
+    return max(stamps["/clock"])
+
+
+def _assert_sent(custom: dict, name: str, n: int) -> None:
+    """The publishers' sequence numbers say they sent ``n`` messages on ``name``.
+
+    Only a node's very first ``/diagnostics``, published while its start-up
+    discovery is still under way, may precede the recorder's match with it
+    (``before_join``); every other topic waits for the recorder (lockstep start).
+    """
+    before = int(custom.get(f"udv_recorder.before_join.{name}", "0"))
+    assert before == 0 or name == "/diagnostics", f"{name}: {before} message(s) sent before the recorder matched"
+    assert int(custom[f"udv_recorder.sent.{name}"]) - before == n, f"{name}: publishers sent more than the bag holds"
+
+
+def _run_until(bag: Path, sig: int):
+    """Start a run, send ``sig`` to the recorder at KILL_AT_S; returns (run, clock seen, clock published)."""
+    probe, clock = _clock_probe()
+    run = Run("steady-turn", bag, 6.0)
+    try:
+        nodes = run.find_nodes()
+        assert probe.spin_until(lambda: clock and clock[-1] >= KILL_AT_S * 1e9, timeout=90), "run did not start"
+        seen = clock[-1]
+        os.kill(nodes["udv_recorder"], sig)
+        published = None
+        if sig == signal.SIGKILL:
+            os.kill(nodes["udv_sim_bridge"], signal.SIGSTOP)  # nothing new is published from here on
+            n = -1
+            while n != len(clock):  # take every /clock still in flight
+                n = len(clock)
+                probe.spin_for(0.5)
+            published = max(clock)
+            os.kill(nodes["udv_sim_bridge"], signal.SIGCONT)
+        run.wait(timeout=90)
+        return run, seen, published
+    finally:
+        run.stop()
+        probe.close()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_stopped_recorder_loses_nothing(tmp_path, sig):
+    bag = tmp_path / "bag"
+    _run, seen, _ = _run_until(bag, sig)
+    assert (bag / "metadata.yaml").exists()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = meta["custom_data"]
+    assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
+    counts = bagtools.topic_counts(bag)  # rosbags
+    decoded = Counter(t for t, _ns, _m in iter_decoded(bag / "bag.mcap"))  # mcap + mcap-ros2-support
+    for name, n in counts.items():
+        assert decoded[name] == n
+        assert custom[f"udv_recorder.received.{name}"] == str(n), f"{name}: received but not in the bag"
+        assert custom[f"udv_recorder.lost.{name}"] == "0", f"{name}: a publisher sequence has a gap"
+        _assert_sent(custom, name, n)
+    last = _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"))
+    assert last >= seen, "steps published before the signal are missing"
+    assert last < 6.0 * 1e9, "the run was stopped mid-way"
+
+
+def test_killed_recorder_loses_at_most_0_2_s_and_the_bag_is_repaired(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    _run, seen, published = _run_until(bag, signal.SIGKILL)
+    assert not (bag / "metadata.yaml").exists()
+    original = {p.name: p.read_bytes() for p in bag.iterdir()}
+    assert cli.main(["bag", "repair", str(bag)]) == 0
+    assert "repaired" in capsys.readouterr().out
+    assert all((bag / n).read_bytes() == b for n, b in original.items()), "repair changed an original file"
+    info = bagtools.info(bag)  # rosbags opens the repaired bag
+    assert info["messages"] > 0
+    last = _assert_steps_without_gap(_step_stamps(bag / "bag.repaired.mcap"))
+    lost_s = (published - last) * 1e-9
+    print(f"SIGKILL at sim time >= {seen * 1e-9:.3f} s: newest /clock published {published * 1e-9:.3f} s, "
+          f"newest in the repaired bag {last * 1e-9:.3f} s: {lost_s * 1e3:.1f} ms lost")
+    assert 0.0 <= lost_s <= 0.2, f"SIGKILL lost {lost_s:.3f} s of data"
+
+
+def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path):
+    """A (shortened) mission; every message decoded with the mcap reader and mcap-ros2-support."""
+    bag = tmp_path / "bag"
+    duration = 7.5  # the turn (Q1) starts at 6 s
+    run = Run("mission", bag, duration)
+    try:
+        assert run.wait(timeout=150) == 0, f"launch failed (see {run.log.name})"
+    finally:
+        run.stop()
+    msgs: dict[str, list] = {}
+    for t, ns, m in iter_decoded(bag / "bag.mcap"):
+        msgs.setdefault(t, []).append((ns, m))
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = meta["custom_data"]
+    n_steps = int(round(duration * RATE))
+    # The publishers' own numbering (DDS sequence numbers): nothing sent is missing.
+    for rec in meta["topics_with_message_count"]:
+        name, n = rec["topic_metadata"]["name"], rec["message_count"]
+        assert len(msgs.get(name, [])) == n
+        _assert_sent(custom, name, n)
+    assert custom["udv_recorder.lost_total"] == "0"
+    # The lockstep's own count: one message per step on every step topic, each step once.
+    bridge = [kv for _ns, arr in msgs["/diagnostics"] for st in arr.status if st.name == "udv_sim_bridge"
+              for kv in [{v.key: v.value for v in st.values}]]
+    assert bridge[-1]["finished"] == "true" and int(bridge[-1]["step"]) == n_steps
+    resent = int(bridge[-1].get("resent_steps", "0"))
+    for name in STEP_TOPICS:
+        assert len(msgs[name]) == n_steps + resent, name
+        assert sorted({ns for ns, _m in msgs[name]}) == [k * DT_NS for k in range(n_steps)], name
+    assert [m.clock.sec * 10**9 + m.clock.nanosec for _ns, m in msgs["/clock"]][:3] == [0, DT_NS, 2 * DT_NS]
+    assert len(msgs["/udv/cmd_drive"]) == len(msgs["/udv/slider/voltage_cmd"]) == n_steps
+    assert len(msgs["/udv/sim/ground_truth"]) == math.ceil(n_steps / 10)
+    # The steering controller ran from Q1 on, one state per step without a gap.
+    ts = [m.data[0] for _ns, m in msgs["/udv/steering_ctrl/state"]]
+    assert len(ts) > 0.3 * RATE and all(abs(b - a - 1 / RATE) < 1e-9 for a, b in zip(ts, ts[1:]))
+    assert len(msgs["/udv/steering_ctrl/slider_cmd"]) == len(ts)
+    assert [m.data.split()[0] for _ns, m in msgs["/udv/mode_transitions"]] == ["S43", "S31"]
