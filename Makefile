@@ -17,8 +17,11 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),src/$(p)/setup.py src/$(p)/packag
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PKGS),-e src/$(p))
 	touch $(STAMP)
 
+# The mission through the node graph, recorded, then the report of that bag.
 demo: $(STAMP)
-	$(VENV)/bin/udv launch mission
+	@bag=bags/$$(date +%Y%m%d_%H%M%S)_mission; \
+	$(VENV)/bin/udv launch mission --record $$bag && \
+	$(VENV)/bin/udv report $$bag --out $$bag.report
 
 test: $(STAMP)
 	$(PY) -m pytest
