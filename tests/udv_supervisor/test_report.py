@@ -224,6 +224,58 @@ def test_walking_figures(walking):
         assert (out / name).read_bytes().startswith(PNG) and f"src='{name}'" in page
 
 
+def test_walking_from_the_contract_topics(walking, tmp_path):
+    """ZMPs as PointStamped, the labelled state logged a step late, the gait clock's plan time."""
+    from geometry_msgs.msg import PointStamped
+    from sensor_msgs.msg import TimeReference
+
+    from udv_sim_bridge.humanoid_plant import HumanoidPlant
+
+    tr, _out, _m = walking
+    dt = float(tr.t[1] - tr.t[0])
+    plant = HumanoidPlant(1.5, dt, 2)
+    t_plan0 = float(plant.plan.t[plant.k0])  # plan time of the trace's t = 0
+    labels = ["plan_time", "walking", "ok"] + [f"{k}_{ax}" for ax in "xy" for k in ("level", "target", "u")]
+    b = BagWriter(tmp_path / "bag")
+    b.mode(0.0, None, 4)
+    b.mode(float(tr.t[0]), 4, 2)
+
+    def point(ns, xy, frame="odom"):
+        m = PointStamped()
+        m.header.stamp = convert.ns_to_time(ns)
+        m.header.frame_id = frame
+        m.point.x, m.point.y = float(xy[0]), float(xy[1])
+        return m
+
+    for k, t in enumerate(tr.t):
+        t = float(t)
+        ns = int(round(t * NS))
+        clock = TimeReference(source="walking")
+        clock.header.stamp = convert.ns_to_time(ns)
+        clock.time_ref = convert.ns_to_time(int(round((t + t_plan0) * NS)))
+        b.write("/udv/gait/clock", t, clock, "sensor_msgs/msg/TimeReference")
+        if np.all(np.isfinite(tr.zmp[k])):
+            b.write("/udv/walking_ctrl/zmp_measured", t, point(ns, tr.zmp[k]), "geometry_msgs/msg/PointStamped")
+        b.write("/udv/walking_ctrl/zmp_desired", t, point(ns, tr.zmp_d[k]), "geometry_msgs/msg/PointStamped")
+        b.write("/udv/sim/zmp_true", t, point(ns, tr.zmp_true[k]), "geometry_msgs/msg/PointStamped")
+        row = [t + t_plan0, 1.0, 1.0] + [v for i in (0, 1) for v in (tr.level[k, i], tr.target[k, i], tr.u[k, i])]
+        b.write("/udv/walking_ctrl/state", t + dt, convert.float_array(row, labels),  # recorder clock: a step late
+                "std_msgs/msg/Float64MultiArray")
+        b.write("slider", t, convert.slider_to_msg(ns, SliderReading(t, tuple(tr.slider[k]), (0.0, 0.0))))
+    b.close()
+    out = tmp_path / "out"
+    assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    (w,) = m["walking_segments"]
+    assert w["support_phases_from"] == "gait plan at the recorded plan time"
+    ok = np.all(np.isfinite(tr.zmp), axis=1)
+    assert ok.all(), "the trace lost ground contact: the comparison below assumes every step has a ZMP"
+    for k, v in tr.metrics.items():
+        if k != "controller":
+            assert w[k] == pytest.approx(v, rel=1e-6, abs=1e-12), k
+    assert m["figures"] == ["fig10_walking.png", "fig13_zmp.png"]
+
+
 def test_sim_walking_plot_uses_the_report_figure(walking, tmp_path):
     from udv_supervisor.cli import plot_walking
 

@@ -23,15 +23,19 @@ The figure functions take plain traces, so the library loop uses the same
 ones (``udv sim walking --plot`` draws Fig. 10 with :func:`fig10_walking`,
 ``udv circular-test --plot`` Fig. 12 with :func:`fig12_steady_state`).
 
-Walking telemetry: any ``std_msgs/Float64MultiArray`` topic whose layout
-labels (comma-separated, as ``/udv/steering_ctrl/state``) include the desired
-ZMP ``zmp_d_x, zmp_d_y`` (or ``zmp_desired_*``), the measured ZMP ``zmp_x,
-zmp_y`` (or ``zmp_measured_*``, or the error ``e_x, e_y`` = measured -
-desired) and ``level_x, level_y``. Optional: ``zmp_true_x, zmp_true_y`` (the
-simulated ZMP, for Fig. 13), ``rd1_x, rd1_y`` (the ADRC's slider target),
-``support`` (a code per support phase; without it the phases follow the
-default gait timing from the start of the Q2 segment). Slider positions come
-from ``/udv/slider/joint_states``.
+Walking data, in either of two forms. (1) The walking node's topics of the
+contract: measured and desired ZMP (``/udv/walking_ctrl/zmp_measured``,
+``zmp_desired``, PointStamped), joined on the measured ZMP's stamps with the
+labelled ``/udv/walking_ctrl/state`` (``level_x``, ``level_y``, ``target_*``,
+...), the gait clock's plan time (support phases from the gait plan) and a
+simulated ZMP (a PointStamped under ``/udv/sim/`` named ``*zmp*``, for
+Fig. 13) where present. (2) One ``std_msgs/Float64MultiArray`` topic whose
+layout labels include ``zmp_d_x, zmp_d_y`` (or ``zmp_desired_*``), ``zmp_x,
+zmp_y`` (or ``zmp_measured_*``, or ``e_x, e_y`` = measured - desired) and
+``level_x, level_y``; optional ``zmp_true_*``, ``rd1_*``/``target_*``,
+``support`` (a code per phase) or ``plan_time``. Without a phase or plan time
+the phases follow the default gait timing from the start of the Q2 segment.
+Slider positions come from ``/udv/slider/joint_states``.
 
 Assumptions, stated in ``metrics.json``: speed from the wheel encoders uses
 the default wheel radius, K outside Q1 (the grey line of Fig. 9) is Eq. 8 at
@@ -51,8 +55,14 @@ import numpy as np
 
 from udv_model import paper
 from udv_model.params import DEFAULT_VEHICLE
-from udv_msgs_py.topics import topic
+from udv_msgs_py.topics import BY_KEY, topic
 from udv_supervisor.bagtools import BagError, _reader
+
+
+def _name(key: str, default: str) -> str:
+    """A topic's name from the contract, or ``default`` while the contract lacks it."""
+    return BY_KEY[key].name if key in BY_KEY else default
+
 
 # -- topics --------------------------------------------------------------------
 
@@ -65,7 +75,13 @@ T_WHEELS = topic("wheels").name
 T_STEERING = topic("steering").name
 T_CMD = topic("cmd_drive").name
 T_DIAG = topic("diagnostics").name
-_FIXED = {T_MODE, T_TRANSITIONS, T_STEER_STATE, T_SLIDER, T_IMU, T_WHEELS, T_STEERING, T_CMD, T_DIAG}
+T_WALK_STATE = _name("walking_state", "/udv/walking_ctrl/state")
+T_ZMP_D = _name("zmp_desired", "/udv/walking_ctrl/zmp_desired")
+T_ZMP_M = _name("zmp_measured", "/udv/walking_ctrl/zmp_measured")
+T_GAIT = _name("gait_clock", "/udv/gait/clock")
+_FIXED = {T_MODE, T_TRANSITIONS, T_STEER_STATE, T_SLIDER, T_IMU, T_WHEELS, T_STEERING, T_CMD, T_DIAG, T_GAIT}
+#: Read as series besides the fixed topics (PointStamped: ZMPs; a simulated one lives under /udv/sim/).
+_SERIES_TYPES = {"std_msgs/msg/Float64MultiArray", "geometry_msgs/msg/PointStamped"}
 #: Float64MultiArray topics that are commands, never walking telemetry.
 _NOT_TELEMETRY = {T_CMD, T_STEER_STATE, topic("voltage_cmd").name, topic("steering_cmd").name}
 
@@ -128,6 +144,12 @@ def _row(tp: str, m) -> tuple[list[float], tuple[str, ...]] | None:
         return [m.position[0]], ("delta",)
     if tp == T_CMD:
         return list(m.data[:3]), ("speed", "angle", "enable")
+    if tp == T_GAIT:
+        walking = m.source == "walking"
+        return [m.time_ref.sec + m.time_ref.nanosec * 1e-9 if walking else math.nan, float(walking)], \
+            ("plan_time", "walking")
+    if hasattr(m, "point"):
+        return [m.point.x, m.point.y], ("x", "y")
     labels = tuple(m.layout.dim[0].label.split(",")) if m.layout.dim else ()
     return list(m.data), labels
 
@@ -141,7 +163,7 @@ def read_bag(path: Path, progress: Callable[[int, int], None] | None = None) -> 
     with _reader(path) as reader:
         start, end = reader.start_time, reader.end_time
         conns = [c for c in reader.connections
-                 if c.topic in _FIXED or c.msgtype == "std_msgs/msg/Float64MultiArray"]
+                 if c.topic in _FIXED or c.msgtype in _SERIES_TYPES]
         counts = {c.topic: c.msgcount for c in reader.connections}
         types = {c.topic: c.msgtype for c in reader.connections}
         if sum(counts.values()) == 0:
@@ -355,7 +377,7 @@ def _point_json(p) -> dict:
 # -- walking (Q2) ------------------------------------------------------------------------
 
 _ALIASES = {"zmp_d": ("zmp_d", "zmp_desired"), "zmp": ("zmp", "zmp_measured"), "zmp_true": ("zmp_true",),
-            "level": ("level",), "target": ("rd1",), "u": ("u",)}
+            "level": ("level",), "target": ("rd1", "target"), "u": ("u",)}
 
 
 def _pair(s: Series, base: str) -> np.ndarray | None:
@@ -369,12 +391,69 @@ def walking_telemetry(d: BagData) -> tuple[str, Series] | None:
     """The first Float64MultiArray topic that carries walking telemetry (see the module doc)."""
     for tp in sorted(d.series):
         s = d.series[tp]
-        if tp in _NOT_TELEMETRY or tp in _FIXED:
+        if tp in _NOT_TELEMETRY or tp in _FIXED or s.labels == ("x", "y"):
             continue
         has_zmp = _pair(s, "zmp") is not None or ("e_x" in s.labels and "e_y" in s.labels)
         if _pair(s, "zmp_d") is not None and has_zmp and _pair(s, "level") is not None:
             return tp, s
     return None
+
+
+def _nearest(src: Series, t: np.ndarray, tol: float) -> np.ndarray:
+    """``src``'s rows at the times ``t`` (nearest sample within ``tol``; NaN elsewhere)."""
+    out = np.full((len(t), src.v.shape[1]), np.nan)
+    n = len(src.t)
+    if n == 0:
+        return out
+    i = np.searchsorted(src.t, t)
+    hi, lo = np.clip(i, 0, n - 1), np.clip(i - 1, 0, n - 1)
+    j = np.where(np.abs(src.t[hi] - t) <= np.abs(src.t[lo] - t), hi, lo)
+    ok = np.abs(src.t[j] - t) <= tol
+    out[ok] = src.v[j[ok]]
+    return out
+
+
+def contract_walking_telemetry(d: BagData) -> tuple[str, Series] | None:
+    """The walking node's topics joined on the measured ZMP's stamps (one row per walking step).
+
+    ``zmp_measured`` and ``zmp_desired`` (PointStamped, stamped like the step's sensors), the
+    walking state's labels (level, target, u, ...: nearest within 1.5 steps, as its log time is
+    the recorder's clock), the gait clock's plan time, and a simulated ZMP (a PointStamped
+    under ``/udv/sim/`` with 'zmp' in its name) where the bag has one.
+    """
+    zm, zd = d.series.get(T_ZMP_M), d.series.get(T_ZMP_D)
+    st = d.series.get(T_WALK_STATE)
+    if zm is None or zd is None or len(zm.t) < 2:
+        return None
+    t = zm.t
+    step = float(np.median(np.diff(t)))
+    cols = [zm.v, _nearest(zd, t, 0.5 * step)]
+    labels = ["zmp_x", "zmp_y", "zmp_d_x", "zmp_d_y"]
+    sim = [tp for tp in d.series if tp.startswith("/udv/sim/") and "zmp" in tp and d.series[tp].labels == ("x", "y")]
+    if sim:
+        cols.append(_nearest(d.series[sim[0]], t, 0.5 * step))
+        labels += ["zmp_true_x", "zmp_true_y"]
+    gc = d.series.get(T_GAIT)
+    plan_t = _nearest(gc, t, 0.5 * step)[:, 0] if gc is not None else None
+    if plan_t is not None:
+        cols.append(plan_t[:, None])
+        labels.append("plan_time")
+    if st is not None:
+        keep = [i for i, lab in enumerate(st.labels) if lab not in labels]
+        if plan_t is not None and "plan_time" in st.labels:
+            # Exact: the step's plan time (gait clock, stamped) names the state row of that step.
+            pt = st.col("plan_time")
+            ok = np.isfinite(pt)
+            order = np.argsort(pt[ok])
+            rows = _nearest(Series(pt[ok][order], st.v[ok][order][:, keep]), plan_t, 0.5 * step)
+        else:  # the state's log time is the recorder's clock: nearest within 1.5 steps
+            rows = _nearest(Series(st.t, st.v[:, keep]), t, 1.5 * step)
+        cols.append(rows)
+        labels += [st.labels[i] for i in keep]
+    s = Series(t, np.concatenate(cols, axis=1), tuple(labels))
+    if _pair(s, "level") is None:
+        return None
+    return T_ZMP_M, s
 
 
 def walk_trace(d: BagData, tel: Series, t0: float, t1: float):
@@ -400,6 +479,9 @@ def walk_trace(d: BagData, tel: Series, t0: float, t1: float):
     if "support" in s.labels:
         support = s.col("support").astype(int).astype(object)
         source = "telemetry"
+    elif "plan_time" in s.labels and np.all(np.isfinite(s.col("plan_time"))):
+        support = gait.phases(s.col("plan_time"))[0].astype(object)
+        source = "gait plan at the recorded plan time"
     else:
         support = gait.phases(s.t - t0)[0].astype(object)
         source = "default gait timing from the start of the Q2 segment"
@@ -648,7 +730,7 @@ def build_metrics(d: BagData) -> tuple[dict, dict]:
                   "fitted below 0.3 g (needs runs of 2+ points)"}
     figs: dict = {"timeline": timeline, "steady": (run_pts, single_pts, Kb, Ka)}
     walks = []
-    tel = walking_telemetry(d)
+    tel = walking_telemetry(d) or contract_walking_telemetry(d)
     q2 = _segments(timeline, 2)
     if tel is not None:
         tp, s = tel
