@@ -244,3 +244,50 @@ def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path)
     assert len(ts) > 0.3 * RATE and all(abs(b - a - 1 / RATE) < 1e-9 for a, b in zip(ts, ts[1:]))
     assert len(msgs["/udv/steering_ctrl/slider_cmd"]) == len(ts)
     assert [m.data.split()[0] for _ns, m in msgs["/udv/mode_transitions"]] == ["S43", "S31"]
+
+
+def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
+    """A recorder frozen while a shallow publisher bursts: the gap is counted and reported (WARN)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+
+    from rosutil import diag_values, node_process
+
+    bag = tmp_path / "bag"
+    n = 20000
+    probe = Probe("udv_test_burst")
+    diags = probe.collect(topic("diagnostics"))
+    pub = probe.node.create_publisher(Imu, "/udv/imu", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        with node_process("udv_recorder", {"output": str(bag), "use_sim_time": "false"},
+                          log=tmp_path / "recorder.log") as rec:
+            assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30)
+            os.kill(rec.pid, signal.SIGSTOP)
+            try:
+                msg = Imu()
+                for k in range(n):
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
+                    pub.publish(msg)
+            finally:
+                os.kill(rec.pid, signal.SIGCONT)
+
+            def settled() -> bool:
+                v = diag_values(diags, "udv_recorder")
+                return int(v.get("sent./udv/imu", 0)) == n  # the last message has arrived
+
+            assert probe.spin_until(settled, timeout=30), {k: v for k, v in diag_values(diags, "udv_recorder").items() if "imu" in k or "total" in k}
+            warn = [st for arr in diags for st in arr.status if st.name == "udv_recorder"][-1]
+            rec.send_signal(signal.SIGINT)
+            rec.wait(timeout=30)
+    finally:
+        probe.close()
+    v = diag_values(diags, "udv_recorder")
+    lost = int(v["lost./udv/imu"])
+    print(f"burst of {n}: {v['received./udv/imu']} recorded, {lost} reported lost")
+    assert lost > 0 and warn.level == DiagnosticStatus.WARN and "lost" in warn.message
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["custom_data"]["udv_recorder.lost./udv/imu"] == str(lost)
+    # Gaps in the sequence are "lost"; numbers before the first one received "before_join".
+    missing = lost + int(v.get("before_join./udv/imu", 0))
+    assert bagtools.topic_counts(bag)["/udv/imu"] == int(v["received./udv/imu"]) == n - missing

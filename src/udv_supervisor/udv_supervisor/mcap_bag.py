@@ -220,7 +220,7 @@ class BagWriter:
 
     def tick(self) -> bool:
         """Flush if the open chunk is older than ``flush_period_s``; call regularly."""
-        if self._chunk_open_wall is not None and self._clock() - self._chunk_open_wall >= self.flush_period_s:
+        if not self.closed and self._chunk_open_wall is not None and self._clock() - self._chunk_open_wall >= self.flush_period_s:
             self.flush()
             return True
         return False

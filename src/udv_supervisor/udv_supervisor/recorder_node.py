@@ -7,24 +7,33 @@ channel metadata and in ``metadata.yaml``, so that rosbags, the mcap reader
 and Foxglove open it without our code.
 
 Crash safety: chunks are closed and handed to the OS every
-``flush_period_s`` (50 ms), so a SIGKILL loses at most that much of what the
-recorder had received; ``udv bag repair`` rebuilds summary and
-``metadata.yaml``. On SIGINT/SIGTERM the recorder keeps taking what is still
-queued until nothing arrives for ``DRAIN_QUIET_S``, then closes the bag and
-writes ``metadata.yaml``.
+``flush_period_s`` (50 ms, wall time or log time), so a SIGKILL loses at
+most that much of what the recorder had taken, plus what was still queued
+for it; ``udv bag repair`` rebuilds summary and ``metadata.yaml``. On
+SIGINT/SIGTERM the recorder keeps taking what was published before the
+signal until none of it arrived for ``DRAIN_QUIET_S``, then closes the bag
+and writes ``metadata.yaml``: nothing sent before the stop is lost.
 
-Messages are taken raw (the CDR bytes, no re-encoding), several per executor
-wake-up. Log time: the message's header stamp when it has one (so that in
-lockstep a step's messages share the step's time, whatever order the
-recorder takes them in), otherwise the node's clock (sim time in lockstep, as rosbag2 does with ``use_sim_time``). The
-MCAP message's ``sequence`` is the publisher's DDS sequence number.
+Messages are taken raw (the CDR bytes, no re-encoding), several per
+executor wake-up. Log time: the message's header stamp when it has one (so
+that in lockstep a step's messages share the step's time, whatever order
+the recorder takes them in), otherwise the node's clock (sim time in
+lockstep, as rosbag2 does with ``use_sim_time``). The MCAP message's
+``sequence`` is the publisher's DDS sequence number. A channel is created
+at its topic's first message with the QoS its publishers offer (as rosbag2
+does); topics nobody published are listed at close with the contract's.
 
-Accounting (both modes, reported on ``/diagnostics`` every second and kept
-in ``metadata.yaml``'s ``custom_data``): per topic the messages received,
-those lost (gaps in a publisher's sequence numbers, see
-:mod:`udv_supervisor.seqtrack`) and the samples the middleware itself
-reported lost (the ``message_lost`` QoS event). In lockstep both must be
-zero; in real time a non-zero count turns the status to WARN.
+Accounting (both modes, on ``/diagnostics`` every second and in
+``metadata.yaml``'s ``custom_data`` as ``udv_recorder.*``): per topic the
+messages received, ``lost`` (gaps in a publisher's sequence numbers, see
+:mod:`udv_supervisor.seqtrack`), ``before_join`` (numbers before the first
+one received from a publisher: sent before the recorder matched it, or lost
+at the very start of its stream), ``sent`` (what the publishers numbered up
+to the last message received) and ``dds_lost`` (samples the middleware
+itself reported lost, the ``message_lost`` QoS event). In lockstep ``lost``
+must be zero; any loss turns the status to WARN. Not detectable: messages
+of a publisher whose every sample was lost, and what is published after
+the last sample the recorder received.
 """
 
 from __future__ import annotations
@@ -47,9 +56,10 @@ from udv_msgs_py.topics import TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
 
-#: Types whose first field is a builtin_interfaces/Time (a Header's stamp, or Clock).
-_STAMPED_TYPES = {"sensor_msgs/msg/Imu", "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry",
-                  "diagnostic_msgs/msg/DiagnosticArray", "rosgraph_msgs/msg/Clock"}
+def leads_with_time(msg_class: type) -> bool:
+    """Whether a message type's first field is a Header or a builtin_interfaces/Time."""
+    fields = list(msg_class.get_fields_and_field_types().values())
+    return bool(fields) and fields[0] in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
 def stamp_from_cdr(raw: bytes) -> int | None:
@@ -149,6 +159,7 @@ class RecorderNode(Node):
         self.seq = SequenceTracker()
         self.dds_lost: dict[str, int] = {t.name: 0 for t in TOPICS}
         self.counts: dict[str, int] = {t.name: 0 for t in TOPICS}
+        self.stamped = {t.name: leads_with_time(t.msg_class) for t in TOPICS}
         self.conns: dict[str, int] = {}
         self.subs = {}
         self.last_ns = 0
@@ -206,7 +217,7 @@ class RecorderNode(Node):
             self.after_stop += 1  # published after the stop request: not part of the recording
             return
         self.last_msg_wall = time.monotonic()
-        ns = stamp_from_cdr(raw) if t.type_name in _STAMPED_TYPES else None
+        ns = stamp_from_cdr(raw) if self.stamped[t.name] else None
         if ns is None or ns < 0 or (ns == 0 and self.get_clock().now().nanoseconds > UNSET_STAMP_AFTER_NS):
             # No stamp, or one never filled in (0 while the clock is far past 0;
             # in lockstep the first step's stamp 0 is a real time).
