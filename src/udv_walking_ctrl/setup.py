@@ -20,7 +20,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # The udv_walking_ctrl node is not written yet (issue 3): no entry point until it is.
+            'udv_walking_ctrl = udv_walking_ctrl.node:main'
         ],
     },
 )

@@ -9,13 +9,17 @@ catch it, count it and never pass the message on.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from geometry_msgs.msg import PointStamped
+from sensor_msgs.msg import Imu, JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String, UInt8
+
+from udv_model.load_cells import CELL_NAMES
 
 from udv_model.signals import (SLIDER_NAMES, STEER_NAMES, WHEEL_NAMES, DriveCommand,
                                DriveStatus, ImuReading, SensorFrame, SliderCommand,
@@ -35,6 +39,9 @@ SENSOR_RANGES = {
     "steering.position": 1.2,  # rad, beyond any steering lock
     "slider.position": 0.36,  # m: the rail's hard stops are +-0.35 m
     "slider.velocity": 5.0,  # m/s
+    "legs.position": math.pi,  # rad: no leg joint turns further
+    "legs.velocity": 20.0,  # rad/s, beyond the leg servos' top speed
+    "load_cells.effort": 5000.0,  # N per cell (a 500 kg cell; the robot weighs about 200 kg)
 }
 
 
@@ -242,3 +249,100 @@ def transition_msg(name: str, src: int, dst: int, t: float) -> String:
 def frame_from_parts(imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
                      slider: SliderReading, drive: DriveStatus) -> SensorFrame:
     return SensorFrame(imu.stamp, imu, wheels, steering, slider, drive)
+
+
+# -- humanoid state: leg encoders, load cells, gait clock, ZMP ---------------------------
+
+#: Leg joint names, right leg then left, each in udv_model.humanoid's order.
+LEG_JOINT_NAMES = tuple(f"{side}_{j}" for side in ("right", "left")
+                        for j in ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll"))
+#: Smallest load-cell reading that is not a sensor fault [N] (noise around an unloaded cell).
+LOAD_CELL_MIN = -100.0
+GAIT_WALKING, GAIT_IDLE = "walking", "idle"
+
+
+@dataclass(frozen=True)
+class LegReading:
+    """Leg joint encoders: 12 angles [rad] and speeds [rad/s], LEG_JOINT_NAMES order."""
+
+    stamp: float
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class LoadCellReading:
+    """The soles' eight load cells [N], udv_model.load_cells.CELL_NAMES order."""
+
+    stamp: float
+    forces: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class GaitClock:
+    """The lower computer's gait clock: walking, and at which plan time [s]."""
+
+    stamp: float
+    walking: bool
+    plan_time: float
+
+
+def legs_to_msg(ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointState:
+    return _joint_state(ns, LEG_JOINT_NAMES, position, velocity)
+
+
+def legs_from_msg(msg: JointState) -> LegReading:
+    _check_joint_state("legs", msg, LEG_JOINT_NAMES, True)
+    _in_range("legs", "legs.position", msg.position)
+    _in_range("legs", "legs.velocity", msg.velocity)
+    return LegReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
+
+
+def load_cells_to_msg(ns: int, forces: Sequence[float]) -> JointState:
+    """Load cells as a JointState: name = CELL_NAMES, effort = force [N], no position/velocity."""
+    return _joint_state(ns, CELL_NAMES, (), (), forces)
+
+
+def load_cells_from_msg(msg: JointState) -> LoadCellReading:
+    what = "load_cells"
+    if list(msg.name) != list(CELL_NAMES):
+        raise BadMessage(f"{what}: cell names {list(msg.name)} != expected {list(CELL_NAMES)}")
+    if len(msg.effort) != len(CELL_NAMES):
+        raise BadMessage(f"{what}: {len(msg.effort)} forces (effort) for {len(CELL_NAMES)} cells")
+    _finite(what, list(msg.effort))
+    _in_range(what, "load_cells.effort", msg.effort)
+    for v in msg.effort:
+        if v < LOAD_CELL_MIN:
+            raise BadMessage(f"{what}: force {v:.6g} N below {LOAD_CELL_MIN:g} N (a cell pulls: sensor fault)")
+    return LoadCellReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(float(v) for v in msg.effort))
+
+
+def gait_clock_to_msg(ns: int, walking: bool, plan_time_ns: int = 0) -> TimeReference:
+    msg = TimeReference()
+    msg.header.stamp = ns_to_time(ns)
+    msg.time_ref = ns_to_time(int(plan_time_ns) if walking else 0)
+    msg.source = GAIT_WALKING if walking else GAIT_IDLE
+    return msg
+
+
+def gait_clock_from_msg(msg: TimeReference) -> GaitClock:
+    if msg.source not in (GAIT_WALKING, GAIT_IDLE):
+        raise BadMessage(f"gait_clock: source must be '{GAIT_WALKING}' or '{GAIT_IDLE}', got {msg.source!r}")
+    if msg.time_ref.nanosec >= 1_000_000_000 or msg.time_ref.sec < 0:
+        raise BadMessage(f"gait_clock: time_ref {msg.time_ref.sec} s {msg.time_ref.nanosec} ns is not a valid time")
+    walking = msg.source == GAIT_WALKING
+    return GaitClock(ns_to_s(time_to_ns(msg.header.stamp)), walking,
+                     ns_to_s(time_to_ns(msg.time_ref)) if walking else 0.0)
+
+
+def zmp_to_msg(ns: int, xy: Sequence[float], frame: str = "odom") -> PointStamped:
+    msg = PointStamped()
+    msg.header.stamp = ns_to_time(ns)
+    msg.header.frame_id = frame
+    msg.point.x, msg.point.y, msg.point.z = float(xy[0]), float(xy[1]), 0.0
+    return msg
+
+
+def zmp_from_msg(msg: PointStamped) -> tuple[float, float]:
+    _finite("zmp", (msg.point.x, msg.point.y, msg.point.z))
+    return float(msg.point.x), float(msg.point.y)

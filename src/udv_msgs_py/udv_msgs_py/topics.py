@@ -104,6 +104,22 @@ TOPICS: tuple[Topic, ...] = (
        "lower computer / udv_sim_bridge", "udv_supervisor, udv_steering_ctrl, recorder", "control rate",
        "base_link (X slider + = rearward)", "position m, velocity m/s, effort = applied voltage V",
        "COM slider encoders, names slider_x, slider_y (exactly 2). Position 0 = rail centre."),
+    _T("legs", "/udv/legs/joint_states", "sensor_msgs/msg/JointState", "control",
+       "lower computer / udv_sim_bridge", "udv_supervisor (STthetadot), recorder", "control rate", "-",
+       "position rad, velocity rad/s",
+       "Leg joint encoders, exactly 12, names convert.LEG_JOINT_NAMES: right then left leg, each hip_yaw, hip_roll, "
+       "hip_pitch, knee, ankle_pitch, ankle_roll (udv_model.humanoid's order). Velocity is what STthetadot uses."),
+    _T("load_cells", "/udv/feet/load_cells", "sensor_msgs/msg/JointState", "control",
+       "lower computer / udv_sim_bridge", "udv_walking_ctrl, recorder", "control rate", "sole corners (see meaning)",
+       "effort = normal force N (compression +)",
+       "The soles' eight load cells (section 6.1) as a JointState: name = udv_model.load_cells.CELL_NAMES "
+       "(left_toe_out .. right_heel_in), effort = force per cell, position and velocity empty. A lifted sole reads 0; "
+       "in the vehicular state all eight read 0. Where the cells are follows from the gait plan at the gait clock's plan time."),
+    _T("gait_clock", "/udv/gait/clock", "sensor_msgs/msg/TimeReference", "control",
+       "lower computer / udv_sim_bridge", "udv_walking_ctrl, recorder", "control rate", "-", "s",
+       "The lower computer's gait clock (it plays the gait plan on the leg servos): source 'walking' = the legs are at "
+       "plan time time_ref of the shared gait plan this step; source 'idle' = no gait is playing (time_ref 0). "
+       "Stamped like the sensors of the same step. See GAIT_CLOCK_CONVENTION."),
     _T("drive_status", "/udv/slider/drive_status", "diagnostic_msgs/msg/DiagnosticArray", "control",
        "lower computer / udv_sim_bridge", "udv_supervisor, recorder", "control rate", "-", "-",
        "Slider drive status, one status named 'slider_drive' with keys enabled (true/false) and fault (true/false). Stamped like the sensors of the same step."),
@@ -117,6 +133,22 @@ TOPICS: tuple[Topic, ...] = (
     _T("steering_state", "/udv/steering_ctrl/state", "std_msgs/msg/Float64MultiArray", "control",
        "udv_steering_ctrl (while active)", "recorder", "one per sensor step while active", "-",
        "see labels", "Telemetry [t s, K s^2/m^2, K_d, Ke, Kec, kp, ki, kd, u_x V, K_measured (NaN = not steady)]; dim labels name each entry."),
+    _T("walking_cmd", "/udv/walking_ctrl/slider_cmd", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_walking_ctrl (while active)", "udv_supervisor, recorder", "one per sensor step while active", "-", "V",
+       "Walking controller's request [u_x, u_y] (Q2 drives both sliders). 0 V while the gait clock is idle or the "
+       "step's input was bad. The supervisor forwards it to /udv/slider/voltage_cmd in Q2 only."),
+    _T("walking_state", "/udv/walking_ctrl/state", "std_msgs/msg/Float64MultiArray", "control",
+       "udv_walking_ctrl (while active)", "recorder", "one per sensor step while active", "-", "see labels",
+       "Telemetry; dim label lists the entries: [plan_time s, walking 0/1, ok 0/1, then per axis x, y: "
+       "e m, ec m/s, level 1..5 (0 = not computed), zeta, xi, gamma, yd m (VUFC output), "
+       "target m (ADRC tracked slider target rd1), u V]. NaN where the step held."),
+    _T("zmp_desired", "/udv/walking_ctrl/zmp_desired", "geometry_msgs/msg/PointStamped", "control",
+       "udv_walking_ctrl (while active and walking)", "recorder", "one per walking step", "odom (the gait plan's world frame)",
+       "m", "The gait's ideal ZMP (udv_model.gait plan, zmp_desired) at the step's plan time; z = 0 (ground)."),
+    _T("zmp_measured", "/udv/walking_ctrl/zmp_measured", "geometry_msgs/msg/PointStamped", "control",
+       "udv_walking_ctrl (while active and walking)", "recorder", "one per walking step with a valid COP",
+       "odom (the gait plan's world frame)", "m",
+       "Measured ZMP: the centre of pressure of the eight load cells placed where the plan puts the soles."),
     _T("cmd_drive", "/udv/cmd_drive", "std_msgs/msg/Float64MultiArray", "control",
        "udv_driver (scenario) or an operator", "lower computer / udv_sim_bridge, recorder", "control rate",
        "-", "m/s, rad, 0/1",
@@ -135,6 +167,21 @@ TOPICS: tuple[Topic, ...] = (
        "operator, recorder", "1 Hz and on events", "-", "-",
        "Node health: rejected inputs per kind, last rejection, loop statistics, lockstep state."),
 )
+
+#: How both sides agree on where the robot is in its gait (deterministic in lockstep).
+GAIT_CLOCK_CONVENTION = """\
+The gait plan is a shared parameter of the lower computer and of udv_walking_ctrl: udv_model.gait.plan(horizon, dt)
+with the default GaitParams/HumanoidParams and dt = 1 / control rate, sampled at plan time k * dt. The lower
+computer plays it on the leg servos and owns the gait clock: with every sensor step it publishes /udv/gait/clock
+(sensor_msgs/TimeReference, header.stamp = the step's stamp, time_ref = the plan time the legs are at, source
+'walking'; source 'idle' with time_ref 0 while no gait plays). The walking node reads the plan at sample
+round(time_ref / dt): the desired ZMP (plan.zmp_desired) and the sole centres (plan.sole_left/right), hence where
+the load cells are. Because the clock travels with the step's sensors (matched by stamp), no message order or mode
+timing can make the two sides disagree. In simulation the lower computer starts the gait on the scenario's walk
+schedule: the legs first move from the parked posture to the gait's first posture (gait initiation: the leg joints
+move, so the supervisor's STthetadot flag, from /udv/legs/joint_states, takes it Q4 -> Q2), then the plan plays from
+plan time k0 * dt (k0 = servo-delay samples + 2, the humanoid plant's first sample); the walking controller starts
+from a reset state at the first 'walking' step and holds 0 V while the clock is idle."""
 
 BY_KEY = {t.key: t for t in TOPICS}
 BY_NAME = {t.name: t for t in TOPICS}

@@ -18,6 +18,12 @@ Two clocks:
 
 Every command is validated (length, finiteness, limits); a bad one is
 counted on ``/diagnostics`` and replaced by a hold for that step.
+
+The backend is a :class:`udv_sim_bridge.deformable.DeformablePlant`: the
+vehicular plant, and for a scenario with a walk schedule (``walk``) the
+humanoid plant and the lower computer's gait sequencer. Every step also
+carries the humanoid state's sensors: the leg encoders, the soles' load
+cells and the gait clock (``udv_msgs_py.topics.GAIT_CLOCK_CONVENTION``).
 """
 
 from __future__ import annotations
@@ -36,10 +42,14 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.node_tools import Diagnostics, Finished, declare_and_load, run_node
 from udv_msgs_py.topics import topic
-from udv_sim_bridge.plant import PlantParams, SimulatedPlant
+from udv_sim_bridge.deformable import DeformablePlant
+from udv_sim_bridge.humanoid_plant import WalkDisturbances
+from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
+HUMANOID_KEYS = ("legs", "load_cells", "gait_clock")
+STEP_KEYS = SENSOR_KEYS + HUMANOID_KEYS
 
 
 @dataclass(frozen=True)
@@ -48,6 +58,8 @@ class SimBridgeParams:
     duration_s: float = param(0.0, "run length; 0 = the scenario's own", lo=0.0, hi=1e6, unit="s")
     realtime: bool = param(False, "step on the wall clock instead of lockstep")
     expect_subscribers: int = param(2, "lockstep starts when every sensor topic has this many readers", lo=0, hi=100)
+    expect_humanoid_subscribers: int = param(0, "... and the legs, load-cell and gait-clock topics this many",
+                                             lo=0, hi=100)
     expect_clock_subscribers: int = param(0, "... and /clock this many (each use_sim_time node has one, the driver two)",
                                           lo=0, hi=100)
     wait_for_recorder: bool = param(False, "lockstep: start only after /udv/recorder/ready")
@@ -59,6 +71,7 @@ class SimBridgeParams:
                                      lo=0.001, hi=10.0, unit="s")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     plant: PlantParams = field(default_factory=PlantParams)
+    walk: WalkDisturbances = field(default_factory=WalkDisturbances)
 
 
 class SimBridgeNode(Node):
@@ -67,15 +80,14 @@ class SimBridgeNode(Node):
         self.p: SimBridgeParams = declare_and_load(self, SimBridgeParams)
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.duration = self.p.duration_s or self.scenario.duration
-        self.plant = SimulatedPlant(self.p.plant)
-        self.plant.reset(self.p.plant.seed, self.scenario.initial_speed)
+        self.plant = DeformablePlant(self.p.plant, self.scenario.walk, self.p.walk, self.scenario.initial_speed)
         self.n_steps = int(round(self.duration / self.plant.dt))
         # In lockstep the bridge's own clock is the wall clock; its diagnostics
         # carry the simulation time like every other message of the run.
         self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim",
                                 None if self.p.realtime else (lambda: self.plant.time_ns))
         self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos)
-                     for k in SENSOR_KEYS + ("ground_truth",)}
+                     for k in STEP_KEYS + ("ground_truth",)}
         self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
                                                topic("clock").pub_qos)
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
@@ -136,6 +148,9 @@ class SimBridgeNode(Node):
         for k in SENSOR_KEYS:
             if self.pubs[k].get_subscription_count() < self.p.expect_subscribers:
                 return False
+        for k in HUMANOID_KEYS:
+            if self.pubs[k].get_subscription_count() < self.p.expect_humanoid_subscribers:
+                return False
         return (self.count_publishers(topic("voltage_cmd").name) > 0
                 and self.count_publishers(topic("cmd_drive").name) > 0)
 
@@ -172,17 +187,21 @@ class SimBridgeNode(Node):
         self.resends_this_step = 0
 
     def _publish_sensors(self, ns: int) -> None:
-        f = self.plant.observe()
+        f, h = self.plant.observe()
         msgs = [(self.pubs["imu"], convert.imu_to_msg(ns, f.imu)),
                 (self.pubs["wheels"], convert.wheels_to_msg(ns, f.wheels)),
                 (self.pubs["steering"], convert.steering_to_msg(ns, f.steering)),
                 (self.pubs["slider"], convert.slider_to_msg(ns, f.slider, self.plant.applied)),
-                (self.pubs["drive_status"], convert.drive_status_to_msg(ns, f.drive))]
+                (self.pubs["drive_status"], convert.drive_status_to_msg(ns, f.drive)),
+                (self.pubs["legs"], convert.legs_to_msg(ns, h.leg_position, h.leg_velocity)),
+                (self.pubs["load_cells"], convert.load_cells_to_msg(ns, h.load_cells)),
+                (self.pubs["gait_clock"], convert.gait_clock_to_msg(ns, h.walking, h.plan_time_ns))]
+        n_step = len(msgs)
         if self.steps_done % self.p.ground_truth_decimation == 0:
             msgs.append((self.pubs["ground_truth"], self._odometry(ns)))
         if not self.p.realtime:
-            self.last_step_msgs.extend(msgs[:5])
-            msgs = self.last_step_msgs + msgs[5:]
+            self.last_step_msgs.extend(msgs[:n_step])
+            msgs = self.last_step_msgs + msgs[n_step:]
         for pub, msg in msgs:
             pub.publish(msg)
 
@@ -248,7 +267,8 @@ class SimBridgeNode(Node):
             self.get_logger().warning(msg)
         self.diag.values.update({"step": str(self.steps_done), "sim_time_s": f"{self.plant.time_ns * 1e-9:.3f}",
                                  "resent_steps": str(self.resends),
-                                 "mode": "realtime" if self.p.realtime else "lockstep"})
+                                 "mode": "realtime" if self.p.realtime else "lockstep",
+                                 "phase": self.plant.phase()})
         for k, v in self.plant.interventions.items():
             self.diag.values[f"lower_computer.{k}"] = str(v)
         self.diag.publish(level, msg)

@@ -8,6 +8,9 @@ inputs at the same step.
 * ``steady-turn`` (section 5.1): a steady turn at 0.3 g; the stability
   control switch goes on during the turn.
 * ``mission``: park, straight, steady turn, straight, park (Q4, Q3, Q1, Q3, Q4).
+* ``walk`` (section 5.2 through the graph): the robot stands in the humanoid
+  state, the lower computer brings the legs into the gait's first posture
+  (the leg joints move: Q4 -> Q2), walks 6 s on the gait plan, stops (Q4).
 * ``circular-test`` (section 6.2): fixed front-wheel angle on a 15 m circle,
   speed raised so that a_y grows by at most 0.5 m/s^2 per step up to 5 m/s^2,
   left and right, three runs each, without and then with control.
@@ -54,6 +57,35 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class WalkSchedule:
+    """When the lower computer plays the gait (humanoid state).
+
+    From ``t_humanoid`` the robot is in the humanoid configuration (standing,
+    legs at the parked posture, the soles carry the weight); at ``t_init``
+    the gait initiation moves the legs to the gait's first posture over
+    ``init_duration`` (this joint motion is what raises STthetadot); from
+    ``t_gait`` the gait plan plays for ``walk_duration``; then the legs stop.
+    """
+
+    t_humanoid: float
+    t_init: float
+    init_duration: float
+    walk_duration: float
+
+    @property
+    def t_gait(self) -> float:
+        return self.t_init + self.init_duration
+
+    @property
+    def t_stop(self) -> float:
+        return self.t_gait + self.walk_duration
+
+    def validate(self) -> None:
+        if not (0.0 <= self.t_humanoid <= self.t_init and self.init_duration > 0.0 and self.walk_duration > 0.0):
+            raise ValueError(f"walk schedule needs 0 <= t_humanoid <= t_init and positive durations, got {self}")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     duration: float
@@ -63,6 +95,8 @@ class Scenario:
     #: Time the stability-control switch goes on (for the Table 5 metrics).
     control_on: float | None = None
     meta: dict = field(default_factory=dict)
+    #: Humanoid state and gait, or None for a vehicular-only run.
+    walk: WalkSchedule | None = None
 
 
 def steady_turn(L: float, K0: float = paper.K_UNCONTROLLED, t_on: float = 3.0,
@@ -94,6 +128,27 @@ def mission(L: float, K0: float = paper.K_UNCONTROLLED, speed: float = STEADY_TU
                               Segment("steady turn", t_turn, t_unturn, 1),
                               Segment("straight", t_unturn, t_stop, 3), Segment("park", t_stop + 4.0, t_end, 4)),
                     meta={"speed": speed, "front_wheel_angle": delta})
+
+
+def walk(L: float, t_init: float = 0.5, init_duration: float = 0.5, walk_duration: float = 6.0,
+         t_after: float = 0.8) -> Scenario:
+    """Standing humanoid: gait initiation, ``walk_duration`` s of walking (Q2), stop (Q4).
+
+    The stability-control switch is on throughout; the wheels stand still.
+    ``L`` is unused (same signature as the other scenarios).
+    """
+    sched = WalkSchedule(0.0, t_init, init_duration, walk_duration)
+    sched.validate()
+    end = sched.t_stop + t_after
+
+    def drive(t: float) -> DriveCommand:
+        return DriveCommand(0.0, 0.0, True)
+
+    return Scenario("walk", end, drive, control_on=0.0, walk=sched,
+                    segments=(Segment("park (standing)", 0.0, t_init, 4),
+                              Segment("walk", sched.t_gait, sched.t_stop, 2),
+                              Segment("park (standing)", sched.t_stop + 0.3, end, 4)),
+                    meta={"walk_duration": walk_duration})
 
 
 @dataclass(frozen=True)
@@ -153,10 +208,10 @@ def circular_test(L: float, K_plan: float = paper.K_UNCONTROLLED, t_step: float 
 
 
 def by_name(name: str, L: float) -> Scenario:
-    table = {"steady-turn": steady_turn, "mission": mission, "circular-test": circular_test}
+    table = {"steady-turn": steady_turn, "mission": mission, "circular-test": circular_test, "walk": walk}
     if name not in table:
         raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(table)}")
     return table[name](L)
 
 
-SCENARIOS = ("steady-turn", "mission", "circular-test")
+SCENARIOS = ("steady-turn", "mission", "circular-test", "walk")

@@ -27,11 +27,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 #: Start order: the recorder first (it must see everything), the clock owner last.
-NODE_ORDER = ("udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_driver", "udv_sim_bridge")
+NODE_ORDER = ("udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
+              "udv_sim_bridge")
 
 
 RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode", "/udv/mode_transitions",
-                         "/udv/steering_ctrl/slider_cmd", "/udv/steering_ctrl/state")
+                         "/udv/steering_ctrl/slider_cmd", "/udv/steering_ctrl/state",
+                         "/udv/walking_ctrl/slider_cmd", "/udv/walking_ctrl/state",
+                         "/udv/walking_ctrl/zmp_desired", "/udv/walking_ctrl/zmp_measured")
 
 
 def repo_root() -> Path:
@@ -86,11 +89,13 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     sim_time = "false" if cfg.realtime else "true"
     if name == "udv_sim_bridge":
         n_sub = 3 if cfg.record is not None else 2
-        # /clock readers: the time source of every use_sim_time node, plus the
-        # driver's and the recorder's own subscriptions.
-        n_clock = 6 if cfg.record is not None else 4
+        # Legs: supervisor; load cells and gait clock: walking node; each + recorder.
+        n_hum = 2 if cfg.record is not None else 1
+        # /clock readers: the time source of every use_sim_time node (supervisor,
+        # steering, walking, driver), plus the driver's and the recorder's own subscriptions.
+        n_clock = 7 if cfg.record is not None else 5
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
-              f"expect_subscribers:={n_sub}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
+              f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
               f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
               f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
     else:
@@ -98,8 +103,10 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if name == "udv_driver":
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
               f"rate_hz:={cfg.control_rate_hz}"]
-    if name == "udv_steering_ctrl":
+    if name in ("udv_steering_ctrl", "udv_walking_ctrl"):
         p += [f"control_rate_hz:={cfg.control_rate_hz}"]
+    if name == "udv_supervisor":
+        p += ["leg_encoders:=true"]
     if name == "udv_supervisor" and cfg.realtime:
         p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
     if name == "udv_recorder":
@@ -183,7 +190,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
         # published, and the recorder drains its queues while every publisher
         # is still alive (a publisher that exits takes its unsent samples along).
         order = [n for n in ("udv_sim_bridge", "udv_recorder", "udv_driver", "udv_steering_ctrl",
-                             "udv_supervisor") if n in procs]
+                             "udv_walking_ctrl", "udv_supervisor") if n in procs]
         _stop(procs, order)
         for log in logs:
             log.close()

@@ -8,6 +8,14 @@ the mode (latched) and the transition, holds the sliders for that step, and
 deactivates / activates the controllers' lifecycle nodes *before* releasing
 the step, so the next step already runs with the new controller. That
 ordering is what keeps the lockstep graph deterministic.
+
+One command path for both controlled modes: the steering controller (Q1)
+and the walking controller (Q2) each publish their request on their own
+topic; only the request of the controller in charge of the step reaches
+``/udv/slider/voltage_cmd`` (``SupervisorCore.arbitrate``). STthetadot, the
+guard of Q4 -> Q2 and Q2 -> Q4, comes from the leg encoders
+(``/udv/legs/joint_states``, part of every step when ``leg_encoders`` is
+true; the launcher sets it).
 """
 
 from __future__ import annotations
@@ -33,7 +41,8 @@ from udv_supervisor.automaton import controller_for
 from udv_supervisor.core import Decision, SupervisorCore, SupervisorParams
 
 #: controller name -> (lifecycle node name, command topic key)
-CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd")}
+CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd"),
+               "walking": ("udv_walking_ctrl", "walking_cmd")}
 
 
 @dataclass(frozen=True)
@@ -41,6 +50,8 @@ class SupervisorNodeParams:
     core: SupervisorParams = field(default_factory=SupervisorParams)
     command_wait_s: float = param(2.0, "longest wait for the active controller's command of a step; then hold",
                                   lo=0.0001, hi=600.0, unit="s")
+    leg_encoders: bool = param(False, "take STthetadot from /udv/legs/joint_states (part of every step); "
+                               "false: a vehicular-only graph, STthetadot = 0, Q2 unreachable")
     lifecycle_timeout_s: float = param(5.0, "longest wait for a controller's lifecycle transition",
                                        lo=0.01, hi=600.0, unit="s")
 
@@ -51,7 +62,8 @@ class SupervisorNode(Node):
         self.p: SupervisorNodeParams = declare_and_load(self, SupervisorNodeParams)
         self.core = SupervisorCore(self.p.core)
         self.diag = Diagnostics(self, "udv_supervisor")
-        self.frames = FrameAssembler(self, self.diag, self._on_frame)
+        self.frames = FrameAssembler(self, self.diag, self._on_frame,
+                                     ("legs",) if self.p.leg_encoders else ())
         self.cmd_pub = self._pub("voltage_cmd")
         self.mode_pub = self._pub("mode")
         self.tr_pub = self._pub("transitions")
@@ -84,8 +96,9 @@ class SupervisorNode(Node):
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
         decision: Decision | None = None
         if frame is not None:
+            legs = self.frames.extra.get("legs")
             try:
-                decision = self.core.decide(frame)
+                decision = self.core.decide(frame, legs.velocity if legs is not None else 0.0)
             except ValueError as exc:  # e.g. a stamp going backwards
                 self.diag.reject("decision", str(exc))
         self.pending.append((stamp_ns, decision, self.active))

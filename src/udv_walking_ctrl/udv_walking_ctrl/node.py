@@ -1,0 +1,151 @@
+"""udv_walking_ctrl: the Q2 controller as a ROS 2 lifecycle node.
+
+A thin adapter around :class:`udv_walking_ctrl.stepper.WalkingStepper`:
+``/udv/feet/load_cells`` + ``/udv/slider/joint_states`` + ``/udv/gait/clock``
+(one step, matched by stamp) -> centre of pressure -> ``WalkingController``
+-> ``/udv/walking_ctrl/slider_cmd``, plus the desired and measured ZMP and a
+telemetry vector. Like the steering node it configures itself at start and
+stays *inactive*; the supervisor activates it on entering Q2 and deactivates
+it on leaving. Inactive, it computes and publishes nothing (the supervisor
+holds the sliders). Active, it answers every sensor step with exactly one
+command: 0 V while the gait clock is idle or when the step's input was bad
+(counted, ``/diagnostics`` WARN, ERROR when it persists), so a lockstep graph
+never waits on it and no non-finite or out-of-limit voltage leaves it.
+
+Start-up errors (a bad parameter, a missing or malformed levels file, a
+gait plan that cannot be built) name the parameter and stop the node with
+exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+from rclpy.node import Node
+
+from udv_model.config import ParameterError, param
+from udv_model.signals import SliderCommand
+from udv_msgs_py import convert
+from udv_msgs_py.frames import PartsAssembler
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.topics import topic
+from udv_walking_ctrl.controller import WalkingController, WalkingParams
+from udv_walking_ctrl.stepper import STATE_LABELS, GaitReference, StepResult, WalkingStepper
+
+INPUT_KEYS = ("load_cells", "slider", "gait_clock")
+
+
+@dataclass(frozen=True)
+class WalkingNodeParams:
+    gait_horizon_s: float = param(30.0, "length of the shared gait plan (longest walk from one gait start)",
+                                  lo=1.0, hi=3600.0, unit="s")
+    error_after_s: float = param(0.1, "diagnostics go to ERROR after this long of consecutive held walking steps",
+                                 lo=0.0, hi=60.0, unit="s")
+
+
+class WalkingCtrlNode(LifecycleNode):
+    def __init__(self) -> None:
+        super().__init__("udv_walking_ctrl")
+        self.params: WalkingParams = declare_and_load(self, WalkingParams)
+        self.np: WalkingNodeParams = declare_and_load(self, WalkingNodeParams)
+        try:
+            ctrl = WalkingController(self.params)
+        except (OSError, ValueError) as exc:
+            raise ParameterError(f"parameter 'levels_file' ({self.params.levels_file!r}): {exc}") from exc
+        try:
+            ref = GaitReference(self.np.gait_horizon_s, self.params.dt)
+        except ValueError as exc:
+            raise ParameterError(f"parameters 'gait_horizon_s' / 'control_rate_hz': gait plan: {exc}") from exc
+        self.stepper = WalkingStepper(self.params, ref, ctrl)
+        self.active = False
+        self.steps = 0
+        self.held = 0
+        self.held_run = 0
+        self.last_error = ""
+        self.diag = Diagnostics(self, "udv_walking_ctrl")
+
+    # -- lifecycle ---------------------------------------------------------
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
+                     for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
+        self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step)
+        self.diag_timer = self.create_timer(1.0, self._publish_diag)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self.stepper.reset()
+        self.active = True
+        self.get_logger().info("activated (Q2): driving the X and Y sliders")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().info("deactivated: no slider commands")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        return TransitionCallbackReturn.SUCCESS
+
+    # -- control step ----------------------------------------------------
+    def _on_step(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
+        if not self.active:
+            return
+        self.steps += 1
+        if parts is None:  # already counted per topic by the assembler
+            res = self.stepper.hold("; ".join(errors), walking=self.stepper.walking)
+        else:
+            clock = parts["gait_clock"]
+            res = self.stepper.step(clock.walking, clock.plan_time, parts["load_cells"].forces,
+                                    parts["slider"].position)
+            if res.error is not None:
+                self.diag.reject("control_step", res.error)
+        self._count(res)
+        self.pubs["walking_cmd"].publish(convert.slider_cmd_to_msg(SliderCommand(res.u)))
+        self.pubs["walking_state"].publish(convert.float_array(res.state_vector(), STATE_LABELS))
+        if res.zmp_desired is not None:
+            self.pubs["zmp_desired"].publish(convert.zmp_to_msg(stamp_ns, res.zmp_desired))
+        if res.zmp is not None:
+            self.pubs["zmp_measured"].publish(convert.zmp_to_msg(stamp_ns, res.zmp))
+
+    def _count(self, res: StepResult) -> None:
+        if res.ok:
+            self.held_run = 0
+            return
+        self.held += 1
+        self.held_run += 1
+        self.last_error = res.error or ""
+        n = self._error_steps()
+        if self.held_run == n or (self.held_run > n and self.held_run % 1000 == 0):
+            self.diag.publish(DiagnosticStatus.ERROR,
+                              f"sliders held for {self.held_run} steps: {self.last_error}")
+
+    def _error_steps(self) -> int:
+        return max(1, int(round(self.np.error_after_s / self.params.dt)))
+
+    def _publish_diag(self) -> None:
+        self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
+                                 "held_steps": str(self.held), "controller": self.params.controller,
+                                 "walking": str(self.stepper.walking)})
+        if self.held_run >= self._error_steps():
+            self.diag.publish(DiagnosticStatus.ERROR, f"sliders held for {self.held_run} steps: {self.last_error}")
+        else:
+            self.diag.publish()
+
+
+def _make() -> WalkingCtrlNode:
+    node = WalkingCtrlNode()
+    node.trigger_configure()
+    return node
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_node(_make, args))
+
+
+if __name__ == "__main__":
+    main()
