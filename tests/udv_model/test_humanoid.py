@@ -342,3 +342,28 @@ def test_default_params_are_valid_and_frozen():
     assert isinstance(P, HumanoidParams)
     with pytest.raises(dataclasses.FrozenInstanceError):
         P.thigh_length = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("omega", [0.5, 2.8, 10.0])
+def test_slider_zmp_transfer_closed_form_against_eq15(omega):
+    """A sinusoidal slider motion in the standing posture moves the Eq. 15 ZMP
+    by |G(jw)| = (m_s/M)(1 + z_b w^2 / g) times its amplitude, in phase."""
+    P = hm.DEFAULT_HUMANOID
+    hip, qr, ql = hm.standing_posture(P)
+    t = np.arange(0.0, 4 * 2 * np.pi / omega, 1e-3)
+    n = len(t)
+    A = 0.05
+    y = A * np.sin(omega * t)
+    base = hm.zmp_series(t, np.tile(hip, (n, 1)), np.tile(qr, (n, 1)), np.tile(ql, (n, 1)), P)
+    for axis in (0, 1):
+        sl = np.zeros((n, 2))
+        sl[:, axis] = y
+        moved = hm.zmp_series(t, np.tile(hip, (n, 1)), np.tile(qr, (n, 1)), np.tile(ql, (n, 1)), P, slider_xy=sl)
+        d = (moved.zmp - base.zmp)[5:-5, axis]
+        gain = hm.slider_zmp_transfer(1j * omega, P, hip_height=hip[2])
+        assert abs(gain.imag) < 1e-15
+        assert d == pytest.approx(gain.real * y[5:-5], abs=2e-5 * max(1.0, omega ** 2 / 10))
+    # at rest it is the mass share; the zeros are at +-sqrt(g / z_b)
+    assert hm.slider_zmp_transfer(0.0, P) == pytest.approx(P.slider_mass / 200.0)
+    z_b = P.nominal_hip_height + P.slider_mount[2]
+    assert hm.slider_zmp_transfer(np.sqrt(P.g / z_b), P) == pytest.approx(0.0, abs=1e-12)

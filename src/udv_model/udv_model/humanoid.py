@@ -72,6 +72,7 @@ __all__ = [
     "whole_body_com",
     "zmp",
     "zmp_series",
+    "slider_zmp_transfer",
 ]
 
 #: Indices into a leg's 6-DOF joint vector.
@@ -591,3 +592,25 @@ def standing_posture(params: HumanoidParams = DEFAULT_HUMANOID, hip_height: floa
         out.append(leg_ik_3d(hj, hj - [0.0, 0.0, H - params.ankle_height], params))
     return hip, out[0], out[1]
 
+
+
+
+def slider_zmp_transfer(s, params: HumanoidParams = DEFAULT_HUMANOID, hip_height: float | None = None):
+    """ZMP shift per slider displacement, ``G(s) = dZMP / d(slider)``, the rest
+    of the body still (Laplace variable ``s``, complex or real, [1/s]).
+
+    Eq. 15 with the battery (mass ``m_s`` of ``M``) at height ``z_b`` moved by
+    ``y(t)``: ``dZMP = (m_s / M) (y - (z_b / g) y'')`` (the battery's height is
+    constant), so ``G(s) = (m_s / M) (1 - (z_b / g) s^2)``: the cart-table
+    model with zeros at ``s = +-sqrt(g / z_b)``. The right half-plane zero
+    (about 2.8 rad/s for this robot, docs/parameters.md section 14) is what
+    limits how fast the slider can correct the ZMP: a slider step first moves
+    the ZMP the wrong way (the battery's acceleration), and no feedback loop
+    around it can be made much faster than that zero. On the frequency axis
+    ``G(jw) = (m_s / M) (1 + (z_b / g) w^2)``: real and growing with ``w``.
+    ``hip_height`` defaults to the nominal walking hip height.
+    """
+    H = params.nominal_hip_height if hip_height is None else float(hip_height)
+    z_b = H + params.slider_mount[2]
+    share = params.slider_mass / float(link_masses(params).sum())
+    return share * (1.0 - (z_b / params.g) * np.asarray(s) ** 2)
