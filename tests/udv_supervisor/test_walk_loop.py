@@ -15,6 +15,10 @@ from udv_supervisor import cli
 from udv_supervisor.walk_loop import run_walking
 
 
+QUIET = WalkDisturbances(push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0, load_cell_noise_n=0.0,
+                         com_offset_m=0.0, drift_force_n=0.0)
+
+
 @pytest.fixture(scope="module")
 def kmeans_run():
     return run_walking("vufc-adrc-kmeans", duration=1.5, seed=4)
@@ -35,7 +39,7 @@ def test_same_seed_same_run_other_seed_other_disturbances(kmeans_run):
 
 
 def test_measured_zmp_is_the_true_zmp_without_sensor_noise():
-    quiet = WalkDisturbances(push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0, load_cell_noise_n=0.0)
+    quiet = QUIET
     p = HumanoidPlant(0.3, 1e-3, 0, quiet)
     from udv_model import load_cells
 
@@ -47,7 +51,7 @@ def test_measured_zmp_is_the_true_zmp_without_sensor_noise():
 
 
 def test_the_slider_moves_the_zmp_by_its_mass_share():
-    quiet = WalkDisturbances(push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0, load_cell_noise_n=0.0)
+    quiet = QUIET
     a, b = HumanoidPlant(0.5, 1e-3, 0, quiet), HumanoidPlant(0.5, 1e-3, 0, quiet)
     for _ in range(400):  # push b's X slider forward, then let it stop
         fa, fb = a.observe(), b.observe()
@@ -66,3 +70,31 @@ def test_cli_walking_json_keys(capsys):
     assert tuple(out) == cli.WALK_KEYS and out["controller"] == "pid"
     assert out["slider_x_overshoot_pct"] is None  # the PID has no slider target
     assert cli.main(["sim", "walking", "--controller", "fuzzy-pid"]) == 2
+
+
+def test_quasi_static_disturbances_closed_form():
+    """A torso COM offset d moves the ZMP by (m_torso / M) d; a horizontal
+    force F at height h by F h / (M g) (Eq. 15 with the external moment)."""
+    from dataclasses import replace
+
+    from udv_model import humanoid
+    from udv_sim_bridge.humanoid_plant import TORSO
+
+    def zmp_after(d: WalkDisturbances, n: int = 300) -> tuple[np.ndarray, HumanoidPlant]:
+        p = HumanoidPlant(0.5, 1e-3, 7, d)
+        for _ in range(n):
+            f = p.observe()
+            p.step((0.0, 0.0))
+        return np.array(f.zmp_true), p
+
+    base, _ = zmp_after(QUIET)
+    off, p = zmp_after(replace(QUIET, com_offset_m=0.05))
+    m = humanoid.link_masses()
+    assert np.all(np.abs(p.com_offset) > 0) and np.all(np.abs(p.com_offset) <= 0.05)
+    # the links' vertical accelerations while walking change the torso's share
+    # of the weight by a few per cent: 10 % tolerance (and the sign is exact)
+    assert off - base == pytest.approx(m[TORSO] / m.sum() * p.com_offset, rel=0.1)
+    dr, p = zmp_after(replace(QUIET, drift_force_n=40.0))
+    F = p.drift[p.k - 1]
+    assert np.abs(F).max() > 1.0
+    assert dr - base == pytest.approx(F * QUIET.push_height_m / (m.sum() * 9.81), rel=0.1)

@@ -34,6 +34,9 @@ from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, SliderParams
 
 
+TORSO = humanoid.LINK_NAMES.index("torso")
+
+
 @dataclass(frozen=True)
 class WalkDisturbances:
     push_rate_hz: float = param(0.6, "mean rate of pushes on the torso (Poisson)", lo=0.0, hi=20.0, unit="1/s")
@@ -47,13 +50,30 @@ class WalkDisturbances:
     servo_delay_s: float = param(0.01, "joint servo latency: the joints follow the plan this much late",
                                  lo=0.0, hi=0.5, unit="s")
     load_cell_noise_n: float = param(3.0, "load-cell noise (1 sigma)", lo=0.0, hi=500.0, unit="N")
+    com_offset_m: float = param(0.08, "torso COM offset from the mass model (payload, cables; uniform +- per "
+                                "axis, fixed over a run)", lo=0.0, hi=0.5, unit="m")
+    drift_force_n: float = param(40.0, "slowly varying horizontal force on the torso (cable drag, wind, "
+                                 "slope; amplitude per axis)", lo=0.0, hi=2000.0, unit="N")
+    drift_max_hz: float = param(0.3, "highest frequency in the drift force", lo=0.01, hi=5.0, unit="Hz")
 
     def scaled(self, k: float) -> "WalkDisturbances":
         """All disturbance amplitudes times ``k`` (used to randomise training data)."""
         from dataclasses import replace
 
         return replace(self, push_force_n=self.push_force_n * k, ground_step_m=self.ground_step_m * k,
-                       joint_error_rad=self.joint_error_rad * k)
+                       joint_error_rad=self.joint_error_rad * k, com_offset_m=self.com_offset_m * k,
+                       drift_force_n=self.drift_force_n * k)
+
+
+def slow_disturbances(d: WalkDisturbances, rng: np.random.Generator, t: np.ndarray):
+    """The quasi-static disturbances, drawn after the fast ones: a torso COM
+    offset ``(2,)`` [m] and a drift force ``(len(t), 2)`` [N] (three random
+    sinusoids per axis below ``drift_max_hz``, amplitude ``drift_force_n``)."""
+    off = rng.uniform(-d.com_offset_m, d.com_offset_m, 2)
+    f = rng.uniform(0.02, d.drift_max_hz, (2, 3))
+    ph = rng.uniform(0, 2 * math.pi, (2, 3))
+    drift = d.drift_force_n / 3.0 * np.sin(2 * math.pi * f[None] * t[:, None, None] + ph[None]).sum(-1)
+    return off, drift
 
 
 @dataclass(frozen=True)
@@ -131,6 +151,7 @@ class HumanoidPlant:
             self.impact[sel] += 2 * math.pi**2 * h / T**2 * np.cos(2 * math.pi * (t[sel] - t[i]) / T)
         # The feet stay on the ground: the body never falls faster than half of g.
         np.maximum(self.impact, -0.5 * self.hp.g, out=self.impact)
+        self.com_offset, self.drift = slow_disturbances(d, rng, t)
 
     def _joint_targets(self, k: int) -> np.ndarray:
         """Where the servos put the joints at plan sample k: the plan, late, plus the error."""
@@ -160,10 +181,11 @@ class HumanoidPlant:
         w = self.masses * (acc[:, 2] + self.hp.g)
         den = float(w.sum())
         mz = self.masses * pos[:, 2]
-        F = self.push[k]
+        F = self.push[k] + self.drift[k]
         h = self.d.push_height_m
-        zx = (float(w @ pos[:, 0]) - float(mz @ acc[:, 0]) + F[0] * h) / den
-        zy = (float(w @ pos[:, 1]) - float(mz @ acc[:, 1]) + F[1] * h) / den
+        off = w[TORSO] * self.com_offset
+        zx = (float(w @ pos[:, 0]) - float(mz @ acc[:, 0]) + F[0] * h + off[0]) / den
+        zy = (float(w @ pos[:, 1]) - float(mz @ acc[:, 1]) + F[1] * h + off[1]) / den
         return np.array([zx, zy]), den
 
     def _feet(self, k: int):

@@ -4,7 +4,7 @@ The paper walks its model 10,000 steps in ADAMS, samples each step 10 times
 and takes the deviation of the actual ZMP from the gait's ideal ZMP and its
 rate (Eq. 17). Here the walkers are the humanoid plant's model
 (``humanoid_plant``: gait plan, servo latency, smooth joint tracking error,
-pushes, touch-down impacts), without slider control, each with its own
+pushes, touch-down impacts, torso COM offset, drift force), without slider control, each with its own
 randomised disturbance level, simulated side by side as numpy arrays so that
 100,000 samples take seconds.
 """
@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from udv_model import gait, humanoid, paper
-from udv_sim_bridge.humanoid_plant import WalkDisturbances
+from udv_sim_bridge.humanoid_plant import TORSO, WalkDisturbances, slow_disturbances
 
 
 def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = paper.KMEANS_SAMPLES_PER_STEP,
@@ -72,12 +72,19 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
                 sel = (t >= t0) & (t < t0 + d.push_duration_s)
                 shape = np.sin(math.pi * (t[sel] - t0) / d.push_duration_s)
                 push[w, sel] += np.outer(shape, [fmag * math.cos(ang), fmag * math.sin(ang)])
+        # The quasi-static ones (torso COM offset, drift force), as in the plant.
+        off = np.zeros((b, 2))
+        for w in range(b):
+            off[w], drift = slow_disturbances(d.scaled(k[w]), rng, t)
+            push[w] += drift
         acc[..., 2] += impact[..., None]
         wgt = m * (acc[..., 2] + hp.g)
         den = wgt.sum(-1)
         mz = m * pos[..., 2]
-        zx = ((wgt * pos[..., 0]).sum(-1) - (mz * acc[..., 0]).sum(-1) + push[..., 0] * d.push_height_m) / den
-        zy = ((wgt * pos[..., 1]).sum(-1) - (mz * acc[..., 1]).sum(-1) + push[..., 1] * d.push_height_m) / den
+        zx = ((wgt * pos[..., 0]).sum(-1) - (mz * acc[..., 0]).sum(-1) + push[..., 0] * d.push_height_m
+              + wgt[..., TORSO] * off[:, None, 0]) / den
+        zy = ((wgt * pos[..., 1]).sum(-1) - (mz * acc[..., 1]).sum(-1) + push[..., 1] * d.push_height_m
+              + wgt[..., TORSO] * off[:, None, 1]) / den
         e = np.stack([zx, zy], -1) - plan.zmp_desired[None]
         ec = np.gradient(e, dt, axis=1)
         # Ten samples per step, at evenly spaced times within each step.
