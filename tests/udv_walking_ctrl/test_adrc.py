@@ -109,8 +109,9 @@ def test_closed_loop_step_reaches_target_without_hitting_the_rail(p):
     c = Adrc(p, DT, u_max=AXIS.u_max)
     s = np.array([0.0, 0.0])
     target = 0.2
+    t_profile = 2.0 * np.sqrt(target / p.td_r)  # the TD's bang-bang profile at r
     ys = []
-    for _ in range(2500):
+    for _ in range(int(1.6 * t_profile / DT)):
         out = c.step(target, s[0])
         assert abs(out.u) <= AXIS.u_max
         s = slider.step(s, out.u, DT, AXIS)
@@ -120,7 +121,7 @@ def test_closed_loop_step_reaches_target_without_hitting_the_rail(p):
     assert ys.max() < target + 1e-3                 # < 0.5 % overshoot
     assert np.abs(ys).max() < AXIS.soft_limit       # never near the rail
     t_settle = np.argmax(np.abs(ys - target) < 2e-3) * DT
-    assert t_settle < 1.2  # a TD profile at r = 1 m/s^2 needs 2 sqrt(0.2/1) = 0.89 s
+    assert t_settle < 1.35 * t_profile
     assert np.abs(np.diff(ys[-200:])).max() < 1e-7  # at rest
 
 

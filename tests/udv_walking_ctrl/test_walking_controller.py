@@ -233,3 +233,21 @@ def test_parameters_build_from_flat_values_and_validate():
         config.build(WalkingParams, {"vufc_x.k_y": 0.5})
     with pytest.raises(config.ParameterError, match="td_h0"):
         config.build(WalkingParams, {"control_rate_hz": 100.0})
+
+
+@pytest.mark.parametrize("controller", ["pid", "vufc-adrc"])
+def test_feedback_filter_slows_the_law_but_not_the_grading(controller):
+    """feedback_filter_tau low-passes ZMP_e for the control law only: after an
+    error step the filtered law has moved less, the level is the same."""
+    runs = {}
+    for tau in (0.0, 0.2):
+        c = WalkingController(WalkingParams(controller=controller, feedback_filter_tau=tau))
+        c.step(0.0, ZERO, ZERO, ZERO)
+        for k in range(1, 21):
+            ux, _, tel = c.step(k * 1e-3, ZERO, (0.04, 0.0), ZERO)
+        runs[tau] = (abs(ux), abs(tel["yd_x"]), tel["level_x"])
+    assert runs[0.2][2] == runs[0.0][2]
+    if controller == "pid":
+        assert 0.0 < runs[0.2][0] < 0.5 * runs[0.0][0]
+    else:
+        assert 0.0 < runs[0.2][1] < 0.9 * runs[0.0][1]  # ZMP_ec of the filtered error still acts

@@ -97,10 +97,14 @@ __all__ = [
     "fhan",
 ]
 
-#: TD speed factor default [m/s^2]: below the slider's acceleration from rest
-#: at full voltage (b0 u_max = 1.92 m/s^2) with room left for the viscous term
-#: (a = 1.92 1/s eats 0.77 m/s^2 at 0.4 m/s): a 0.2 m step takes about 0.9 s.
-_TD_R = 1.0
+#: TD speed factor default [m/s^2]: the bound on the smoothed target's
+#: acceleration. The battery's acceleration moves the ZMP too (Eq. 15: by
+#: ``-(m_s/M)(z_b/g) y''``, 1.9 cm per m/s^2; the cart-table zero of
+#: ``udv_model.humanoid.slider_zmp_transfer``), so a fast slider fights its own
+#: correction: 0.05 m/s^2 keeps that term under 1 mm (a 0.1 m move takes
+#: about 2.8 s), and measured over seeds 0-2 of ``udv sim walking`` it gives a
+#: lower RMS ZMP error than 0.2 or 1.0 (docs/parameters.md, section 14).
+_TD_R = 0.05
 #: TD filter factor default [s]: 5 control periods at 1 kHz.
 _TD_H0 = 0.005
 
@@ -116,7 +120,8 @@ class AdrcParams:
     b0: float = param(paper.SLIDER_B0, "input coefficient b0 = Ka Kt rg / J (Eq. 19, section 5.2)",
                       lo=1e-6, hi=1e3, unit="m/(s^2 V)")
     td_r: float = param(_TD_R, "tracking-differentiator speed factor r: acceleration bound of the smoothed "
-                        "reference (Eq. 28; not in the paper, below b0*u_max = 1.92)",
+                        "reference (Eq. 28; not in the paper; small, as the battery's acceleration "
+                        "moves the ZMP the wrong way)",
                         lo=1e-3, hi=1e4, unit="m/s^2")
     td_h0: float = param(_TD_H0, "tracking-differentiator filter factor h0 (Eq. 28; >= the control period)",
                          lo=1e-5, hi=1.0, unit="s")

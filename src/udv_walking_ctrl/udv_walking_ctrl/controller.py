@@ -109,6 +109,9 @@ class WalkingParams:
     target_margin: float = param(0.01, "slider targets are clipped to +-(soft_limit - target_margin)",
                                  lo=0.0, hi=1.0, unit="m")
     ec_filter_tau: float = param(0.02, "time constant of the ZMP_ec low-pass", lo=0.0, hi=1.0, unit="s")
+    feedback_filter_tau: float = param(0.0, "time constant of the low-pass on ZMP_e before the control law "
+                                       "(the levels grade the unfiltered ZMP_e, ZMP_ec); 0 = none",
+                                       lo=0.0, hi=10.0, unit="s")
     slider_sign_x: float = param(1.0, "sign of dZMP_x / d(slider x): +1 = slider +x moves the ZMP +x",
                                  choices=(-1.0, 1.0))
     slider_sign_y: float = param(1.0, "sign of dZMP_y / d(slider y)", choices=(-1.0, 1.0))
@@ -164,7 +167,8 @@ _TEL_FIELDS = ("e", "ec", "level", "zeta", "xi", "gamma", "yd", "rd1", "rd2", "z
 class _Axis:
     """State of one axis."""
 
-    __slots__ = ("adrc", "e_prev", "ec", "integral", "name", "sign", "started", "vufc")
+    __slots__ = ("adrc", "e_prev", "ec", "ef", "ef_prev", "ecf", "integral", "name", "sign",
+                 "started", "vufc")
 
     def __init__(self, name: str, sign: float, vufc: Vufc, adrc: Adrc) -> None:
         self.name = name
@@ -176,6 +180,9 @@ class _Axis:
     def reset(self) -> None:
         self.e_prev = 0.0
         self.ec = 0.0
+        self.ef = 0.0
+        self.ef_prev = 0.0
+        self.ecf = 0.0
         self.integral = 0.0
         self.started = False
 
@@ -201,6 +208,7 @@ class WalkingController:
         )
         tau = params.ec_filter_tau
         self._alpha = self.dt / (tau + self.dt)
+        self._beta = self.dt / (params.feedback_filter_tau + self.dt)
         self._y_lim = params.soft_limit - params.target_margin
         self._tel_keys = tuple(tuple(f"{k}_{ax.name}" for k in _TEL_FIELDS) for ax in self._axes)
         self.last: dict[str, Any] = {}
@@ -234,6 +242,7 @@ class WalkingController:
         p = self.p
         dt = self.dt
         alpha = self._alpha
+        beta = self._beta
         levels = self.levels
         soft = p.soft_limit
         vmax = p.voltage_limit
@@ -246,16 +255,22 @@ class WalkingController:
             y = pos[i]
             if not ax.started:
                 ax.started = True
-                ax.e_prev = e
-                ax.ec = 0.0
+                ax.e_prev = ax.ef = ax.ef_prev = e
+                ax.ec = ax.ecf = 0.0
                 ax.adrc.reset(y)
             else:
                 ax.ec += alpha * ((e - ax.e_prev) / dt - ax.ec)
                 ax.e_prev = e
+                ax.ef += beta * (e - ax.ef)
+                ax.ecf += alpha * ((ax.ef - ax.ef_prev) / dt - ax.ecf)
+                ax.ef_prev = ax.ef
             ec = ax.ec
             level = levels.level(n, e, ec)
+            # The control law sees the low-passed error (feedback_filter_tau):
+            ef = ax.ef
+            ecf = ax.ecf
             if self._use_adrc:
-                vo = ax.vufc.step(e, ec, level)
+                vo = ax.vufc.step(ef, ecf, level)
                 yd = ax.sign * vo.yd
                 if yd > self._y_lim:
                     yd = self._y_lim
@@ -270,12 +285,12 @@ class WalkingController:
                 rd1, rd2, z1, z2, z3 = ao.rd1, ao.rd2, ao.z1, ao.z2, ao.z3
             else:
                 g = p.pid
-                u_raw = -ax.sign * (g.kp * e + g.ki * ax.integral + g.kd * ec)
+                u_raw = -ax.sign * (g.kp * ef + g.ki * ax.integral + g.kd * ecf)
                 saturated = not -vmax <= u_raw <= vmax
                 # Conditional integration: hold while saturated in the direction
                 # integrating would push further.
-                if not (saturated and (-ax.sign * g.ki * e) * u_raw > 0.0):
-                    ax.integral += e * dt
+                if not (saturated and (-ax.sign * g.ki * ef) * u_raw > 0.0):
+                    ax.integral += ef * dt
                     if ax.integral > g.i_max:
                         ax.integral = g.i_max
                     elif ax.integral < -g.i_max:
