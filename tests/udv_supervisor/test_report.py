@@ -12,6 +12,7 @@ import json
 import math
 import os
 import pty
+import select
 
 import numpy as np
 import pytest
@@ -166,6 +167,27 @@ def test_steady_point_yaw_rate_gain_and_drops(steering_report):
     assert d["rejected_inputs"] == {"udv_recorder": 0}
 
 
+def test_drops_from_the_recorders_final_accounting(tmp_path):
+    """metadata.yaml's custom_data (written at close) wins over the last, earlier /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    b = BagWriter(tmp_path / "bag")
+    b.mode(0.0, None, 4)
+    diag = DiagnosticArray()
+    diag.status = [DiagnosticStatus(name="udv_recorder", values=[KeyValue(key="lost_total", value="1"),
+                                                                 KeyValue(key="lost./udv/imu", value="1")])]
+    b.write("diagnostics", 1.0, diag)
+    for k, v in {"lost_total": "3", "lost./udv/imu": "3", "lost./udv/mode": "0", "dds_lost_total": "2",
+                 "received_total": "99"}.items():
+        b.w.set_custom_data(f"udv_recorder.{k}", v)
+    b.close()
+    out = tmp_path / "out"
+    assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
+    d = json.loads((out / "metrics.json").read_text())["message_drops"]
+    assert d["source"].startswith("metadata.yaml") and d["total"] == 5
+    assert d["by_node"] == {"udv_recorder": {"lost_total": 3, "lost./udv/imu": 3, "dds_lost_total": 2}}
+
+
 def test_figures_and_index(steering_report):
     out, m = steering_report
     assert m["figures"] == ["fig9_steering.png", "fig12_steady_state.png"]
@@ -176,6 +198,39 @@ def test_figures_and_index(steering_report):
         assert data.startswith(PNG) and len(data) > 10_000
         assert f"src='{name}'" in page
     assert "metrics.json" in page and "Q1 steady-state steering" in page
+
+
+# -- a fixed-angle test (section 6.2) on the linear model: Eq. 41 gives K back exactly ----------
+
+def test_fixed_angle_runs_give_K_by_eq41(tmp_path):
+    L, delta, t_step, dt = DEFAULT_VEHICLE.L, 0.08, 2.5, 0.02
+    ays = (0.5, 1.0, 1.5, 2.0, 2.5, 3.5)  # the last above 0.3 g: plotted, not fitted
+    runs = ((False, +1, K0), (True, +1, KD), (True, -1, KD))
+    b = BagWriter(tmp_path / "bag")
+    b.mode(0.0, None, 3)
+    t = 0.0
+    for controlled, direction, K in runs:
+        if controlled and t > 0 and not getattr(b, "_q1", False):
+            b.mode(t, 3, 1)
+            b._q1 = True
+        for ay in ays:
+            u = math.sqrt(ay * L / (delta - K * L * ay))
+            r = u * delta / (L * (1 + K * u * u))  # Eq. 7
+            for _k in range(int(round(t_step / dt))):
+                b.vehicle(t, u, direction * r, direction * delta, 0.0, DriveCommand(u, direction * delta, controlled))
+                t += dt
+    b.close()
+    out = tmp_path / "out"
+    assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    sp = m["steady_state_points"]
+    assert len(sp["points"]) == len(runs) * len(ays)
+    assert sp["K_fit_before"] == pytest.approx(K0, rel=1e-6)
+    assert sp["K_fit_after"] == pytest.approx(KD, rel=1e-6)
+    assert sp["characteristic_speed_kmh_after"] == pytest.approx(3.6 / math.sqrt(KD), rel=1e-6)
+    assert {(p["controlled"], p["direction"]) for p in sp["points"]} == {(False, 1), (True, 1), (True, -1)}
+    assert all(p["alpha_diff_deg"] >= -1e-9 for p in sp["points"])  # understeer
+    assert "fig12_steady_state.png" in m["figures"]
 
 
 # -- walking, from a library-loop trace ----------------------------------------------------
@@ -360,7 +415,9 @@ def test_progress_draws_on_a_terminal():
     now[0] = 4.0
     bar.update(200)
     bar.close()
-    assert s.getvalue().endswith("\rwork [##########] 100%  200/200  4.0 s\n")
+    out = s.getvalue()
+    assert out.endswith("\n") and out.count("\r") == 2  # the final state drawn once, then the line ends
+    assert out.split("\r")[-1].rstrip() == "work [##########] 100%  200/200  4.0 s"  # padded over the longer line
 
 
 def test_progress_on_a_real_pty():
@@ -370,7 +427,9 @@ def test_progress_on_a_real_pty():
             with Progress(3, "pty", stream=stream, min_interval=0.0) as bar:
                 for i in range(4):
                     bar.update(i)
-        out = os.read(master, 4096).decode()
+        out = ""
+        while select.select([master], [], [], 0.5)[0]:  # everything written so far
+            out += os.read(master, 4096).decode()
     finally:
         os.close(master)
         os.close(slave)

@@ -38,7 +38,7 @@ class Progress:
         self.done = 0.0
         self.t0 = clock()
         self._last_draw = -float("inf")
-        self._drawn = False
+        self._drawn_done: float | None = None
         self._closed = False
 
     # -- updates ---------------------------------------------------------------
@@ -66,7 +66,8 @@ class Progress:
         if self._closed:
             return
         if self.enabled:
-            self._draw(self.clock())
+            if self._drawn_done != self.done:  # the final state, unless already on screen
+                self._draw(self.clock())
             self.stream.write("\n")
             self.stream.flush()
         self._closed = True
@@ -101,7 +102,7 @@ class Progress:
         self.stream.flush()
         self._last_len = len(line)
         self._last_draw = now
-        self._drawn = True
+        self._drawn_done = self.done
 
 
 def _num(x: float) -> str:

@@ -504,28 +504,76 @@ def walking_segment(tr, controller: str = "recorded") -> dict:
 
 # -- diagnostics ------------------------------------------------------------------------
 
+def _lost_keys(vals: dict[str, str]) -> tuple[dict[str, int], int | None]:
+    """The drop counts among diagnostic / custom-data values: per key, and their total.
+
+    Keys naming a loss ('lost', 'drop'); ``*_total`` keys are the totals (the
+    recorder reports ``lost.<topic>``, ``lost_total``, ``dds_lost.<topic>``,
+    ``dds_lost_total``); without them the total is the sum of the rest.
+    """
+    found: dict[str, int] = {}
+    for k, v in vals.items():
+        kl = k.lower()
+        if "lost" in kl or "drop" in kl:
+            try:
+                found[k] = int(float(v))
+            except ValueError:
+                continue
+    totals = [n for k, n in found.items() if k.lower().endswith("_total")]
+    if not found:
+        return found, None
+    return found, sum(totals) if totals else sum(found.values())
+
+
+def custom_data(path: Path) -> dict[str, str]:
+    """``custom_data`` of the bag's metadata.yaml (the recorder's final accounting), or {}."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load((Path(path) / "metadata.yaml").read_text())
+        cd = meta["rosbag2_bagfile_information"].get("custom_data") or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return {}
+    return {str(k): str(v) for k, v in cd.items()} if isinstance(cd, dict) else {}
+
+
 def message_drops(d: BagData) -> dict:
-    """Drops and rejected inputs as the nodes' last ``/diagnostics`` say them."""
+    """Lost messages as the recorder accounted them, and inputs the nodes rejected.
+
+    The recorder's final accounting in metadata.yaml's ``custom_data``
+    (``udv_recorder.*``) where the bag has it, else each node's last values
+    on ``/diagnostics``. Only non-zero per-topic counts are listed.
+    """
     last: dict[str, dict[str, str]] = {}
     for _t, name, _lvl, _msg, values in d.diagnostics:
         last.setdefault(name, {}).update(values)
-    drops: dict[str, dict[str, int]] = {}
-    rejected: dict[str, int] = {}
+    rejected = {}
     for name, vals in last.items():
-        for k, v in vals.items():
-            kl = k.lower()
-            try:
-                n = int(float(v))
-            except ValueError:
-                continue
-            if "drop" in kl or "lost" in kl:
-                drops.setdefault(name, {})[k] = n
-            elif kl == "rejected_total":
-                rejected[name] = n
-    out = {"reported": bool(drops), "by_node": drops,
-           "total": sum(sum(v.values()) for v in drops.values()) if drops else None,
-           "rejected_inputs": rejected}
-    if not drops:
+        try:
+            rejected[name] = int(float(vals["rejected_total"]))
+        except (KeyError, ValueError):
+            pass
+    cd = custom_data(d.path)
+    by_node: dict[str, dict[str, int]] = {}
+    totals: list[int] = []
+    prefixes = sorted({k.split(".", 1)[0] for k in cd if "." in k})
+    if any(_lost_keys({k: v for k, v in cd.items() if k.startswith(pre + ".")})[1] is not None for pre in prefixes):
+        source = "metadata.yaml custom_data (the recorder's final accounting)"
+        for pre in prefixes:
+            found, total = _lost_keys({k[len(pre) + 1:]: v for k, v in cd.items() if k.startswith(pre + ".")})
+            if total is not None:
+                by_node[pre] = {k: n for k, n in found.items() if n or k.endswith("_total")}
+                totals.append(total)
+    else:
+        source = "/diagnostics (each node's last report)"
+        for name, vals in last.items():
+            found, total = _lost_keys(vals)
+            if total is not None:
+                by_node[name] = {k: n for k, n in found.items() if n or k.endswith("_total")}
+                totals.append(total)
+    out = {"reported": bool(by_node), "source": source if by_node else None, "by_node": by_node,
+           "total": sum(totals) if by_node else None, "rejected_inputs": rejected}
+    if not by_node:
         out["note"] = ("no node reported drops on /diagnostics" if d.diagnostics
                        else "the bag has no /diagnostics")
     return out
