@@ -21,6 +21,9 @@ What it does:
 * ``--start S`` / ``--duration D`` select a window relative to the bag's
   start; ``--loop`` repeats it (the clock then jumps back to the window's
   start, as with ``ros2 bag play --loop``).
+* Start: after ``--wait-subscribers N`` (that many subscriptions matched
+  over all played topics and ``/clock``, so nothing is published before a
+  known reader listens) and ``--delay`` seconds (discovery of the rest).
 * Ctrl-C (or SIGTERM) stops at once and cleanly: publishers destroyed,
   context shut down, a one-line summary, exit code 0.
 
@@ -80,14 +83,15 @@ class BagSource:
             self.reader = Reader(self.path)
             self.reader.open()
         except Exception as exc:  # rosbags raises several kinds; all mean "unreadable"
-            raise BagError(f"{self.path}: unreadable bag ({exc}); if a crash cut it short, "
-                           f"'udv bag repair {self.path}' rebuilds it") from exc
+            raise BagError(f"{self.path}: unreadable bag, truncated or corrupt ({exc}); if a crash cut it "
+                           f"short, 'udv bag repair {self.path}' rebuilds it") from exc
         self.connections = list(self.reader.connections)
         if self.reader.message_count == 0 or not self.connections:
             self.close()
             raise BagError(f"{self.path}: the bag holds no messages")
+        #: Log times of the first and the last message (rosbags' end_time is exclusive).
         self.start_ns = int(self.reader.start_time)
-        self.end_ns = int(self.reader.end_time)
+        self.end_ns = int(self.reader.end_time) - 1
 
     def topics(self) -> list[str]:
         return sorted({c.topic for c in self.connections})
@@ -162,6 +166,8 @@ class ReplayOptions:
     start_s: float = 0.0
     duration_s: float | None = None
     delay_s: float = 0.5  # after creating the publishers, for DDS discovery
+    wait_subscribers: int = 0  # start once this many subscriptions are matched in all
+    wait_timeout_s: float = 60.0
     clock_hz: float = 100.0  # /clock ticks in gaps between messages; 0: only at messages
     quiet: bool = False
 
@@ -192,6 +198,8 @@ def validate(opts: ReplayOptions) -> None:
         raise ValueError(f"--duration must be > 0 s, not {opts.duration_s}")
     if opts.clock_hz < 0.0:
         raise ValueError(f"--clock-hz must be >= 0, not {opts.clock_hz}")
+    if opts.wait_subscribers < 0:
+        raise ValueError(f"--wait-subscribers must be >= 0, not {opts.wait_subscribers}")
 
 
 def select(src: BagSource, opts: ReplayOptions) -> tuple[list, int, int]:
@@ -255,6 +263,15 @@ def replay(opts: ReplayOptions, ready: threading.Event | None = None) -> ReplayS
             print(f"udv replay {opts.bag}: {len(pubs)} topic(s), {span:.3f} s of bag time at rate {opts.rate:g}"
                   f"{', looping' if opts.loop else ''}; publishing /clock from bag time "
                   f"(the bag's /clock is not republished)", flush=True)
+        if opts.wait_subscribers:
+            t_wait = time.monotonic()
+            every = list(pubs.values()) + [clock_pub]
+            while sum(p.get_subscription_count() for p in every) < opts.wait_subscribers:
+                if time.monotonic() - t_wait > opts.wait_timeout_s:
+                    raise BagError(f"--wait-subscribers {opts.wait_subscribers}: only "
+                                   f"{sum(p.get_subscription_count() for p in every)} subscription(s) matched "
+                                   f"after {opts.wait_timeout_s:g} s")
+                time.sleep(0.01)
         time.sleep(opts.delay_s)
         if ready is not None:
             ready.set()
@@ -310,7 +327,8 @@ def replay(opts: ReplayOptions, ready: threading.Event | None = None) -> ReplayS
 def cmd_replay(a) -> int:
     """CLI entry (see :func:`udv_supervisor.cli.build_parser`)."""
     opts = ReplayOptions(Path(a.dir), rate=a.rate, loop=a.loop, topics=a.topics or None, start_s=a.start,
-                         duration_s=a.duration, delay_s=a.delay, clock_hz=a.clock_hz)
+                         duration_s=a.duration, delay_s=a.delay, clock_hz=a.clock_hz,
+                         wait_subscribers=a.wait_subscribers)
     try:
         stats = replay(opts)
     except (BagError, ValueError) as exc:
@@ -333,6 +351,9 @@ def add_parser(sub) -> None:
     p.add_argument("--start", type=float, default=0.0, help="start this many seconds into the bag")
     p.add_argument("--duration", type=float, default=None, help="play this many seconds of bag time")
     p.add_argument("--delay", type=float, default=0.5, help="wait before the first message, for discovery [s]")
+    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+                   help="start once N subscriptions in all are matched to the played topics and /clock "
+                        "(then --delay); a subscriber of 3 topics counts 3")
     p.add_argument("--clock-hz", type=float, default=100.0,
                    help="/clock ticks between messages [Hz]; 0 = only at message times")
     p.set_defaults(func=cmd_replay)

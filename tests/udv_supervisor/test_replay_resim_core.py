@@ -1,0 +1,51 @@
+"""The pure parts of ``udv replay`` / ``udv resim``: windows, activity, comparison."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from udv_supervisor.replay import ReplayOptions, validate
+from udv_supervisor.resim import activity, compare, nearest_step
+
+MS = 1_000_000
+STEPS = [k * 5 * MS for k in range(10)]  # 200 Hz
+
+
+def test_nearest_step_within_half_a_period():
+    assert nearest_step(STEPS, 10 * MS, 2 * MS) == 2
+    assert nearest_step(STEPS, 11 * MS, 2 * MS) == 2
+    assert nearest_step(STEPS, 14 * MS, 2 * MS) == 3
+    assert nearest_step(STEPS, 100 * MS, 2 * MS) is None
+    assert nearest_step([], 0, 1) is None
+
+
+def test_activity_is_the_steps_after_entering_up_to_leaving():
+    # Q3 -> Q1 decided on the step at 10 ms, Q1 -> Q3 on the step at 30 ms:
+    # the steering controller answers 15..30 ms (the supervisor activates it
+    # after the entering step and still expects it on the leaving step).
+    act = activity(STEPS, 3, [(10 * MS, 1), (30 * MS, 3)], "steering")
+    assert [s // MS for s, a in zip(STEPS, act) if a] == [15, 20, 25, 30]
+    assert not any(activity(STEPS, 3, [(10 * MS, 1), (30 * MS, 3)], "walking"))
+    assert all(activity(STEPS, 1, [], "steering"))  # a bag that starts in Q1
+
+
+def test_compare_exact_and_changed():
+    rec = {1: [1.0, 0.0], 2: [2.0, 0.0], 3: [3.0, math.nan]}
+    same = compare("/x", rec, {k: list(v) for k, v in rec.items()}, ["a", "b"])
+    assert same.identical and same.max_abs == 0.0 and same.rms == 0.0 and same.compared == 3
+    new = {1: [1.0, 0.0], 2: [2.5, 0.0], 4: [0.0, 0.0]}
+    d = compare("/x", rec, new, ["a", "b"])
+    assert not d.identical and d.compared == 2 and d.only_recorded == 1 and d.only_resim == 1
+    assert d.max_abs == pytest.approx(0.5) and d.per_field["a"][0] == pytest.approx(0.5)
+    assert d.rms == pytest.approx(math.sqrt(0.25 / 4))
+    assert d.per_field["b"] == (0.0, 0.0)
+    assert compare("/x", {1: [1.0]}, {1: [1.0, 2.0]}).max_abs == math.inf  # a changed layout
+
+
+@pytest.mark.parametrize("kw", [{"rate": 0.0}, {"rate": -1.0}, {"start_s": -1.0}, {"duration_s": 0.0},
+                                {"clock_hz": -5.0}])
+def test_replay_rejects_bad_options(kw, tmp_path):
+    with pytest.raises(ValueError):
+        validate(ReplayOptions(tmp_path, **kw))
