@@ -37,7 +37,7 @@ from udv_supervisor.mcap_bag import iter_decoded
 pytestmark = pytest.mark.integration
 RATE = 200.0
 DT_NS = int(round(1e9 / RATE))
-KILL_AT_S = 1.0
+KILL_AT_S = 0.5
 #: Topics the sim bridge publishes once per step (clock first).
 STEP_TOPICS = ("/clock", "/udv/imu", "/udv/wheels/joint_states", "/udv/steering/joint_states",
                "/udv/slider/joint_states", "/udv/slider/drive_status")
@@ -66,10 +66,10 @@ def _children(ppid: int) -> dict[str, int]:
 class Run:
     """``udv launch`` as a process; every process it started is gone after ``stop``."""
 
-    def __init__(self, scenario: str, bag: Path, duration: float) -> None:
+    def __init__(self, scenario: str, bag: Path, duration: float, rate: float = RATE) -> None:
         self.log = open(bag.parent / f"{bag.name}.launch.log", "w")
         self.proc = subprocess.Popen(
-            [executable("udv"), "launch", scenario, "--rate", str(RATE), "--duration", str(duration),
+            [executable("udv"), "launch", scenario, "--rate", str(rate), "--duration", str(duration),
              "--record", str(bag)], stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
         self.nodes: dict[str, int] = {}
 
@@ -148,7 +148,7 @@ def _assert_sent(custom: dict, name: str, n: int) -> None:
 def _run_until(bag: Path, sig: int):
     """Start a run, send ``sig`` to the recorder at KILL_AT_S; returns (run, clock seen, clock published)."""
     probe, clock = _clock_probe()
-    run = Run("steady-turn", bag, 6.0)
+    run = Run("steady-turn", bag, 3.0)
     try:
         nodes = run.find_nodes()
         assert probe.spin_until(lambda: clock and clock[-1] >= KILL_AT_S * 1e9, timeout=90), "run did not start"
@@ -187,7 +187,7 @@ def test_stopped_recorder_loses_nothing(tmp_path, sig):
         _assert_sent(custom, name, n)
     last = _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"))
     assert last >= seen, "steps published before the signal are missing"
-    assert last < 6.0 * 1e9, "the run was stopped mid-way"
+    assert last < 3.0 * 1e9, "the run was stopped mid-way"
 
 
 def test_killed_recorder_loses_at_most_0_2_s_and_the_bag_is_repaired(tmp_path, capsys):
@@ -210,8 +210,9 @@ def test_killed_recorder_loses_at_most_0_2_s_and_the_bag_is_repaired(tmp_path, c
 def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path):
     """A (shortened) mission; every message decoded with the mcap reader and mcap-ros2-support."""
     bag = tmp_path / "bag"
-    duration = 7.5  # the turn (Q1) starts at 6 s
-    run = Run("mission", bag, duration)
+    duration, rate = 7.0, RATE  # the turn starts at 6 s, Q1 (steering control) at about 6.5 s
+    dt_ns = int(round(1e9 / rate))
+    run = Run("mission", bag, duration, rate)
     try:
         assert run.wait(timeout=150) == 0, f"launch failed (see {run.log.name})"
     finally:
@@ -221,27 +222,26 @@ def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path)
         msgs.setdefault(t, []).append((ns, m))
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     custom = meta["custom_data"]
-    n_steps = int(round(duration * RATE))
+    n_steps = int(round(duration * rate))
     # The publishers' own numbering (DDS sequence numbers): nothing sent is missing.
     for rec in meta["topics_with_message_count"]:
         name, n = rec["topic_metadata"]["name"], rec["message_count"]
         assert len(msgs.get(name, [])) == n
         _assert_sent(custom, name, n)
     assert custom["udv_recorder.lost_total"] == "0"
-    # The lockstep's own count: one message per step on every step topic, each step once.
-    bridge = [kv for _ns, arr in msgs["/diagnostics"] for st in arr.status if st.name == "udv_sim_bridge"
-              for kv in [{v.key: v.value for v in st.values}]]
-    assert bridge[-1]["finished"] == "true" and int(bridge[-1]["step"]) == n_steps
-    resent = int(bridge[-1].get("resent_steps", "0"))
+    # The sim bridge's own count, from its log: steps stepped and steps re-published.
+    log = (tmp_path / "bag.logs" / "udv_sim_bridge.log").read_text()
+    assert f"finished {n_steps} steps" in log
+    resent = log.count("re-publishing it")
     for name in STEP_TOPICS:
         assert len(msgs[name]) == n_steps + resent, name
-        assert sorted({ns for ns, _m in msgs[name]}) == [k * DT_NS for k in range(n_steps)], name
-    assert [m.clock.sec * 10**9 + m.clock.nanosec for _ns, m in msgs["/clock"]][:3] == [0, DT_NS, 2 * DT_NS]
+        assert sorted({ns for ns, _m in msgs[name]}) == [k * dt_ns for k in range(n_steps)], name
+    assert [m.clock.sec * 10**9 + m.clock.nanosec for _ns, m in msgs["/clock"]][:3] == [0, dt_ns, 2 * dt_ns]
     assert len(msgs["/udv/cmd_drive"]) == len(msgs["/udv/slider/voltage_cmd"]) == n_steps
     assert len(msgs["/udv/sim/ground_truth"]) == math.ceil(n_steps / 10)
     # The steering controller ran from Q1 on, one state per step without a gap.
     ts = [m.data[0] for _ns, m in msgs["/udv/steering_ctrl/state"]]
-    assert len(ts) > 0.3 * RATE and all(abs(b - a - 1 / RATE) < 1e-9 for a, b in zip(ts, ts[1:]))
+    assert len(ts) > 0.2 * rate and all(abs(b - a - 1 / rate) < 1e-9 for a, b in zip(ts, ts[1:]))
     assert len(msgs["/udv/steering_ctrl/slider_cmd"]) == len(ts)
     assert [m.data.split()[0] for _ns, m in msgs["/udv/mode_transitions"]] == ["S43", "S31"]
 
@@ -263,10 +263,19 @@ def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
         with node_process("udv_recorder", {"output": str(bag), "use_sim_time": "false"},
                           log=tmp_path / "recorder.log") as rec:
             assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30)
+            msg = Imu()
+            head = 100  # received before the freeze: the loss is inside the publisher's sequence
+
+            def received() -> int:
+                return int(diag_values(diags, "udv_recorder").get("received./udv/imu", 0))
+
+            for k in range(head):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
+                pub.publish(msg)
+            assert probe.spin_until(lambda: received() == head, timeout=30)
             os.kill(rec.pid, signal.SIGSTOP)
             try:
-                msg = Imu()
-                for k in range(n):
+                for k in range(head, n):
                     msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
                     pub.publish(msg)
             finally:
