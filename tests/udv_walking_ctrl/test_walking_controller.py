@@ -251,3 +251,20 @@ def test_feedback_filter_slows_the_law_but_not_the_grading(controller):
         assert 0.0 < runs[0.2][0] < 0.5 * runs[0.0][0]
     else:
         assert 0.0 < runs[0.2][1] < 0.9 * runs[0.0][1]  # ZMP_ec of the filtered error still acts
+
+
+def test_shipped_default_levels_are_the_trained_file():
+    """The default levels file is the output of `udv levels train --seed 1`:
+    five ordered levels per axis whose L1 and L5 bracket the data's errors,
+    distinct from Table 1, and it installs with the package."""
+    from udv_walking_ctrl.controller import DEFAULT_LEVELS_FILE
+    from udv_walking_ctrl.levels import load_levels
+
+    assert DEFAULT_LEVELS_FILE.is_file()
+    lv = load_levels(DEFAULT_LEVELS_FILE)
+    assert lv == DEFAULT_LEVELS and lv != TABLE1_PRESET
+    for axis in ("x", "y"):
+        c = np.asarray(lv.centres(axis))
+        norm = np.sqrt(0.7 * c[:, 0] ** 2 + 0.3 * c[:, 1] ** 2)
+        assert np.all(np.diff(norm) > 0)
+        assert 0.001 < c[0, 0] < 0.02 and 0.05 < c[-1, 0] < 0.3

@@ -23,7 +23,8 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
                   seed: int = 0, dt: float = 0.005, steps_per_walker: int = 20,
                   disturbances: WalkDisturbances = WalkDisturbances(), scale_range=(0.3, 2.0),
                   chunk: int = 50, progress=None) -> tuple[np.ndarray, np.ndarray]:
-    """``(e, ec)``, each ``(n_steps * samples_per_step, 2)`` (columns X, Y) [m, m/s]."""
+    """``(e, ec)``, each ``(n_steps * samples_per_step, 2)`` (columns X, Y) [m,
+    m per sampling interval ``step / samples_per_step``]."""
     if n_steps < 1 or samples_per_step < 1:
         raise ValueError("n_steps and samples_per_step must be >= 1")
     rng = np.random.default_rng(seed)
@@ -86,12 +87,13 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
         zy = ((wgt * pos[..., 1]).sum(-1) - (mz * acc[..., 1]).sum(-1) + push[..., 1] * d.push_height_m
               + wgt[..., TORSO] * off[:, None, 1]) / den
         e = np.stack([zx, zy], -1) - plan.zmp_desired[None]
-        ec = np.gradient(e, dt, axis=1)
-        # Ten samples per step, at evenly spaced times within each step.
+        # Ten samples per step, at evenly spaced times within each step; ZMP_ec
+        # is the change of ZMP_e since the previous sample (m per interval).
         ts = (np.arange(steps_per_walker)[:, None] * step_s + per_step[None]).ravel() + (delay + 2) * dt
         si = np.minimum(np.round(ts / dt).astype(int), n - 1)
+        lag = round(step_s / samples_per_step / dt)
         es.append(e[:, si].reshape(-1, 2))
-        ecs.append(ec[:, si].reshape(-1, 2))
+        ecs.append((e[:, si] - e[:, np.maximum(si - lag, 0)]).reshape(-1, 2))
         done += b
         if progress is not None:
             progress(done, walkers)

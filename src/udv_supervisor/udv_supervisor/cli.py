@@ -235,7 +235,7 @@ def cmd_levels(a: argparse.Namespace) -> int:
         t1 = paper.TABLE1[i]
         print(f"  L{i + 1:<5d} {cx[i][0]:11.4f} {cx[i][1]:11.4f} {cy[i][0]:11.4f} {cy[i][1]:11.4f}   "
               f"         {t1[0]:7.4f} {t1[1]:7.4f} {t1[2]:7.4f} {t1[3]:7.4f}")
-    print("  (ZMPec here in m/s; Table 1 gives no unit)")
+    print("  (ZMPec: change of ZMPe between consecutive samples, 0.06 s apart, in m; Table 1 gives no unit)")
     return 0
 
 

@@ -43,8 +43,8 @@ zero on an axis whose slider is at or beyond its soft limit and would be
 pushed further out; the ADRC's observer is told the voltage actually applied.
 Non-finite inputs raise ``ValueError`` (the node catches it and holds).
 
-Levels (``levels_file``): ``""`` = the shipped default, which is the paper's
-Table 1 (:data:`DEFAULT_LEVELS`; no trained levels file ships yet);
+Levels (``levels_file``): ``""`` = the shipped default (:data:`DEFAULT_LEVELS`,
+trained by ``udv levels train --samples 100000 --seed 1`` on this model);
 ``"table1"`` = the paper's Table 1 explicitly; anything else is a path to a
 levels JSON file written by :func:`udv_walking_ctrl.levels.save_levels`.
 """
@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from udv_model import paper
@@ -75,10 +76,18 @@ __all__ = [
 CONTROLLERS = ("pid", "vufc-adrc", "vufc-adrc-kmeans")
 #: ZMP errors are clipped to +-this [m] before use (keeps ec finite).
 _E_BIG = 1e3
+#: Section 4.2-1: each step (0.5 s single + 0.1 s double support) sampled 10
+#: times: Table 1's ZMP_ec is the change of ZMP_e between consecutive samples.
+GRADING_INTERVAL = (paper.WALK_SINGLE_SUPPORT_S + paper.WALK_DOUBLE_SUPPORT_S) / paper.KMEANS_SAMPLES_PER_STEP
+#: The shipped default levels file, made by
+#: ``udv levels train --samples 100000 --seed 1 --out <this file>``.
+DEFAULT_LEVELS_FILE = Path(__file__).resolve().parent / "data" / "levels_default.json"
 #: What ``levels_file = ""`` means: the shipped default levels.
-DEFAULT_LEVELS = TABLE1_PRESET
+DEFAULT_LEVELS = load_levels(DEFAULT_LEVELS_FILE)
 
-_AXIS_KEYS = ("e", "ec", "level", "zeta", "xi", "gamma", "yd", "rd1", "rd2",
+#: Per-axis telemetry fields of :meth:`WalkingController.step`, in order (keys
+#: ``<field>_x`` / ``<field>_y``); ``de`` is the grading's ZMP_ec.
+_AXIS_KEYS = ("e", "ec", "de", "level", "zeta", "xi", "gamma", "yd", "rd1", "rd2",
               "z1", "z2", "z3", "pid_i", "u", "saturated", "soft_limited")
 #: Keys of the telemetry dict returned by :meth:`WalkingController.step`.
 TELEMETRY_KEYS = ("t",) + tuple(f"{k}_{a}" for a in ("x", "y") for k in _AXIS_KEYS)
@@ -100,7 +109,7 @@ class WalkingParams:
     control_rate_hz: float = param(1000.0, "control rate (lockstep: the sim step)", lo=1.0, hi=10000.0, unit="Hz")
     controller: str = param("vufc-adrc-kmeans", "control law: pid, vufc-adrc (fixed universes) or "
                             "vufc-adrc-kmeans (universes scaled by the K-means level)", choices=CONTROLLERS)
-    levels_file: str = param("", "levels JSON file; '' = the shipped default (the paper's Table 1), "
+    levels_file: str = param("", "levels JSON file; '' = the shipped default (trained, seed 1), "
                              "'table1' = the paper's Table 1")
     voltage_limit: float = param(DEFAULT_SLIDER.x.u_max, "slider voltage limit (both axes)",
                                  lo=0.1, hi=100.0, unit="V")
@@ -109,6 +118,9 @@ class WalkingParams:
     target_margin: float = param(0.01, "slider targets are clipped to +-(soft_limit - target_margin)",
                                  lo=0.0, hi=1.0, unit="m")
     ec_filter_tau: float = param(0.02, "time constant of the ZMP_ec low-pass", lo=0.0, hi=1.0, unit="s")
+    grading_interval: float = param(GRADING_INTERVAL, "interval over which the grading's ZMP_ec is the change "
+                                    "of ZMP_e (section 4.2-1 samples each 0.6 s step 10 times)",
+                                    lo=1e-4, hi=1.0, unit="s")
     feedback_filter_tau: float = param(0.0, "time constant of the low-pass on ZMP_e before the control law "
                                        "(the levels grade the unfiltered ZMP_e, ZMP_ec); 0 = none",
                                        lo=0.0, hi=10.0, unit="s")
@@ -159,16 +171,14 @@ def resolve_levels(spec: str) -> Levels:
     return load_levels(spec)
 
 
-#: Per-axis telemetry fields of :meth:`WalkingController.step`, in order (keys ``<field>_x`` / ``<field>_y``).
-_TEL_FIELDS = ("e", "ec", "level", "zeta", "xi", "gamma", "yd", "rd1", "rd2", "z1", "z2", "z3",
-               "pid_i", "u", "saturated", "soft_limited")
+_TEL_FIELDS = _AXIS_KEYS
 
 
 class _Axis:
     """State of one axis."""
 
-    __slots__ = ("adrc", "e_prev", "ec", "ef", "ef_prev", "ecf", "integral", "name", "sign",
-                 "started", "vufc")
+    __slots__ = ("adrc", "e_prev", "ec", "ef", "ef_prev", "ecf", "hist", "hist_i", "integral", "name",
+                 "sign", "started", "vufc")
 
     def __init__(self, name: str, sign: float, vufc: Vufc, adrc: Adrc) -> None:
         self.name = name
@@ -183,6 +193,8 @@ class _Axis:
         self.ef = 0.0
         self.ef_prev = 0.0
         self.ecf = 0.0
+        self.hist: list[float] = []
+        self.hist_i = 0
         self.integral = 0.0
         self.started = False
 
@@ -209,6 +221,7 @@ class WalkingController:
         tau = params.ec_filter_tau
         self._alpha = self.dt / (tau + self.dt)
         self._beta = self.dt / (params.feedback_filter_tau + self.dt)
+        self._n_grade = max(1, round(params.grading_interval / self.dt))
         self._y_lim = params.soft_limit - params.target_margin
         self._tel_keys = tuple(tuple(f"{k}_{ax.name}" for k in _TEL_FIELDS) for ax in self._axes)
         self.last: dict[str, Any] = {}
@@ -257,6 +270,8 @@ class WalkingController:
                 ax.started = True
                 ax.e_prev = ax.ef = ax.ef_prev = e
                 ax.ec = ax.ecf = 0.0
+                ax.hist = [e] * self._n_grade
+                ax.hist_i = 0
                 ax.adrc.reset(y)
             else:
                 ax.ec += alpha * ((e - ax.e_prev) / dt - ax.ec)
@@ -265,7 +280,12 @@ class WalkingController:
                 ax.ecf += alpha * ((ax.ef - ax.ef_prev) / dt - ax.ecf)
                 ax.ef_prev = ax.ef
             ec = ax.ec
-            level = levels.level(n, e, ec)
+            # Grading feature ZMP_ec: the change of ZMP_e over the sampling
+            # interval of section 4.2-1's data set (m per interval, Table 1).
+            de = e - ax.hist[ax.hist_i]
+            ax.hist[ax.hist_i] = e
+            ax.hist_i = (ax.hist_i + 1) % self._n_grade
+            level = levels.level(n, e, de)
             # The control law sees the low-passed error (feedback_filter_tau):
             ef = ax.ef
             ecf = ax.ecf
@@ -314,8 +334,8 @@ class WalkingController:
             us[i] = u
             # Telemetry keys are built once (__init__): formatting 16 f-string
             # keys per axis every period cost about a third of the step.
-            tel.update(zip(self._tel_keys[i], (e, ec, level, zeta, xi, gamma, yd, rd1, rd2, z1, z2, z3,
-                                               ax.integral, u, saturated, limited)))
+            tel.update(zip(self._tel_keys[i], (e, ec, de, level, zeta, xi, gamma, yd, rd1, rd2, z1, z2,
+                                               z3, ax.integral, u, saturated, limited)))
         self.last = tel
         return us[0], us[1], tel
 

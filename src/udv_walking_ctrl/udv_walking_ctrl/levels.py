@@ -32,15 +32,19 @@ defaults to ``n_init=10`` and keeps the lowest-inertia run (each run is the
 paper's procedure; a single run can settle in a poor local optimum). Pass
 ``n_init=1`` for the literal procedure.
 
-Units: ``|ZMP_e|`` in m, ``|ZMP_ec|`` in m/s (the paper prints no units in
-Table 1; the online controller must compute the rate in the unit the
-levels were trained in).
+Units: ``|ZMP_e|`` in m, ``|ZMP_ec|`` in m per sampling interval: the change
+of ZMP_e between consecutive samples of the data set, 0.06 s apart (each 0.6 s
+step sampled 10 times). The paper prints no units in Table 1; its ZMP_ec
+centres (0.02-0.06) are of the size of its ZMP_e centres, as such differences
+are, while a rate in m/s over the touch-down transients would be tens of
+times larger. The online controller grades with the same 0.06 s difference
+(``WalkingParams.grading_interval``).
 
 Levels files (JSON, :data:`SCHEMA`, :data:`SCHEMA_VERSION`)::
 
     {"schema": "udv_walking_ctrl/levels", "version": 1,
      "weights": [0.7, 0.3],
-     "x": [[e_1, ec_1], ..., [e_5, ec_5]],   # L1..L5, m and m/s
+     "x": [[e_1, ec_1], ..., [e_5, ec_5]],   # L1..L5, m and m per interval
      "y": [[...], ...],
      "source": "free text"}
 """
@@ -253,7 +257,7 @@ def train_levels(e: Any, ec: Any, n_levels: int = paper.KMEANS_LEVELS,
     """Cluster ZMP deviations into ``n_levels`` levels per axis (section 4.2-1).
 
     ``e`` and ``ec``: ``(n, 2)`` arrays, columns X and Y, of the deviation
-    ``ZMP - ZMP_d`` [m] and its rate [m/s] (signs are dropped: the paper
+    ``ZMP - ZMP_d`` [m] and its change over the sampling interval [m] (signs are dropped: the paper
     clusters magnitudes). Returns the centres in physical units, ordered
     L1..Ln by weighted norm (module docstring).
     """
