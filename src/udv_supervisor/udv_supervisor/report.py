@@ -861,6 +861,9 @@ def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
             skipped["fig13"] = "the walking telemetry has no simulated ZMP (zmp_true_x, zmp_true_y)"
     else:
         skipped["fig10"] = skipped["fig13"] = "no walking telemetry in the bag"
+    for k, (name, _caption) in FIGURES.items():  # no stale figure of an earlier report in OUT
+        if k not in made and (out / name).is_file():
+            (out / name).unlink()
     metrics["figures"] = [FIGURES[k][0] for k in made]
     metrics["figures_skipped"] = {FIGURES[k][0]: why for k, why in skipped.items()}
     metrics = _clean(metrics)
