@@ -127,3 +127,36 @@ def test_levels_file_missing_or_malformed_stops_the_node(tmp_path):
     assert "levels_file" in err
     err = _start_fails({"controller": "fuzzy"}, tmp_path)
     assert "controller" in err
+
+
+def test_supervisor_takes_thetadot_from_the_leg_encoders_and_holds_on_bad_legs(probe, tmp_path):
+    """Moving legs (and the switch on) take the supervisor Q4 -> Q2; a bad leg message holds that step."""
+    from udv_model.signals import DriveStatus, ImuReading, SteeringReading, WheelReading
+
+    out = probe.collect(topic("voltage_cmd"))
+    modes = probe.collect(topic("mode"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = {k: probe.pub(topic(k)) for k in ("imu", "wheels", "steering", "slider", "drive_status", "legs")}
+    params = {"leg_encoders": "true", "lifecycle_timeout_s": "0.2", "core.flags.debounce_s": "0.02"}
+    with node_process("udv_supervisor", params, tmp_path / "sup.log") as proc:
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("legs").name) >= 1, 30)
+        probe.spin_for(0.5)
+        n = 30
+        for k in range(n):
+            ns = (k + 1) * 5_000_000
+            t = ns * 1e-9
+            pubs["imu"].publish(convert.imu_to_msg(ns, ImuReading(t, 0.0, 0.0, 0.0)))
+            pubs["wheels"].publish(convert.wheels_to_msg(ns, WheelReading(t, (0.0,) * 4, (0.0,) * 4)))
+            pubs["steering"].publish(convert.steering_to_msg(ns, SteeringReading(t, 0.0)))
+            pubs["slider"].publish(convert.slider_to_msg(ns, SliderReading(t, (0.0, 0.0), (0.0, 0.0))))
+            pubs["drive_status"].publish(convert.drive_status_to_msg(ns, DriveStatus(t, True)))
+            vel = [0.5] * 12
+            if k == 20:
+                vel[3] = math.nan
+            pubs["legs"].publish(convert.legs_to_msg(ns, [0.0] * 12, vel))
+            assert probe.spin_until(lambda: len(out) > k, 10), f"no command for step {k}"
+        assert proc.poll() is None
+        assert probe.spin_until(lambda: modes and modes[-1].data == 2, 5), [m.data for m in modes]
+        # No walking controller answers here: Q2 without one holds the sliders, never a stall.
+        assert all(list(m.data) == [0.0, 0.0] for m in out) and len(out) == n
+        assert probe.spin_until(lambda: diag_values(diags, "udv_supervisor").get("rejected.legs") == "1", 5)
