@@ -117,7 +117,8 @@ def test_repair_of_every_cut_keeps_a_prefix_of_the_messages(tmp_path, compressio
     data = (tmp_path / "bag" / "bag.mcap").read_bytes()
     expected = [float(k) for k in range(120)]
     last = -1
-    for i, cut in enumerate(range(0, len(data) + 1, max(1, len(data) // 150))):
+    partial = 0
+    for i, cut in enumerate(range(0, len(data) + 1, max(1, len(data) // 100))):
         d = tmp_path / f"cut{i}"
         d.mkdir()
         (d / "cut.mcap").write_bytes(data[:cut])
@@ -132,9 +133,12 @@ def test_repair_of_every_cut_keeps_a_prefix_of_the_messages(tmp_path, compressio
         assert got == expected[:len(got)], "repair must keep a prefix, in order, nothing invented"
         assert len(got) >= last
         last = len(got)
+        partial += sum(f.partial_chunk_messages for f in rep.files)
         assert (d / "cut.mcap").read_bytes() == data[:cut], "the original file is never changed"
         assert (d / "metadata.yaml").exists()
     assert last == 120
+    if compression == "none":  # (a cut-off zstd block cannot be decoded)
+        assert partial > 0, "the complete records of a cut-off chunk are recovered too"
 
 
 def test_repair_report_and_outputs(tmp_path):
