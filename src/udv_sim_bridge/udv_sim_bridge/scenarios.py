@@ -7,7 +7,8 @@ inputs at the same step.
 
 * ``steady-turn`` (section 5.1): a steady turn at 0.3 g; the stability
   control switch goes on during the turn.
-* ``mission``: park, straight, steady turn, straight, park (Q4, Q3, Q1, Q3, Q4).
+* ``mission``: park, straight, steady turn, straight, park, walk, park
+  (Q4, Q3, Q1, Q3, Q4, Q2, Q4).
 * ``walk`` (section 5.2 through the graph): the robot stands in the humanoid
   state, the lower computer brings the legs into the gait's first posture
   (the leg joints move: Q4 -> Q2), walks 6 s on the gait plan, stops (Q4).
@@ -113,21 +114,33 @@ def steady_turn(L: float, K0: float = paper.K_UNCONTROLLED, t_on: float = 3.0,
                     meta={"speed": speed, "front_wheel_angle": delta})
 
 
-def mission(L: float, K0: float = paper.K_UNCONTROLLED, speed: float = STEADY_TURN_SPEED) -> Scenario:
-    """Park, straight, steady turn (controlled), straight, park."""
+def mission(L: float, K0: float = paper.K_UNCONTROLLED, speed: float = STEADY_TURN_SPEED,
+            walk_duration: float = 6.0) -> Scenario:
+    """Park, straight, steady turn (controlled), straight, park, walk (controlled), park.
+
+    The modes Q4, Q3, Q1, Q3, Q4, Q2, Q4. After the second park the robot is
+    in the humanoid configuration (the transformation itself is not
+    modelled: it happens while parked); the stability-control switch goes
+    on again, the gait initiation moves the legs (Q4 -> Q2), the robot walks
+    ``walk_duration`` seconds and stops (Q2 -> Q4).
+    """
     delta = steady_state_angle(speed, paper.STEADY_TURN_LATERAL_G * paper.GRAVITY, K0, L)
-    t_go, t_turn, t_unturn, t_stop, t_end = 1.0, 6.0, 12.0, 15.0, 21.0
+    t_go, t_turn, t_unturn, t_stop, t_park = 1.0, 6.0, 12.0, 15.0, 21.0
+    sched = WalkSchedule(t_humanoid=t_park, t_init=t_park + 0.5, init_duration=0.5, walk_duration=walk_duration)
+    t_end = sched.t_stop + 0.8
 
     def drive(t: float) -> DriveCommand:
         v = speed * (smoothstep(t, t_go, t_go + 4.0) - smoothstep(t, t_stop, t_stop + 4.0))
         d = delta * (smoothstep(t, t_turn, t_turn + 0.8) - smoothstep(t, t_unturn, t_unturn + 0.8))
-        return DriveCommand(v, d, t_turn <= t < t_unturn + 0.8)
+        return DriveCommand(v, d, t_turn <= t < t_unturn + 0.8 or t >= sched.t_humanoid)
 
-    return Scenario("mission", t_end, drive, control_on=t_turn,
+    return Scenario("mission", t_end, drive, control_on=t_turn, walk=sched,
                     segments=(Segment("park", 0.0, t_go, 4), Segment("straight", t_go, t_turn, 3),
                               Segment("steady turn", t_turn, t_unturn, 1),
-                              Segment("straight", t_unturn, t_stop, 3), Segment("park", t_stop + 4.0, t_end, 4)),
-                    meta={"speed": speed, "front_wheel_angle": delta})
+                              Segment("straight", t_unturn, t_stop, 3), Segment("park", t_stop + 4.0, t_park, 4),
+                              Segment("walk", sched.t_gait, sched.t_stop, 2),
+                              Segment("park (standing)", sched.t_stop + 0.3, t_end, 4)),
+                    meta={"speed": speed, "front_wheel_angle": delta, "walk_duration": walk_duration})
 
 
 def walk(L: float, t_init: float = 0.5, init_duration: float = 0.5, walk_duration: float = 6.0,
