@@ -83,6 +83,13 @@ def test_bag_opens_with_rosbags_and_the_mcap_ros2_decoder(tmp_path, compression)
             assert c.metadata["topic_type_hash"].startswith("RIHS01_")
         assert summ.statistics.message_count == 404 and len(summ.chunk_indexes) > 1
         assert [m.name for m in rd.iter_metadata()] == ["rosbag2"]
+    # A linear pass as a streaming viewer reads it: every record, CRCs checked, footer and magic at the end.
+    from mcap.records import Footer
+    from mcap.stream_reader import StreamReader
+
+    with open(tmp_path / "bag" / "bag.mcap", "rb") as f:
+        records = list(StreamReader(f, validate_crcs=True).records)
+    assert isinstance(records[-1], Footer) and records[-1].summary_start > 0
     decoded = list(iter_decoded(tmp_path / "bag" / "bag.mcap"))
     joints = [m for t, _ns, m in decoded if t == "/udv/slider/joint_states"]
     assert [m.position[0] for m in joints] == [float(k) for k in range(400)]

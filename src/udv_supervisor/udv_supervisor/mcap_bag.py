@@ -574,6 +574,6 @@ def iter_decoded(mcap_path: Path) -> Iterable[tuple[str, int, object]]:
     from mcap_ros2.decoder import DecoderFactory
 
     with open(mcap_path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         for _schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             yield channel.topic, message.log_time, decoded
