@@ -50,7 +50,7 @@ def test_step_rows(quick_rows: list[Row]) -> None:
     if HAVE_ADRC:
         assert adrc.peers[0].value > 0.0
         # Both controllers actually track the step on the same plant.
-        assert adrc.extra["final_error_m"] < 5e-3
+        assert adrc.extra["final_error_m"] < 1e-3 and adrc.extra["pyadrc_final_error_m"] < 1e-3
     else:
         assert adrc.peers[0].value is None
 
@@ -61,6 +61,7 @@ def test_table_renders(quick_rows: list[Row]) -> None:
     assert lines[2].startswith("| # | measurement")
     assert sum(1 for ln in lines if ln.startswith("| 1 |")) == 3
     assert lines[-1].startswith("Targets missed:")
+    assert "no target" in md  # Table 4: shown, not judged
 
 
 def test_main_writes_results(tmp_path) -> None:

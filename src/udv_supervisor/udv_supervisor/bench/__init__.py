@@ -14,8 +14,9 @@ Sections (issue 6), each a module of this package:
    process's peak memory;
 6. :mod:`.offline`: ``udv levels train`` and ``udv sim walking`` wall times.
 
-Every figure is the median of several repetitions with the spread
-(max - min); the core count and load are printed; figures are only compared
+Every figure is a median with its spread: the interquartile range of many
+short timed passes for the per-call figures (sections 1-2), max - min of
+the repeated runs for the rest; the core count and the load are printed; figures are only compared
 within one run. The table goes to stdout, ``bench/results.md`` and
 ``bench/results.json``. Peer libraries (pyfuzzylite, pyadrc) are optional:
 ``make bench`` installs them from ``requirements-bench.txt``; without them
@@ -31,7 +32,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["Peer", "Row", "median_spread", "percentile", "time_per_call"]
+__all__ = ["Peer", "Row", "iqr", "median_spread", "percentile", "time_per_call"]
 
 
 @dataclass
@@ -86,17 +87,34 @@ def percentile(values: Sequence[float], q: float) -> float:
     return s[k]
 
 
-def time_per_call(fn: Callable[..., Any], args_list: Sequence[tuple], repeats: int = 7,
-                  setup: Callable[[], Any] | None = None) -> tuple[float, float]:
-    """(median, spread) of the seconds per call of ``fn(*args)`` over the
-    argument list, one pass per repeat; ``setup()`` runs untimed before each
-    pass (e.g. a controller reset, so that stamps never go backwards)."""
+def time_per_call(fn: Callable[..., Any], args_list: Sequence[tuple], repeats: int = 3,
+                  setup: Callable[[], Any] | None = None, chunk: int = 100) -> tuple[float, float]:
+    """(median, interquartile range) of the seconds per call of ``fn(*args)``.
+
+    Each repeat runs ``setup()`` (untimed; e.g. a controller reset, so that
+    stamps never go backwards) and then the whole argument list in order,
+    timing every ``chunk`` consecutive calls as one pass. The median over all
+    passes, and their interquartile range as the spread, keep a pass that the
+    scheduler interrupted (a shared machine) from moving the figure much.
+    """
     per = []
+    n = len(args_list)
+    chunk = max(1, min(chunk, n))
     for _ in range(repeats):
         if setup is not None:
             setup()
-        t0 = time.perf_counter()
-        for a in args_list:
-            fn(*a)
-        per.append((time.perf_counter() - t0) / len(args_list))
-    return median_spread(per)
+        for c0 in range(0, n - chunk + 1, chunk):
+            part = args_list[c0:c0 + chunk]
+            t0 = time.perf_counter()
+            for a in part:
+                fn(*a)
+            per.append((time.perf_counter() - t0) / chunk)
+    return statistics.median(per), iqr(per)
+
+
+def iqr(values: Sequence[float]) -> float:
+    """Interquartile range (0 for fewer than two values)."""
+    if len(values) < 2:
+        return 0.0
+    q = statistics.quantiles(values, n=4)
+    return q[2] - q[0]

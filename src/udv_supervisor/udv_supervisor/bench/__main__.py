@@ -118,18 +118,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"udv bench: --sections must be a subset of 1-6, got {a.sections!r}", file=sys.stderr)
         return 2
     load = os.getloadavg()
-    header = (f"udv bench{' --quick' if a.quick else ''} on {os.cpu_count()} cores ({platform.processor() or platform.machine()}, "
-              f"Python {platform.python_version()}), load average at start {load[0]:.2f}, "
-              f"{_dt.datetime.now().isoformat(timespec='seconds')}; medians of repeated passes, "
-              f"spread = max - min")
+    header = (f"udv bench{' --quick' if a.quick else ''} on {os.cpu_count()} cores "
+              f"({platform.processor() or platform.machine()}, Python {platform.python_version()}), load average at start {load[0]:.2f}, "
+              f"{_dt.datetime.now().isoformat(timespec='seconds')}; medians; spread = interquartile range "
+              f"of the timed passes (sections 1-2), max - min of the runs (3-6)")
     print(f"udv bench: sections {', '.join(SECTIONS[s] for s in sections)} ...", flush=True)
     rows, raw = run(sections, a.quick)
-    table = markdown(rows, header)
+    end = os.getloadavg()
+    table = markdown(rows, header) + (f"\nLoad average at the end: {end[0]:.2f} (on few cores, figures shift "
+                                      f"with other work on the machine).")
     print("\n" + table)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.md").write_text(table + "\n")
-    doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": os.getloadavg(),
+    doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": end,
            "quick": a.quick, "sections": sections, "rows": [r.to_dict() for r in rows], "raw": raw}
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=str))
     print(f"\nwritten to {out / 'results.md'} and {out / 'results.json'}")

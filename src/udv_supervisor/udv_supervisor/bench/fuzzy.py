@@ -32,6 +32,8 @@ from udv_supervisor.bench import Peer, Row, time_per_call
 SPEEDUP_SKFUZZY = 1000.0
 SPEEDUP_PYFUZZYLITE = 10.0
 AGREEMENT = 1e-6
+#: The rule bases the issue sets targets for (Table 4 is shown for information).
+TARGETED = ("table2", "table3")
 
 _TITLES = {"table2": "Table 2 Fuzzy-PID (2 in, 3 out)", "table3": "Table 3 VUFC basis (2 in, 1 out)",
            "table4": "Table 4 scaling factors (1 in, 3 out)"}
@@ -85,8 +87,9 @@ def _worst(eng: Any, xs: list[tuple[float, ...]], other: np.ndarray) -> float:
     return float(np.max(np.abs(ours - other) / span))
 
 
-def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, repeats: int = 7,
-                names: tuple[str, ...] = ("table2", "table3", "table4"), seed: int = 0) -> list[Row]:
+def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, n_fl_diff: int = 200,
+                repeats: int = 5, sk_repeats: int = 3, names: tuple[str, ...] = ("table2", "table3", "table4"),
+                seed: int = 0) -> list[Row]:
     """One row per rule base (see the module docstring)."""
     from udv_model import fuzzy_reference, rulebases
 
@@ -102,34 +105,35 @@ def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, repe
         lo = [r[0] for r in eng.input_ranges]
         hi = [r[1] for r in eng.input_ranges]
         xs = [tuple(float(v) for v in rng.uniform(lo, hi)) for _ in range(n)]
-        ours, ours_sp = time_per_call(eng.evaluate, xs, repeats=repeats)
+        ours, ours_sp = time_per_call(eng.evaluate, xs, repeats=repeats, chunk=50)
         sk_x = xs[:n_sk_timed]
         fuzzy_reference.reference_eval(name, *xs[0])  # build outside the timing
         sk, sk_sp = time_per_call(lambda *x: fuzzy_reference.reference_eval(name, *x), sk_x,
-                                  repeats=max(3, repeats // 2))
+                                  repeats=sk_repeats, chunk=1)
         sk_all = fuzzy_reference.reference_eval_batch(name, *(np.array(c) for c in zip(*xs)))
         worst = _worst(eng, xs, sk_all)
         peers = [Peer("scikit-fuzzy 0.5.0 ControlSystemSimulation", sk, "s", sk_sp, sk / ours,
-                      f"{len(sk_x)} calls x {max(3, repeats // 2)} passes")]
+                      f"{len(sk_x)} inputs x {sk_repeats}")]
+        targeted = name in TARGETED
         met = sk / ours >= SPEEDUP_SKFUZZY and worst <= AGREEMENT
         extra: dict[str, Any] = {"n_inputs": n, "max_diff_of_range_vs_skfuzzy": worst}
         if have_fl:
             ev = _pyfuzzylite_eval(pyfuzzylite_engine(eng))
             fl_x = xs[:n_fl_timed]
-            fl_t, fl_sp = time_per_call(ev, fl_x, repeats=max(3, repeats // 2))
-            fl_out = np.array([ev(*x) for x in xs])
+            fl_t, fl_sp = time_per_call(ev, fl_x, repeats=sk_repeats, chunk=5)
+            fl_out = np.array([ev(*x) for x in xs[:n_fl_diff]])
             span = np.array([b - a for a, b in eng.output_ranges])
-            fl_diff = float(np.max(np.abs(fl_out - sk_all) / span))
+            fl_diff = float(np.max(np.abs(fl_out - sk_all[:n_fl_diff]) / span))
             peers.append(Peer("pyfuzzylite 8.0.6", fl_t, "s", fl_sp, fl_t / ours,
-                              f"its max |diff|/range vs scikit-fuzzy {fl_diff:.1e}"))
+                              f"its max |diff|/range vs scikit-fuzzy on {len(fl_out)} inputs {fl_diff:.1e}"))
             extra["pyfuzzylite_max_diff_of_range_vs_skfuzzy"] = fl_diff
             met = met and fl_t / ours >= SPEEDUP_PYFUZZYLITE
         else:
             peers.append(Peer("pyfuzzylite", None, "s", note="not installed (make bench installs it)"))
             met = None if met else False
+        target = (f">= {SPEEDUP_SKFUZZY:g}x scikit-fuzzy, >= {SPEEDUP_PYFUZZYLITE:g}x pyfuzzylite, "
+                  f"max |diff|/range <= {AGREEMENT:g}") if targeted else "(no target: not in the issue)"
         rows.append(Row(1, f"{_TITLES[name]}: inference per call", ours, "s", ours_sp, peers,
-                        target=f">= {SPEEDUP_SKFUZZY:g}x scikit-fuzzy, >= {SPEEDUP_PYFUZZYLITE:g}x pyfuzzylite, "
-                               f"max |diff|/range <= {AGREEMENT:g}",
-                        met=met, note=f"max |diff|/range vs scikit-fuzzy on {n} inputs: {worst:.1e}",
+                        target=target, met=met if targeted else None, note=f"max |diff|/range vs scikit-fuzzy on {n} inputs: {worst:.1e}",
                         extra=extra))
     return rows

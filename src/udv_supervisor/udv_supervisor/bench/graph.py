@@ -299,15 +299,19 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     env = dict(os.environ)
     work = Path(tempfile.mkdtemp(prefix="udv_bench_"))
     raw: dict = {"work_dir": str(work)}
-    lock_s = 1.0 if quick else 4.0
+    lock_s = 1.0 if quick else 3.0
     rt_s = 2.0 if quick else 4.0
     settle = 1.0
     pp_steps = 500 if quick else 2000
     reps = 1 if quick else repeats
     rows: list[Row] = []
     with MemorySampler() as mem:
-        pps = [pingpong(pp_steps, env) for _ in range(reps)]
-        locks = [lockstep_run(lock_s) for _ in range(reps)]
+        # Interleaved, so that each lockstep run has a bound measured under
+        # the same load (a shared machine's load drifts within minutes).
+        pps, locks = [], []
+        for _ in range(reps):
+            pps.append(pingpong(pp_steps, env))
+            locks.append(lockstep_run(lock_s))
         rts = [realtime_run(rt_s, settle) for _ in range(reps)]
         rec_bag = work / "mission_bag"
         rec_lock = lockstep_run(lock_s, record=rec_bag)
@@ -324,10 +328,12 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     # 3. lockstep
     bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
     rate, rate_sp = median_spread([r["sim_per_wall"] for r in locks])
+    share = median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(locks, pps)])[0]
     rows.append(Row(3, f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", rate, "x",
                     rate_sp, [Peer("bare rclpy ping-pong, 2 processes, same messages and QoS (steps/s / 1000)",
-                                   bound, "x", bound_sp, rate / bound, "ratio = share of the bound")],
-                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=rate / bound >= LOCKSTEP_SHARE))
+                                   bound, "x", bound_sp, share,
+                                   "ratio = share of the bound, median over the interleaved pairs")],
+                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share >= LOCKSTEP_SHARE))
     # 4. real time
     rtt = [x for p in pps for x in p["rtt_s"]]
     rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)

@@ -36,7 +36,7 @@ def _steering_frames(n: int) -> list:
                         DriveStatus(k * 1e-3, True)) for k in range(n)]
 
 
-def bench_controllers(n: int = 2000, repeats: int = 7) -> list[Row]:
+def bench_controllers(n: int = 2000, repeats: int = 5) -> list[Row]:
     """Rows for the whole steering and walking steps."""
     from udv_steering_ctrl.controller import SteeringController, SteeringParams
     from udv_walking_ctrl.controller import WalkingController, WalkingParams
@@ -80,10 +80,10 @@ def _closed_loop(control, n: int, dt: float) -> tuple[list[float], list[float]]:
     return ys, us
 
 
-def bench_adrc(n: int = 2000, repeats: int = 7) -> list[Row]:
-    """The ADRC part alone beside pyadrc (one row); at least 1.5 s of loop,
+def bench_adrc(n: int = 2000, repeats: int = 5) -> list[Row]:
+    """The ADRC part alone beside pyadrc (one row); at least 3 s of loop,
     so that both have settled on the step."""
-    n = max(n, 1500)
+    n = max(n, 3000)
     from udv_model.params import DEFAULT_SLIDER
     from udv_walking_ctrl.adrc import Adrc, AdrcParams
 
@@ -140,6 +140,6 @@ def bench_adrc(n: int = 2000, repeats: int = 7) -> list[Row]:
                 extra={"final_error_m": err_ours, "pyadrc_final_error_m": err_py})]
 
 
-def bench_steps(n: int = 2000, repeats: int = 7) -> list[Row]:
+def bench_steps(n: int = 2000, repeats: int = 5) -> list[Row]:
     """All of section 2."""
     return bench_controllers(n, repeats) + bench_adrc(n, repeats)
