@@ -47,12 +47,14 @@ def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
 
 def test_mission_mode_sequence_and_recording(tmp_path):
     s = _graph("mission", 3, tmp_path / "bag")
-    assert s.mode_sequence == [4, 3, 1, 3, 4]
-    assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34"]
+    assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
+    assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34", "S42", "S24"]
     assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
     # Every contract topic is in the bag, with the control topics at one message per step.
-    steps = int(round(21.0 * RATE))
+    steps = int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))
     assert s.counts["/udv/slider/voltage_cmd"] == steps
     assert s.counts["/clock"] == steps
     assert s.counts["/udv/cmd_drive"] == steps
-    assert s.counts["/udv/mode_transitions"] == 4
+    assert s.counts["/udv/gait/clock"] == steps
+    assert s.counts["/udv/walking_ctrl/zmp_measured"] == int(round(6.0 * RATE))  # 6 s of walking
+    assert s.counts["/udv/mode_transitions"] == 6
