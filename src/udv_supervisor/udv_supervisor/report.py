@@ -113,8 +113,9 @@ class Series:
         return self.v[:, self.labels.index(name)]
 
     def between(self, t0: float, t1: float) -> "Series":
-        sel = (self.t >= t0) & (self.t <= t1)
-        return Series(self.t[sel], self.v[sel], self.labels)
+        """Samples with t0 <= t <= t1 (times are sorted: the bag yields log-time order)."""
+        a, b = np.searchsorted(self.t, t0, "left"), np.searchsorted(self.t, t1, "right")
+        return Series(self.t[a:b], self.v[a:b], self.labels)
 
 
 @dataclass
@@ -203,7 +204,11 @@ def read_bag(path: Path, progress: Callable[[int, int], None] | None = None) -> 
         if progress is not None:
             progress(total, total)
     for tp in rows:
-        d.series[tp] = Series(np.asarray(times[tp], float), np.asarray(rows[tp], float), labels[tp])
+        t, v = np.asarray(times[tp], float), np.asarray(rows[tp], float)
+        if np.any(np.diff(t) < 0):  # keep every series in time order (between() relies on it)
+            order = np.argsort(t, kind="stable")
+            t, v = t[order], v[order]
+        d.series[tp] = Series(t, v, labels[tp])
     return d
 
 
