@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -136,7 +136,13 @@ def test_repair_of_every_cut_keeps_a_prefix_of_the_messages(tmp_path, compressio
             assert "cut" in str(exc) or "no channel" in str(exc) or "empty" in str(exc)
             assert _digest(d) == before
             continue
-        got = [m.position[0] for t, _ns, m in iter_decoded(rep.mcap) if t == "/udv/slider/joint_states"]
+        if i % 10 == 0:  # an external reader now and then (slow), our scanner of the result always
+            got = [m.position[0] for t, _ns, m in iter_decoded(rep.mcap) if t == "/udv/slider/joint_states"]
+        else:
+            sc = scan_mcap(rep.mcap)
+            assert sc.complete
+            jid = next((c for c, ch in sc.channels.items() if ch[0] == "/udv/slider/joint_states"), None)
+            got = [deserialize_message(m[4], JointState).position[0] for m in sc.messages if m[0] == jid]
         assert got == expected[:len(got)], "repair must keep a prefix, in order, nothing invented"
         assert len(got) >= last
         last = len(got)
@@ -213,7 +219,7 @@ def test_cli_repair_of_a_cut_bag(tmp_path, capsys):
 _KILLED_WRITER = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from rclpy.serialization import serialize_message
+    from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import String
     from udv_supervisor.mcap_bag import BagWriter
     w = BagWriter(Path(sys.argv[1]))
