@@ -3,6 +3,7 @@
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
+  udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE]
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
   udv bag info DIR [--json]
@@ -145,6 +146,8 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
     from udv_supervisor.walk_loop import run_walking
     from udv_walking_ctrl.controller import CONTROLLERS
 
+    if a.compare:
+        return cmd_walking_compare(a)
     if a.controller not in CONTROLLERS:
         print(f"udv sim walking: --controller must be one of {', '.join(CONTROLLERS)}", file=sys.stderr)
         return 2
@@ -162,6 +165,39 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
         v = out[k]
         text = "-" if v is None else f"{v:.4f}" if isinstance(v, float) else str(v)
         print(f"  {k:28s} {text:>10s}")
+    return 0
+
+
+def cmd_walking_compare(a: argparse.Namespace) -> int:
+    from udv_supervisor import walk_compare
+
+    try:
+        seeds = tuple(int(x) for x in a.seeds.split(",") if x.strip())
+    except ValueError:
+        print(f"udv sim walking --compare: --seeds must be comma-separated integers, got {a.seeds!r}",
+              file=sys.stderr)
+        return 2
+    if not seeds:
+        print("udv sim walking --compare: --seeds names no seed", file=sys.stderr)
+        return 2
+    duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
+    res = walk_compare.compare(seeds, duration)
+    if a.plot:
+        walk_compare.plot(res, a.plot)
+    claims = res.claims()
+    if a.json:
+        print(json.dumps({"seeds": list(seeds), "duration_s": duration,
+                          "mean": {c: {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                                       for k, v in m.items()} for c, m in res.mean.items()},
+                          "claims": [{"claim": c, "holds": h, "figures": f} for c, h, f in claims]}))
+        return 0
+    print(f"udv sim walking --compare: section 5.2, first {duration:g} s, seeds {a.seeds}")
+    print(walk_compare.table(res))
+    print()
+    print("| the paper says | here | figures |")
+    print("|---|---|---|")
+    for c, h, f in claims:
+        print(f"| {c} | {'holds' if h else 'does not hold'} | {f} |")
     return 0
 
 
@@ -310,6 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--seed", type=int, default=0)
     si.add_argument("--params")
     si.add_argument("--duration", type=float, default=10.0, help="steering 10 s, walking 6 s by default")
+    si.add_argument("--compare", action="store_true",
+                    help="walking: all three controllers on --seeds, a table beside the paper's claims")
+    si.add_argument("--seeds", default="0,1,2", help="walking --compare: comma-separated seeds")
     si.set_defaults(func=cmd_sim)
     ci = sub.add_parser("circular-test", help="section 6.2 fixed-steering-angle test, library loop")
     ci.add_argument("--json", action="store_true")

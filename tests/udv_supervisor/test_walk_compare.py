@@ -1,0 +1,50 @@
+"""udv sim walking --compare: the claims are evaluated on the numbers, not assumed."""
+
+import json
+
+import pytest
+
+from udv_supervisor import cli, walk_compare
+from udv_supervisor.walk_compare import AVERAGED, WORST, Comparison
+
+
+def _metrics(scale: float, level_max: int) -> dict:
+    m = {k: scale for k in AVERAGED}
+    m.update({k: level_max for k in WORST})
+    return m
+
+
+def test_claims_follow_the_numbers():
+    good = Comparison((0,), 6.0, mean={"pid": _metrics(3.0, 5), "vufc-adrc": _metrics(2.0, 4),
+                                       "vufc-adrc-kmeans": _metrics(1.0, 3)})
+    held = {c: h for c, h, _ in good.claims()}
+    assert len(held) == 11
+    assert all(h for c, h in held.items() if "0.037" not in c)
+    bad = Comparison((0,), 6.0, mean={"pid": _metrics(1.0, 5), "vufc-adrc": _metrics(2.0, 4),
+                                      "vufc-adrc-kmeans": _metrics(3.0, 4)})
+    assert not any(h for c, h, _ in bad.claims() if "0.037" not in c)
+    near = Comparison((0,), 6.0, mean={"pid": {**_metrics(1.0, 5), "zmp_x_max_error_m": 0.04},
+                                       "vufc-adrc": _metrics(2.0, 4), "vufc-adrc-kmeans": _metrics(3.0, 4)})
+    assert dict((c, h) for c, h, _ in near.claims())["PID's largest X error is the paper's 0.037 m (within 30 %)"]
+
+
+def test_compare_runs_every_controller_and_plots(tmp_path):
+    res = walk_compare.compare(seeds=(3,), duration=0.6)
+    assert set(res.mean) == {"pid", "vufc-adrc", "vufc-adrc-kmeans"}
+    for m in res.mean.values():
+        assert 0.0 < m["zmp_x_rms_error_m"] <= m["zmp_x_max_error_m"]
+        assert 0.0 <= m["level_share_1_2_x"] <= m["level_share_le_3_x"] <= 1.0
+    assert "| zmp_x_rms_error_m |" in walk_compare.table(res)
+    out = tmp_path / "fig10.png"
+    walk_compare.plot(res, out)
+    assert out.stat().st_size > 20_000
+
+
+def test_cli_compare_json_and_bad_seeds(capsys):
+    assert cli.main(["sim", "walking", "--compare", "--seeds", "1", "--duration", "0.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["seeds"] == [1] and len(out["claims"]) == 11
+    assert cli.main(["sim", "walking", "--compare", "--seeds", "a,b"]) == 2
+    assert "comma-separated" in capsys.readouterr().err
+    with pytest.raises(ValueError):
+        walk_compare.compare(seeds=())
