@@ -11,7 +11,8 @@ One short run of the node graph is recorded (``udv launch steady-turn``,
   once per bag time, never twice (the bag's own clock is not republished);
 * resim of the steering controller with unchanged parameters reproduces
   the recorded outputs exactly (max difference 0), and again on its own
-  output bag; with a changed gain it differs;
+  output bag; with a changed gain it differs; the same for the walking
+  controller on 1.6 s of the walk scenario (Q2 from 0.71 s);
 * bad bag directories: exit code 2, a message naming the problem, no
   traceback, the files untouched, nothing created beside them.
 """
@@ -162,15 +163,21 @@ def test_replay_ctrl_c_is_clean(bag):
     assert "interrupted after" in out and "Traceback" not in err, (out, err)
 
 
-def _resim(bag: Path, out: Path, *extra: str) -> dict:
-    r = run_udv(["resim", str(bag), "--node", "steering", "--out", str(out), "--json", *extra], 180)
+def _resim_node(bag: Path, out: Path, node: str, *extra: str) -> dict:
+    r = run_udv(["resim", str(bag), "--node", node, "--out", str(out), "--json", *extra], 180)
     assert r.returncode == 0, r.stdout + r.stderr
     return json.loads(r.stdout)
 
 
+def _resim(bag: Path, out: Path, *extra: str) -> dict:
+    return _resim_node(bag, out, "steering", *extra)
+
+
 def test_resim_unchanged_parameters_reproduce_outputs(bag, tmp_path):
     res = _resim(bag, tmp_path / "resim")
-    assert res["active_steps"] > 100 and res["activity_mismatch_steps"] == 0
+    log = bag.parent / (bag.name + ".logs") / "udv_recorder.log"
+    why = (res["warnings"], log.read_text().splitlines()[-1:] if log.exists() else "")
+    assert res["active_steps"] > 100 and res["activity_mismatch_steps"] == 0, why
     for name in ("/udv/steering_ctrl/slider_cmd", "/udv/steering_ctrl/state"):
         d = res["topics"][name]
         assert d["compared"] == res["active_steps"], d
@@ -194,6 +201,30 @@ def test_resim_changed_gain_shows_the_change(bag, tmp_path):
     assert cmd["max_abs"] > 0.1 and cmd["rms"] > 0.0 and not cmd["identical"], cmd
     assert cmd["fields"]["slider_y"]["max_abs"] == 0.0  # Q1 never drives Y
     assert res["topics"]["/udv/steering_ctrl/state"]["fields"]["kp"]["max_abs"] > 0.0
+
+
+@pytest.fixture(scope="module")
+def walk_bag(tmp_path_factory) -> Path:
+    """1.6 s of the walk scenario at 200 Hz: Q4, then Q2 from 0.71 s."""
+    path = tmp_path_factory.mktemp("replay_walk") / "walk"
+    r = run_udv(["launch", "walk", "--duration", "1.6", "--rate", "200", "--record", str(path)], 240)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Q4 -> Q2" in r.stdout, r.stdout
+    return path
+
+
+def test_resim_walking_unchanged_and_changed(walk_bag, tmp_path):
+    res = _resim_node(walk_bag, tmp_path / "same", "walking")
+    assert res["active_steps"] > 100 and not res["warnings"], res
+    for name, d in res["topics"].items():
+        assert d["compared"] > 50 and d["identical"], (name, d)
+    params = tmp_path / "params.yaml"
+    params.write_text("udv_walking_ctrl:\n  ros__parameters:\n    adrc_x:\n      omega_c: 300.0\n")
+    res = _resim_node(walk_bag, tmp_path / "changed", "walking", "--params", str(params))
+    cmd = res["topics"]["/udv/walking_ctrl/slider_cmd"]
+    assert cmd["compared"] == res["active_steps"] and cmd["max_abs"] > 0.1, cmd
+    # Open loop: what the controller measures from the recorded load cells does not change.
+    assert res["topics"]["/udv/walking_ctrl/zmp_measured"]["identical"]
 
 
 # -- bad input -------------------------------------------------------------------

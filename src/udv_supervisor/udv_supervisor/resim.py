@@ -8,19 +8,27 @@ localhost discovery; resim refuses to run when it finds any other node or
 publisher there, so it never feeds sensor data to a live graph). This
 process then plays the supervisor's part, step by step:
 
-1. Steps: the recorded sensor messages grouped by header stamp; a step
-   whose five sensor topics are not all in the bag is skipped (counted).
+1. Steps: the recorded input messages (the node's stamped sensor topics:
+   steering: IMU, wheels, steering angle, slider, drive status; walking:
+   load cells, slider, gait clock) grouped by header stamp; a step whose
+   inputs are not all in the bag is skipped (counted).
 2. When the controller is on: the recorded mode topic says so. The
    supervisor activates a controller *after* the step on which it entered
    the controller's mode and deactivates it *after* the step on which it
    left, so the controller answers the steps ``(t_on, t_off]``. ``t`` comes
    from ``/udv/mode_transitions`` (matched to the nearest step), or from
-   ``/udv/mode``'s log time when that topic is missing. This is checked
-   against the steps the recorded controller answered (its state's ``t``).
+   ``/udv/mode``'s log time when that topic is missing. Recorded outputs
+   are placed on steps by the steering state's ``t`` (and the activity is
+   checked against them); the walking node's command and state carry no
+   step time, so the k-th recorded one answers the k-th active step (its
+   ZMPs are stamped and placed by stamp); a count that disagrees, or a gap
+   in the recorded steps, is reported.
 3. For each step: lifecycle transition if the activity changes (waiting
    for its answer), ``/clock`` = the step stamp, then, while active, the
    step's recorded sensor messages (the raw CDR bytes of the bag), then a
-   wait for the step's outputs (one message per output topic). Steps while
+   wait for the step's outputs (one message per output topic; the
+   walking node's ZMPs, published only on some steps, are collected by
+   stamp). Steps while
    inactive get only ``/clock``: the node would ignore their sensors, and
    not sending them leaves no message in flight across an activation, which
    is what makes the run deterministic.
@@ -66,27 +74,47 @@ class NodeSpec:
     executable: str  # console script
     node_name: str  # ROS node name: parameter-file section, lifecycle services
     controller: str  # automaton.controller_for() name of the modes it runs in
-    params_cls: str  # "module:Class" of its parameter dataclass
+    params_cls: tuple[str, ...]  # "module:Class" of each parameter dataclass it declares
     inputs: tuple[str, ...]  # contract keys of the stamped per-step inputs
-    outputs: tuple[str, ...]  # contract keys published once per active step
-    step_time_output: str  # output key whose data[0] is the step time [s]
+    outputs: tuple[str, ...]  # contract keys published exactly once per active step
+    step_time_output: str | None  # output key whose data[0] is the step time [s]; None: pair by order
+    stamped_outputs: tuple[str, ...] = ()  # at most once per active step, header stamp = the step
 
 
 NODES: dict[str, NodeSpec] = {
     "steering": NodeSpec("steering", "udv_steering_ctrl", "udv_steering_ctrl", "steering",
-                         "udv_steering_ctrl.controller:SteeringParams",
+                         ("udv_steering_ctrl.controller:SteeringParams",),
                          ("imu", "wheels", "steering", "slider", "drive_status"),
                          ("steering_cmd", "steering_state"), "steering_state"),
-    # walking: add its NodeSpec once udv_walking_ctrl has a node (inputs: its
-    # sensor topics incl. load cells; outputs: its command and state topics).
+    "walking": NodeSpec("walking", "udv_walking_ctrl", "udv_walking_ctrl", "walking",
+                        ("udv_walking_ctrl.controller:WalkingParams", "udv_walking_ctrl.node:WalkingNodeParams"),
+                        ("load_cells", "slider", "gait_clock"), ("walking_cmd", "walking_state"), None,
+                        ("zmp_desired", "zmp_measured")),
 }
 
 
-def _params_cls(spec: NodeSpec) -> type:
+def topic_name(key: str) -> str:
+    from udv_msgs_py.topics import topic
+
+    return topic(key).name
+
+
+def check_params(spec: NodeSpec, values: dict) -> None:
+    """Build the node's parameter dataclasses from a file's values; ParameterError names a bad one."""
     import importlib
 
-    mod, _, name = spec.params_cls.partition(":")
-    return getattr(importlib.import_module(mod), name)
+    from udv_model import config
+    from udv_model.config import ParameterError
+
+    left = {k: v for k, v in values.items() if k != "use_sim_time"}
+    for ref in spec.params_cls:
+        mod, _, name = ref.partition(":")
+        cls = getattr(importlib.import_module(mod), name)
+        names = {n for n, _tp, _f in config.flat_fields(cls)}
+        config.build(cls, {k: v for k, v in left.items() if k in names})
+        left = {k: v for k, v in left.items() if k not in names}
+    if left:
+        raise ParameterError(f"unknown parameter(s) for {spec.node_name}: {', '.join(sorted(left))}")
 
 
 # -- the plan, from the bag (pure: rosbags only) -------------------------------
@@ -107,6 +135,8 @@ class Plan:
     incomplete_steps: int = 0
     unmatched_recorded: dict[str, int] = field(default_factory=dict)  # outputs of steps not in the bag
     activity_mismatch: list[int] = field(default_factory=list)  # steps answered here xor there
+    recorded_answers: int = 0  # steps the recorded controller answered
+    warnings: list[str] = field(default_factory=list)
 
 
 def _decode(store, raw: bytes, msgtype: str):
@@ -154,7 +184,7 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     store = get_typestore(Stores.ROS2_JAZZY)
     in_topics = {topic(k).name for k in spec.inputs}
     out_topics = [topic(k).name for k in spec.outputs]
-    stamp_topic = topic(spec.step_time_output).name
+    stamped_topics = [topic(k).name for k in spec.stamped_outputs]
     mode_t, tr_t = topic("mode").name, topic("transitions").name
     have = set(src.topics())
     missing = sorted(in_topics - have)
@@ -165,8 +195,8 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     by_stamp: dict[int, list[tuple[str, bytes]]] = {}
     modes: list[tuple[int, int]] = []
     trans: list[tuple[float, int]] = []
-    rec_raw: dict[str, list[tuple[int, object]]] = {t: [] for t in out_topics}
-    for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t} | set(out_topics)):
+    rec_raw: dict[str, list[tuple[int, object]]] = {t: [] for t in out_topics + stamped_topics}
+    for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t} | set(rec_raw)):
         if conn.topic in in_topics:
             h = _decode(store, raw, conn.msgtype).header.stamp
             by_stamp.setdefault(int(h.sec) * 1_000_000_000 + int(h.nanosec), []).append((conn.topic, raw))
@@ -199,22 +229,23 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
                 tr_steps.append((complete[max(i, 0)], m))
     initial = modes[0][1] if modes else _initial_from(src, store, tr_t)
     act = activity(complete, initial, tr_steps, spec.controller)
-    # Recorded outputs by step: the step-time output carries t; the others
-    # were published with it, one each per step, so pair them by order.
-    index = {s: i for i, s in enumerate(complete)}
-    recorded: dict[str, dict[int, list[float]]] = {t: {} for t in out_topics}
+    # Recorded outputs by step. The once-per-step outputs were published
+    # together, one each per step: the step-time output's t places them, or,
+    # without one, their order does (the k-th answers the k-th active step).
+    recorded: dict[str, dict[int, list[float]]] = {t: {} for t in rec_raw}
     labels: dict[str, list[str]] = {}
-    stamps_in_order: list[int | None] = []
-    for _ns, msg in rec_raw[stamp_topic]:
-        i = nearest_step(complete, int(round(float(msg.data[0]) * 1e9)), half)
-        stamps_in_order.append(complete[i] if i is not None else None)
+    if spec.step_time_output is not None:
+        stamps_in_order: list[int | None] = []
+        for _ns, msg in rec_raw[topic(spec.step_time_output).name]:
+            i = nearest_step(complete, int(round(float(msg.data[0]) * 1e9)), half)
+            stamps_in_order.append(complete[i] if i is not None else None)
+    else:
+        stamps_in_order = [s for s, a in zip(complete, act) if a]
     unmatched = {}
     for t in out_topics:
         n_un = 0
         for k, (_ns, msg) in enumerate(rec_raw[t]):
-            if t in labels or not msg.layout.dim:
-                pass
-            else:
+            if t not in labels and msg.layout.dim:
                 labels[t] = msg.layout.dim[0].label.split(",")
             s = stamps_in_order[k] if k < len(stamps_in_order) else None
             if s is None:
@@ -222,11 +253,44 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
             else:
                 recorded[t][s] = [float(v) for v in msg.data]
         unmatched[t] = n_un
-    answered = set(recorded[stamp_topic])
-    mismatch = [s for s, a in zip(complete, act) if a != (s in answered)]
+    complete_set = set(complete)
+    for t in stamped_topics:
+        n_un = 0
+        for _ns, msg in rec_raw[t]:
+            st = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            if st in complete_set:
+                recorded[t][st] = stamped_values(msg)
+            else:
+                n_un += 1
+        unmatched[t] = n_un
+        labels[t] = ["x", "y", "z"]
+    n_rec = len(rec_raw[out_topics[0]])
+    if spec.step_time_output is not None:
+        answered = set(recorded[topic(spec.step_time_output).name])
+        mismatch = [s for s, a in zip(complete, act) if a != (s in answered)]
+    warnings = []
+    if spec.step_time_output is None:  # paired by order: counts and gaps can disagree
+        mismatch = []
+        n_act = sum(act)
+        if n_rec != n_act:
+            warnings.append(f"the recorded controller answered {n_rec} steps, the mode timeline gives {n_act} "
+                            f"with complete sensor data in the bag; the first {min(n_rec, n_act)} are paired in order")
+        holes = [a for (a, b), x in zip(zip(complete, complete[1:]), act[1:]) if x and b - a > 1.5 * period]
+        if holes:
+            warnings.append(f"{len(holes)} gap(s) in the bag's sensor steps while the controller ran (first after "
+                            f"t={holes[0] * 1e-9:.6f} s): recorded outputs after it may be paired with the wrong step")
+    elif mismatch:
+        warnings.append(f"on {len(mismatch)} step(s) the mode timeline and the recorded outputs disagree on "
+                        f"whether the controller ran (first t={mismatch[0] * 1e-9:.6f} s)")
     return Plan(complete, [by_stamp[s] for s in complete], act, recorded, labels, rate,
                 incomplete_steps=len(by_stamp) - len(complete), unmatched_recorded=unmatched,
-                activity_mismatch=mismatch)
+                activity_mismatch=mismatch, recorded_answers=n_rec, warnings=warnings)
+
+
+def stamped_values(msg) -> list[float]:
+    """The compared values of a stamped output (PointStamped: x, y, z)."""
+    p = msg.point
+    return [float(p.x), float(p.y), float(p.z)]
 
 
 def _initial_from(src: BagSource, store, tr_t: str) -> int:
@@ -339,10 +403,11 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
         in_pubs = {topic(k).name: node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                    for k in spec.inputs}
         got: dict[str, list[bytes]] = {}
+        extra: dict[str, list[bytes]] = {}  # stamped outputs, placed by their stamp
         subs = []
-        for k in spec.outputs:
+        for k in spec.outputs + spec.stamped_outputs:
             t = topic(k)
-            box = got.setdefault(t.name, [])
+            box = (got if k in spec.outputs else extra).setdefault(t.name, [])
             subs.append(node.create_subscription(t.msg_class, t.name, box.append, t.pub_qos, raw=True))
         client = node.create_client(ChangeState, f"/{spec.node_name}/change_state")
         proc = subprocess.Popen(node_args(spec, params_file, plan.control_rate_hz, file_values), stdout=log,
@@ -396,6 +461,18 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
                 out[t][stamp] = v[-1]
         if active:
             change(Transition.TRANSITION_DEACTIVATE)
+        if extra:  # the last step's stamped outputs may trail (another writer, another order)
+            t_end = time.monotonic() + DRAIN_S
+            while time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.01)
+        steps = set(plan.steps)
+        for t, v in extra.items():
+            out[t] = {}
+            for raw in v:
+                st = _stamp_of(raw)
+                if st not in steps or st in out[t]:
+                    raise ResimError(f"{spec.node_name} published {t} with stamp {st} (not one per step)")
+                out[t][st] = raw
         return out
     finally:
         if proc is not None and proc.poll() is None:
@@ -409,6 +486,18 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+#: After the last step: how long to collect trailing stamped outputs.
+DRAIN_S = 0.5
+
+
+def _stamp_of(raw: bytes) -> int:
+    """The header stamp of a CDR message whose first field is a Header."""
+    import struct
+
+    sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
+    return sec * 1_000_000_000 + nsec
 
 
 def _tail(path: Path, n: int = 15) -> str:
@@ -490,7 +579,8 @@ class ResimResult:
         p = self.plan
         return {"out": str(self.out), "steps": len(p.steps), "active_steps": sum(p.active),
                 "control_rate_hz": p.control_rate_hz, "incomplete_steps": p.incomplete_steps,
-                "activity_mismatch_steps": len(p.activity_mismatch), "wall_s": self.wall_s,
+                "activity_mismatch_steps": len(p.activity_mismatch), "recorded_answers": p.recorded_answers,
+                "warnings": p.warnings, "wall_s": self.wall_s,
                 "topics": {d.topic: {"compared": d.compared, "only_recorded": d.only_recorded,
                                      "only_resim": d.only_resim, "max_abs": d.max_abs, "rms": d.rms,
                                      "identical": d.identical,
@@ -507,9 +597,8 @@ class ResimResult:
         for t, k in p.unmatched_recorded.items():
             if k:
                 lines.append(f"  {k} recorded message(s) on {t} belong to steps whose sensors are not in the bag")
-        if p.activity_mismatch:
-            lines.append(f"  WARNING: on {len(p.activity_mismatch)} step(s) the mode timeline and the recorded "
-                         f"outputs disagree on whether the controller ran (first t={p.activity_mismatch[0] * 1e-9:.6f} s)")
+        for w in p.warnings:
+            lines.append(f"  WARNING: {w}")
         lines.append(f"  {'topic':34s} {'steps':>6s} {'max |diff|':>12s} {'RMS diff':>12s}")
         for d in self.diffs:
             verdict = "identical" if d.identical else ""
@@ -529,16 +618,13 @@ def resim(bag: Path, node: str, params_file: Path | None = None, out: Path | Non
     from udv_model import config
 
     if node not in NODES:
-        if node == "walking":
-            raise ValueError("--node walking: udv_walking_ctrl has no node yet to re-run "
-                             "(add its NodeSpec to udv_supervisor.resim.NODES when it has)")
         raise ValueError(f"--node must be one of {', '.join(NODES)}, not {node!r}")
     spec = NODES[node]
     bag = Path(bag)
     file_values: dict = {}
     if params_file is not None:
         file_values = config.load_yaml(params_file, spec.node_name)
-        config.build(_params_cls(spec), {k: v for k, v in file_values.items() if k != "use_sim_time"})
+        check_params(spec, file_values)
     if out is not None:
         out = Path(out)
         if out.exists():
@@ -563,9 +649,11 @@ def resim(bag: Path, node: str, params_file: Path | None = None, out: Path | Non
         from udv_msgs_py.topics import BY_NAME
 
         diffs = []
+        stamped = {topic_name(k) for k in spec.stamped_outputs}
         for name, per_step in raw.items():
-            vals = {s: [float(v) for v in store.deserialize_cdr(r, BY_NAME[name].type_name).data]
-                    for s, r in per_step.items()}
+            msgs = {s: store.deserialize_cdr(r, BY_NAME[name].type_name) for s, r in per_step.items()}
+            vals = {s: stamped_values(m) if name in stamped else [float(v) for v in m.data]
+                    for s, m in msgs.items()}
             diffs.append(compare(name, plan.recorded.get(name, {}), vals, plan.labels.get(name)))
         try:
             written = write_bag(src, out, raw)
