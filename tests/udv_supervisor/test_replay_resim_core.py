@@ -49,3 +49,45 @@ def test_compare_exact_and_changed():
 def test_replay_rejects_bad_options(kw, tmp_path):
     with pytest.raises(ValueError):
         validate(ReplayOptions(tmp_path, **kw))
+
+
+def _tiny_bag(path):
+    """/clock and /udv/imu at 0..0.9 s, /udv/mode at 0 and 0.5 s, via rosbags."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Time = store.types["builtin_interfaces/msg/Time"]
+    Clock = store.types["rosgraph_msgs/msg/Clock"]
+    UInt8 = store.types["std_msgs/msg/UInt8"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c_clock = w.add_connection("/clock", Clock.__msgtype__, typestore=store)
+        c_mode = w.add_connection("/udv/mode", UInt8.__msgtype__, typestore=store)
+        for k in range(10):
+            ns = k * 100 * MS
+            w.write(c_clock, ns, store.serialize_cdr(Clock(clock=Time(sec=0, nanosec=ns)), Clock.__msgtype__))
+        for ns, m in ((0, 4), (500 * MS, 3)):
+            w.write(c_mode, ns, store.serialize_cdr(UInt8(data=m), UInt8.__msgtype__))
+    return path
+
+
+def test_replay_window_and_topic_selection(tmp_path):
+    from udv_supervisor.bagtools import BagError
+    from udv_supervisor.replay import BagSource, select
+
+    bag = _tiny_bag(tmp_path / "bag")
+    with BagSource(bag) as src:
+        assert (src.start_ns, src.end_ns) == (0, 900 * MS)
+        conns, t0, t1 = select(src, ReplayOptions(bag))
+        assert [c.topic for c in conns] == ["/udv/mode"] and (t0, t1) == (0, 900 * MS + 1)  # never /clock
+        _c, t0, t1 = select(src, ReplayOptions(bag, start_s=0.2, duration_s=0.5))
+        assert (t0, t1) == (200 * MS, 700 * MS)
+        assert [ns for _c, ns, _r in src.messages({"/udv/mode"}, t0, t1)] == [500 * MS]
+        for kw, needle in (({"topics": ["/nope"]}, "not in the bag"), ({"topics": ["/clock"]}, "published by the player"),
+                           ({"start_s": 5.0}, "past the bag's end")):
+            with pytest.raises(BagError, match=needle):
+                select(src, ReplayOptions(bag, **kw))
+        from udv_supervisor.replay import qos_for
+        from rclpy.qos import DurabilityPolicy
+
+        assert qos_for(conns[0]).durability == DurabilityPolicy.TRANSIENT_LOCAL  # from the contract

@@ -19,7 +19,8 @@ What it does:
   ``/clock`` equals the step stamps, so the clock the player publishes is
   the recorded one, tick for tick.
 * ``--start S`` / ``--duration D`` select a window relative to the bag's
-  start; ``--loop`` repeats it (the clock then jumps back to the window's
+  start; a latched topic's (``/udv/mode``) last message before the window
+  is published first, so a node sees the mode in force; ``--loop`` repeats it (the clock then jumps back to the window's
   start, as with ``ros2 bag play --loop``).
 * Start: after ``--wait-subscribers N`` (that many subscriptions matched
   over all played topics and ``/clock``, so nothing is published before a
@@ -225,15 +226,11 @@ def select(src: BagSource, opts: ReplayOptions) -> tuple[list, int, int]:
     return conns, t0, min(t1, src.end_ns + 1)
 
 
-class _Stop(Exception):
-    pass
-
-
-def replay(opts: ReplayOptions, ready: threading.Event | None = None) -> ReplayStats:
+def replay(opts: ReplayOptions) -> ReplayStats:
     """Play the bag; returns when done or interrupted (Ctrl-C, SIGTERM)."""
     import rclpy
     from rclpy.duration import Duration
-    from rclpy.qos import ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
 
     from udv_msgs_py import convert
@@ -258,6 +255,13 @@ def replay(opts: ReplayOptions, ready: threading.Event | None = None) -> ReplayS
         ct = topic("clock")
         clock_pub = node.create_publisher(ct.msg_class, ct.name, ct.pub_qos)
         want = set(pubs)
+        # Latched topics (mode, transitions): what was in force when the
+        # window starts is published first, as the recording node had it.
+        latched = {c.topic for c in conns if qos_for(c).durability == DurabilityPolicy.TRANSIENT_LOCAL}
+        initial: dict[str, bytes] = {}
+        if latched and t0 > src.start_ns:
+            for conn, _ns, raw in src.messages(latched, None, t0):
+                initial[conn.topic] = raw
         if not opts.quiet:
             span = (t1 - t0) * 1e-9
             print(f"udv replay {opts.bag}: {len(pubs)} topic(s), {span:.3f} s of bag time at rate {opts.rate:g}"
@@ -273,13 +277,17 @@ def replay(opts: ReplayOptions, ready: threading.Event | None = None) -> ReplayS
                                    f"after {opts.wait_timeout_s:g} s")
                 time.sleep(0.01)
         time.sleep(opts.delay_s)
-        if ready is not None:
-            ready.set()
         tick_ns = int(1e9 / opts.clock_hz) if opts.clock_hz > 0 else 0
         wall_start = time.monotonic()
         while True:
             wall0 = time.monotonic()
             last_clock: int | None = None
+            if initial:
+                clock_pub.publish(convert.clock_msg(t0))
+                last_clock = t0
+                for name, raw in initial.items():
+                    pubs[name].publish(raw)
+                    stats.published += 1
 
             def wait_until(ns: int) -> float:
                 target = wall0 + (ns - t0) * 1e-9 / opts.rate
