@@ -98,3 +98,13 @@ def test_quasi_static_disturbances_closed_form():
     F = p.drift[p.k - 1]
     assert np.abs(F).max() > 1.0
     assert dr - base == pytest.approx(F * QUIET.push_height_m / (m.sum() * 9.81), rel=0.1)
+
+
+def test_cli_gait_fig5_and_walking_fig13(tmp_path, capsys):
+    f5 = tmp_path / "fig5.png"
+    assert cli.main(["gait", "--plot", str(f5), "--cycles", "1"]) == 0
+    assert "inside the support polygon" in capsys.readouterr().out
+    f13 = tmp_path / "fig13.png"
+    assert cli.main(["sim", "walking", "--duration", "0.6", "--plot-zmp", str(f13)]) == 0
+    for f in (f5, f13):
+        assert f.stat().st_size > 20_000

@@ -4,6 +4,7 @@
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
   udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE]
+  udv gait [--plot FILE] [--cycles 2]   the gait plan and Fig. 5
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
   udv bag info DIR [--json]
@@ -157,6 +158,10 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
            for k in WALK_KEYS}
     if a.plot:
         plot_walking(tr, a.plot)
+    if a.plot_zmp:
+        from udv_supervisor.report import fig13_zmp
+
+        fig13_zmp(tr, a.plot_zmp)
     if a.json:
         print(json.dumps(out))
         return 0
@@ -324,6 +329,19 @@ def cmd_params(_a: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_gait(a: argparse.Namespace) -> int:
+    from udv_model import gait
+
+    p = gait.plan(a.cycles * paper.WALK_CYCLE_S, 1e-3)
+    m = gait.zmp_support_margin(p)
+    print(f"gait plan: cycle {p.gait.cycle:g} s, stride {paper.WALK_STRIDE} m, step height "
+          f"{paper.WALK_STEP_HEIGHT} m; desired ZMP at least {100 * m.min():.1f} cm inside the support polygon")
+    if a.plot:
+        gait.plot_joint_trajectories(p, a.plot, cycles=a.cycles)
+        print(f"Fig. 5 joint trajectories written to {a.plot}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="udv", description="UDV stability stack: launch, simulate, inspect.")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -337,6 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     la.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
     la.set_defaults(func=cmd_launch)
+    ga = sub.add_parser("gait", help="the walking gait plan (Fig. 5)")
+    ga.add_argument("--plot", help="PNG of the joint trajectories (Fig. 5)")
+    ga.add_argument("--cycles", type=float, default=2.0)
+    ga.set_defaults(func=cmd_gait)
     si = sub.add_parser("sim", help="the library loop, without ROS")
     si.add_argument("what", choices=["steering", "walking"])
     si.add_argument("--controller", default=None,
@@ -346,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--seed", type=int, default=0)
     si.add_argument("--params")
     si.add_argument("--duration", type=float, default=10.0, help="steering 10 s, walking 6 s by default")
+    si.add_argument("--plot-zmp", help="walking: Fig. 13 (load-cell ZMP against the simulated ZMP, levels)")
     si.add_argument("--compare", action="store_true",
                     help="walking: all three controllers on --seeds, a table beside the paper's claims")
     si.add_argument("--seeds", default="0,1,2", help="walking --compare: comma-separated seeds")
