@@ -120,6 +120,9 @@ def steering_bag(tmp_path_factory):
                                     values=[KeyValue(key="dropped_total", value="7"),
                                             KeyValue(key="rejected_total", value="0")])]
     b.write("diagnostics", 9.5, diag)
+    bad = convert.slider_to_msg(int(9.7 * NS), SliderReading(9.7, (0.1, 0.0), (0.0, 0.0)))
+    bad.name, bad.position = ["slider_x"], [0.1]  # one position: skipped and counted, not a crash
+    b.write("slider", 9.7, bad)
     b.close()
     return path
 
@@ -165,6 +168,7 @@ def test_steady_point_yaw_rate_gain_and_drops(steering_report):
     d = m["message_drops"]
     assert d["reported"] and d["total"] == 7 and d["by_node"] == {"udv_recorder": {"dropped_total": 7}}
     assert d["rejected_inputs"] == {"udv_recorder": 0}
+    assert m["malformed_messages"] == {"/udv/slider/joint_states": 1}
 
 
 def test_drops_from_the_recorders_final_accounting(tmp_path):

@@ -131,9 +131,10 @@ class BagData:
     transitions: list[tuple[float, str]] = field(default_factory=list)
     series: dict[str, Series] = field(default_factory=dict)  # topic -> samples
     diagnostics: list[tuple[float, str, int, str, dict[str, str]]] = field(default_factory=list)
+    malformed: dict[str, int] = field(default_factory=dict)  # topic -> messages skipped (wrong shape)
 
 
-def _row(tp: str, m) -> tuple[list[float], tuple[str, ...]] | None:
+def _row(tp: str, m) -> tuple[list[float], tuple[str, ...]]:
     """Values (and labels) of one decoded message of the topics read as series."""
     if tp == T_SLIDER:
         return [m.position[0], m.position[1]], ("x", "y")
@@ -192,12 +193,13 @@ def read_bag(path: Path, progress: Callable[[int, int], None] | None = None) -> 
                     d.diagnostics.append((t, st.name, int(st.level), st.message,
                                           {kv.key: kv.value for kv in st.values}))
             else:
-                r = _row(tp, m)
-                if r is None:
+                try:
+                    vals, lab = _row(tp, m)
+                except (IndexError, ValueError, AttributeError, TypeError):
+                    vals, lab = None, ()
+                if vals is None or (tp in labels and (lab != labels[tp] or len(vals) != len(rows[tp][0]))):
+                    d.malformed[tp] = d.malformed.get(tp, 0) + 1  # skipped: keeps the series rectangular
                     continue
-                vals, lab = r
-                if tp in labels and (lab != labels[tp] or len(vals) != len(rows[tp][0])):
-                    continue  # a malformed message: keep the series rectangular
                 labels.setdefault(tp, lab)
                 rows.setdefault(tp, []).append(vals)
                 times.setdefault(tp, []).append(t)
@@ -787,7 +789,7 @@ def build_metrics(d: BagData) -> tuple[dict, dict]:
     q2 = _segments(timeline, 2)
     if tel is not None:
         tp, s = tel
-        spans = q2 or [(float(s.t[0]), float(s.t[-1]))] if len(s.t) else []
+        spans = q2 or ([(float(s.t[0]), float(s.t[-1]))] if len(s.t) else [])
         for a, b in spans:
             tr, source = walk_trace(d, s, a, b)
             if len(tr.t) < 10:
@@ -803,6 +805,7 @@ def build_metrics(d: BagData) -> tuple[dict, dict]:
                  for a, b in q2]
     m["walking_segments"] = walks
     m["message_drops"] = message_drops(d)
+    m["malformed_messages"] = dict(sorted(d.malformed.items()))  # skipped by the report (wrong shape)
     return m, figs
 
 
@@ -935,8 +938,10 @@ def render_html(m: dict, made: list[str]) -> str:
                 parts.append(_img(FIGURES[k]))
         for i, w in enumerate(m["walking_segments"]):
             parts.append(f"<h3>Segment {i + 1}: {_fmt(w['t0_s'])} – {_fmt(w['t1_s'])} s</h3>" + _kv(w))
-    parts += ["<h2>Messages</h2>", _kv(m["message_drops"]),
-              _table([{"topic": k, "count": v} for k, v in m["topics"].items()], ["topic", "count"])]
+    parts += ["<h2>Messages</h2>", _kv(m["message_drops"])]
+    if m["malformed_messages"]:
+        parts += ["<p>Messages skipped by this report (wrong shape):</p>", _kv(m["malformed_messages"])]
+    parts.append(_table([{"topic": k, "count": v} for k, v in m["topics"].items()], ["topic", "count"]))
     if m["figures_skipped"]:
         parts += ["<h2>Figures not drawn</h2><ul>"] + [f"<li>{e(k)}: {e(v)}</li>"
                                                        for k, v in m["figures_skipped"].items()] + ["</ul>"]
