@@ -14,9 +14,10 @@ Sections (issue 6), each a module of this package:
    process's peak memory;
 6. :mod:`.offline`: ``udv levels train`` and ``udv sim walking`` wall times.
 
-Every figure is a median with its spread: the interquartile range of many
-short timed passes for the per-call figures (sections 1-2), max - min of
-the repeated runs for the rest; the core count and the load are printed; figures are only compared
+Every figure is a median with its spread: per-call figures (sections 1-2)
+are thread CPU time over many short passes, spread = interquartile range
+(their wall-clock medians are in ``results.json``); the rest are wall clock
+over repeated runs, spread = max - min; the core count and the load are printed; figures are only compared
 within one run. The table goes to stdout, ``bench/results.md`` and
 ``bench/results.json``. Peer libraries (pyfuzzylite, pyadrc) are optional:
 ``make bench`` installs them from ``requirements-bench.txt``; without them
@@ -30,9 +31,9 @@ import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
-__all__ = ["Peer", "Row", "iqr", "median_spread", "percentile", "time_per_call"]
+__all__ = ["Peer", "Row", "Timing", "iqr", "median_spread", "percentile", "time_per_call"]
 
 
 @dataclass
@@ -87,17 +88,28 @@ def percentile(values: Sequence[float], q: float) -> float:
     return s[k]
 
 
+class Timing(NamedTuple):
+    """Seconds per call: thread CPU time (median, interquartile range) and
+    the wall-clock median of the same passes."""
+
+    median: float
+    spread: float
+    wall: float
+
+
 def time_per_call(fn: Callable[..., Any], args_list: Sequence[tuple], repeats: int = 3,
-                  setup: Callable[[], Any] | None = None, chunk: int = 100) -> tuple[float, float]:
-    """(median, interquartile range) of the seconds per call of ``fn(*args)``.
+                  setup: Callable[[], Any] | None = None, chunk: int = 100) -> Timing:
+    """Per-call cost of ``fn(*args)`` over ``args_list``.
 
     Each repeat runs ``setup()`` (untimed; e.g. a controller reset, so that
     stamps never go backwards) and then the whole argument list in order,
-    timing every ``chunk`` consecutive calls as one pass. The median over all
-    passes, and their interquartile range as the spread, keep a pass that the
-    scheduler interrupted (a shared machine) from moving the figure much.
+    timing every ``chunk`` consecutive calls as one pass, on the thread's CPU
+    clock (``time.thread_time``: what the call costs, not how long it waited
+    for a core on a shared machine) and on the wall clock. The median over
+    all passes, with their interquartile range as the spread, keeps a pass
+    that the scheduler interrupted from moving the figure.
     """
-    per = []
+    cpu, wall = [], []
     n = len(args_list)
     chunk = max(1, min(chunk, n))
     for _ in range(repeats):
@@ -105,11 +117,13 @@ def time_per_call(fn: Callable[..., Any], args_list: Sequence[tuple], repeats: i
             setup()
         for c0 in range(0, n - chunk + 1, chunk):
             part = args_list[c0:c0 + chunk]
-            t0 = time.perf_counter()
+            w0 = time.perf_counter()
+            t0 = time.thread_time()
             for a in part:
                 fn(*a)
-            per.append((time.perf_counter() - t0) / chunk)
-    return statistics.median(per), iqr(per)
+            cpu.append((time.thread_time() - t0) / chunk)
+            wall.append((time.perf_counter() - w0) / chunk)
+    return Timing(statistics.median(cpu), iqr(cpu), statistics.median(wall))
 
 
 def iqr(values: Sequence[float]) -> float:

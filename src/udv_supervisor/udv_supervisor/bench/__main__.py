@@ -85,7 +85,7 @@ def run(sections: list[int], quick: bool) -> tuple[list[Row], dict[str, Any]]:
     if 1 in sections:
         from udv_supervisor.bench.fuzzy import bench_fuzzy
 
-        rows += (bench_fuzzy(n=200, n_sk_timed=3, n_fl_timed=20, repeats=3) if quick else bench_fuzzy())
+        rows += (bench_fuzzy(n=200, n_sk_timed=3, n_fl_timed=10, n_fl_diff=20, repeats=3, sk_repeats=1) if quick else bench_fuzzy())
     if 2 in sections:
         from udv_supervisor.bench.steps import bench_steps
 
@@ -120,8 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     header = (f"udv bench{' --quick' if a.quick else ''} on {os.cpu_count()} cores "
               f"({platform.processor() or platform.machine()}, Python {platform.python_version()}), load average at start {load[0]:.2f}, "
-              f"{_dt.datetime.now().isoformat(timespec='seconds')}; medians; spread = interquartile range "
-              f"of the timed passes (sections 1-2), max - min of the runs (3-6)")
+              f"{_dt.datetime.now().isoformat(timespec='seconds')}. Medians; sections 1-2: thread CPU time per call, "
+              f"spread = interquartile range of the timed passes; sections 3-6: wall clock, spread = max - min "
+              f"of the runs")
     print(f"udv bench: sections {', '.join(SECTIONS[s] for s in sections)} ...", flush=True)
     rows, raw = run(sections, a.quick)
     end = os.getloadavg()

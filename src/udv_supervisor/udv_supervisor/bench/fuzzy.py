@@ -105,10 +105,10 @@ def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, n_fl
         lo = [r[0] for r in eng.input_ranges]
         hi = [r[1] for r in eng.input_ranges]
         xs = [tuple(float(v) for v in rng.uniform(lo, hi)) for _ in range(n)]
-        ours, ours_sp = time_per_call(eng.evaluate, xs, repeats=repeats, chunk=50)
+        ours, ours_sp, ours_wall = time_per_call(eng.evaluate, xs, repeats=repeats, chunk=50)
         sk_x = xs[:n_sk_timed]
         fuzzy_reference.reference_eval(name, *xs[0])  # build outside the timing
-        sk, sk_sp = time_per_call(lambda *x: fuzzy_reference.reference_eval(name, *x), sk_x,
+        sk, sk_sp, sk_wall = time_per_call(lambda *x: fuzzy_reference.reference_eval(name, *x), sk_x,
                                   repeats=sk_repeats, chunk=1)
         sk_all = fuzzy_reference.reference_eval_batch(name, *(np.array(c) for c in zip(*xs)))
         worst = _worst(eng, xs, sk_all)
@@ -116,17 +116,19 @@ def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, n_fl
                       f"{len(sk_x)} inputs x {sk_repeats}")]
         targeted = name in TARGETED
         met = sk / ours >= SPEEDUP_SKFUZZY and worst <= AGREEMENT
-        extra: dict[str, Any] = {"n_inputs": n, "max_diff_of_range_vs_skfuzzy": worst}
+        extra: dict[str, Any] = {"n_inputs": n, "max_diff_of_range_vs_skfuzzy": worst,
+                                 "wall_s": {"engine": ours_wall, "skfuzzy": sk_wall}}
         if have_fl:
             ev = _pyfuzzylite_eval(pyfuzzylite_engine(eng))
             fl_x = xs[:n_fl_timed]
-            fl_t, fl_sp = time_per_call(ev, fl_x, repeats=sk_repeats, chunk=5)
+            fl_t, fl_sp, fl_wall = time_per_call(ev, fl_x, repeats=sk_repeats, chunk=5)
             fl_out = np.array([ev(*x) for x in xs[:n_fl_diff]])
             span = np.array([b - a for a, b in eng.output_ranges])
             fl_diff = float(np.max(np.abs(fl_out - sk_all[:n_fl_diff]) / span))
             peers.append(Peer("pyfuzzylite 8.0.6", fl_t, "s", fl_sp, fl_t / ours,
                               f"its max |diff|/range vs scikit-fuzzy on {len(fl_out)} inputs {fl_diff:.1e}"))
             extra["pyfuzzylite_max_diff_of_range_vs_skfuzzy"] = fl_diff
+            extra["wall_s"]["pyfuzzylite"] = fl_wall
             met = met and fl_t / ours >= SPEEDUP_PYFUZZYLITE
         else:
             peers.append(Peer("pyfuzzylite", None, "s", note="not installed (make bench installs it)"))

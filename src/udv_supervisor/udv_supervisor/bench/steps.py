@@ -45,17 +45,17 @@ def bench_controllers(n: int = 2000, repeats: int = 5) -> list[Row]:
     frames = [(f,) for f in _steering_frames(n)]
     for ctrl in ("pid", "fuzzy-pid"):
         c = SteeringController(SteeringParams(controller=ctrl))
-        med, sp = time_per_call(c.step, frames, repeats=repeats, setup=c.reset)
-        rows.append(Row(2, f"steering step, {ctrl}", med, "s", sp))
+        med, sp, wall = time_per_call(c.step, frames, repeats=repeats, setup=c.reset)
+        rows.append(Row(2, f"steering step, {ctrl}", med, "s", sp, extra={"wall_s": wall}))
     rng = np.random.default_rng(1)
     args = [(k * 1e-3, (0.0, 0.0), tuple(rng.normal(0, 0.02, 2)), tuple(rng.normal(0, 0.05, 2)))
             for k in range(n)]
     for ctrl in ("pid", "vufc-adrc", "vufc-adrc-kmeans"):
         w = WalkingController(WalkingParams(controller=ctrl))
-        med, sp = time_per_call(w.step, args, repeats=repeats, setup=w.reset)
-        target = f"< {VUFC_STEP_S * 1e6:g} us" if ctrl == "vufc-adrc-kmeans" else ""
+        med, sp, wall = time_per_call(w.step, args, repeats=repeats, setup=w.reset)
+        target = f"< {VUFC_STEP_S * 1e6:g} µs" if ctrl == "vufc-adrc-kmeans" else ""
         rows.append(Row(2, f"walking step (2 axes), {ctrl}", med, "s", sp, target=target,
-                        met=(med < VUFC_STEP_S) if target else None))
+                        met=(med < VUFC_STEP_S) if target else None, extra={"wall_s": wall}))
     return rows
 
 
@@ -105,7 +105,7 @@ def bench_adrc(n: int = 2000, repeats: int = 5) -> list[Row]:
     def step_ours(r: float, y: float) -> None:
         holder["c"].step(r, y)
 
-    med, sp = time_per_call(step_ours, args, repeats=repeats, setup=reset_ours)
+    med, sp, wall = time_per_call(step_ours, args, repeats=repeats, setup=reset_ours)
     err_ours = abs(ys[-1] - _ADRC_STEP_M)
     try:
         import pyadrc
@@ -131,13 +131,14 @@ def bench_adrc(n: int = 2000, repeats: int = 5) -> list[Row]:
         state["c"] = fac()
         state["u"] = 0.0
 
-    med_py, sp_py = time_per_call(ctl_py, args_py, repeats=repeats, setup=reset_py)
+    med_py, sp_py, wall_py = time_per_call(ctl_py, args_py, repeats=repeats, setup=reset_py)
     err_py = abs(ys_py[-1] - _ADRC_STEP_M)
     peer = Peer("pyadrc 0.6.1 StateSpace (ESO + SEF, no TD)", med_py, "s", sp_py, med_py / med,
                 f"|error| after {n * dt:g} s: ours {err_ours:.1e} m, pyadrc {err_py:.1e} m")
     return [Row(2, "ADRC of one axis (TD + ESO + SEF), X slider plant", med, "s", sp, [peer],
                 target="no slower than pyadrc", met=med <= med_py,
-                extra={"final_error_m": err_ours, "pyadrc_final_error_m": err_py})]
+                extra={"final_error_m": err_ours, "pyadrc_final_error_m": err_py,
+                       "wall_s": {"ours": wall, "pyadrc": wall_py}})]
 
 
 def bench_steps(n: int = 2000, repeats: int = 5) -> list[Row]:
