@@ -264,18 +264,22 @@ def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
                           log=tmp_path / "recorder.log") as rec:
             assert probe.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30)
             msg = Imu()
-            head = 100  # received before the freeze: the loss is inside the publisher's sequence
 
             def received() -> int:
                 return int(diag_values(diags, "udv_recorder").get("received./udv/imu", 0))
 
-            for k in range(head):
+            # Until the recorder has taken one (it reports once a second): the loss
+            # below is then inside the publisher's sequence, not before its start.
+            k = 0
+            while received() == 0:
+                assert k < 600, "the recorder never received the probe's messages"
                 msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
                 pub.publish(msg)
-            assert probe.spin_until(lambda: received() == head, timeout=30)
+                k += 1
+                probe.spin_for(0.05)
             os.kill(rec.pid, signal.SIGSTOP)
             try:
-                for k in range(head, n):
+                for k in range(k, n):
                     msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
                     pub.publish(msg)
             finally:
@@ -285,7 +289,7 @@ def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
                 v = diag_values(diags, "udv_recorder")
                 return int(v.get("sent./udv/imu", 0)) == n  # the last message has arrived
 
-            assert probe.spin_until(settled, timeout=30), {k: v for k, v in diag_values(diags, "udv_recorder").items() if "imu" in k or "total" in k}
+            assert probe.spin_until(settled, timeout=30), diag_values(diags, "udv_recorder").get("sent./udv/imu")
             warn = [st for arr in diags for st in arr.status if st.name == "udv_recorder"][-1]
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=30)
