@@ -220,7 +220,8 @@ class BagWriter:
 
     def tick(self) -> bool:
         """Flush if the open chunk is older than ``flush_period_s``; call regularly."""
-        if not self.closed and self._chunk_open_wall is not None and self._clock() - self._chunk_open_wall >= self.flush_period_s:
+        opened = self._chunk_open_wall
+        if not self.closed and opened is not None and self._clock() - opened >= self.flush_period_s:
             self.flush()
             return True
         return False
@@ -547,9 +548,9 @@ def repair(src: Path, out: Path | None = None) -> RepairReport:
     scans = [scan_mcap(p) for p in files]
     if not any(s.channels for s in scans):
         raise BagError(f"{src}: no channel survived in {', '.join(p.name for p in files)}; nothing to recover")
-    w = (BagWriter(src, mcap_name=f"{files[0].stem}{REPAIRED_SUFFIX}", allow_existing_dir=True, flush_period_s=1e9,
-                   chunk_bytes=1024 * 1024) if out is None else BagWriter(out, flush_period_s=1e9,
-                                                                          chunk_bytes=1024 * 1024))
+    offline = {"flush_period_s": 1e9, "chunk_bytes": 1024 * 1024}  # no crash to fear: large chunks
+    w = (BagWriter(src, mcap_name=f"{files[0].stem}{REPAIRED_SUFFIX}", allow_existing_dir=True, **offline)
+         if out is None else BagWriter(out, **offline))
     try:
         topic_ids: dict[str, int] = {}
         for s in scans:
