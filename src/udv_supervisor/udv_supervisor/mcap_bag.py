@@ -563,8 +563,13 @@ def repair(src: Path, out: Path | None = None) -> RepairReport:
             for cid, seq, log, pub, data in s.messages:
                 w.write(remap[cid], log, data, seq, pub)
         w.close({"udv.repaired_from": ", ".join(p.name for p in files)})
-    except BaseException:
+    except BaseException:  # leave no half-written output behind (ours; the originals are untouched)
         w.abort()
+        w.path.unlink(missing_ok=True)
+        for extra in (w.dir / "metadata.yaml.tmp",) + ((w.dir / "metadata.yaml",) if out is not None else ()):
+            extra.unlink(missing_ok=True)
+        if out is not None and w.dir.exists() and not any(w.dir.iterdir()):
+            w.dir.rmdir()
         raise
     return RepairReport(src, w.dir, w.path, scans, w.counts(), w.message_count, w.start_ns, w.end_ns)
 
