@@ -253,5 +253,6 @@ def test_sigkill_of_a_writing_process_loses_under_0_2_s(tmp_path):
     rep = repair(tmp_path / "bag")
     last = max(int(m.data) for _t, _ns, m in iter_decoded(rep.mcap))
     lost_s = (t_kill - last) * 1e-9
+    print(f"writer killed after {rep.messages} messages: {lost_s * 1e3:.1f} ms of data lost")
     assert rep.messages >= 200
     assert lost_s <= 0.2, f"SIGKILL lost {lost_s:.3f} s of data"
