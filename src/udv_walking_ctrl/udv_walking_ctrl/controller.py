@@ -95,13 +95,15 @@ TELEMETRY_KEYS = ("t",) + tuple(f"{k}_{a}" for a in ("x", "y") for k in _AXIS_KE
 
 @dataclass(frozen=True)
 class PidParams:
-    """PID baseline on the ZMP error (both axes)."""
+    """PID baseline on the ZMP error (both axes). Gains: the best RMS ZMP error
+    of a grid over seeds 0-2 of ``udv sim walking`` (docs/parameters.md,
+    section 14): kp in (10, 20, 40, 80, 600) V/m with ki = kp/2, kd = kp/30."""
 
-    kp: float = param(600.0, "proportional gain on ZMP_e", lo=0.0, hi=1e6, unit="V/m")
-    ki: float = param(300.0, "integral gain (keep ki < (Bz/J) kp = 1.92 kp for the screw's lag)",
+    kp: float = param(20.0, "proportional gain on ZMP_e", lo=0.0, hi=1e6, unit="V/m")
+    ki: float = param(10.0, "integral gain (keep ki < (Bz/J) kp = 1.92 kp for the screw's lag)",
                       lo=0.0, hi=1e6, unit="V/(m s)")
-    kd: float = param(20.0, "derivative gain on the filtered ZMP_ec", lo=0.0, hi=1e6, unit="V s/m")
-    i_max: float = param(0.08, "clamp on the integral of ZMP_e (ki * i_max = 24 V)", lo=0.0, hi=10.0, unit="m s")
+    kd: float = param(0.7, "derivative gain on the filtered ZMP_ec", lo=0.0, hi=1e6, unit="V s/m")
+    i_max: float = param(2.4, "clamp on the integral of ZMP_e (ki * i_max = 24 V)", lo=0.0, hi=100.0, unit="m s")
 
 
 @dataclass(frozen=True)
