@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 #: Start order: the recorder first (it must see everything), the clock owner last.
-NODE_ORDER = ("udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
+NODE_ORDER = ("udv_recorder", "udv_foxglove", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
               "udv_sim_bridge")
 
 
@@ -73,6 +73,7 @@ class LaunchConfig:
     timeout_s: float = 3600.0
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p overrides
     quiet: bool = True
+    foxglove_port: int | None = None  # serve the live view (udv_foxglove) on this port; None: no live view
 
 
 @dataclass
@@ -94,6 +95,10 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
         # /clock readers: the time source of every use_sim_time node (supervisor,
         # steering, walking, driver), plus the driver's and the recorder's own subscriptions.
         n_clock = 7 if cfg.record is not None else 5
+        if cfg.foxglove_port is not None:
+            # The live view reads every topic (and /clock twice, like the recorder): counted, so
+            # that its readers never stand in for a node the lockstep waits for.
+            n_sub, n_hum, n_clock = n_sub + 1, n_hum + 1, n_clock + 2
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
               f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
               f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
@@ -112,6 +117,8 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if name == "udv_recorder":
         # Topics whose publishers the sim bridge cannot see matched to the recorder.
         p += [f"output:={cfg.record}", f"ready_topics:={','.join(RECORDER_READY_TOPICS)}"]
+    if name == "udv_foxglove":
+        p += [f"port:={cfg.foxglove_port}"]
     p += cfg.extra.get(name, [])
     args = [executable(name), "--ros-args"]
     if cfg.params_file is not None:
@@ -137,7 +144,8 @@ def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 3
 
 
 def launch(cfg: LaunchConfig) -> LaunchResult:
-    nodes = [n for n in NODE_ORDER if n != "udv_recorder" or cfg.record is not None]
+    nodes = [n for n in NODE_ORDER if (n != "udv_recorder" or cfg.record is not None)
+             and (n != "udv_foxglove" or cfg.foxglove_port is not None)]
     if cfg.record is not None:
         cfg.record = Path(cfg.record)
         if cfg.record.exists():
@@ -165,8 +173,9 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             logs.append(log)
             procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
                                            env=env, start_new_session=True)
-            if name == "udv_recorder":
-                _wait_for_line(log_dir / f"{name}.log", "recording", procs[name], 30.0)
+            if name in ("udv_recorder", "udv_foxglove"):
+                _wait_for_line(log_dir / f"{name}.log", "recording" if name == "udv_recorder" else "serving",
+                               procs[name], 30.0)
         sim = procs["udv_sim_bridge"]
         while True:
             rc = sim.poll()
@@ -189,7 +198,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
         # The recorder first: once the sim bridge has stopped nothing new is
         # published, and the recorder drains its queues while every publisher
         # is still alive (a publisher that exits takes its unsent samples along).
-        order = [n for n in ("udv_sim_bridge", "udv_recorder", "udv_driver", "udv_steering_ctrl",
+        order = [n for n in ("udv_sim_bridge", "udv_recorder", "udv_foxglove", "udv_driver", "udv_steering_ctrl",
                              "udv_walking_ctrl", "udv_supervisor") if n in procs]
         _stop(procs, order)
         for log in logs:
