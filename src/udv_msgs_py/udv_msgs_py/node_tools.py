@@ -6,7 +6,9 @@
 * :class:`StepSync` collects one message per topic for the same stamp (one
   control step) and hands the complete set on, so that what a node computes
   never depends on the order in which DDS delivered the topics.
-* :class:`Diagnostics` keeps counters and publishes ``/diagnostics``.
+* :class:`Diagnostics` keeps counters and publishes ``/diagnostics``;
+  :meth:`Diagnostics.timing` adds a :class:`StepTiming` (loop period and
+  sensor-to-command latency, ``udv_msgs_py.timing``) to every report.
 * :func:`run_node` is the common ``main()``: spin, catch shutdown, exit
   with a message (not a traceback) on a parameter error.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 import typing
 from typing import Any, Callable
 
@@ -27,6 +30,7 @@ from rclpy.node import Node
 
 from udv_model import config
 from udv_model.config import ParameterError
+from udv_msgs_py.timing import LatencyStats, LoopStats
 
 
 def _ptype(tp: Any) -> int:
@@ -118,6 +122,36 @@ class StepSync:
             self.dropped += 1
 
 
+class StepTiming:
+    """Real-time figures of one node's control step, for ``/diagnostics``.
+
+    Call :meth:`step` once per handled step, when its command goes out, with
+    the step's sensor stamp: the wall-clock period between steps goes to a
+    :class:`LoopStats`, and (in real time, where stamps are wall-clock times)
+    the stamp's age to a :class:`LatencyStats`. In lockstep the stamps are
+    simulation time, so only the period is kept (it says how fast the graph
+    steps, not whether it is late).
+    """
+
+    def __init__(self, period_s: float, realtime: bool, window: int = 2000, latency: bool = True) -> None:
+        self.realtime = realtime
+        self.with_latency = latency
+        self.loop = LoopStats(period_s, window)
+        self.latency = LatencyStats(window)
+
+    def step(self, stamp_ns: int | None = None) -> None:
+        self.loop.tick(time.monotonic())
+        if self.realtime and stamp_ns is not None:
+            self.latency.add((time.time_ns() - stamp_ns) * 1e-9)
+
+    def values(self) -> dict[str, str]:
+        vals = {"timing.clock": "wall" if self.realtime else "lockstep"}
+        vals.update(self.loop.as_values("loop_period"))
+        if self.realtime and self.with_latency:
+            vals.update(self.latency.as_values("sensor_to_command"))
+        return vals
+
+
 class Diagnostics:
     """Counters for rejected input and a ``/diagnostics`` publisher."""
 
@@ -138,6 +172,12 @@ class Diagnostics:
         self.message = "ok"
         #: Where the header stamp comes from (default: the node's clock).
         self.stamp_ns = stamp_ns
+        self.step_timing: StepTiming | None = None
+
+    def timing(self, period_s: float, realtime: bool, latency: bool = True) -> StepTiming:
+        """Attach a :class:`StepTiming`; its figures go into every report."""
+        self.step_timing = StepTiming(period_s, realtime, latency=latency)
+        return self.step_timing
 
     def reject(self, what: str, why: str) -> None:
         self.rejected[what] = self.rejected.get(what, 0) + 1
@@ -153,6 +193,8 @@ class Diagnostics:
         st.level = self.level if level is None else level
         st.message = self.message if message is None else message
         vals = dict(self.values)
+        if self.step_timing is not None:
+            vals.update(self.step_timing.values())
         vals["rejected_total"] = str(sum(self.rejected.values()))
         for k, v in sorted(self.rejected.items()):
             vals[f"rejected.{k}"] = str(v)

@@ -114,6 +114,8 @@ class SimBridgeNode(Node):
             self.start_timer = self.create_timer(0.05, self._try_start)
             self.resend_timer = self.create_timer(min(0.1, self.p.resend_after_s), self._check_stall)
         self.diag_timer = self.create_timer(1.0, self._diag_tick)
+        # The lower computer's own loop: its period (commands carry no stamp to time them by).
+        self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
 
     # -- messages in -----------------------------------------------------
     def _on_voltage(self, msg) -> None:
@@ -246,6 +248,7 @@ class SimBridgeNode(Node):
     # -- real time ---------------------------------------------------------
     def _realtime_tick(self) -> None:
         now = time.monotonic()
+        self.timing.step()
         cmd = self.voltage if (self.voltage is not None and now - self.last_voltage_wall
                                <= self.p.command_timeout_s) else HOLD
         if self.steps_done > 0 and cmd is HOLD and self.voltage is not None:

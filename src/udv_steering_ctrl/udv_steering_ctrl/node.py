@@ -33,6 +33,8 @@ class SteeringCtrlNode(LifecycleNode):
         self.active = False
         self.steps = 0
         self.diag = Diagnostics(self, "udv_steering_ctrl")
+        self.timing = self.diag.timing(1.0 / self.params.control_rate_hz,
+                                       not self.get_parameter("use_sim_time").value)
 
     # -- lifecycle ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
@@ -46,6 +48,7 @@ class SteeringCtrlNode(LifecycleNode):
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
         self.ctrl.reset()
+        self.timing.loop.restart()
         self.active = True
         self.get_logger().info("activated (Q1): driving the X slider")
         return super().on_activate(state)
@@ -75,6 +78,7 @@ class SteeringCtrlNode(LifecycleNode):
                 self.ctrl.reset()
                 cmd = HOLD
         self.cmd_pub.publish(convert.slider_cmd_to_msg(cmd))
+        self.timing.step(stamp_ns)
         self.state_pub.publish(convert.float_array(self.ctrl.state_vector(t, cmd.voltage[0]), STATE_LABELS))
 
     def _publish_diag(self) -> None:

@@ -52,6 +52,8 @@ class SupervisorNodeParams:
                                   lo=0.0001, hi=600.0, unit="s")
     leg_encoders: bool = param(False, "take STthetadot from /udv/legs/joint_states (part of every step); "
                                "false: a vehicular-only graph, STthetadot = 0, Q2 unreachable")
+    control_rate_hz: float = param(1000.0, "the lower computer's step rate: nominal loop period of the "
+                                   "/diagnostics loop statistics", lo=1.0, hi=10000.0, unit="Hz")
     lifecycle_timeout_s: float = param(5.0, "longest wait for a controller's lifecycle transition",
                                        lo=0.01, hi=600.0, unit="s")
 
@@ -62,6 +64,7 @@ class SupervisorNode(Node):
         self.p: SupervisorNodeParams = declare_and_load(self, SupervisorNodeParams)
         self.core = SupervisorCore(self.p.core)
         self.diag = Diagnostics(self, "udv_supervisor")
+        self.timing = self.diag.timing(1.0 / self.p.control_rate_hz, not self.get_parameter("use_sim_time").value)
         self.frames = FrameAssembler(self, self.diag, self._on_frame,
                                      ("legs",) if self.p.leg_encoders else ())
         self.cmd_pub = self._pub("voltage_cmd")
@@ -137,6 +140,7 @@ class SupervisorNode(Node):
 
     def _release(self, stamp_ns: int, decision: Decision | None, cmds: dict[str, SliderCommand]) -> None:
         self.steps += 1
+        self.timing.step(stamp_ns)  # just before the step's command goes out
         if decision is None:
             self.held_steps += 1
             self.cmd_pub.publish(convert.slider_cmd_to_msg(HOLD))

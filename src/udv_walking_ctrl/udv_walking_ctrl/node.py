@@ -67,6 +67,7 @@ class WalkingCtrlNode(LifecycleNode):
         self.held_run = 0
         self.last_error = ""
         self.diag = Diagnostics(self, "udv_walking_ctrl")
+        self.timing = self.diag.timing(self.params.dt, not self.get_parameter("use_sim_time").value)
 
     # -- lifecycle ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
@@ -78,6 +79,7 @@ class WalkingCtrlNode(LifecycleNode):
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
         self.stepper.reset()
+        self.timing.loop.restart()
         self.active = True
         self.get_logger().info("activated (Q2): driving the X and Y sliders")
         return super().on_activate(state)
@@ -106,6 +108,7 @@ class WalkingCtrlNode(LifecycleNode):
                 self.diag.reject("control_step", res.error)
         self._count(res)
         self.pubs["walking_cmd"].publish(convert.slider_cmd_to_msg(SliderCommand(res.u)))
+        self.timing.step(stamp_ns)
         self.pubs["walking_state"].publish(convert.float_array(res.state_vector(), STATE_LABELS))
         if res.zmp_desired is not None:
             self.pubs["zmp_desired"].publish(convert.zmp_to_msg(stamp_ns, res.zmp_desired))
