@@ -671,6 +671,14 @@ def cmd_resim(a) -> int:
 
     from udv_model.config import ParameterError
 
+    import threading
+
+    restore = None
+    if threading.current_thread() is threading.main_thread():
+        def _term(signum, frame):  # SIGTERM too stops the controller process it started
+            raise KeyboardInterrupt(f"signal {signum}")
+
+        restore = signal.signal(signal.SIGTERM, _term)
     try:
         res = resim(Path(a.dir), a.node, Path(a.params) if a.params else None,
                     Path(a.out) if a.out else None, a.domain_id)
@@ -680,6 +688,9 @@ def cmd_resim(a) -> int:
     except KeyboardInterrupt:
         print("udv resim: interrupted; no bag written", file=sys.stderr)
         return 130
+    finally:
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
     print(json.dumps(res.as_json()) if a.json else res.text())
     return 0
 
