@@ -13,14 +13,18 @@ sliders for that step instead of stalling the lockstep graph.
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from udv_model.signals import SensorFrame
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.node_tools import Diagnostics, StepSync
+from udv_msgs_py.health import (SensorHealthParams, StepGrouper, TopicAges, future_reason,
+                                silent_topics)
+from udv_msgs_py.node_tools import Diagnostics
 from udv_msgs_py.topics import topic
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
@@ -55,27 +59,54 @@ class PartsAssembler:
     """Any set of the contract's sensor topics, grouped by stamp.
 
     ``on_parts(stamp_ns, parts, errors)``: ``parts`` maps each key to its
-    parsed reading, or is ``None`` when a part failed validation (``errors``
-    then names each failure, already counted on the diagnostics).
+    parsed reading, or is ``None`` when a part failed validation or did not
+    come (``errors`` then names each failure, already counted on the
+    diagnostics).
+
+    Faults (``udv_msgs_py.health``): a topic that misses a step is waited for
+    ``sensor.grace_s`` (steady clock), then the step completes without it, and
+    the following steps at once while it stays silent; :attr:`stale` names
+    the topics whose last good message is older than their
+    ``sensor.timeout.<topic>`` on the step stamps. A stamp going backwards
+    or too far ahead of the node's clock is rejected and counted.
     """
 
-    def __init__(self, node: Node, diag: Diagnostics, keys: tuple[str, ...], on_parts: PartsCallback) -> None:
+    def __init__(self, node: Node, diag: Diagnostics, keys: tuple[str, ...], on_parts: PartsCallback,
+                 health: SensorHealthParams | None = None) -> None:
+        self.node = node
         self.diag = diag
         self.on_parts = on_parts
         self.keys = tuple(keys)
-        self.sync = StepSync(self.keys, self._complete)
+        self.health = health if health is not None else SensorHealthParams()
+        self.sync = StepGrouper(self.keys, self._complete, self.health.grace_s)
+        self.ages = TopicAges(self.keys, self.health.timeout)
+        #: Stale topics of the last completed step -> age [s]; missing parts of it.
+        self.stale: dict[str, float] = {}
+        self.missing: tuple[str, ...] = ()
+        self.last_rx: dict[str, float] = {}
+        self.listen_since = time.monotonic()
         self.subs = []
         self.last_stamp_ns: int | None = None
         for key in self.keys:
             t = topic(key)
             self.subs.append(node.create_subscription(
                 t.msg_class, t.name, lambda msg, k=key: self._on_msg(k, msg), t.qos_profile))
+        period = min(0.05, max(0.001, self.health.grace_s / 4))
+        self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_msg(self, key: str, msg) -> None:
+        now = time.monotonic()
         try:
             stamp = convert.time_to_ns(msg.header.stamp)
         except Exception as exc:  # malformed header: cannot even place it in a step
             self.diag.reject(key, f"unreadable stamp: {exc}")
+            return
+        now_ns = self.node.get_clock().now().nanoseconds
+        # Sim time before the first /clock reads 0: judge against the last step instead.
+        ref = now_ns if now_ns > 0 else (self.last_stamp_ns or 0)
+        why = future_reason(stamp, ref, self.health.future_tolerance_s)
+        if why is not None:
+            self.diag.reject(f"{key}.future_stamp", why)
             return
         try:
             value = _PARSERS[key](msg)
@@ -84,13 +115,30 @@ class PartsAssembler:
             value = _Bad(str(exc))
         if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
             if stamp < self.last_stamp_ns:
-                self.diag.reject(key, f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
+                self.diag.reject(f"{key}.stamp_backwards",
+                                 f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
             return
-        self.sync.add(key, stamp, value)
+        self.last_rx[key] = now
+        self.sync.add(key, stamp, value, now)
 
-    def _complete(self, stamp_ns: int, parts: dict) -> None:
+    def _flush(self) -> None:
+        while self.sync.flush_overdue(time.monotonic()):
+            pass
+
+    def silent(self) -> dict[str, float]:
+        """Topics with no message at all for longer than their timeout (steady clock)."""
+        return silent_topics(self.last_rx, self.keys, self.health.timeout, time.monotonic(),
+                             self.listen_since)
+
+    def _complete(self, stamp_ns: int, parts: dict, missing: tuple[str, ...]) -> None:
         self.last_stamp_ns = stamp_ns
+        good = {k for k, v in parts.items() if not isinstance(v, _Bad)}
+        self.stale = self.ages.update(stamp_ns, good)
+        self.missing = missing
+        for k in missing:
+            self.diag.rejected[f"{k}.missing"] = self.diag.rejected.get(f"{k}.missing", 0) + 1
         errors = [f"{k}: {v.why}" for k, v in parts.items() if isinstance(v, _Bad)]
+        errors += [f"{k}: no message for this step" for k in missing]
         self.on_parts(stamp_ns, None if errors else parts, errors)
 
 
@@ -102,10 +150,10 @@ class FrameAssembler(PartsAssembler):
     """
 
     def __init__(self, node: Node, diag: Diagnostics, on_frame: FrameCallback,
-                 extra_keys: tuple[str, ...] = ()) -> None:
+                 extra_keys: tuple[str, ...] = (), health: SensorHealthParams | None = None) -> None:
         self.on_frame = on_frame
         self.extra: dict = {}
-        super().__init__(node, diag, SENSOR_KEYS + tuple(extra_keys), self._frame)
+        super().__init__(node, diag, SENSOR_KEYS + tuple(extra_keys), self._frame, health)
 
     def _frame(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
         if parts is None:

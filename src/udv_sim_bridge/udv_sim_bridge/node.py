@@ -17,7 +17,18 @@ Two clocks:
   ``command_timeout_s`` is replaced by a hold (0 V), as a lower computer does.
 
 Every command is validated (length, finiteness, limits); a bad one is
-counted on ``/diagnostics`` and replaced by a hold for that step.
+counted on ``/diagnostics`` and replaced by a hold for that step. The
+lower computer obeys one writer only: while ``/udv/slider/voltage_cmd`` has
+more than one publisher (a rogue or a second arbiter), every command is
+replaced by a hold and ``/diagnostics`` says ERROR with the writers' node
+names. In lockstep the first command after a step is published is that
+step's; more before the next step (a flood) are counted and dropped. The
+plant's rail guard keeps both sliders inside the soft limits whatever is
+commanded.
+
+The ``faults`` parameter injects sensor faults on a schedule
+(:mod:`udv_sim_bridge.faults`: silence, NaN, out of range, wrong length,
+stamps backwards or in the future), for the fault tests and ``udv soak``.
 
 The backend is a :class:`udv_sim_bridge.deformable.DeformablePlant`: the
 vehicular plant, and for a scenario with a walk schedule (``walk``) the
@@ -42,6 +53,8 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.node_tools import Diagnostics, Finished, declare_and_load, run_node
 from udv_msgs_py.topics import topic
+from udv_model.config import ParameterError
+from udv_sim_bridge import faults as faultlib
 from udv_sim_bridge.deformable import DeformablePlant
 from udv_sim_bridge.humanoid_plant import WalkDisturbances
 from udv_sim_bridge.plant import PlantParams
@@ -69,6 +82,10 @@ class SimBridgeParams:
     stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
     command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
                                      lo=0.001, hi=10.0, unit="s")
+    faults: str = param("", "sensor faults to inject, ';'-separated KIND:TOPIC:START_S:DURATION_S "
+                        "(udv_sim_bridge.faults; empty: none)")
+    writer_check_s: float = param(0.2, "how often the publishers of /udv/slider/voltage_cmd are checked (steady clock)",
+                                  lo=0.01, hi=60.0, unit="s")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     plant: PlantParams = field(default_factory=PlantParams)
     walk: WalkDisturbances = field(default_factory=WalkDisturbances)
@@ -78,6 +95,15 @@ class SimBridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("udv_sim_bridge")
         self.p: SimBridgeParams = declare_and_load(self, SimBridgeParams)
+        try:
+            self.faults = faultlib.parse(self.p.faults)
+        except faultlib.FaultSpecError as exc:
+            raise ParameterError(f"parameter 'faults': {exc}") from exc
+        self.injected: dict[str, int] = {}
+        self.extra_commands = 0
+        self.untrusted_commands = 0
+        self.writers: list[str] = []
+        self.writers_ok = True
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.duration = self.p.duration_s or self.scenario.duration
         self.plant = DeformablePlant(self.p.plant, self.scenario.walk, self.p.walk, self.scenario.initial_speed)
@@ -116,14 +142,36 @@ class SimBridgeNode(Node):
         self.diag_timer = self.create_timer(1.0, self._diag_tick)
         # The lower computer's own loop: its period (commands carry no stamp to time them by).
         self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
+        from rclpy.clock import Clock, ClockType
+
+        self.writer_timer = self.create_timer(self.p.writer_check_s, self._check_writers,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages in -----------------------------------------------------
+    def _check_writers(self) -> None:
+        """One writer on the command topic, or every command is a hold."""
+        infos = self.get_publishers_info_by_topic(topic("voltage_cmd").name)
+        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+        ok = len(infos) <= 1
+        if ok != self.writers_ok:
+            if ok:
+                self.get_logger().info(f"voltage_cmd has one writer again: {names}")
+            else:
+                self.get_logger().error(f"voltage_cmd has {len(infos)} writers {names}: holding the sliders")
+        self.writers, self.writers_ok = names, ok
+
     def _on_voltage(self, msg) -> None:
         try:
             cmd = convert.slider_cmd_from_msg(msg, DEFAULT_SLIDER.x.u_max)
         except BadMessage as exc:
             self.diag.reject("voltage_cmd", str(exc))
             cmd = HOLD
+        if not self.writers_ok:
+            self.untrusted_commands += 1
+            cmd = HOLD
+        if not self.p.realtime and self.voltage is not None:
+            self.extra_commands += 1  # a second command for this step: a flood, dropped
+            return
         self.voltage = cmd
         self.last_voltage_wall = time.monotonic()
         self._maybe_advance()
@@ -198,6 +246,10 @@ class SimBridgeNode(Node):
                 (self.pubs["legs"], convert.legs_to_msg(ns, h.leg_position, h.leg_velocity)),
                 (self.pubs["load_cells"], convert.load_cells_to_msg(ns, h.load_cells)),
                 (self.pubs["gait_clock"], convert.gait_clock_to_msg(ns, h.walking, h.plan_time_ns))]
+        if self.faults:
+            keyed = [(k, m) for k, (_p, m) in zip(STEP_KEYS, msgs)]
+            keyed = faultlib.apply(self.faults, ns * 1e-9, ns, keyed, self.injected)
+            msgs = [(self.pubs[k], m) for k, m in keyed]
         n_step = len(msgs)
         if self.steps_done % self.p.ground_truth_decimation == 0:
             msgs.append((self.pubs["ground_truth"], self._odometry(ns)))
@@ -274,6 +326,14 @@ class SimBridgeNode(Node):
                                  "phase": self.plant.phase()})
         for k, v in self.plant.interventions.items():
             self.diag.values[f"lower_computer.{k}"] = str(v)
+        for k, v in self.injected.items():
+            self.diag.values[f"injected.{k}"] = str(v)
+        self.diag.values.update({"voltage_cmd_writers": ",".join(self.writers) or "-",
+                                 "extra_commands": str(self.extra_commands),
+                                 "untrusted_commands": str(self.untrusted_commands)})
+        if not self.writers_ok:
+            level, msg = DiagnosticStatus.ERROR, (f"{len(self.writers)} writers on {topic('voltage_cmd').name} "
+                                                  f"({', '.join(self.writers)}): sliders held")
         self.diag.publish(level, msg)
 
     def _finish(self) -> None:

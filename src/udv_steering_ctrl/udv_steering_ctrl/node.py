@@ -7,11 +7,19 @@ it on entering Q1 and deactivates it on leaving. Inactive, it computes and
 publishes nothing. Active, it answers every sensor step with exactly one
 command (a hold, 0 V, when that step's input was bad), so a lockstep graph
 never waits on it.
+
+A sensor topic stale for longer than its ``sensor.timeout.<topic>``
+(:mod:`udv_msgs_py.health`): the node holds (0 V), ``/diagnostics`` says
+ERROR with the topic's name, and the controller restarts from a reset
+state (no integrator wound up on old data) once every topic is fresh.
 """
 
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
+
+from diagnostic_msgs.msg import DiagnosticStatus
 
 from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
@@ -20,15 +28,23 @@ from rclpy.node import Node
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
 from udv_msgs_py.frames import FrameAssembler
+from udv_msgs_py.health import SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
+
+
+@dataclass(frozen=True)
+class SteeringNodeParams:
+    sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
 class SteeringCtrlNode(LifecycleNode):
     def __init__(self) -> None:
         super().__init__("udv_steering_ctrl")
         self.params: SteeringParams = declare_and_load(self, SteeringParams)
+        self.np: SteeringNodeParams = declare_and_load(self, SteeringNodeParams)
+        self.stale_reason = ""
         self.ctrl = SteeringController(self.params)
         self.active = False
         self.steps = 0
@@ -42,7 +58,7 @@ class SteeringCtrlNode(LifecycleNode):
         # Plain publishers (not lifecycle-managed): the node gates them itself.
         self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
         self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
-        self.frames = FrameAssembler(self, self.diag, self._on_frame)
+        self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
@@ -68,7 +84,16 @@ class SteeringCtrlNode(LifecycleNode):
             return
         self.steps += 1
         t = convert.ns_to_s(stamp_ns)
-        if frame is None:
+        stale = self.frames.stale
+        if stale and not self.stale_reason:
+            self.stale_reason = "stale " + ", ".join(f"{topic(k).name} ({a:.3f} s)" for k, a in sorted(stale.items()))
+            self.get_logger().error(f"{self.stale_reason}: holding the slider")
+            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
+        elif not stale and self.stale_reason and frame is not None:
+            self.get_logger().info("sensor data back: controller restarts from a reset state")
+            self.stale_reason = ""
+            self.ctrl.reset()
+        if frame is None or stale:
             cmd = HOLD
         else:
             try:
@@ -83,8 +108,12 @@ class SteeringCtrlNode(LifecycleNode):
 
     def _publish_diag(self) -> None:
         self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
-                                 "controller": self.params.controller, "k_source": self.params.k_source})
-        self.diag.publish()
+                                 "controller": self.params.controller, "k_source": self.params.k_source,
+                                 "stale_topics": ",".join(topic(k).name for k in sorted(self.frames.stale)) or "-"})
+        if self.stale_reason and self.active:
+            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
+        else:
+            self.diag.publish()
 
 
 def _make() -> SteeringCtrlNode:

@@ -18,6 +18,15 @@ STydot (the guards into Q1 and Q2) is read as "slider motion under control
 is demanded and possible": the lower computer reports the slider drive as
 enabled (the operator's stability-control switch is on) and free of faults.
 See ``flags.py`` for why a measured slider speed cannot be the reading.
+
+The safe state (:class:`SafeHold`): while a sensor topic the supervisor
+reads is stale (silent or bad for longer than its timeout), the automaton
+is not stepped (its guards would be evaluated on signals it does not have)
+and both sliders hold at 0 V, as in Q4, whatever the mode; the mode itself
+is kept. When every topic is fresh again the next step is decided as usual,
+so the graph comes back through the automaton's own transitions (e.g. S14
+to Q4 when the vehicle has stopped meanwhile, or staying in Q1, where the
+steering controller restarts from a reset state).
 """
 
 from __future__ import annotations
@@ -56,7 +65,6 @@ class SupervisorParams:
     flags: ThresholdParams = field(default_factory=ThresholdParams)
     wheel_radius: float = param(DEFAULT_VEHICLE.wheel_radius, "hub-motor wheel radius for u_x", lo=0.05, hi=1.0, unit="m")
     voltage_limit: float = param(DEFAULT_SLIDER.x.u_max, "slider voltage limit", lo=0.1, hi=100.0, unit="V")
-    sensor_timeout_s: float = param(0.1, "a sensor step older than this is stale (real time)", lo=0.001, hi=10.0, unit="s")
 
 
 @dataclass(frozen=True)
@@ -112,3 +120,29 @@ class SupervisorCore:
             self.rejected += 1
             return HOLD
         return cmd
+
+
+@dataclass
+class SafeHold:
+    """The supervisor's safe state: entered on stale sensors, left when all are fresh."""
+
+    active: bool = False
+    entries: int = 0
+    recoveries: int = 0
+    reason: str = ""
+
+    def update(self, stale: dict[str, float], names: dict[str, str] | None = None) -> str | None:
+        """Feed one step's stale topics (key -> age [s]); ``"enter"``, ``"exit"`` or None."""
+        if stale:
+            names = names or {}
+            self.reason = "stale " + ", ".join(f"{names.get(k, k)} ({age:.3f} s)" for k, age in sorted(stale.items()))
+            if not self.active:
+                self.active = True
+                self.entries += 1
+                return "enter"
+            return None
+        if self.active:
+            self.active = False
+            self.recoveries += 1
+            return "exit"
+        return None

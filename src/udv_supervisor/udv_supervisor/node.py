@@ -16,6 +16,22 @@ topic; only the request of the controller in charge of the step reaches
 guard of Q4 -> Q2 and Q2 -> Q4, comes from the leg encoders
 (``/udv/legs/joint_states``, part of every step when ``leg_encoders`` is
 true; the launcher sets it).
+
+Faults (issue 5):
+
+* a sensor topic stale for longer than its ``sensor.timeout.<topic>``:
+  the safe state of :class:`udv_supervisor.core.SafeHold` (0 V on both
+  sliders, automaton paused, ``/diagnostics`` ERROR naming the topic), left
+  by itself when the data is back; in real time a graph with no sensor step
+  at all gets a hold on the steady clock too;
+* the controller in charge has no publisher on its request topic any more
+  (killed): its steps are released at once with 0 V, it counts as
+  deactivated, and once it is back (respawned) it is activated again;
+* a request topic with a publisher other than its controller (a rogue, a
+  second instance): reported with node names and GIDs; while the topic of
+  the controller in charge has one, its requests cannot be attributed and
+  the sliders hold; a controller publishing while not in charge is a
+  conflict (ignored, counted).
 """
 
 from __future__ import annotations
@@ -28,6 +44,7 @@ from dataclasses import dataclass, field
 from diagnostic_msgs.msg import DiagnosticStatus
 from lifecycle_msgs.msg import Transition as LcTransition
 from lifecycle_msgs.srv import ChangeState
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from udv_model.config import param
@@ -35,10 +52,11 @@ from udv_model.signals import HOLD, SensorFrame, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler
+from udv_msgs_py.health import SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
-from udv_supervisor.core import Decision, SupervisorCore, SupervisorParams
+from udv_supervisor.core import Decision, SafeHold, SupervisorCore, SupervisorParams
 
 #: controller name -> (lifecycle node name, command topic key)
 CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd"),
@@ -56,6 +74,11 @@ class SupervisorNodeParams:
                                    "/diagnostics loop statistics", lo=1.0, hi=10000.0, unit="Hz")
     lifecycle_timeout_s: float = param(5.0, "longest wait for a controller's lifecycle transition",
                                        lo=0.01, hi=600.0, unit="s")
+    writer_check_s: float = param(0.1, "how often the request topics' publishers are checked (steady clock): "
+                                  "a killed controller, a rogue publisher", lo=0.005, hi=60.0, unit="s")
+    reactivate_after_s: float = param(1.0, "a controller that came back is activated again at most this often "
+                                      "(steady clock)", lo=0.01, hi=600.0, unit="s")
+    sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
 class SupervisorNode(Node):
@@ -66,7 +89,20 @@ class SupervisorNode(Node):
         self.diag = Diagnostics(self, "udv_supervisor")
         self.timing = self.diag.timing(1.0 / self.p.control_rate_hz, not self.get_parameter("use_sim_time").value)
         self.frames = FrameAssembler(self, self.diag, self._on_frame,
-                                     ("legs",) if self.p.leg_encoders else ())
+                                     ("legs",) if self.p.leg_encoders else (), self.p.sensor)
+        self.safe = SafeHold()
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.last_frame_wall = time.monotonic()
+        #: Per controller: its node publishes its request topic; unexpected writers there.
+        self.alive = {name: False for name in CONTROLLERS}
+        self.seen_alive = {name: False for name in CONTROLLERS}
+        self.extra_writers: dict[str, list[str]] = {name: [] for name in CONTROLLERS}
+        self.resync: set[str] = set()
+        self.lost: set[str] = set()
+        self.lost_events = 0
+        self.silent_steps = 0
+        self.untrusted_steps = 0
+        self.last_activation_try = 0.0
         self.cmd_pub = self._pub("voltage_cmd")
         self.mode_pub = self._pub("mode")
         self.tr_pub = self._pub("transitions")
@@ -85,11 +121,11 @@ class SupervisorNode(Node):
         self.held_steps = 0
         self.mode_pub.publish(convert.mode_msg(int(self.core.mode)))
         # Wall clock: in lockstep, sim time stands still while a step waits.
-        from rclpy.clock import Clock, ClockType
-
         self.create_timer(0.001 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
+        self.create_timer(self.p.writer_check_s, self._check_writers,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _pub(self, key: str):
         t = topic(key)
@@ -98,7 +134,9 @@ class SupervisorNode(Node):
     # -- inputs ------------------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
         decision: Decision | None = None
-        if frame is not None:
+        self.last_frame_wall = time.monotonic()
+        self._safe_update(self.frames.stale)
+        if frame is not None and not self.safe.active:
             legs = self.frames.extra.get("legs")
             try:
                 decision = self.core.decide(frame, legs.velocity if legs is not None else 0.0)
@@ -106,6 +144,15 @@ class SupervisorNode(Node):
                 self.diag.reject("decision", str(exc))
         self.pending.append((stamp_ns, decision, self.active))
         self._process()
+
+    def _safe_update(self, stale: dict[str, float]) -> None:
+        ev = self.safe.update(stale, {k: topic(k).name for k in stale})
+        if ev == "enter":
+            self.get_logger().error(f"safe state: {self.safe.reason}; sliders held at 0 V")
+            self.diag.publish(DiagnosticStatus.ERROR, f"safe state: {self.safe.reason}")
+        elif ev == "exit":
+            self.get_logger().info(f"sensor data back: leaving the safe state in Q{int(self.core.mode)}")
+            self.diag.publish(DiagnosticStatus.OK, f"recovered in Q{int(self.core.mode)}")
 
     def _on_cmd(self, name: str, msg) -> None:
         try:
@@ -128,12 +175,29 @@ class SupervisorNode(Node):
         while self.pending and not self.busy:
             stamp_ns, decision, expected = self.pending[0]
             cmds: dict[str, SliderCommand] = {}
+            if expected is not None and expected != self.active:
+                expected = None  # lost meanwhile: nothing will come
             if expected is not None:
-                if not self.queues[expected]:
+                q = self.queues[expected]
+                if not q:
+                    if self.seen_alive[expected] and not self.alive[expected]:  # killed: do not wait
+                        self._lose(expected)
+                        self.wait_since = None
+                        self.pending.popleft()
+                        self._release(stamp_ns, decision, {})
+                        continue
                     if self.wait_since is None:
                         self.wait_since = time.monotonic()
                     return
-                cmds[expected] = self.queues[expected].popleft()
+                if expected in self.resync:  # a rogue has left: keep only the newest request
+                    self.resync.discard(expected)
+                    while len(q) > 1:
+                        q.popleft()
+                cmd = q.popleft()
+                if self.extra_writers[expected]:  # cannot tell whose request this is
+                    self.untrusted_steps += 1
+                else:
+                    cmds[expected] = cmd
             self.wait_since = None
             self.pending.popleft()
             self._release(stamp_ns, decision, cmds)
@@ -195,6 +259,49 @@ class SupervisorNode(Node):
         self.queues[name].clear()
         self._lifecycle(rest, target, u)
 
+    def _lose(self, name: str) -> None:
+        """The controller in charge is gone: its steps hold, it counts as inactive."""
+        self.silent_steps += 1
+        if self.active == name:
+            self.active = None
+            self.lost.add(name)
+            self.lost_events += 1
+            self.queues[name].clear()
+            self.get_logger().error(f"{CONTROLLERS[name][0]} went silent (no publisher on "
+                                    f"{topic(CONTROLLERS[name][1]).name}): sliders held")
+            self.diag.publish(DiagnosticStatus.ERROR, f"{CONTROLLERS[name][0]} silent: sliders held")
+
+    def _check_writers(self) -> None:
+        """Who publishes each request topic: the controller itself, nobody (killed), or more (rogue)."""
+        for name, (node_name, key) in CONTROLLERS.items():
+            infos = self.get_publishers_info_by_topic(topic(key).name)
+            own = [i for i in infos if i.node_name == node_name]
+            alive = bool(own)
+            extra = [f"{i.node_namespace.rstrip('/')}/{i.node_name} gid={bytes(i.endpoint_gid[:16]).hex()}"
+                     for i in infos if i.node_name != node_name] + [
+                f"{node_name} (instance {j + 2}) gid={bytes(i.endpoint_gid[:16]).hex()}"
+                for j, i in enumerate(own[1:])]
+            if extra and extra != self.extra_writers[name]:
+                self.core.conflicts += 1
+                self.get_logger().error(f"unexpected publisher(s) on {topic(key).name}: {'; '.join(extra)}")
+                self.diag.publish(DiagnosticStatus.ERROR, f"unexpected publisher on {topic(key).name}")
+            if not extra and self.extra_writers[name]:
+                self.resync.add(name)
+            self.extra_writers[name] = extra
+            if alive and name in self.lost:
+                self.lost.discard(name)
+                self.get_logger().info(f"{node_name} is back")
+            self.alive[name] = alive
+            self.seen_alive[name] = self.seen_alive[name] or alive
+        if not self.sim_time and not self.busy:
+            silent = self.frames.silent()
+            if silent and time.monotonic() - self.last_frame_wall > min(silent.values()):
+                # Real time, no sensor step at all (e.g. the link is down): hold on the steady clock.
+                self._safe_update(silent)
+                self.held_steps += 1
+                self.cmd_pub.publish(convert.slider_cmd_to_msg(HOLD))
+        self._process()
+
     # -- timers -------------------------------------------------------------
     def _watchdog(self) -> None:
         if self.wait_since is not None and time.monotonic() - self.wait_since > self.p.command_wait_s:
@@ -210,9 +317,25 @@ class SupervisorNode(Node):
             "mode": f"Q{int(self.core.mode)}", "active_controller": str(self.active),
             "flags": str(f) if f is not None else "-", "steps": str(self.steps),
             "held_steps": str(self.held_steps), "conflicts": str(self.core.conflicts),
-            "expected_controller": str(controller_for(self.core.mode))})
+            "expected_controller": str(controller_for(self.core.mode)),
+            "safe_state": str(self.safe.active).lower(), "safe_entries": str(self.safe.entries),
+            "recoveries": str(self.safe.recoveries), "stale_topics": ",".join(
+                topic(k).name for k in sorted(self.frames.stale)) or "-",
+            "controller_lost": str(self.lost_events), "silent_controller_steps": str(self.silent_steps),
+            "untrusted_steps": str(self.untrusted_steps)})
+        for name, (_n, key) in CONTROLLERS.items():
+            self.diag.values[f"unexpected_writers.{topic(key).name}"] = "; ".join(self.extra_writers[name]) or "-"
         level = DiagnosticStatus.OK if not self.core.automaton.conflict else DiagnosticStatus.WARN
-        self.diag.publish(level, f"mode Q{int(self.core.mode)}")
+        msg = f"mode Q{int(self.core.mode)}"
+        problems = []
+        if self.safe.active:
+            problems.append(f"safe state: {self.safe.reason}")
+        problems += [f"{CONTROLLERS[n][0]} silent" for n in sorted(self.lost)]
+        problems += [f"unexpected publisher on {topic(CONTROLLERS[n][1]).name}"
+                     for n in CONTROLLERS if self.extra_writers[n]]
+        if problems:
+            level, msg = DiagnosticStatus.ERROR, f"{msg}: " + "; ".join(problems)
+        self.diag.publish(level, msg)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -10,7 +10,10 @@ it on leaving. Inactive, it computes and publishes nothing (the supervisor
 holds the sliders). Active, it answers every sensor step with exactly one
 command: 0 V while the gait clock is idle or when the step's input was bad
 (counted, ``/diagnostics`` WARN, ERROR when it persists), so a lockstep graph
-never waits on it and no non-finite or out-of-limit voltage leaves it.
+never waits on it and no non-finite or out-of-limit voltage leaves it. A
+topic stale for longer than its ``sensor.timeout.<topic>`` holds the sliders
+with ``/diagnostics`` ERROR naming it; when it is fresh again the controller
+restarts from a reset state.
 
 Start-up errors (a bad parameter, a missing or malformed levels file, a
 gait plan that cannot be built) name the parameter and stop the node with
@@ -20,7 +23,7 @@ exit code 2.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import Node as LifecycleNode
@@ -31,6 +34,7 @@ from udv_model.config import ParameterError, param
 from udv_model.signals import SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.frames import PartsAssembler
+from udv_msgs_py.health import SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
@@ -45,6 +49,7 @@ class WalkingNodeParams:
                                   lo=1.0, hi=3600.0, unit="s")
     error_after_s: float = param(0.1, "diagnostics go to ERROR after this long of consecutive held walking steps",
                                  lo=0.0, hi=60.0, unit="s")
+    sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
 class WalkingCtrlNode(LifecycleNode):
@@ -66,6 +71,7 @@ class WalkingCtrlNode(LifecycleNode):
         self.held = 0
         self.held_run = 0
         self.last_error = ""
+        self.stale_reason = ""
         self.diag = Diagnostics(self, "udv_walking_ctrl")
         self.timing = self.diag.timing(self.params.dt, not self.get_parameter("use_sim_time").value)
 
@@ -73,7 +79,7 @@ class WalkingCtrlNode(LifecycleNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
-        self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step)
+        self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
@@ -98,8 +104,17 @@ class WalkingCtrlNode(LifecycleNode):
         if not self.active:
             return
         self.steps += 1
-        if parts is None:  # already counted per topic by the assembler
-            res = self.stepper.hold("; ".join(errors), walking=self.stepper.walking)
+        stale = self.inputs.stale
+        if stale and not self.stale_reason:
+            self.stale_reason = "stale " + ", ".join(f"{topic(k).name} ({a:.3f} s)" for k, a in sorted(stale.items()))
+            self.get_logger().error(f"{self.stale_reason}: holding the sliders")
+            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
+        elif not stale and self.stale_reason and parts is not None:
+            self.get_logger().info("sensor data back: the controller restarts from a reset state")
+            self.stale_reason = ""
+            self.stepper.reset()  # the next walking step starts the controller from scratch
+        if parts is None or stale:  # already counted per topic by the assembler
+            res = self.stepper.hold("; ".join(errors) or self.stale_reason, walking=self.stepper.walking)
         else:
             clock = parts["gait_clock"]
             res = self.stepper.step(clock.walking, clock.plan_time, parts["load_cells"].forces,
@@ -133,8 +148,11 @@ class WalkingCtrlNode(LifecycleNode):
     def _publish_diag(self) -> None:
         self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
                                  "held_steps": str(self.held), "controller": self.params.controller,
-                                 "walking": str(self.stepper.walking)})
-        if self.held_run >= self._error_steps():
+                                 "walking": str(self.stepper.walking),
+                                 "stale_topics": ",".join(topic(k).name for k in sorted(self.inputs.stale)) or "-"})
+        if self.stale_reason and self.active:
+            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
+        elif self.held_run >= self._error_steps():
             self.diag.publish(DiagnosticStatus.ERROR, f"sliders held for {self.held_run} steps: {self.last_error}")
         else:
             self.diag.publish()

@@ -1,0 +1,198 @@
+"""Sensor health without ROS: per-topic timeouts, missing parts, stamp checks.
+
+Pure logic behind :class:`udv_msgs_py.frames.PartsAssembler` (the nodes'
+sensor input), so that it can be tested without processes.
+
+* :class:`SensorHealthParams` is the one declaration of the per-topic
+  timeouts (a ROS parameter each, ``sensor_timeout.<topic>``) and of the
+  stamp checks; every node that reads sensors nests it.
+* :class:`StepGrouper` groups parts by stamp like ``StepSync`` and, in
+  addition, completes a step *without* a topic that has not come: after
+  ``sensor.grace_s`` on the steady clock for the first step a topic misses,
+  at once for the following steps while it stays silent. A lockstep graph
+  therefore keeps stepping (holding) when a sensor dies, instead of
+  stalling, and the topic's age grows in step time.
+* :class:`TopicAges` measures each topic's age on the step stamps (sim time
+  in lockstep, the lower computer's clock in real time): a topic whose last
+  good message is older than its timeout is *stale*.
+
+Time bases (the defaults are chosen for both): the age is measured between
+step stamps, so in lockstep it is simulation time (a 1 kHz graph holds 100
+steps before a 0.1 s timeout trips, however slow the machine); in real time
+the stamps are the lower computer's wall clock, and a topic silent with no
+step at all is caught on the steady clock (``silent_topics``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from udv_model.config import param
+
+#: Every sensor topic key of the contract that a node may read.
+SENSOR_TOPICS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
+
+_T = "s; measured between step stamps: sim time in lockstep, the lower computer's clock in real time"
+
+
+@dataclass(frozen=True)
+class SensorTimeouts:
+    """How long each sensor topic may be silent (or bad) before it is stale."""
+
+    imu: float = param(0.1, f"/udv/imu stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    wheels: float = param(0.1, f"/udv/wheels/joint_states stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    steering: float = param(0.1, f"/udv/steering/joint_states stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    slider: float = param(0.1, f"/udv/slider/joint_states stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    drive_status: float = param(0.1, f"/udv/slider/drive_status stale after this ({_T})", lo=0.001, hi=60.0,
+                                unit="s")
+    legs: float = param(0.1, f"/udv/legs/joint_states stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    load_cells: float = param(0.1, f"/udv/feet/load_cells stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+    gait_clock: float = param(0.1, f"/udv/gait/clock stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
+
+    def of(self, key: str) -> float:
+        return float(getattr(self, key))
+
+
+@dataclass(frozen=True)
+class SensorHealthParams:
+    """Nested in a node's parameters as ``sensor``: ``sensor.timeout.imu``, ``sensor.grace_s``, ..."""
+
+    timeout: SensorTimeouts = field(default_factory=SensorTimeouts)
+    grace_s: float = param(0.25, "steady clock: how long a step waits for a topic that has not come before it "
+                                "completes without it (then at once while that topic stays silent); lockstep: "
+                                "well above the DDS skew within one step; real time: a few control periods",
+                                lo=0.0001, hi=60.0, unit="s")
+    future_tolerance_s: float = param(1.0, "a sensor stamp further than this ahead of the node's clock is rejected",
+                                      lo=0.001, hi=3600.0, unit="s")
+
+
+class StepGrouper:
+    """Group parts by stamp; complete a step without topics known to be silent.
+
+    ``on_complete(stamp_ns, parts, missing)`` gets the parts that came and the
+    keys that did not. ``add`` returns False for a stamp not newer than the
+    last completed step (late or backwards; the caller counts it).
+    """
+
+    def __init__(self, keys: tuple[str, ...], on_complete: Callable[[int, dict, tuple[str, ...]], None],
+                 grace_s: float, max_pending: int = 64) -> None:
+        self.keys = tuple(keys)
+        self.on_complete = on_complete
+        self.grace_s = grace_s
+        self.max_pending = max_pending
+        self.pending: dict[int, dict[str, Any]] = {}
+        self.first_seen: dict[int, float] = {}
+        #: Keys that missed a step and have not sent anything since.
+        self.silent: set[str] = set()
+        self.last_done: int | None = None
+        self.dropped = 0
+        self.duplicates = 0
+
+    def add(self, key: str, stamp_ns: int, value: Any, now: float) -> bool:
+        if self.last_done is not None and stamp_ns <= self.last_done:
+            return False
+        self.silent.discard(key)
+        parts = self.pending.setdefault(stamp_ns, {})
+        self.first_seen.setdefault(stamp_ns, now)
+        if key in parts:
+            self.duplicates += 1
+        parts[key] = value
+        self._complete_ready()
+        if len(self.pending) > self.max_pending:
+            oldest = min(self.pending)
+            del self.pending[oldest]
+            self.first_seen.pop(oldest, None)
+            self.dropped += 1
+        return True
+
+    def _required(self) -> tuple[str, ...]:
+        return tuple(k for k in self.keys if k not in self.silent)
+
+    def _complete_ready(self) -> None:
+        need = self._required()
+        for stamp in sorted(self.pending):
+            parts = self.pending[stamp]
+            if need and all(k in parts for k in need):
+                self._finish(stamp)
+                return
+
+    def _finish(self, stamp_ns: int) -> None:
+        parts = self.pending.pop(stamp_ns)
+        self.first_seen.pop(stamp_ns, None)
+        for s in [s for s in self.pending if s < stamp_ns]:
+            del self.pending[s]
+            self.first_seen.pop(s, None)
+            self.dropped += 1
+        self.last_done = stamp_ns
+        missing = tuple(k for k in self.keys if k not in parts)
+        self.silent.update(missing)
+        self.on_complete(stamp_ns, parts, missing)
+
+    def flush_overdue(self, now: float) -> bool:
+        """Complete the oldest step that has waited longer than the grace; True if one did."""
+        if not self.pending:
+            return False
+        oldest = min(self.pending)
+        if now - self.first_seen.get(oldest, now) < self.grace_s:
+            return False
+        self._finish(oldest)
+        self._complete_ready()
+        return True
+
+
+class TopicAges:
+    """Each topic's age on the step stamps, and which are stale."""
+
+    def __init__(self, keys: tuple[str, ...], timeouts: SensorTimeouts) -> None:
+        self.keys = tuple(keys)
+        self.timeouts = timeouts
+        self.last_good: dict[str, int] = {}
+        self.first_ns: int | None = None
+        self.stale: dict[str, float] = {}
+        #: How often each topic went stale (an entry, not a step count).
+        self.stale_events: dict[str, int] = {}
+
+    def update(self, stamp_ns: int, good: set[str]) -> dict[str, float]:
+        """Record the topics good at ``stamp_ns``; return the stale ones with their ages [s]."""
+        if self.first_ns is None:
+            self.first_ns = stamp_ns
+        for k in good:
+            self.last_good[k] = stamp_ns
+        stale: dict[str, float] = {}
+        for k in self.keys:
+            age = (stamp_ns - self.last_good.get(k, self.first_ns)) * 1e-9
+            if k not in good and age > self.timeouts.of(k):
+                stale[k] = age
+                if k not in self.stale:
+                    self.stale_events[k] = self.stale_events.get(k, 0) + 1
+        self.stale = stale
+        return stale
+
+
+def silent_topics(last_rx: dict[str, float], keys: tuple[str, ...], timeouts: SensorTimeouts,
+                  now: float, since: float) -> dict[str, float]:
+    """Topics with nothing received for longer than their timeout on a wall clock.
+
+    ``last_rx`` maps key -> time of the last message (any content), ``since``
+    is when the node started listening (a topic never heard counts from then).
+    """
+    out = {}
+    for k in keys:
+        age = now - last_rx.get(k, since)
+        if age > timeouts.of(k):
+            out[k] = age
+    return out
+
+
+def future_reason(stamp_ns: int, now_ns: int, tolerance_s: float) -> str | None:
+    """Why a stamp is too far ahead of the node's clock, or None.
+
+    ``now_ns <= 0`` (sim time before the first /clock) skips the check.
+    """
+    if now_ns <= 0:
+        return None
+    ahead = (stamp_ns - now_ns) * 1e-9
+    if ahead > tolerance_s:
+        return f"stamp {stamp_ns * 1e-9:.6f} s is {ahead:.3g} s ahead of the node's clock (tolerance {tolerance_s:g} s)"
+    return None
