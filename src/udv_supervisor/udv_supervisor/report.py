@@ -225,17 +225,23 @@ def mode_timeline(d: BagData) -> list[dict]:
                 changes.append((t, m, None))
     else:
         changes.append((0.0, 4, None))  # Init is Q4 (section 4.1)
-    for t, s in d.transitions:
+    for t_log, s in d.transitions:
         try:
             dst = int(s.split("->Q")[1].split()[0])
         except (IndexError, ValueError):
             continue
+        # The supervisor's own time of the decision ('... t=12.345'): unstamped messages are
+        # logged when the recorder takes them, which can be later.
+        try:
+            t = float(s.rsplit("t=", 1)[1]) - d.start_ns * 1e-9
+        except (IndexError, ValueError):
+            t = t_log
         if not d.modes:
             changes.append((t, dst, s))
-        else:  # name the mode change this transition caused (the nearest in time)
-            best = min(range(len(changes)), key=lambda i: abs(changes[i][0] - t) + (changes[i][1] != dst) * 1e9)
+        else:  # name the mode change this transition caused (the nearest in time) and time it
+            best = min(range(len(changes)), key=lambda i: abs(changes[i][0] - t_log) + (changes[i][1] != dst) * 1e9)
             if changes[best][1] == dst and changes[best][2] is None:
-                changes[best] = (changes[best][0], dst, s)
+                changes[best] = (t if best > 0 else changes[best][0], dst, s)
     changes.sort(key=lambda c: c[0])
     out = []
     for i, (t, m, s) in enumerate(changes):
@@ -605,16 +611,24 @@ def _shade(ax, spans, label: str, color: str) -> None:
 
 def fig9_steering(path: Path, t_K: np.ndarray, K: np.ndarray, t_slider: np.ndarray, slider_x: np.ndarray,
                   q1_spans: list[tuple[float, float]] = (), K_model: np.ndarray | None = None,
-                  K_desired: float = paper.K_DESIRED, title: str = "") -> None:
-    """K (controller telemetry, and Eq. 8 at the slider if given) and X slider against time."""
+                  K_desired: float = paper.K_DESIRED, title: str = "",
+                  q2_spans: list[tuple[float, float]] = ()) -> None:
+    """K (controller telemetry, and Eq. 8 at the slider) and X slider against time.
+
+    K is a property of the vehicular state: the Eq. 8 line is left out while walking (Q2).
+    """
     from udv_model.vehicle import stability_factor
 
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    t_slider = np.asarray(t_slider, float)
     if K_model is None and len(t_slider):
-        K_model = stability_factor(np.asarray(slider_x), DEFAULT_VEHICLE)
-    _shade(a1, q1_spans, "Q1, control on", "tab:green")
-    _shade(a2, q1_spans, "Q1, control on", "tab:green")
+        K_model = np.array(stability_factor(np.asarray(slider_x), DEFAULT_VEHICLE), float)
+        for a, b in q2_spans:
+            K_model[(t_slider >= a) & (t_slider <= b)] = np.nan
+    for ax in (a1, a2):
+        _shade(ax, q1_spans, "Q1, control on", "tab:green")
+        _shade(ax, q2_spans, "Q2, walking", "tab:purple")
     if K_model is not None and len(t_slider):
         a1.plot(t_slider, K_model, color="0.55", lw=1.2, label="K from the slider position (Eq. 8)")
     if len(t_K):
@@ -624,7 +638,7 @@ def fig9_steering(path: Path, t_K: np.ndarray, K: np.ndarray, t_slider: np.ndarr
                label=f"uncontrolled, paper {paper.K_UNCONTROLLED:g}")
     a1.set_ylabel("stability factor K [s²/m²]")
     a1.set_title(title or "(a) stability factor")
-    a1.legend(loc="best")
+    a1.legend(loc="center left")
     a1.grid(alpha=0.3)
     a2.plot(t_slider, slider_x, color="tab:blue", lw=1.2, label="X slider (encoder)")
     a2.axhline(paper.SLIDER_X_AT_K_DESIRED, color="k", ls="--", lw=0.9,
@@ -632,7 +646,7 @@ def fig9_steering(path: Path, t_K: np.ndarray, K: np.ndarray, t_slider: np.ndarr
     a2.set_ylabel("X slider position [m]")
     a2.set_xlabel("time [s]")
     a2.set_title("(b) X slider displacement")
-    a2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    a2.legend(loc="center left")
     a2.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -838,7 +852,8 @@ def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
         segs = [s for s in metrics["steering_segments"] if "K_after" in s]
         title = "(a) stability factor" + (f": K {segs[0]['K_before']:.5f} → {segs[-1]['K_after']:.5f} s²/m²"
                                           if segs else "")
-        fig9_steering(out / FIGURES["fig9"][0], tK, K, sl.t, sl.col("x"), q1, title=title)
+        fig9_steering(out / FIGURES["fig9"][0], tK, K, sl.t, sl.col("x"), q1, title=title,
+                      q2_spans=_segments(figs["timeline"], 2))
         made.append("fig9")
     else:
         skipped["fig9"] = "no steady-state steering (Q1) with slider data in the bag"
