@@ -4,7 +4,7 @@ Approach (the real node, in lockstep, on bag time). The controller runs as
 its own process, the same console script ``udv launch`` starts, with
 ``use_sim_time`` and the given parameter file, on a private DDS domain
 (``--domain-id``, default a free-looking one chosen by process id, with
-localhost discovery; resim refuses to run when it finds any other node or
+localhost discovery; ``sensor.grace_s`` raised, see ``RESIM_OVERRIDES``; resim refuses to run when it finds any other node or
 publisher there, so it never feeds sensor data to a live graph). This
 process then plays the supervisor's part, step by step:
 
@@ -83,7 +83,7 @@ class NodeSpec:
 
 NODES: dict[str, NodeSpec] = {
     "steering": NodeSpec("steering", "udv_steering_ctrl", "udv_steering_ctrl", "steering",
-                         ("udv_steering_ctrl.controller:SteeringParams",),
+                         ("udv_steering_ctrl.controller:SteeringParams", "udv_steering_ctrl.node:SteeringNodeParams"),
                          ("imu", "wheels", "steering", "slider", "drive_status"),
                          ("steering_cmd", "steering_state"), "steering_state"),
     "walking": NodeSpec("walking", "udv_walking_ctrl", "udv_walking_ctrl", "walking",
@@ -361,6 +361,13 @@ def default_domain() -> int:
     return 120 + os.getpid() % 100
 
 
+#: Node parameters resim sets unless the parameter file does. Every step is
+#: sent whole, so no part is ever missing: the steady-clock grace after
+#: which a node completes a step without a silent topic (0.25 s) would only
+#: make a stalled machine change the result.
+RESIM_OVERRIDES = {"sensor.grace_s": 60.0}
+
+
 def node_args(spec: NodeSpec, params_file: Path | None, rate_hz: float, file_values: dict) -> list[str]:
     from udv_supervisor.launcher import executable
 
@@ -370,6 +377,9 @@ def node_args(spec: NodeSpec, params_file: Path | None, rate_hz: float, file_val
     args += ["-p", "use_sim_time:=true"]
     if "control_rate_hz" not in file_values:
         args += ["-p", f"control_rate_hz:={rate_hz!r}"]
+    for k, v in RESIM_OVERRIDES.items():
+        if k not in file_values:
+            args += ["-p", f"{k}:={v!r}"]
     return args
 
 
