@@ -22,6 +22,7 @@ setup(
         "console_scripts": [
             'udv_supervisor = udv_supervisor.node:main',
             'udv_recorder = udv_supervisor.recorder_node:main',
+            'udv_foxglove = udv_supervisor.foxglove_node:main',
             'udv = udv_supervisor.cli:main'
         ],
     },

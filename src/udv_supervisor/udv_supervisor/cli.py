@@ -1,6 +1,7 @@
 """The ``udv`` command line.
 
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
+             [--foxglove [--foxglove-port 8765]]   live view on a Foxglove WebSocket
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
   udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE]
@@ -14,6 +15,7 @@
   udv bag repair DIR [--out NEW_DIR]   rebuild a bag a crash cut short (originals untouched)
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
+  udv soak --minutes M [--seed N] [--rate HZ] [--faults K] [--keep DIR]   missions with injected faults; a table
 """
 
 from __future__ import annotations
@@ -52,6 +54,13 @@ def cmd_launch(a: argparse.Namespace) -> int:
     record = None if a.no_record else Path(a.record) if a.record else default_bag_dir(a.scenario)
     cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, a.realtime, record,
                        a.rate, a.duration)
+    if a.foxglove:
+        from udv_supervisor.foxglove_node import port_problem
+
+        if (why := port_problem("127.0.0.1", a.foxglove_port)):
+            print(f"udv launch: --foxglove-port: {why}", file=sys.stderr)
+            return 2
+        cfg.foxglove_port = a.foxglove_port
     print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
           f"{a.rate:g} Hz" + (f", recording to {record}" if record else ""), flush=True)
     res = launch(cfg)
@@ -317,9 +326,11 @@ def cmd_params(_a: argparse.Namespace) -> int:
     from udv_sim_bridge.driver_node import DriverParams
     from udv_sim_bridge.node import SimBridgeParams
     from udv_steering_ctrl.controller import SteeringParams
+    from udv_steering_ctrl.node import SteeringNodeParams
     from udv_supervisor.node import SupervisorNodeParams
 
-    for node, cls in (("udv_steering_ctrl", SteeringParams), ("udv_supervisor", SupervisorNodeParams),
+    for node, cls in (("udv_steering_ctrl", SteeringParams), ("udv_steering_ctrl (node)", SteeringNodeParams),
+                      ("udv_supervisor", SupervisorNodeParams),
                       ("udv_sim_bridge", SimBridgeParams), ("udv_driver", DriverParams)):
         print(f"\n#### {node}\n\n| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|")
         for r in config.describe(cls):
@@ -354,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--no-record", action="store_true")
     la.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     la.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
+    la.add_argument("--foxglove", action="store_true",
+                    help="serve every topic live on a Foxglove WebSocket (ws://localhost:PORT)")
+    la.add_argument("--foxglove-port", type=int, default=8765, help="port of --foxglove (default 8765)")
     la.set_defaults(func=cmd_launch)
     ga = sub.add_parser("gait", help="the walking gait plan (Fig. 5)")
     ga.add_argument("--plot", help="PNG of the joint trajectories (Fig. 5)")
@@ -396,10 +410,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dir")
     rp.add_argument("--out", required=True, help="report directory (created; files in it are replaced)")
     rp.set_defaults(func=_cmd_report)
-    from udv_supervisor import replay, resim
+    from udv_supervisor import replay, resim, soak
 
     replay.add_parser(sub)
     resim.add_parser(sub)
+    soak.add_parser(sub)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
     return p

@@ -1,0 +1,235 @@
+"""The live view: ``udv launch --foxglove`` serves every contract topic on a Foxglove WebSocket.
+
+A real ``udv launch`` (lockstep, short) with the live view; a minimal
+WebSocket client written here (no websocket package in the venv) speaks the
+Foxglove protocol as the app does: ``serverInfo`` and ``advertise`` JSON,
+``subscribe``, binary message data frames (opcode 0x01, subscription id,
+log time, CDR payload). The payloads are decoded with rclpy into the
+contract's types. One client drops its connection without a close frame in
+the middle of the run, a second one connects after it: the run must still
+finish cleanly (every node, the live view included, exits 0).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import deserialize_message
+
+from udv_msgs_py.topics import TOPICS, topic
+from udv_supervisor.foxglove_node import port_problem
+from udv_supervisor.launcher import executable
+from udv_supervisor.recorder_node import leads_with_time
+
+#: What the SDK's server accepts (0.30 speaks foxglove.sdk.v1; the app offers both).
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
+
+
+class WsClient:
+    """A minimal RFC 6455 client for the Foxglove protocol (text JSON out, text and binary in)."""
+
+    def __init__(self, port: int, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                self.sock = socket.create_connection(("127.0.0.1", port), timeout=2.0)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                           f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                           f"Sec-WebSocket-Protocol: {', '.join(SUBPROTOCOLS)}\r\n\r\n").encode())
+        self.buf = b""
+        while b"\r\n\r\n" not in self.buf:
+            self.buf += self._read()
+        head, self.buf = self.buf.split(b"\r\n\r\n", 1)
+        lines = head.decode().split("\r\n")
+        assert " 101 " in lines[0], head
+        hdr = {k.strip().lower(): v.strip() for k, v in (ln.split(":", 1) for ln in lines[1:])}
+        self.subprotocol = hdr.get("sec-websocket-protocol")
+
+    def _read(self) -> bytes:
+        chunk = self.sock.recv(65536)
+        if not chunk:
+            raise ConnectionError("server closed the connection")
+        return chunk
+
+    def _need(self, n: int) -> bytes:
+        while len(self.buf) < n:
+            self.buf += self._read()
+        out, self.buf = self.buf[:n], self.buf[n:]
+        return out
+
+    def _send(self, opcode: int, payload: bytes) -> None:
+        mask = os.urandom(4)
+        n = len(payload)
+        head = bytes([0x80 | opcode])
+        if n < 126:
+            head += bytes([0x80 | n])
+        elif n < 65536:
+            head += bytes([0x80 | 126]) + struct.pack(">H", n)
+        else:
+            head += bytes([0x80 | 127]) + struct.pack(">Q", n)
+        self.sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload)))
+
+    def send_json(self, obj: dict) -> None:
+        self._send(0x1, json.dumps(obj).encode())
+
+    def recv(self) -> tuple[int, bytes]:
+        """One complete message: (opcode 1 = text / 2 = binary, payload); answers pings."""
+        parts, first = [], None
+        while True:
+            b0, b1 = self._need(2)
+            op, n = b0 & 0x0F, b1 & 0x7F
+            if n == 126:
+                (n,) = struct.unpack(">H", self._need(2))
+            elif n == 127:
+                (n,) = struct.unpack(">Q", self._need(8))
+            payload = self._need(n)  # server frames are not masked
+            if op == 0x9:
+                self._send(0xA, payload)
+                continue
+            if op == 0x8:
+                raise ConnectionError("server sent close")
+            if op in (0x1, 0x2):
+                first = op
+            parts.append(payload)
+            if b0 & 0x80:
+                return first, b"".join(parts)
+
+    def close_abruptly(self) -> None:
+        """Drop the TCP connection without a close frame (a crashed or killed app)."""
+        self.sock.close()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def handshake(c: WsClient, timeout: float) -> dict[int, dict]:
+    """serverInfo, then advertisements until every contract topic is advertised; channel id -> channel."""
+    c.sock.settimeout(timeout)
+    op, data = c.recv()
+    info = json.loads(data)
+    assert op == 1 and info["op"] == "serverInfo", info
+    assert "time" in info["capabilities"]
+    chans: dict[int, dict] = {}
+    names = {t.name for t in TOPICS}
+    while not names <= {ch["topic"] for ch in chans.values()}:
+        op, data = c.recv()
+        if op == 1:
+            msg = json.loads(data)
+            if msg["op"] == "advertise":
+                chans.update({ch["id"]: ch for ch in msg["channels"]})
+    return chans
+
+
+def subscribe_all(c: WsClient, chans: dict[int, dict]) -> dict[int, str]:
+    """Subscribe to every channel (subscription id = channel id); subscription id -> topic."""
+    c.send_json({"op": "subscribe", "subscriptions": [{"id": cid, "channelId": cid} for cid in chans]})
+    return {cid: ch["topic"] for cid, ch in chans.items()}
+
+
+def collect(c: WsClient, subs: dict[int, str], until, timeout: float) -> list[tuple[str, int, bytes]]:
+    """Message data frames (topic, log time, CDR) until ``until(got)`` or the timeout."""
+    got: list[tuple[str, int, bytes]] = []
+    deadline = time.monotonic() + timeout
+    c.sock.settimeout(1.0)
+    while time.monotonic() < deadline and not until(got):
+        try:
+            op, data = c.recv()
+        except socket.timeout:
+            continue
+        if op == 2 and data[0] == 0x01:
+            sub_id, log_time = struct.unpack_from("<IQ", data, 1)
+            got.append((subs[sub_id], log_time, data[13:]))
+    return got
+
+
+def count(got, name: str) -> int:
+    return sum(1 for n, _, _ in got if n == name)
+
+
+def check_decodes(got) -> None:
+    """Every payload is the contract type's CDR; a header stamp equals the message's log time."""
+    for name, log_time, raw in got:
+        t = next(t for t in TOPICS if t.name == name)
+        msg = deserialize_message(raw, t.msg_class)
+        if leads_with_time(t.msg_class):
+            st = msg.clock if name == "/clock" else msg.header.stamp
+            assert st.sec * 10**9 + st.nanosec == log_time, name
+
+
+def test_port_problem_names_a_taken_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        why = port_problem("127.0.0.1", s.getsockname()[1])
+    assert why is not None and "cannot listen" in why
+    assert port_problem("127.0.0.1", free_port()) is None
+    assert "0..65535" in port_problem("127.0.0.1", 70000)
+
+
+def test_launch_serves_every_topic_live(tmp_path: Path):
+    port = free_port()
+    log = open(tmp_path / "launch.log", "w")
+    proc = subprocess.Popen([executable("udv"), "launch", "steady-turn", "--no-record", "--rate", "200",
+                             "--duration", "4", "--foxglove", "--foxglove-port", str(port)],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        # First client: all channels advertised with their ROS 2 schema.
+        c1 = WsClient(port, timeout=30.0)
+        assert c1.subprotocol in SUBPROTOCOLS
+        chans = handshake(c1, 30.0)
+        by_topic = {ch["topic"]: ch for ch in chans.values()}
+        for t in TOPICS:
+            ch = by_topic[t.name]
+            assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == ("cdr", "ros2msg", t.type_name)
+            assert ch["schema"].strip(), t.name
+        assert "MSG: std_msgs/Header" in by_topic["/udv/imu"]["schema"]
+        subs = subscribe_all(c1, chans)
+        imu = topic("imu").name
+        got1 = collect(c1, subs, lambda g: count(g, imu) >= 20, 40.0)
+        assert count(got1, imu) >= 20, f"only {len(got1)} messages on the first client"
+        c1.close_abruptly()  # mid-run, no close frame
+
+        # Second client after the first one vanished: the latched mode is sent at subscription.
+        c2 = WsClient(port, timeout=10.0)
+        chans2 = handshake(c2, 10.0)
+        subs2 = subscribe_all(c2, chans2)
+        want = [topic(k).name for k in ("clock", "imu", "slider", "steering", "wheels", "mode", "diagnostics",
+                                        "steering_state", "voltage_cmd")]
+        got2 = collect(c2, subs2, lambda g: all(count(g, n) for n in want), 40.0)
+        missing = [n for n in want if not count(got2, n)]
+        assert not missing, f"no message on {missing} (got {sorted({n for n, _, _ in got2})})"
+        check_decodes(got1 + got2)
+        # Lockstep stamps: sim time from 0, strictly increasing on a sensor topic.
+        stamps = [lt for n, lt, _ in got1 + got2 if n == imu]
+        assert stamps[0] < 10 * 10**9 and all(b > a for a, b in zip(stamps, stamps[1:]))
+        c2.close_abruptly()
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        log.close()
+    out = (tmp_path / "launch.log").read_text()
+    assert rc == 0 and "run finished" in out, out
