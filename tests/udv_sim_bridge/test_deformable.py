@@ -99,3 +99,23 @@ def test_walk_scenario():
     sc = by_name("walk", 2.6)
     assert sc.walk is not None and sc.walk.walk_duration == 6.0
     assert sc.duration > sc.walk.t_stop and sc.drive(3.0) == DriveCommand(0.0, 0.0, True)
+
+
+def test_standing_centres_the_sliders_before_the_gait():
+    """The reconfiguration brings a slider left off-centre by a steady turn
+    (-0.29 m) back to the rail centre before the gait starts, without
+    overshoot and within the voltage limit."""
+    sched = WalkSchedule(t_humanoid=0.5, t_init=2.0, init_duration=0.5, walk_duration=0.5)
+    dp = DeformablePlant(PlantParams(control_rate_hz=RATE, seed=0), sched)
+    dp.vehicle.s[0] = (-0.29, 0.0)  # where the steady turn left it
+    xs, us = [], []
+    for k in range(int(2.5 * RATE)):
+        dp.observe()
+        dp.step(SliderCommand((0.0, 0.0)), DriveCommand(0.0, 0.0, True))
+        xs.append(dp.vehicle.s[0, 0])
+        us.append(dp.applied)
+    xs = np.array(xs)
+    assert xs[int(0.5 * RATE) - 1] < -0.28         # held (0 V) until the robot reconfigures
+    assert abs(xs[-1]) < 2e-3                       # centred when the gait starts
+    assert xs.max() < 2e-3                          # no overshoot past the centre
+    assert np.abs(np.array(us)).max() <= 24.0

@@ -11,7 +11,12 @@ interface, with the lower computer's gait sequencer following a
   cells read 0 (the wheels carry the robot);
 * ``standing`` (``t_humanoid`` .. ``t_init``): humanoid configuration at
   rest; the soles carry the weight (static split, centre of pressure midway
-  between the soles of the gait's first sample, no noise);
+  between the soles of the gait's first sample, no noise). The lower
+  computer's reconfiguration routine brings both sliders back to their rail
+  centres (a PD position loop of its own, :data:`CENTRE_KP`, :data:`CENTRE_KD`,
+  within the voltage limit; the supervisor holds 0 V in Q4 meanwhile), so that
+  the walk starts with the battery where the gait plan assumes it, not where
+  a steady turn left it (-0.29 m);
 * ``initiation`` (``t_init`` .. ``t_gait``): the legs move from the parked
   posture to the gait's first posture on a smoothstep (analytic joint
   speeds): this joint motion is what the supervisor's STthetadot sees;
@@ -43,6 +48,12 @@ from udv_sim_bridge.plant import PlantParams, PlantTruth, SimulatedPlant
 from udv_sim_bridge.scenarios import WalkSchedule, smoothstep
 
 PHASES = ("vehicle", "standing", "initiation", "walking", "stopped")
+#: Slider centring while standing: x'' = -a x' + b0 u with u = -kp x - kd x'
+#: is critically damped at 4 rad/s for a = 1.92 1/s, b0 = 0.08 m/(s^2 V):
+#: kp = 16 / b0 = 200 V/m, kd = (8 - a) / b0 = 76 V s/m (saturates at 24 V
+#: for offsets above 0.12 m; 0.29 m is centred to 1 mm in about 1.4 s).
+CENTRE_KP = 200.0
+CENTRE_KD = 76.0
 
 
 @dataclass(frozen=True)
@@ -155,6 +166,12 @@ class DeformablePlant:
             h.step((float(u[0]), float(u[1])))
             self.applied = h.applied
             self.vehicle.step(HOLD, drive)
+        elif ph == "standing" and drive.slider_enable:
+            s = self.vehicle.s
+            u = [float(np.clip(-CENTRE_KP * s[i, 0] - CENTRE_KD * s[i, 1], -ax.u_max, ax.u_max))
+                 for i, ax in enumerate(self.vehicle.sliders.axes)]
+            self.vehicle.step(SliderCommand((u[0], u[1])), drive)
+            self.applied = self.vehicle.applied
         else:
             self.vehicle.step(command, drive)
             self.applied = self.vehicle.applied

@@ -126,7 +126,8 @@ def mission(L: float, K0: float = paper.K_UNCONTROLLED, speed: float = STEADY_TU
     """
     delta = steady_state_angle(speed, paper.STEADY_TURN_LATERAL_G * paper.GRAVITY, K0, L)
     t_go, t_turn, t_unturn, t_stop, t_park = 1.0, 6.0, 12.0, 15.0, 21.0
-    sched = WalkSchedule(t_humanoid=t_park, t_init=t_park + 0.5, init_duration=0.5, walk_duration=walk_duration)
+    # 1.5 s standing: the lower computer centres the sliders (deformable.py).
+    sched = WalkSchedule(t_humanoid=t_park, t_init=t_park + 1.5, init_duration=0.5, walk_duration=walk_duration)
     t_end = sched.t_stop + 0.8
 
     def drive(t: float) -> DriveCommand:
