@@ -22,8 +22,8 @@ import subprocess
 import time
 from pathlib import Path
 
-import pytest
 from rclpy.serialization import deserialize_message
+from rosutil import node_process
 
 from udv_msgs_py.topics import TOPICS, topic
 from udv_supervisor.foxglove_node import port_problem
@@ -233,3 +233,30 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         log.close()
     out = (tmp_path / "launch.log").read_text()
     assert rc == 0 and "run finished" in out, out
+
+
+def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
+    """Real time (wall clock): the current mode is sent to every client at subscription, not only live."""
+    from std_msgs.msg import UInt8
+
+    port = free_port()
+    mode = topic("mode")
+    with node_process("udv_foxglove", {"port": str(port)}, tmp_path / "fg.log") as proc:
+        pub = probe.node.create_publisher(mode.msg_class, mode.name, mode.pub_qos)
+        pub.publish(UInt8(data=3))
+        t_pub = time.time_ns()
+        got = []
+        for _ in range(2):  # the second client connects after the first one has the mode: only the resend gives it
+            probe.spin_for(0.2)
+            c = WsClient(port, timeout=30.0)
+            subs = subscribe_all(c, handshake(c, 30.0))
+            g = collect(c, subs, lambda g: count(g, mode.name) >= 1, 30.0)
+            c.close_abruptly()
+            assert count(g, mode.name) >= 1, f"no {mode.name} on client {len(got) + 1}"
+            got.append(g)
+        for g in got:
+            check_decodes(g)
+            n, log_time, raw = next(m for m in g if m[0] == mode.name)
+            assert deserialize_message(raw, UInt8).data == 3
+            assert abs(log_time - t_pub) < 60 * 10**9  # wall time (no header: the node's clock)
+        assert proc.poll() is None, "the live view died when a client went away"
