@@ -50,12 +50,12 @@ def markdown(rows: list[Row], header: str) -> str:
            "|---|---|---|---|---|---|"]
     for r in rows:
         val = fmt(r.value, r.unit)
-        if r.spread is not None:
+        if r.spread:  # None: not measured; exactly 0: a single run
             val += f" ± {fmt(r.spread, r.unit)}"
         peers = []
         for p in r.peers:
             s = f"{p.name}: {fmt(p.value, p.unit)}"
-            if p.spread is not None and p.value is not None:
+            if p.spread and p.value is not None:
                 s += f" ± {fmt(p.spread, p.unit)}"
             if p.ratio is not None:
                 s += f" (**{p.ratio:,.0f}×**)" if p.ratio >= 10 else f" (**{p.ratio:.2f}**)"

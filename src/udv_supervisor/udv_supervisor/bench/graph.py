@@ -366,7 +366,8 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     total = sum(rec_counts.values())
     rows.append(Row(5, "recorded lockstep mission: messages/s recorded", total / rec_lock["stepping_wall_s"],
                     "msg/s", None, [Peer("same mission without recording (sim s per wall s)", rate, "x")],
-                    note=f"{total} messages, sensor messages missing: {lost_demo}; "
+                    note=f"{total} messages; sensor messages missing from the bag: {lost_demo} of "
+                         f"{steps * len(SENSOR_KEYS)}; "
                          f"sim s per wall s with recording {rec_lock['sim_per_wall']:.3f}"))
     for name in sorted(mem.peak_kib):
         if name.startswith("udv_") and " " not in name and "." not in name:
