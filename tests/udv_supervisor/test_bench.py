@@ -68,7 +68,8 @@ def test_main_writes_results(tmp_path) -> None:
     assert main(["--quick", "--sections", "2", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["cores"] and doc["quick"] is True and len(doc["rows"]) == 6
-    assert "| 2 |" in (tmp_path / "results.md").read_text()
+    assert "| 2 |" in doc["table_markdown"]
+    assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
 
 
 def test_bad_sections_is_a_clear_error(capsys) -> None:

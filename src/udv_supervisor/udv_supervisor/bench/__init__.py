@@ -18,8 +18,8 @@ Every figure is a median with its spread: per-call figures (sections 1-2)
 are thread CPU time over many short passes, spread = interquartile range
 (their wall-clock medians are in ``results.json``); the rest are wall clock
 over repeated runs, spread = max - min; the core count and the load are printed; figures are only compared
-within one run. The table goes to stdout, ``bench/results.md`` and
-``bench/results.json``. Peer libraries (pyfuzzylite, pyadrc) are optional:
+within one run. The table goes to stdout and, with the raw figures,
+to ``bench/results.json``. Peer libraries (pyfuzzylite, pyadrc) are optional:
 ``make bench`` installs them from ``requirements-bench.txt``; without them
 their columns say "not installed".
 """

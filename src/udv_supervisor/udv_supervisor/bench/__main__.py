@@ -1,8 +1,9 @@
 """``python -m udv_supervisor.bench [--quick] [--sections 1,2,...]`` (``make bench``).
 
 Runs the sections of issue 6 (see :mod:`udv_supervisor.bench`), prints one
-markdown table and writes it to ``bench/results.md`` and, with the raw
-figures, to ``bench/results.json`` (``--out DIR`` to change the folder).
+markdown table and writes it, with every row and the raw figures, to
+``bench/results.json`` (key ``table_markdown``; ``--out DIR`` to change the
+folder; ``bench/results.json`` is gitignored).
 ``--quick``: a smoke run, small sizes and one repetition (no verdicts on
 the offline targets).
 """
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench", description="udv benchmarks (issue 6)")
     ap.add_argument("--quick", action="store_true", help="smoke run: small sizes, one repetition")
     ap.add_argument("--sections", default="1,2,3,4,5,6", help="comma-separated subset of 1-6 (default: all)")
-    ap.add_argument("--out", default="bench", help="folder for results.md and results.json (default: bench)")
+    ap.add_argument("--out", default="bench", help="folder for results.json (default: bench)")
     a = ap.parse_args(argv)
     try:
         sections = sorted({int(s) for s in a.sections.split(",") if s.strip()})
@@ -131,11 +132,11 @@ def main(argv: list[str] | None = None) -> int:
     print("\n" + table)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "results.md").write_text(table + "\n")
     doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": end,
-           "quick": a.quick, "sections": sections, "rows": [r.to_dict() for r in rows], "raw": raw}
+           "quick": a.quick, "sections": sections, "table_markdown": table, "rows": [r.to_dict() for r in rows],
+           "raw": raw}
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=str))
-    print(f"\nwritten to {out / 'results.md'} and {out / 'results.json'}")
+    print(f"\nwritten to {out / 'results.json'}")
     return 0
 
 
