@@ -313,13 +313,25 @@ def test_resim_refuses_a_shared_domain(bag, capsys):
     import rclpy
     from rclpy.context import Context
 
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.topics import topic
+
     domain = 230
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     intruder = rclpy.create_node("udv_live_graph_node", context=ctx)
+    imu = topic("imu")
+    intruder.create_subscription(imu.msg_class, imu.name, lambda _m: None, imu.qos_profile)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(intruder)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 0.5:  # a graph that was there before
+        ex.spin_once(timeout_sec=0.05)
     try:
         rc = cli.main(["resim", str(bag), "--node", "steering", "--domain-id", str(domain)])
     finally:
+        ex.shutdown()
         intruder.destroy_node()
         rclpy.try_shutdown(context=ctx)
     err = capsys.readouterr().err

@@ -403,6 +403,7 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("udv_resim", context=ctx)
+    t_created = time.monotonic()
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     proc = None
@@ -437,11 +438,18 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
         spin_until(lambda: client.service_is_ready() and all(p.get_subscription_count() >= 1 for p in in_pubs.values())
                    and clock_pub.get_subscription_count() >= 1 and all(s.get_publisher_count() >= 1 for s in subs),
                    start_timeout_s, "at start")
-        others = sorted(set(node.get_node_names()) - {"udv_resim", spec.node_name})
-        crowd = [n for n, p in in_pubs.items() if p.get_subscription_count() > 1 or node.count_publishers(n) > 1]
-        if others or crowd:
-            raise ResimError(f"DDS domain {domain_id} is in use (nodes {others}, shared topics {crowd}); "
-                             "pass another --domain-id")
+        def guard() -> None:
+            """Nobody else on the domain: a live graph must never get recorded sensor data."""
+            others = sorted(set(node.get_node_names()) - {"udv_resim", spec.node_name})
+            crowd = [n for n, p in in_pubs.items() if p.get_subscription_count() > 1 or node.count_publishers(n) > 1]
+            if others or crowd:
+                raise ResimError(f"DDS domain {domain_id} is in use (nodes {others}, shared topics {crowd}); "
+                                 "pass another --domain-id")
+
+        # Discovery announcements repeat at start-up: give others time to show.
+        spin_until(lambda: time.monotonic() - t_created >= GUARD_DISCOVERY_S, start_timeout_s, "at start")
+        guard()
+        last_guard = time.monotonic()
 
         def change(transition: int) -> None:
             req = ChangeState.Request()
@@ -457,6 +465,9 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
             if want != active:
                 change(Transition.TRANSITION_ACTIVATE if want else Transition.TRANSITION_DEACTIVATE)
                 active = want
+            if time.monotonic() - last_guard > 1.0:
+                guard()
+                last_guard = time.monotonic()
             clock_pub.publish(convert.clock_msg(stamp))
             if not active:
                 continue
@@ -497,6 +508,10 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
 
+
+#: The domain check runs no earlier than this after resim joined the domain
+#: (and again every second of the run).
+GUARD_DISCOVERY_S = 1.5
 
 #: After the last step: how long to collect trailing stamped outputs.
 DRAIN_S = 0.5
