@@ -144,12 +144,13 @@ def plot(res: Comparison, path: str | Path) -> None:
     colors = {"pid": "tab:red", "vufc-adrc": "tab:green", "vufc-adrc-kmeans": "tab:blue"}
     labels = {"pid": "PID", "vufc-adrc": "VUFC-ADRC", "vufc-adrc-kmeans": "VUFC-ADRC + K-means"}
     any_tr = next(iter(res.traces.values()))
-    fig, ax = plt.subplots(3, 2, figsize=(13, 9), sharex=True)
+    fig, ax = plt.subplots(4, 2, figsize=(13, 11.5), sharex=True)
     for i, name in enumerate("XY"):
         ax[0, i].plot(any_tr.t, any_tr.zmp_d[:, i], "k--", lw=1.2, label="desired ZMP")
         for c, tr in res.traces.items():
             ax[0, i].plot(tr.t, tr.zmp[:, i], lw=0.8, color=colors[c], label=labels[c])
             ax[2, i].plot(tr.t, tr.slider[:, i], lw=1.0, color=colors[c], label=labels[c])
+            ax[3, i].plot(tr.t, 100 * (tr.zmp[:, i] - tr.zmp_d[:, i]), lw=0.7, color=colors[c], label=labels[c])
         for c in ("vufc-adrc", "vufc-adrc-kmeans"):
             tr = res.traces[c]
             ax[1, i].step(tr.t, tr.level[:, i], where="post", lw=0.9, color=colors[c], label=labels[c],
@@ -161,9 +162,12 @@ def plot(res: Comparison, path: str | Path) -> None:
         ax[1, i].set_ylim(0.5, 5.5)
         ax[1, i].set_title(f"({'cd'[i]}) {name} stability level (1 = very stable)")
         ax[2, i].set_ylabel(f"{name} slider position [m]")
-        ax[2, i].set_xlabel("time [s]")
         ax[2, i].set_title(f"({'ef'[i]}) {name} slider displacement")
-        for r in range(3):
+        ax[3, i].axhline(0.0, color="k", lw=0.8)
+        ax[3, i].set_ylabel(f"{name} ZMP - ZMP_d [cm]")
+        ax[3, i].set_xlabel("time [s]")
+        ax[3, i].set_title(f"({'gh'[i]}) {name} tracking error (not in the paper's figure)")
+        for r in range(4):
             ax[r, i].grid(alpha=0.3)
             ax[r, i].legend(loc="upper right", fontsize=8)
     fig.suptitle(f"Walking stability control, first {res.duration:g} s, seed {res.seeds[0]} (paper Fig. 10)")
