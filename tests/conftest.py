@@ -2,22 +2,47 @@
 
 Every test session gets its own ROS_DOMAIN_ID and limits DDS discovery to
 localhost, so parallel runs (two CI jobs, a developer's demo) never see each
-other. Child processes started by the tests inherit both variables.
+other; concurrent sessions on one machine never share an ID (a lock file per
+ID). Child processes started by the tests inherit both variables.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
+import tempfile
 
 import matplotlib
 
 matplotlib.use("Agg")
 
+
+
+def _claim_domain() -> int:
+    """A domain ID in 1..100 (inside the range every RMW accepts with default
+    ports) that no other test session on this machine holds: each session
+    keeps an exclusive lock on a per-ID file for its lifetime (the lock goes
+    with the process, however it ends)."""
+    start = (os.getpid() * 7919) % 100
+    for i in range(100):
+        d = 1 + (start + i) % 100
+        fd = os.open(os.path.join(tempfile.gettempdir(), f"udv-test-domain-{d}.lock"),
+                     os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held.append(fd)  # kept open (and locked) until the session exits
+        return d
+    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100: 100 test sessions hold one each")
+
+
+_held: list[int] = []
 if "UDV_TEST_DOMAIN_ID" in os.environ:
     _domain = int(os.environ["UDV_TEST_DOMAIN_ID"])
 else:
-    # 1..100: inside the range every RMW accepts with default ports.
-    _domain = 1 + (os.getpid() * 7919) % 100
+    _domain = _claim_domain()
 os.environ["ROS_DOMAIN_ID"] = str(_domain)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
