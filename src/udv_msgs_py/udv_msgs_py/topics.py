@@ -160,6 +160,10 @@ TOPICS: tuple[Topic, ...] = (
     _T("recorder_ready", "/udv/recorder/ready", "std_msgs/msg/Bool", "latched", "udv_recorder",
        "udv_sim_bridge (lockstep start), recorder", "once", "-", "-",
        "True once every recorded topic that the sim bridge cannot check itself has a matched publisher: a lockstep run starts only then, so the bag misses nothing."),
+    _T("sim_zmp", "/udv/sim/zmp", "geometry_msgs/msg/PointStamped", "control", "udv_sim_bridge (simulation only)",
+       "recorder, udv report (Fig. 13)", "every step while the humanoid plant runs", "odom (the gait plan's world frame)",
+       "m", "Simulated (true) ZMP: Eq. 15 over the multi-body model with the sliders and the pushes. Ground truth "
+       "for comparison with the load-cell ZMP; no controller reads it, and a lower computer does not have it."),
     _T("ground_truth", "/udv/sim/ground_truth", "nav_msgs/msg/Odometry", "control", "udv_sim_bridge",
        "recorder", "control rate / ground_truth_decimation", "odom -> base_link", "m, rad, m/s, rad/s",
        "Simulated truth (pose, body velocities). Not available on the robot; never used by a controller."),

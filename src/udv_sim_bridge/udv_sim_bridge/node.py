@@ -22,7 +22,10 @@ lower computer obeys one writer only: while ``/udv/slider/voltage_cmd`` has
 more than one publisher (a rogue or a second arbiter), every command is
 replaced by a hold and ``/diagnostics`` says ERROR with the writers' node
 names. In lockstep the first command after a step is published is that
-step's; more before the next step (a flood) are counted and dropped. The
+step's; more before the next step (a flood) are counted and dropped, and
+once the second writer has gone, commands are dropped for
+``2 * writer_check_s`` (the step in flight is held) so that each command
+pairs with its own step again. The
 plant's rail guard keeps both sliders inside the soft limits whatever is
 commanded.
 
@@ -104,6 +107,8 @@ class SimBridgeNode(Node):
         self.untrusted_commands = 0
         self.writers: list[str] = []
         self.writers_ok = True
+        self.quiet_until = 0.0
+        self.quiet_dropped = 0
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.duration = self.p.duration_s or self.scenario.duration
         self.plant = DeformablePlant(self.p.plant, self.scenario.walk, self.p.walk, self.scenario.initial_speed)
@@ -113,7 +118,7 @@ class SimBridgeNode(Node):
         self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim",
                                 None if self.p.realtime else (lambda: self.plant.time_ns))
         self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos)
-                     for k in STEP_KEYS + ("ground_truth",)}
+                     for k in STEP_KEYS + ("ground_truth", "sim_zmp")}
         self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
                                                topic("clock").pub_qos)
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
@@ -153,9 +158,20 @@ class SimBridgeNode(Node):
         infos = self.get_publishers_info_by_topic(topic("voltage_cmd").name)
         names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
         ok = len(infos) <= 1
+        now = time.monotonic()
+        if self.quiet_until and now >= self.quiet_until:
+            self.quiet_until = 0.0
+            if self.quiet_dropped and self.voltage is None:
+                # The step's own answer was dropped in the quiet time: hold it, so that the next
+                # step's answer is the next command (lockstep pairing restored).
+                self.voltage = HOLD
+                self._maybe_advance()
         if ok != self.writers_ok:
             if ok:
                 self.get_logger().info(f"voltage_cmd has one writer again: {names}")
+                if not self.p.realtime:
+                    # Commands still in flight may answer earlier steps: drop them for a moment.
+                    self.quiet_until, self.quiet_dropped, self.voltage = now + 2 * self.p.writer_check_s, 0, None
             else:
                 self.get_logger().error(f"voltage_cmd has {len(infos)} writers {names}: holding the sliders")
         self.writers, self.writers_ok = names, ok
@@ -169,6 +185,9 @@ class SimBridgeNode(Node):
         if not self.writers_ok:
             self.untrusted_commands += 1
             cmd = HOLD
+        if not self.p.realtime and self.quiet_until:
+            self.quiet_dropped += 1
+            return
         if not self.p.realtime and self.voltage is not None:
             self.extra_commands += 1  # a second command for this step: a flood, dropped
             return
@@ -253,6 +272,8 @@ class SimBridgeNode(Node):
         n_step = len(msgs)
         if self.steps_done % self.p.ground_truth_decimation == 0:
             msgs.append((self.pubs["ground_truth"], self._odometry(ns)))
+        if h.walk_frame is not None:
+            msgs.append((self.pubs["sim_zmp"], convert.zmp_to_msg(ns, h.walk_frame.zmp_true)))
         if not self.p.realtime:
             self.last_step_msgs.extend(msgs[:n_step])
             msgs = self.last_step_msgs + msgs[n_step:]
