@@ -90,9 +90,9 @@ class StepGrouper:
         self.duplicates = 0
 
     def add(self, key: str, stamp_ns: int, value: Any, now: float) -> bool:
+        self.silent.discard(key)  # it speaks again (even late): wait for it from the next step on
         if self.last_done is not None and stamp_ns <= self.last_done:
             return False
-        self.silent.discard(key)
         parts = self.pending.setdefault(stamp_ns, {})
         self.first_seen.setdefault(stamp_ns, now)
         if key in parts:

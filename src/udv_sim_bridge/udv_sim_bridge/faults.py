@@ -89,13 +89,11 @@ def _corrupt(kind: str, key: str, msg) -> None:
             msg.source = "bogus"
     else:  # JointState: position / velocity / effort arrays
         field = "effort" if key == "load_cells" else "position"
-        values = list(getattr(msg, field))
+        values = list(getattr(msg, field)) or [0.0]  # already shortened by another fault
         if kind == "length":
             values = values[:-1]
-        elif kind == "nan":
-            values[0] = math.nan
         else:
-            values[0] = 1e6
+            values[0] = math.nan if kind == "nan" else 1e6
         setattr(msg, field, values)
 
 

@@ -147,6 +147,8 @@ class SupervisorNode(Node):
 
     def _safe_update(self, stale: dict[str, float]) -> None:
         ev = self.safe.update(stale, {k: topic(k).name for k in stale})
+        if ev is not None:
+            self._refresh_values()
         if ev == "enter":
             self.get_logger().error(f"safe state: {self.safe.reason}; sliders held at 0 V")
             self.diag.publish(DiagnosticStatus.ERROR, f"safe state: {self.safe.reason}")
@@ -211,6 +213,16 @@ class SupervisorNode(Node):
             return
         u = self.core.arbitrate(decision, cmds)
         if decision.transition is None:
+            want = decision.active
+            if (want is not None and self.active is None and self.alive[want]
+                    and time.monotonic() - self.last_activation_try > self.p.reactivate_after_s):
+                # The mode's controller is back (respawned) or its activation had failed: activate it,
+                # holding this step, as a transition does.
+                self.last_activation_try = time.monotonic()
+                self.get_logger().warning(f"activating {CONTROLLERS[want][0]} again (Q{int(decision.mode)})")
+                self.busy = True
+                self._lifecycle([(want, LcTransition.TRANSITION_ACTIVATE)], want, HOLD)
+                return
             self.cmd_pub.publish(convert.slider_cmd_to_msg(u))
             return
         tr = decision.transition
@@ -267,6 +279,7 @@ class SupervisorNode(Node):
             self.lost.add(name)
             self.lost_events += 1
             self.queues[name].clear()
+            self._refresh_values()
             self.get_logger().error(f"{CONTROLLERS[name][0]} went silent (no publisher on "
                                     f"{topic(CONTROLLERS[name][1]).name}): sliders held")
             self.diag.publish(DiagnosticStatus.ERROR, f"{CONTROLLERS[name][0]} silent: sliders held")
@@ -275,14 +288,19 @@ class SupervisorNode(Node):
         """Who publishes each request topic: the controller itself, nobody (killed), or more (rogue)."""
         for name, (node_name, key) in CONTROLLERS.items():
             infos = self.get_publishers_info_by_topic(topic(key).name)
+            # Just discovered, an endpoint's node may not be known yet: judge it at the next check.
+            unknown = [i for i in infos if i.node_name == "_NODE_NAME_UNKNOWN_"]
+            infos = [i for i in infos if i.node_name != "_NODE_NAME_UNKNOWN_"]
             own = [i for i in infos if i.node_name == node_name]
-            alive = bool(own)
+            alive = bool(own) or (bool(unknown) and self.alive[name])
             extra = [f"{i.node_namespace.rstrip('/')}/{i.node_name} gid={bytes(i.endpoint_gid[:16]).hex()}"
                      for i in infos if i.node_name != node_name] + [
                 f"{node_name} (instance {j + 2}) gid={bytes(i.endpoint_gid[:16]).hex()}"
                 for j, i in enumerate(own[1:])]
             if extra and extra != self.extra_writers[name]:
                 self.core.conflicts += 1
+                self.extra_writers[name] = extra
+                self._refresh_values()
                 self.get_logger().error(f"unexpected publisher(s) on {topic(key).name}: {'; '.join(extra)}")
                 self.diag.publish(DiagnosticStatus.ERROR, f"unexpected publisher on {topic(key).name}")
             if not extra and self.extra_writers[name]:
@@ -293,7 +311,7 @@ class SupervisorNode(Node):
                 self.get_logger().info(f"{node_name} is back")
             self.alive[name] = alive
             self.seen_alive[name] = self.seen_alive[name] or alive
-        if not self.sim_time and not self.busy:
+        if not self.sim_time and not self.busy and self.steps > 0:
             silent = self.frames.silent()
             if silent and time.monotonic() - self.last_frame_wall > min(silent.values()):
                 # Real time, no sensor step at all (e.g. the link is down): hold on the steady clock.
@@ -312,6 +330,20 @@ class SupervisorNode(Node):
             self._process()
 
     def _diag_tick(self) -> None:
+        self._refresh_values()
+        level = DiagnosticStatus.OK if not self.core.automaton.conflict else DiagnosticStatus.WARN
+        msg = f"mode Q{int(self.core.mode)}"
+        problems = []
+        if self.safe.active:
+            problems.append(f"safe state: {self.safe.reason}")
+        problems += [f"{CONTROLLERS[n][0]} silent" for n in sorted(self.lost)]
+        problems += [f"unexpected publisher on {topic(CONTROLLERS[n][1]).name}"
+                     for n in CONTROLLERS if self.extra_writers[n]]
+        if problems:
+            level, msg = DiagnosticStatus.ERROR, f"{msg}: " + "; ".join(problems)
+        self.diag.publish(level, msg)
+
+    def _refresh_values(self) -> None:
         f = self.core.automaton.flags
         self.diag.values.update({
             "mode": f"Q{int(self.core.mode)}", "active_controller": str(self.active),
@@ -325,17 +357,6 @@ class SupervisorNode(Node):
             "untrusted_steps": str(self.untrusted_steps)})
         for name, (_n, key) in CONTROLLERS.items():
             self.diag.values[f"unexpected_writers.{topic(key).name}"] = "; ".join(self.extra_writers[name]) or "-"
-        level = DiagnosticStatus.OK if not self.core.automaton.conflict else DiagnosticStatus.WARN
-        msg = f"mode Q{int(self.core.mode)}"
-        problems = []
-        if self.safe.active:
-            problems.append(f"safe state: {self.safe.reason}")
-        problems += [f"{CONTROLLERS[n][0]} silent" for n in sorted(self.lost)]
-        problems += [f"unexpected publisher on {topic(CONTROLLERS[n][1]).name}"
-                     for n in CONTROLLERS if self.extra_writers[n]]
-        if problems:
-            level, msg = DiagnosticStatus.ERROR, f"{msg}: " + "; ".join(problems)
-        self.diag.publish(level, msg)
 
 
 def main(args: list[str] | None = None) -> None:

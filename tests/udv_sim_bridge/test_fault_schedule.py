@@ -55,3 +55,11 @@ def test_safe_hold_counts_entries_and_recoveries():
     assert s.update({"imu": 0.3}) is None
     assert s.update({}) == "exit"
     assert (s.entries, s.recoveries, s.active) == (1, 1, False)
+
+
+def test_overlapping_faults_on_one_topic():
+    ns = 10**9
+    f = faults.parse("length:slider:0.5:1;nan:slider:0.5:1;range:slider:0.5:1")
+    out = faults.apply(f, 1.0, ns, _step(ns), {})
+    with pytest.raises(convert.BadMessage):
+        convert.slider_from_msg(out[1][1])

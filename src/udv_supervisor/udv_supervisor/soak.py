@@ -1,0 +1,412 @@
+"""``udv soak``: lockstep missions back to back with random disturbances and injected faults.
+
+Each mission is a recorded lockstep run of the ``mission`` scenario
+(:func:`udv_supervisor.launcher.launch`) with its own seed, randomised walk
+disturbances (push rate and force, drift force) and a random fault plan:
+
+* sensor faults played by the simulated lower computer
+  (:mod:`udv_sim_bridge.faults`: ``silence``, ``nan``, ``range``,
+  ``length``, ``backwards``, ``future``) on a random topic, at a random
+  time, for a random duration (a silence of 0.02 .. 0.6 s: some shorter,
+  some longer than the 0.1 s timeout);
+* rogue publishers, from a node of this process, during a window of
+  simulation time: ``rogue_voltage`` floods ``/udv/slider/voltage_cmd``
+  with out-of-limit and non-finite values, ``rogue_request`` writes
+  beyond-limit requests on the steering controller's topic, and
+  ``second_controller`` writes plausible requests on the walking
+  controller's topic while the steering controller is in charge.
+
+The bag of each mission is then checked: what the lower computer applied
+(the slider encoders' ``effort``) and every command outside a rogue's
+window must be finite and within the voltage limit, the sliders (valid
+encoder readings) must stay inside the soft limits and off the hard stops,
+the recorder must have lost nothing, and no node may crash. Safe-state
+entries and recoveries come from the supervisor's ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from udv_model.params import DEFAULT_SLIDER
+from udv_sim_bridge import faults as faultlib
+
+SENSOR_KINDS = ("silence", "nan", "range", "length", "backwards", "future")
+ROGUE_KINDS = ("rogue_voltage", "rogue_request", "second_controller")
+KINDS = SENSOR_KINDS + ROGUE_KINDS
+#: Sensor topics a fault may hit (every one the onboard nodes read).
+FAULT_TOPICS = faultlib.TOPICS
+#: The mission's steady turn (Q1) and walk (Q2), in simulation time [s].
+Q1_WINDOW = (7.0, 11.5)
+U_MAX = DEFAULT_SLIDER.x.u_max
+#: A slider beyond its soft limit by more than this is a violation: the lower computer's rail guard
+#: brakes in discrete time and overshoots the soft limit by < 0.3 mm at 200 Hz (0.01 mm at 1 kHz).
+SOFT_TOL = 1e-3
+COMMAND_TOPICS = ("/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd")
+#: Which command topics a rogue kind writes to.
+ROGUE_TOPIC = {"rogue_voltage": "/udv/slider/voltage_cmd", "rogue_request": "/udv/steering_ctrl/slider_cmd",
+               "second_controller": "/udv/walking_ctrl/slider_cmd"}
+
+
+@dataclass(frozen=True)
+class RogueEvent:
+    kind: str
+    start_s: float
+    duration_s: float
+
+
+@dataclass
+class MissionPlan:
+    index: int
+    seed: int
+    duration_s: float
+    faults: tuple[faultlib.Fault, ...]
+    rogues: tuple[RogueEvent, ...]
+    disturbances: dict[str, str]
+
+    def kinds(self) -> list[str]:
+        return [f.kind for f in self.faults] + [r.kind for r in self.rogues]
+
+
+def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: int) -> MissionPlan:
+    """A random fault plan and disturbances for one mission of ``duration_s``."""
+    faults = []
+    rogues = []
+    t_lo, t_hi = 1.0, max(1.5, duration_s - 1.0)
+    for _ in range(n_faults):
+        kind = rng.choice(KINDS)
+        if kind in ROGUE_KINDS:
+            if kind == "second_controller" and duration_s > Q1_WINDOW[0] + 1.0:
+                start = rng.uniform(Q1_WINDOW[0], min(Q1_WINDOW[1], duration_s - 1.0))
+            else:
+                start = rng.uniform(t_lo, t_hi)
+            rogues.append(RogueEvent(kind, round(start, 3), round(rng.uniform(0.2, 1.0), 3)))
+            continue
+        top = rng.choice(FAULT_TOPICS)
+        dur = rng.uniform(0.02, 0.6) if kind == "silence" else rng.uniform(0.005, 0.15)
+        faults.append(faultlib.Fault(kind, top, round(rng.uniform(t_lo, t_hi), 3), round(dur, 3)))
+    dist = {"walk.push_rate_hz": f"{rng.uniform(0.2, 1.5):.3f}", "walk.push_force_n": f"{rng.uniform(20, 70):.1f}",
+            "walk.drift_force_n": f"{rng.uniform(10, 60):.1f}"}
+    return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
+
+
+class Rogue(threading.Thread):
+    """Publishes the plan's rogue messages in their windows of simulation time (own rclpy context)."""
+
+    def __init__(self, events: tuple[RogueEvent, ...]) -> None:
+        super().__init__(daemon=True)
+        self.events = list(events)
+        self.stop = threading.Event()
+        self.sent: dict[str, int] = {}
+        self.error: str | None = None
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except Exception as exc:  # reported in the table, never a traceback
+            self.error = f"{type(exc).__name__}: {exc}"
+
+    def _run(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float64MultiArray
+
+        from udv_msgs_py.topics import topic
+
+        ctx = Context()
+        rclpy.init(context=ctx)
+        node = rclpy.create_node("udv_soak_rogue", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        sim = [0.0]
+        tc = topic("clock")
+        node.create_subscription(tc.msg_class, tc.name,
+                                 lambda m: sim.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9), tc.qos_profile)
+        pubs: dict[int, object] = {}
+        bad = ([U_MAX * 10, 0.0], [math.nan, 1.0], [0.0, -math.inf], [1e9, -1e9], [1.0, 2.0, 3.0])
+        try:
+            while not self.stop.is_set():
+                ex.spin_once(timeout_sec=0.002)
+                t = sim[0]
+                for i, ev in enumerate(self.events):
+                    inside = ev.start_s <= t < ev.start_s + ev.duration_s
+                    if inside and i not in pubs:
+                        tp = next(x for x in (topic("voltage_cmd"), topic("steering_cmd"), topic("walking_cmd"))
+                                  if x.name == ROGUE_TOPIC[ev.kind])
+                        pubs[i] = node.create_publisher(tp.msg_class, tp.name, tp.pub_qos)
+                    elif not inside and i in pubs and pubs[i] is not None:
+                        node.destroy_publisher(pubs[i])
+                        pubs[i] = None
+                    if inside and pubs.get(i) is not None:
+                        n = self.sent.get(ev.kind, 0)
+                        if ev.kind == "second_controller":
+                            data = [2.0, -1.5]
+                        else:
+                            data = bad[n % len(bad)]
+                        for _ in range(5 if ev.kind == "rogue_voltage" else 1):  # a flood
+                            pubs[i].publish(Float64MultiArray(data=data))
+                        self.sent[ev.kind] = n + 1
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+
+
+@dataclass
+class MissionStats:
+    index: int
+    seed: int
+    ok: bool = False
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+    injected: dict[str, int] = field(default_factory=dict)
+    safe_entries: int = 0
+    recoveries: int = 0
+    stale_errors: int = 0
+    conflict_reports: int = 0
+    rejected: int = 0
+    crashes: int = 0
+    bad_commands: int = 0
+    recorder_lost: int = 0
+    limit_violations: int = 0
+    hard_stop_hits: int = 0
+    max_abs_slider: float = 0.0
+    modes: str = ""
+    notes: list[str] = field(default_factory=list)
+
+
+def _in_windows(t: float, windows: list[tuple[float, float]]) -> bool:
+    return any(a <= t <= b for a, b in windows)
+
+
+def _bad_voltage(data) -> bool:
+    return len(data) != 2 or not all(math.isfinite(v) and abs(v) <= U_MAX + 1e-9 for v in data)
+
+
+def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, int]) -> MissionStats:
+    """Check one mission's bag and logs (module docstring)."""
+    from udv_msgs_py import convert
+    from udv_supervisor import bagtools
+
+    st = MissionStats(plan.index, plan.seed)
+    for k in plan.kinds():
+        st.injected[k] = st.injected.get(k, 0) + 1
+    for name, rc in returncodes.items():
+        log = log_dir / f"{name}.log"
+        text = log.read_text(errors="replace") if log.exists() else ""
+        if rc != 0 or "Traceback" in text:
+            st.crashes += 1
+            st.notes.append(f"{name} exit {rc}" + (" (traceback in log)" if "Traceback" in text else ""))
+    sim_log = (log_dir / "udv_sim_bridge.log")
+    if sim_log.exists() and "finished" in sim_log.read_text():
+        st.sim_s = plan.duration_s
+    else:
+        st.notes.append("the sim bridge did not finish the mission")
+    meta_path = bag / "metadata.yaml"
+    if not meta_path.exists():
+        st.notes.append("no bag metadata")
+        return st
+    custom = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"].get("custom_data", {}) or {}
+    # Sequence gaps of any publisher, and samples DDS reported lost on a topic without a rogue (a rogue's own
+    # samples, sent while it was still being matched, are not the graph's messages).
+    rogue_topics = {ROGUE_TOPIC[r.kind] for r in plan.rogues}
+    st.recorder_lost = int(custom.get("udv_recorder.lost_total", 0))
+    for k, v in custom.items():
+        if k.startswith("udv_recorder.dds_lost./"):
+            name = k[len("udv_recorder.dds_lost."):]
+            if name in rogue_topics:
+                st.notes.append(f"{v} rogue sample(s) on {name} reported lost by DDS (not counted)")
+            else:
+                st.recorder_lost += int(v)
+    data = bagtools.read_topics(bag, ("/udv/slider/joint_states", "/diagnostics", "/udv/mode_transitions")
+                                + COMMAND_TOPICS)
+    # Rogue windows (plus discovery slack) per topic: commands there may be the rogue's.
+    slack = 1.0
+    windows: dict[str, list[tuple[float, float]]] = {t: [] for t in COMMAND_TOPICS}
+    for r in plan.rogues:
+        windows[ROGUE_TOPIC[r.kind]].append((r.start_s - slack, r.start_s + r.duration_s + slack))
+    for tname in COMMAND_TOPICS:
+        for ns, m in data[tname]:
+            if _bad_voltage(list(m.data)) and not _in_windows(ns * 1e-9, windows[tname]):
+                st.bad_commands += 1
+    soft = (DEFAULT_SLIDER.x.soft_limit, DEFAULT_SLIDER.y.soft_limit)
+    hard = (DEFAULT_SLIDER.x.hard_stop, DEFAULT_SLIDER.y.hard_stop)
+    for _ns, m in data["/udv/slider/joint_states"]:
+        if _bad_voltage(list(m.effort)):  # what the lower computer applied
+            st.bad_commands += 1
+        try:
+            r = convert.slider_from_msg(m)
+        except convert.BadMessage:
+            continue  # an injected bad reading, not where the slider is
+        for axis in (0, 1):
+            y = abs(r.position[axis])
+            st.max_abs_slider = max(st.max_abs_slider, y)
+            if y > soft[axis] + SOFT_TOL:
+                st.limit_violations += 1
+            if y >= hard[axis] - 1e-9:
+                st.hard_stop_hits += 1
+    last_total: dict[str, int] = {}
+    for _ns, arr in data["/diagnostics"]:
+        for s in arr.status:
+            if s.name == "udv_supervisor":
+                if s.message.startswith("safe state:"):
+                    st.safe_entries += 1
+                elif s.message.startswith("recovered in"):
+                    st.recoveries += 1
+                elif s.message.startswith("unexpected publisher"):
+                    st.conflict_reports += 1
+            if s.level == 2 and "stale /udv/" in s.message and not s.message.startswith("mode Q"):
+                st.stale_errors += 1
+            vals = {kv.key: kv.value for kv in s.values}
+            if "rejected_total" in vals:
+                last_total[s.name] = int(vals["rejected_total"])
+    st.rejected = sum(last_total.values())
+    trans = [m.data.split()[1] for _ns, m in data["/udv/mode_transitions"]]
+    st.modes = "Q4" + "".join("," + t.split("->")[1] for t in trans)
+    st.ok = st.sim_s > 0 and not st.crashes
+    return st
+
+
+def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionStats, Path]:
+    from udv_supervisor.launcher import LaunchConfig, launch
+
+    bag = work / f"mission_{plan.index:03d}"
+    extra = {"udv_sim_bridge": [f"faults:={';'.join(f.spec() for f in plan.faults)}"]
+             + [f"{k}:={v}" for k, v in plan.disturbances.items()]}
+    cfg = LaunchConfig("mission", seed=plan.seed, record=bag, control_rate_hz=rate_hz,
+                       duration_s=plan.duration_s, timeout_s=max(600.0, plan.duration_s * 60), extra=extra)
+    rogue = Rogue(plan.rogues)
+    if plan.rogues:
+        rogue.start()
+    try:
+        res = launch(cfg)
+    finally:
+        rogue.stop.set()
+        if plan.rogues:
+            rogue.join(timeout=10)
+    st = analyse(plan, bag, res.log_dir, res.returncodes)
+    st.wall_s = res.wall_s
+    if rogue.error:
+        st.notes.append(f"rogue publisher: {rogue.error}")
+    for k, n in rogue.sent.items():
+        if n == 0:
+            st.notes.append(f"{k}: nothing sent")
+    return st, bag
+
+
+MUST_BE_ZERO = ("crashes", "bad_commands", "recorder_lost", "limit_violations", "hard_stop_hits")
+
+
+def table(stats: list[MissionStats], wall_s: float) -> str:
+    """The soak's summary table (markdown)."""
+    inj: dict[str, int] = {}
+    for s in stats:
+        for k, n in s.injected.items():
+            inj[k] = inj.get(k, 0) + n
+    tot = {k: sum(getattr(s, k) for s in stats) for k in
+           ("safe_entries", "recoveries", "stale_errors", "conflict_reports", "rejected") + MUST_BE_ZERO}
+    sim = sum(s.sim_s for s in stats)
+    lines = [f"udv soak: {len(stats)} mission(s), {sim:.1f} s simulated, {wall_s / 60:.1f} min wall, "
+             f"{sum(1 for s in stats if s.ok)} completed", "",
+             "| faults injected | count |", "|---|---|"]
+    lines += [f"| {k} | {inj.get(k, 0)} |" for k in KINDS]
+    lines += [f"| **total** | {sum(inj.values())} |", "", "| outcome | count | must be 0 |", "|---|---|---|"]
+    label = {"safe_entries": "safe-state entries", "recoveries": "recoveries (safe state left by itself)",
+             "stale_errors": "/diagnostics ERRORs naming a stale topic", "conflict_reports":
+             "unexpected-publisher reports (supervisor)", "rejected": "bad inputs rejected and counted",
+             "crashes": "crashes", "bad_commands": "non-finite or out-of-limit commands",
+             "recorder_lost": "messages lost by the recorder",
+             "limit_violations": f"soft-limit violations (beyond by > {SOFT_TOL * 1e3:g} mm)",
+             "hard_stop_hits": "hard-stop hits"}
+    for k, v in tot.items():
+        lines.append(f"| {label[k]} | {v} | {'yes' if k in MUST_BE_ZERO else ''} |")
+    lines += ["", f"largest |slider| position: {max((s.max_abs_slider for s in stats), default=0.0):.4f} m "
+              f"(soft limit {DEFAULT_SLIDER.x.soft_limit} m, hard stop {DEFAULT_SLIDER.x.hard_stop} m)"]
+    for s in stats:
+        if s.notes:
+            lines.append(f"mission {s.index} (seed {s.seed}): " + "; ".join(s.notes))
+    return "\n".join(lines)
+
+
+def soak(minutes: float, seed: int = 0, rate_hz: float = 200.0, mission_s: float = 0.0,
+         faults_per_mission: int = 6, keep: Path | None = None, out=print) -> tuple[list[MissionStats], float]:
+    """Missions until ``minutes`` of wall time are used (at least one)."""
+    from udv_sim_bridge.scenarios import by_name
+
+    from udv_model.params import DEFAULT_VEHICLE
+
+    duration = mission_s or by_name("mission", DEFAULT_VEHICLE.L).duration
+    rng = random.Random(seed)
+    work = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="udv_soak_"))
+    work.mkdir(parents=True, exist_ok=True)
+    stats: list[MissionStats] = []
+    t0 = time.monotonic()
+    try:
+        while True:
+            plan = plan_mission(rng, len(stats), duration, faults_per_mission)
+            out(f"mission {plan.index}: seed {plan.seed}, {duration:.1f} s, faults: "
+                + (", ".join([f.spec() for f in plan.faults] + [f"{r.kind}@{r.start_s:g}+{r.duration_s:g}"
+                                                              for r in plan.rogues]) or "none"))
+            st, bag = run_mission(plan, work, rate_hz)
+            stats.append(st)
+            out(f"  {'ok' if st.ok else 'FAILED'} in {st.wall_s:.0f} s wall: modes {st.modes}, safe {st.safe_entries}"
+                f"/{st.recoveries} recovered, rejected {st.rejected}, must-be-zero "
+                + ", ".join(f"{k}={getattr(st, k)}" for k in MUST_BE_ZERO) + (f"; {'; '.join(st.notes)}" if st.notes else ""))
+            clean = st.ok and all(getattr(st, k) == 0 for k in MUST_BE_ZERO)
+            if keep is None and clean:
+                shutil.rmtree(bag, ignore_errors=True)
+                shutil.rmtree(bag.parent / (bag.name + ".logs"), ignore_errors=True)
+            elif not clean:
+                out(f"  kept {bag} for inspection")
+            elapsed = time.monotonic() - t0
+            per = elapsed / len(stats)
+            if elapsed + per > minutes * 60.0:
+                break
+    except KeyboardInterrupt:
+        out("udv soak: interrupted; table of the missions so far")
+    return stats, time.monotonic() - t0
+
+
+def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: int, keep: str | None,
+              json_out: str | None) -> int:
+    if not (minutes > 0 and math.isfinite(minutes)):
+        print("udv soak: --minutes must be > 0", file=sys.stderr)
+        return 2
+    if faults < 0:
+        print("udv soak: --faults must be >= 0", file=sys.stderr)
+        return 2
+    stats, wall = soak(minutes, seed, rate, mission_s, faults, Path(keep) if keep else None,
+                       out=lambda s: print(s, flush=True))
+    print()
+    print(table(stats, wall))
+    if json_out:
+        import json
+        from dataclasses import asdict
+
+        Path(json_out).write_text(json.dumps({"wall_s": wall, "missions": [asdict(s) for s in stats]}, indent=1))
+    bad = any(getattr(s, k) for s in stats for k in MUST_BE_ZERO) or not all(s.ok for s in stats)
+    return 1 if bad else 0
+
+
+def add_parser(sub) -> None:
+    """Register ``udv soak`` on the CLI's subparsers."""
+    sp = sub.add_parser("soak", help="lockstep missions back to back with random faults; a table of outcomes")
+    sp.add_argument("--minutes", type=float, required=True, help="wall-clock budget (at least one mission runs)")
+    sp.add_argument("--seed", type=int, default=0, help="seed of the fault plans and disturbances")
+    sp.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
+    sp.add_argument("--mission-s", type=float, default=0.0, help="mission length [s]; 0 = the whole mission")
+    sp.add_argument("--faults", type=int, default=6, help="faults per mission")
+    sp.add_argument("--keep", help="directory for every mission's bag and logs (default: only failing ones kept)")
+    sp.add_argument("--json", help="write every mission's figures to this JSON file")
+    sp.set_defaults(func=lambda a: main_args(a.minutes, a.seed, a.rate, a.mission_s, a.faults, a.keep, a.json))

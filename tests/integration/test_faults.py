@@ -1,0 +1,213 @@
+"""Faults (issue 5): each one against real node processes over DDS.
+
+The probe plays the lower computer (sensor steps) or a rogue writer; every
+process is stopped whatever the outcome (``node_process``).
+"""
+
+import math
+import signal
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from std_msgs.msg import Float64MultiArray
+
+from rosutil import diag_values, node_process
+from udv_model.params import DEFAULT_SLIDER
+from udv_model.signals import DriveCommand, DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
+from udv_msgs_py import convert
+from udv_msgs_py.topics import topic
+
+pytestmark = pytest.mark.integration
+U_MAX = DEFAULT_SLIDER.x.u_max
+MS = 1_000_000
+KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
+
+
+def _sensors(probe):
+    return {k: probe.pub(topic(k)) for k in KEYS}
+
+
+def _frame(pubs, ns, *, skip=(), enabled=True, speed=15.0, delta=0.02):
+    t = ns * 1e-9
+    msgs = {"imu": convert.imu_to_msg(ns, ImuReading(t, 0.2, 0.0, 2.9)),
+            "wheels": convert.wheels_to_msg(ns, WheelReading(t, (0.0,) * 4, (speed / 0.25,) * 4)),
+            "steering": convert.steering_to_msg(ns, SteeringReading(t, delta)),
+            "slider": convert.slider_to_msg(ns, SliderReading(t, (0.0, 0.0), (0.0, 0.0))),
+            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, enabled))}
+    for k in KEYS:
+        if k not in skip:
+            pubs[k].publish(msgs[k])
+
+
+def _steps(probe, pubs, out, stamps, **kw):
+    for ns in stamps:
+        n = len(out)
+        _frame(pubs, ns, **kw)
+        assert probe.spin_until(lambda: len(out) > n, 10), f"no command for the step at {ns * 1e-9:.3f} s"
+
+
+def _activate(probe, node="udv_steering_ctrl"):
+    cli = probe.node.create_client(ChangeState, f"/{node}/change_state")
+    assert probe.spin_until(lambda: cli.service_is_ready(), 30)
+    req = ChangeState.Request()
+    req.transition.id = Transition.TRANSITION_ACTIVATE
+    fut = cli.call_async(req)
+    assert probe.spin_until(lambda: fut.done(), 10) and fut.result().success
+
+
+def _status(arrays, name):
+    return [st for arr in arrays for st in arr.status if st.name == name]
+
+
+def test_stale_sensor_safe_state_and_recovery(probe, tmp_path):
+    """Supervisor: a silent IMU -> steps still answered with 0 V, ERROR naming it, recovery by itself."""
+    out = probe.collect(topic("voltage_cmd"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = _sensors(probe)
+    # Sim time (as in lockstep; no /clock here): ages on the step stamps only, no wall-clock silence check.
+    params = {"use_sim_time": "true", "sensor.timeout.imu": "0.02", "sensor.grace_s": "0.3"}
+    with node_process("udv_supervisor", params, tmp_path / "sup.log"):
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
+        probe.spin_for(0.5)
+        # Drive disabled: the automaton goes Q4 -> Q3 (S43) only, no controller needed.
+        _steps(probe, pubs, out, [k * MS for k in range(1, 11)], enabled=False)
+        _steps(probe, pubs, out, [k * MS for k in range(11, 51)], enabled=False, skip=("imu",))
+        assert probe.spin_until(lambda: any(s.message.startswith("safe state: stale /udv/imu")
+                                            for s in _status(diags, "udv_supervisor")), 5)
+        err = next(s for s in _status(diags, "udv_supervisor") if s.message.startswith("safe state"))
+        assert err.level == DiagnosticStatus.ERROR
+        _steps(probe, pubs, out, [k * MS for k in range(51, 61)], enabled=False)
+        assert probe.spin_until(lambda: any(s.message.startswith("recovered") for s in _status(diags, "udv_supervisor")), 5)
+        assert len(out) == 60 and all(list(m.data) == [0.0, 0.0] for m in out)
+        assert probe.spin_until(lambda: diag_values(diags, "udv_supervisor").get("recoveries") == "1", 5)
+        vals = diag_values(diags, "udv_supervisor")
+        assert vals["safe_entries"] == "1" and vals["safe_state"] == "false"
+        assert vals["rejected.imu.missing"] == "40"
+
+
+def test_steering_ctrl_holds_on_stale_data_and_rejects_bad_stamps(probe, tmp_path):
+    """Controller: stale IMU -> 0 V and ERROR; stamps backwards or in the future never reach the law."""
+    out = probe.collect(topic("steering_cmd"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = _sensors(probe)
+    params = {"sensor.timeout.imu": "0.005", "sensor.grace_s": "0.3"}
+    with node_process("udv_steering_ctrl", params, tmp_path / "ctrl.log"):
+        _activate(probe)
+        probe.spin_for(0.3)
+        base = time.time_ns()  # the node runs on the wall clock here
+        _steps(probe, pubs, out, [base + k * MS for k in range(1, 6)])
+        assert all(m.data[0] < 0.0 for m in out)  # control acts
+        _steps(probe, pubs, out, [base + k * MS for k in range(6, 16)], skip=("imu",))
+        assert all(list(m.data) == [0.0, 0.0] for m in out[5:])
+        assert probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR and "stale /udv/imu" in s.message
+                                            for s in _status(diags, "udv_steering_ctrl")), 5)
+        # A whole step in the far future, then one going backwards: no command, counted.
+        n = len(out)
+        _frame(pubs, base + 3600 * 10**9)
+        _frame(pubs, base + 2 * MS)
+        probe.spin_for(0.6)
+        assert len(out) == n
+        _steps(probe, pubs, out, [base + k * MS for k in range(16, 21)])  # not poisoned: steps go on
+        assert all(m.data[0] < 0.0 for m in out[-4:])  # recovered (controller restarted)
+        assert probe.spin_until(lambda: diag_values(diags, "udv_steering_ctrl").get("rejected.imu.future_stamp") == "1", 5)
+        vals = diag_values(diags, "udv_steering_ctrl")
+        assert vals["rejected.imu.stamp_backwards"] == "1" and vals["rejected.wheels.future_stamp"] == "1"
+        for m in out:
+            assert len(m.data) == 2 and all(math.isfinite(v) and abs(v) <= U_MAX for v in m.data)
+
+
+def test_killed_controller_never_leaves_the_slider_driven_and_is_reactivated(probe, tmp_path):
+    """Q1 with the steering controller; it dies -> 0 V at once; it comes back -> activated again."""
+    out = probe.collect(topic("voltage_cmd"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = _sensors(probe)
+    sup_params = {"use_sim_time": "true", "command_wait_s": "0.5", "reactivate_after_s": "0.2", "core.flags.debounce_s": "0.005"}
+    with node_process("udv_supervisor", sup_params, tmp_path / "sup.log"):
+        stamps = iter(k * MS for k in range(1, 100000))
+        with node_process("udv_steering_ctrl", {"use_sim_time": "true"}, tmp_path / "ctrl1.log") as ctrl:
+            assert probe.spin_until(lambda: probe.node.count_publishers(topic("steering_cmd").name) >= 1
+                                    and probe.node.count_subscribers(topic("imu").name) >= 2, 30)
+            probe.spin_for(0.5)
+            for _ in range(40):
+                _steps(probe, pubs, out, [next(stamps)])
+                if out[-1].data[0] != 0.0:
+                    break
+            assert out[-1].data[0] < 0.0, "the steering controller never drove the slider (no Q1?)"
+            ctrl.send_signal(signal.SIGINT)
+            ctrl.wait(timeout=20)
+        n = len(out)
+        _steps(probe, pubs, out, [next(stamps) for _ in range(10)])
+        assert all(list(m.data) == [0.0, 0.0] for m in out[n:])
+        assert probe.spin_until(lambda: any("udv_steering_ctrl silent" in s.message
+                                            for s in _status(diags, "udv_supervisor")), 5)
+        err = next(s for s in _status(diags, "udv_supervisor") if "udv_steering_ctrl silent" in s.message)
+        assert err.level == DiagnosticStatus.ERROR
+        with node_process("udv_steering_ctrl", {"use_sim_time": "true"}, tmp_path / "ctrl2.log"):  # a respawn
+            assert probe.spin_until(lambda: probe.node.count_publishers(topic("steering_cmd").name) >= 1, 30)
+            probe.spin_for(0.5)
+            for _ in range(60):
+                _steps(probe, pubs, out, [next(stamps)])
+                if out[-1].data[0] != 0.0:
+                    break
+            assert out[-1].data[0] < 0.0, "the respawned controller was not activated again"
+        for m in out:
+            assert len(m.data) == 2 and all(math.isfinite(v) and abs(v) <= U_MAX for v in m.data)
+
+
+def test_rogue_writers(probe, tmp_path):
+    """A second writer on the supervisor's request topic is reported; on the lower computer's, everything holds."""
+    diags = probe.collect(topic("diagnostics"))
+    states = probe.collect(topic("slider"))
+    for k in ("imu", "wheels", "steering", "drive_status"):
+        probe.collect(topic(k))
+    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    rogue_req = probe.pub(topic("steering_cmd"))
+    sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0"}
+    with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
+        assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
+
+        def step(u):
+            n = len(states)
+            dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
+            vpub.publish(Float64MultiArray(data=u))
+            assert probe.spin_until(lambda: len(states) > n, 10)
+            return list(states[-1].effort)
+
+        assert step([3.0, 0.0]) == [3.0, 0.0]
+        rogue = probe.node.create_publisher(topic("voltage_cmd").msg_class, topic("voltage_cmd").name,
+                                            topic("voltage_cmd").qos_profile)
+
+        def writers():
+            return diag_values(diags, "udv_sim_bridge").get("voltage_cmd_writers", "").count("udv_test_probe")
+
+        assert probe.spin_until(lambda: writers() == 2, 10)
+        for _ in range(5):
+            rogue.publish(Float64MultiArray(data=[2.0, 0.0]))  # a flood of plausible commands
+        assert step([-3.0, 0.0]) == [0.0, 0.0]  # two writers: the lower computer holds
+        bridge = _status(diags, "udv_sim_bridge")[-1]
+        assert bridge.level == DiagnosticStatus.ERROR and "writers" in bridge.message
+        probe.node.destroy_publisher(rogue)
+        assert probe.spin_until(lambda: writers() == 1, 10)
+        probe.spin_for(0.6)
+        # Each command pairs with its own step again (no command left over from the flood).
+        assert step([-3.0, 0.0]) == [-3.0, 0.0]
+        assert step([-2.0, 0.0]) == [-2.0, 0.0]
+        vals = diag_values(diags, "udv_sim_bridge")
+        assert int(vals["untrusted_commands"]) >= 1 and int(vals["extra_commands"]) >= 1
+        # Full voltage toward the rail end for 3 s: the rail guard keeps the slider inside the soft limit.
+        top = 0.0
+        for _ in range(600):
+            step([U_MAX, 0.0])
+            top = max(top, abs(states[-1].position[0]))
+        # Inside the soft limit up to the guard's discrete-time braking overshoot (< 0.3 mm at 200 Hz).
+        assert 0.3 < top < DEFAULT_SLIDER.x.soft_limit + 1e-3, top
+    with node_process("udv_supervisor", {}, tmp_path / "sup.log"):
+        # The supervisor names the unexpected writer of the steering controller's request topic.
+        rogue_req.publish(Float64MultiArray(data=[1.0, 0.0]))
+        key = "unexpected_writers./udv/steering_ctrl/slider_cmd"
+        assert probe.spin_until(lambda: "udv_test_probe" in diag_values(diags, "udv_supervisor").get(key, ""), 10)
+        sup = _status(diags, "udv_supervisor")[-1]
+        assert sup.level == DiagnosticStatus.ERROR and "unexpected publisher" in sup.message
