@@ -215,6 +215,20 @@ class Finished(Exception):
     """Raised from a callback when a node's run is complete (clean exit 0)."""
 
 
+def make_executor():
+    """The nodes' executor: SingleThreadedExecutor, or ``UDV_EXECUTOR=events`` for
+    rclpy's experimental EventsExecutor (kept for measurements; see the README's
+    real-time figures for why it is not the default)."""
+    kind = os.environ.get("UDV_EXECUTOR", "single")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind != "single":
+        raise ParameterError(f"UDV_EXECUTOR must be 'single' or 'events', got {kind!r}")
+    return SingleThreadedExecutor()
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
     rclpy.init(args=args)
@@ -222,7 +236,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each node, stats written at exit

@@ -2,6 +2,8 @@
 
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
              [--foxglove [--foxglove-port 8765]]   live view on a Foxglove WebSocket
+             [--no-sim] [--respawn] [--domain-id N] [--discovery {localhost,subnet}] [--peers H1,H2]
+  udv sim-bridge --realtime [--scenario S] [--rate HZ] [--duration S] [--domain-id N] [--peers H]   the lower computer
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
   udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE]
@@ -42,7 +44,7 @@ def _load(cls, params_file: str | None, node: str, overrides: dict | None = None
 
 def cmd_launch(a: argparse.Namespace) -> int:
     from udv_supervisor import bagtools
-    from udv_supervisor.launcher import LaunchConfig, default_bag_dir, launch
+    from udv_supervisor.launcher import LaunchConfig, LaunchError, apply_dds_args, check, default_bag_dir, launch
     from udv_sim_bridge.scenarios import SCENARIOS
 
     if a.scenario not in SCENARIOS:
@@ -61,9 +63,19 @@ def cmd_launch(a: argparse.Namespace) -> int:
             print(f"udv launch: --foxglove-port: {why}", file=sys.stderr)
             return 2
         cfg.foxglove_port = a.foxglove_port
+    cfg.sim, cfg.respawn = not a.no_sim, a.respawn
+    apply_dds_args(a, cfg)
+    try:
+        check(cfg)
+    except LaunchError as exc:
+        print(f"udv launch: {exc}", file=sys.stderr)
+        return 2
     print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
-          f"{a.rate:g} Hz" + (f", recording to {record}" if record else ""), flush=True)
+          f"{a.rate:g} Hz" + (f", recording to {record}" if record else "")
+          + (", onboard nodes only" if a.no_sim else "") + (", respawn" if a.respawn else ""), flush=True)
     res = launch(cfg)
+    for n, k in res.restarts.items():
+        print(f"respawned {n} {k} time(s)")
     print(f"run {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (node logs: {res.log_dir})")
     if not res.ok:
         print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
@@ -368,7 +380,11 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--foxglove", action="store_true",
                     help="serve every topic live on a Foxglove WebSocket (ws://localhost:PORT)")
     la.add_argument("--foxglove-port", type=int, default=8765, help="port of --foxglove (default 8765)")
+    from udv_supervisor.launcher import add_sim_bridge_parser, add_split_args
+
+    add_split_args(la)
     la.set_defaults(func=cmd_launch)
+    add_sim_bridge_parser(sub)
     ga = sub.add_parser("gait", help="the walking gait plan (Fig. 5)")
     ga.add_argument("--plot", help="PNG of the joint trajectories (Fig. 5)")
     ga.add_argument("--cycles", type=float, default=2.0)

@@ -11,6 +11,23 @@ scenario. The launcher then stops the nodes with SIGINT (SIGKILL after a
 grace period), so the bag is closed with every message (the recorder stops first and drains what is still queued).
 Whatever happens (a node dying, Ctrl-C, an exception), every
 child process is stopped before ``launch`` returns.
+
+Real time (``realtime``) and the split between the two computers:
+
+* ``sim=False`` (``udv launch S --realtime --no-sim``) starts only the
+  onboard nodes (recorder, live view, supervisor, both controllers); they
+  run for ``duration_s`` of wall time (0: until Ctrl-C / SIGTERM). Any lower
+  computer that follows the topic contract supplies the sensors.
+* ``onboard=False`` (``udv sim-bridge --realtime``) starts only the sim
+  bridge and the scenario driver: the lower computer (and its operator).
+* ``respawn``: a node that exits before the run is over is started again
+  (same arguments, its log appended) after ``respawn_delay_s``; not the
+  recorder (a new process cannot append to its bag) nor the sim bridge
+  (its end is the run's end).
+
+Discovery (:func:`dds_env`): localhost only unless ``discovery`` is
+``subnet`` or ``peers`` names other hosts; ``domain_id`` sets
+``ROS_DOMAIN_ID`` (default: the environment's, else 0).
 """
 
 from __future__ import annotations
@@ -29,6 +46,11 @@ from pathlib import Path
 #: Start order: the recorder first (it must see everything), the clock owner last.
 NODE_ORDER = ("udv_recorder", "udv_foxglove", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
               "udv_sim_bridge")
+#: The lower computer's side (the sim bridge, with the scenario driver); the rest is onboard.
+LOWER_NODES = ("udv_driver", "udv_sim_bridge")
+#: Never respawned: the recorder (its bag cannot be reopened) and the sim bridge (its end ends the run).
+NO_RESPAWN = ("udv_recorder", "udv_sim_bridge")
+DISCOVERY = ("localhost", "subnet")
 
 
 RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode", "/udv/mode_transitions",
@@ -74,6 +96,13 @@ class LaunchConfig:
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p overrides
     quiet: bool = True
     foxglove_port: int | None = None  # serve the live view (udv_foxglove) on this port; None: no live view
+    sim: bool = True  # start the sim bridge and the driver (False: onboard nodes only, real time)
+    onboard: bool = True  # start the onboard nodes (False: the lower computer only, real time)
+    respawn: bool = False  # restart a node that exits early
+    respawn_delay_s: float = 0.5
+    domain_id: int | None = None  # None: ROS_DOMAIN_ID of the environment (else 0)
+    discovery: str = "localhost"  # or "subnet"
+    peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
 
 
 @dataclass
@@ -83,6 +112,63 @@ class LaunchResult:
     wall_s: float
     log_dir: Path
     ok: bool
+    restarts: dict[str, int] = field(default_factory=dict)
+
+
+class LaunchError(ValueError):
+    """A launch configuration that cannot run (a clear message, no traceback)."""
+
+
+def check(cfg: LaunchConfig) -> None:
+    """Reject a configuration that cannot work, saying why."""
+    if not (cfg.sim or cfg.onboard):
+        raise LaunchError("nothing to start: neither the onboard nodes nor the sim bridge")
+    if not (cfg.sim and cfg.onboard) and not cfg.realtime:
+        raise LaunchError("the onboard / lower-computer split runs in real time only (add --realtime): "
+                          "lockstep needs the sim bridge's /clock and the whole graph's handshake")
+    if cfg.discovery not in DISCOVERY:
+        raise LaunchError(f"discovery must be one of {', '.join(DISCOVERY)}, got {cfg.discovery!r}")
+    if cfg.domain_id is not None and not 0 <= cfg.domain_id <= 232:
+        raise LaunchError(f"domain ID must be in 0..232 (Fast DDS's UDP port mapping), got {cfg.domain_id}")
+    for peer in cfg.peers:
+        if not peer or any(c in peer for c in "; \t"):
+            raise LaunchError(f"bad peer {peer!r}: give host names or IP addresses, comma-separated")
+    if not 0 < cfg.control_rate_hz <= 10000:
+        raise LaunchError(f"control rate must be in (0, 10000] Hz, got {cfg.control_rate_hz:g}")
+    if not cfg.duration_s >= 0:
+        raise LaunchError(f"duration must not be negative, got {cfg.duration_s:g}")
+
+
+def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None) -> dict[str, str]:
+    """The children's environment: domain ID and discovery, set explicitly.
+
+    ``localhost`` (default): DDS discovery on this machine only, whatever the
+    caller's environment says. ``subnet``: multicast discovery on every
+    attached network. ``peers``: these hosts are also contacted by unicast
+    (``ROS_STATIC_PEERS``), which works with ``localhost`` too.
+    """
+    env = dict(os.environ if base is None else base)
+    if cfg.domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(cfg.domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = cfg.discovery.upper()
+    if cfg.peers:
+        env["ROS_STATIC_PEERS"] = ";".join(cfg.peers)
+    else:
+        env.pop("ROS_STATIC_PEERS", None)
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above rules
+    return env
+
+
+def node_names(cfg: LaunchConfig) -> list[str]:
+    """The nodes this configuration starts, in start order."""
+    names = []
+    for n in NODE_ORDER:
+        if n == "udv_recorder" and cfg.record is None or n == "udv_foxglove" and cfg.foxglove_port is None:
+            continue
+        if (n in LOWER_NODES and not cfg.sim) or (n not in LOWER_NODES and not cfg.onboard):
+            continue
+        names.append(n)
+    return names
 
 
 def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
@@ -112,6 +198,8 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
         p += [f"control_rate_hz:={cfg.control_rate_hz}"]
     if name == "udv_supervisor":
         p += ["leg_encoders:=true"]
+    if name == "udv_supervisor":
+        p += [f"control_rate_hz:={cfg.control_rate_hz}"]
     if name == "udv_supervisor" and cfg.realtime:
         p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
     if name == "udv_recorder":
@@ -144,8 +232,8 @@ def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 3
 
 
 def launch(cfg: LaunchConfig) -> LaunchResult:
-    nodes = [n for n in NODE_ORDER if (n != "udv_recorder" or cfg.record is not None)
-             and (n != "udv_foxglove" or cfg.foxglove_port is not None)]
+    check(cfg)
+    nodes = node_names(cfg)
     if cfg.record is not None:
         cfg.record = Path(cfg.record)
         if cfg.record.exists():
@@ -156,10 +244,10 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
 
         log_dir = Path(tempfile.mkdtemp(prefix=f"udv_{cfg.scenario}_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env = dds_env(cfg)
     env["PYTHONUNBUFFERED"] = "1"
     procs: dict[str, subprocess.Popen] = {}
+    restarts: dict[str, int] = {}
     logs = []
     t0 = time.monotonic()
     ok = False
@@ -167,32 +255,58 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (e.g. from `timeout` or CI) must stop the children too.
         restore = signal.signal(signal.SIGTERM, _terminate)
+
+    def start(name: str, mode: str = "w") -> None:
+        log = open(log_dir / f"{name}.log", mode)
+        logs.append(log)
+        procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
+                                       env=env, start_new_session=True)
+
+    sim: subprocess.Popen | None = None
     try:
         for name in nodes:
-            log = open(log_dir / f"{name}.log", "w")
-            logs.append(log)
-            procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
-                                           env=env, start_new_session=True)
+            start(name)
             if name in ("udv_recorder", "udv_foxglove"):
                 _wait_for_line(log_dir / f"{name}.log", "recording" if name == "udv_recorder" else "serving",
                                procs[name], 30.0)
-        sim = procs["udv_sim_bridge"]
+        sim = procs.get("udv_sim_bridge")
+        dead_since: dict[str, float] = {}
         while True:
-            rc = sim.poll()
-            if rc is not None:
-                ok = rc == 0
+            if sim is not None:
+                rc = sim.poll()
+                if rc is not None:
+                    ok = rc == 0
+                    break
+            elif cfg.duration_s > 0 and time.monotonic() - t0 >= cfg.duration_s:
+                ok = True  # onboard only: the wall-clock run length is over
                 break
             dead = [n for n, p in procs.items() if n != "udv_sim_bridge" and p.poll() is not None]
-            if dead:
+            if dead and not cfg.respawn:
                 print(f"udv launch: node(s) {', '.join(dead)} exited early; stopping the run "
                       f"(logs in {log_dir})", file=sys.stderr)
                 break
+            lost = [n for n in dead if n in NO_RESPAWN]
+            if lost:
+                print(f"udv launch: {', '.join(lost)} exited early and is not respawned; stopping the run "
+                      f"(logs in {log_dir})", file=sys.stderr)
+                break
+            now = time.monotonic()
+            for n in dead:
+                since = dead_since.setdefault(n, now)
+                if now - since >= cfg.respawn_delay_s:
+                    del dead_since[n]
+                    restarts[n] = restarts.get(n, 0) + 1
+                    print(f"udv launch: {n} exited with {procs[n].returncode}; respawning it "
+                          f"(restart {restarts[n]})", file=sys.stderr, flush=True)
+                    start(n, "a")
             if time.monotonic() - t0 > cfg.timeout_s:
                 print(f"udv launch: timeout after {cfg.timeout_s} s; stopping", file=sys.stderr)
                 break
             time.sleep(0.05)
         time.sleep(0.3)  # let the last messages reach the recorder
     except KeyboardInterrupt:
+        # Onboard only with no duration: Ctrl-C / SIGTERM is how the run ends.
+        ok = not cfg.sim and cfg.duration_s == 0
         print("udv launch: interrupted; stopping the nodes", file=sys.stderr)
     finally:
         # The recorder first: once the sim bridge has stopped nothing new is
@@ -207,7 +321,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             signal.signal(signal.SIGTERM, restore)
     codes = {n: p.returncode for n, p in procs.items()}
     ok = ok and all(c == 0 for c in codes.values())
-    return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok)
+    return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok, restarts)
 
 
 def _terminate(signum, frame):
@@ -223,3 +337,78 @@ def _wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: flo
             return
         time.sleep(0.05)
     raise RuntimeError(f"{path.stem} did not start within {timeout} s")
+
+
+# -- command line (registered in cli.py) -------------------------------------------------
+
+def add_dds_args(p) -> None:
+    """Options shared by ``udv launch`` and ``udv sim-bridge``: domain and discovery."""
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID of every node (default: the environment's, else 0)")
+    p.add_argument("--discovery", choices=DISCOVERY, default="localhost",
+                   help="DDS discovery range: localhost (default; nothing leaves this machine) or subnet "
+                        "(multicast on every attached network)")
+    p.add_argument("--peers", default="",
+                   help="comma-separated hosts (IP or name) to discover by unicast, e.g. the other computer "
+                        "of the split (ROS_STATIC_PEERS); works with --discovery localhost")
+
+
+def apply_dds_args(a, cfg: LaunchConfig) -> None:
+    cfg.domain_id = a.domain_id
+    cfg.discovery = a.discovery
+    cfg.peers = tuple(x.strip() for x in a.peers.split(",") if x.strip())
+
+
+def add_split_args(la) -> None:
+    """``udv launch``'s options for the split and for respawning."""
+    la.add_argument("--no-sim", action="store_true",
+                    help="real time: start only the onboard nodes (supervisor, controllers, recorder); a lower "
+                         "computer or `udv sim-bridge --realtime` supplies the sensors; --duration is wall time, "
+                         "0 = until Ctrl-C")
+    la.add_argument("--respawn", action="store_true",
+                    help="restart a node that exits early (not the recorder nor the sim bridge)")
+    add_dds_args(la)
+
+
+def cmd_sim_bridge(a) -> int:
+    """``udv sim-bridge --realtime``: the lower computer alone (sim bridge and scenario driver)."""
+    from udv_sim_bridge.scenarios import SCENARIOS
+
+    if not a.realtime:
+        print("udv sim-bridge: alone, the sim bridge runs in real time only (add --realtime); "
+              "lockstep needs the whole graph: udv launch", file=sys.stderr)
+        return 2
+    if a.scenario not in SCENARIOS:
+        print(f"udv sim-bridge: unknown scenario {a.scenario!r}; choose one of {', '.join(SCENARIOS)}",
+              file=sys.stderr)
+        return 2
+    if a.params and not Path(a.params).is_file():
+        print(f"udv sim-bridge: parameter file {a.params} does not exist", file=sys.stderr)
+        return 2
+    cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, True, None, a.rate, a.duration,
+                       onboard=False)
+    apply_dds_args(a, cfg)
+    try:
+        check(cfg)
+    except LaunchError as exc:
+        print(f"udv sim-bridge: {exc}", file=sys.stderr)
+        return 2
+    print(f"udv sim-bridge {a.scenario}: the lower computer in real time, {a.rate:g} Hz, discovery "
+          f"{cfg.discovery}" + (f", peers {', '.join(cfg.peers)}" if cfg.peers else ""), flush=True)
+    res = launch(cfg)
+    print(f"sim bridge {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (logs: {res.log_dir})")
+    if not res.ok:
+        print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
+    return 0 if res.ok else 1
+
+
+def add_sim_bridge_parser(sub) -> None:
+    sb = sub.add_parser("sim-bridge", help="the lower computer alone: sim bridge and driver, real time")
+    sb.add_argument("--realtime", action="store_true", help="required: the sim bridge alone steps on the wall clock")
+    sb.add_argument("--scenario", default="mission")
+    sb.add_argument("--params", help="ROS 2 parameter YAML passed to both nodes")
+    sb.add_argument("--seed", type=int, default=0)
+    sb.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz]")
+    sb.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
+    add_dds_args(sb)
+    sb.set_defaults(func=cmd_sim_bridge)
