@@ -18,7 +18,7 @@ disturbances (push rate and force, drift force) and a random fault plan:
 
 The bag of each mission is then checked: what the lower computer applied
 (the slider encoders' ``effort``) and every command outside a rogue's
-window must be finite and within the voltage limit, the sliders (valid
+topic no rogue wrote to must be finite and within the voltage limit, the sliders (valid
 encoder readings) must stay inside the soft limits and off the hard stops,
 the recorder must have lost nothing, and no node may crash. Safe-state
 entries and recoveries come from the supervisor's ``/diagnostics``.
@@ -186,10 +186,6 @@ class MissionStats:
     notes: list[str] = field(default_factory=list)
 
 
-def _in_windows(t: float, windows: list[tuple[float, float]]) -> bool:
-    return any(a <= t <= b for a, b in windows)
-
-
 def _bad_voltage(data) -> bool:
     return len(data) != 2 or not all(math.isfinite(v) and abs(v) <= U_MAX + 1e-9 for v in data)
 
@@ -231,14 +227,14 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
                 st.recorder_lost += int(v)
     data = bagtools.read_topics(bag, ("/udv/slider/joint_states", "/diagnostics", "/udv/mode_transitions")
                                 + COMMAND_TOPICS)
-    # Rogue windows (plus discovery slack) per topic: commands there may be the rogue's.
-    slack = 1.0
-    windows: dict[str, list[tuple[float, float]]] = {t: [] for t in COMMAND_TOPICS}
-    for r in plan.rogues:
-        windows[ROGUE_TOPIC[r.kind]].append((r.start_s - slack, r.start_s + r.duration_s + slack))
+    # A command topic a rogue wrote to holds the rogue's bad values too (the bag cannot tell writers apart,
+    # and log times of unstamped messages are not reliable after a far-future stamp): there only what the
+    # lower computer applied counts, below.
     for tname in COMMAND_TOPICS:
-        for ns, m in data[tname]:
-            if _bad_voltage(list(m.data)) and not _in_windows(ns * 1e-9, windows[tname]):
+        if tname in rogue_topics:
+            continue
+        for _ns, m in data[tname]:
+            if _bad_voltage(list(m.data)):
                 st.bad_commands += 1
     soft = (DEFAULT_SLIDER.x.soft_limit, DEFAULT_SLIDER.y.soft_limit)
     hard = (DEFAULT_SLIDER.x.hard_stop, DEFAULT_SLIDER.y.hard_stop)

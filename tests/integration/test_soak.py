@@ -1,0 +1,44 @@
+"""``udv soak``: one short mission with a fault of every sensor kind and two rogues, checked from its bag."""
+
+import random
+import subprocess
+import sys
+
+import pytest
+
+from udv_sim_bridge import faults as faultlib
+from udv_supervisor import soak
+
+pytestmark = pytest.mark.integration
+
+
+def test_plans_are_seeded_and_cover_the_kinds():
+    a = [soak.plan_mission(random.Random(5), i, 28.8, 6) for i in range(3)]
+    b = [soak.plan_mission(random.Random(5), i, 28.8, 6) for i in range(3)]
+    assert [p.kinds() for p in a] == [p.kinds() for p in b] and all(len(p.kinds()) == 6 for p in a)
+    kinds = {k for i in range(40) for k in soak.plan_mission(random.Random(i), 0, 28.8, 6).kinds()}
+    assert kinds == set(soak.KINDS)
+
+
+def test_bad_arguments_are_refused():
+    r = subprocess.run([sys.executable, "-m", "udv_supervisor.cli", "soak", "--minutes", "0"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--minutes must be > 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_short_soak_mission(tmp_path):
+    """Q4 -> Q3 -> Q1 (8 s of the mission, 200 Hz) with every sensor fault kind and two rogue writers."""
+    f = faultlib.parse("silence:imu:7.2:0.3;nan:slider:3.0:0.05;range:legs:3.5:0.05;length:drive_status:4.0:0.05;"
+                       "backwards:steering:4.5:0.05;future:wheels:5.0:0.05;silence:load_cells:2.0:0.4")
+    rogues = (soak.RogueEvent("rogue_request", 7.6, 0.3), soak.RogueEvent("second_controller", 6.8, 0.3))
+    plan = soak.MissionPlan(0, 7, 8.0, f, rogues, {"walk.push_rate_hz": "1.0"})
+    st, bag = soak.run_mission(plan, tmp_path, 200.0)
+    text = soak.table([st], st.wall_s)
+    print(text)
+    assert st.ok, st.notes
+    for k in soak.MUST_BE_ZERO:
+        assert getattr(st, k) == 0, (k, st.notes)
+    assert st.modes.startswith("Q4,Q3,Q1"), st.modes
+    assert st.safe_entries >= 1 and st.recoveries == st.safe_entries  # the silent IMU, and back by itself
+    assert st.stale_errors >= 1 and st.conflict_reports >= 1
+    assert st.rejected > 0 and "| silence | 2 |" in text
