@@ -313,7 +313,9 @@ class SupervisorNode(Node):
             self.seen_alive[name] = self.seen_alive[name] or alive
         if not self.sim_time and not self.busy and self.steps > 0:
             silent = self.frames.silent()
-            if silent and time.monotonic() - self.last_frame_wall > min(silent.values()):
+            # No step completed for longer than the shortest timeout of the silent topics (their
+            # ages cannot serve: a clean cut leaves every topic's last message before the last step).
+            if silent and time.monotonic() - self.last_frame_wall > min(self.p.sensor.timeout.of(k) for k in silent):
                 # Real time, no sensor step at all (e.g. the link is down): hold on the steady clock.
                 self._safe_update(silent)
                 self.held_steps += 1
