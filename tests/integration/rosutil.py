@@ -87,3 +87,20 @@ def diag_values(arrays: list, name: str) -> dict[str, str]:
             if st.name == name:
                 vals = {kv.key: kv.value for kv in st.values}
     return vals
+
+
+def assert_sliders_on_rail(positions, where: str = "") -> float:
+    """Every slider position (rows [x, y]) inside the soft limits, never at a hard stop; returns max |y|.
+
+    The tolerance on the soft limit is the lower computer's rail guard's braking overshoot in discrete
+    time (< 0.3 mm at 200 Hz): 1 mm.
+    """
+    import numpy as np
+
+    from udv_model.params import DEFAULT_SLIDER
+
+    p = np.abs(np.asarray(positions, float).reshape(-1, 2))
+    top = float(p.max()) if p.size else 0.0
+    assert top < DEFAULT_SLIDER.x.hard_stop, f"{where}: slider at the hard stop ({top:.4f} m)"
+    assert top <= DEFAULT_SLIDER.x.soft_limit + 1e-3, f"{where}: slider beyond the soft limit ({top:.4f} m)"
+    return top

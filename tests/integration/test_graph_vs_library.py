@@ -12,6 +12,7 @@ from udv_model.params import DEFAULT_VEHICLE
 from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import by_name
 from udv_steering_ctrl.controller import SteeringParams
+from rosutil import assert_sliders_on_rail
 from udv_supervisor import bagtools
 from udv_supervisor.launcher import LaunchConfig, launch
 from udv_supervisor.loop import run
@@ -34,6 +35,7 @@ def _graph(scenario: str, seed: int, bag):
 def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
     seed = 11
     s = _graph("steady-turn", seed, tmp_path / "bag")
+    assert_sliders_on_rail([[s.slider_x_min, 0.0], [s.slider_x_max, 0.0]], "steady-turn graph")
     lib = _library("steady-turn", seed)
     assert s.mode_sequence == lib.mode_sequence() == [4, 3, 1]
     assert len(s.K_t) > 0.5 * RATE * 5  # Q1 for more than 5 s
@@ -58,3 +60,6 @@ def test_mission_mode_sequence_and_recording(tmp_path):
     assert s.counts["/udv/gait/clock"] == steps
     assert s.counts["/udv/walking_ctrl/zmp_measured"] == int(round(6.0 * RATE))  # 6 s of walking
     assert s.counts["/udv/mode_transitions"] == 6
+    sl = bagtools.read_topics(tmp_path / "bag", ["/udv/slider/joint_states"])["/udv/slider/joint_states"]
+    assert len(sl) == steps
+    assert_sliders_on_rail([list(m.position) for _ns, m in sl], "mission graph")

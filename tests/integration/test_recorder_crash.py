@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rosutil import Probe
+from rosutil import Probe, assert_sliders_on_rail
 from udv_msgs_py.topics import topic
 from udv_supervisor import bagtools, cli
 from udv_supervisor.launcher import executable
@@ -239,6 +239,7 @@ def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path)
     assert [m.clock.sec * 10**9 + m.clock.nanosec for _ns, m in msgs["/clock"]][:3] == [0, dt_ns, 2 * dt_ns]
     assert len(msgs["/udv/cmd_drive"]) == len(msgs["/udv/slider/voltage_cmd"]) == n_steps
     assert len(msgs["/udv/sim/ground_truth"]) == math.ceil(n_steps / 10)
+    assert_sliders_on_rail([list(m.position) for _ns, m in msgs["/udv/slider/joint_states"]], "mission")
     # The steering controller ran from Q1 on, one state per step without a gap.
     ts = [m.data[0] for _ns, m in msgs["/udv/steering_ctrl/state"]]
     assert len(ts) > 0.2 * rate and all(abs(b - a - 1 / rate) < 1e-9 for a, b in zip(ts, ts[1:]))

@@ -12,6 +12,7 @@ and every walking voltage reaches the sliders through
 import numpy as np
 import pytest
 
+from rosutil import assert_sliders_on_rail
 from udv_supervisor import bagtools
 from udv_supervisor.launcher import LaunchConfig, launch
 from udv_supervisor.walk_loop import run_walking
@@ -70,6 +71,7 @@ def test_walk_graph_matches_library_loop(tmp_path):
     np.testing.assert_array_equal(volts[others], 0.0)
     slider = np.array([list(m.position) for _, m in d["/udv/slider/joint_states"]])
     np.testing.assert_allclose(slider[idx], lib.slider, rtol=0, atol=1e-9)
+    assert_sliders_on_rail(slider, "walking graph")
 
     # The legs moved before Q2 (gait initiation): that is what STthetadot saw.
     legs = np.array([list(m.velocity) for _, m in d["/udv/legs/joint_states"]])

@@ -30,6 +30,13 @@ def test_fuzzy_pid_settles_at_the_desired_K_with_the_slider_near_fig9(runs):
     assert abs(tr.slider_x).max() < 0.33  # never beyond the soft limit
 
 
+def test_sliders_stay_off_the_hard_stop_with_either_controller(runs):
+    from udv_model.params import DEFAULT_SLIDER
+
+    for name, (tr, _m, _t) in runs.items():
+        assert max(abs(x) for x in tr.slider_x) < DEFAULT_SLIDER.x.soft_limit, name
+
+
 def test_fuzzy_pid_beats_pid_on_overshoot_rise_and_settling(runs):
     p, f = runs["pid"][1], runs["fuzzy-pid"][1]
     assert f.overshoot_pct < p.overshoot_pct
