@@ -95,28 +95,42 @@ def derivatives(state, u, params: Params) -> np.ndarray:
     return np.stack([v, -a * v + b0 * u_sat], axis=-1)
 
 
+class ZohStepper:
+    """:func:`step` with the ZOH constants of one ``dt`` computed once (the
+    plants call it every control period; the arithmetic is :func:`step`'s)."""
+
+    __slots__ = ("a", "b0", "u_max", "hard", "e", "phi1", "phi2", "dt")
+
+    def __init__(self, params: Params, dt: float) -> None:
+        if dt < 0:
+            raise ValueError(f"dt must be >= 0, got {dt!r}")
+        self.dt = dt
+        self.a, self.b0, self.u_max, self.hard = axis_constants(params)
+        self.e, self.phi1, self.phi2 = _phi(self.a, dt)
+
+    def step(self, state, u) -> np.ndarray:
+        s = np.asarray(state, float)
+        u_sat = np.clip(np.asarray(u, float), -self.u_max, self.u_max)
+        b0, hard = self.b0, self.hard
+        y, v = s[..., 0], s[..., 1]
+        y_new = y + self.phi1 * v + b0 * self.phi2 * u_sat
+        v_new = self.e * v + b0 * self.phi1 * u_sat
+        hi = y_new >= hard
+        lo = y_new <= -hard
+        y_new = np.where(hi, hard, np.where(lo, -hard, y_new))
+        v_new = np.where(hi & (v_new > 0), 0.0, v_new)
+        v_new = np.where(lo & (v_new < 0), 0.0, v_new)
+        return np.stack([y_new, v_new], axis=-1)
+
+
 def step(state, u, dt: float, params: Params) -> np.ndarray:
     """Advance ``dt`` seconds with ``u`` held (ZOH), saturated, with end stops.
 
     Exact for Eq. 4 while the slider stays off the stops. A position beyond
     ``+-hard_stop`` is clamped to the stop and a velocity pointing into the
-    stop is set to zero.
+    stop is set to zero. (:class:`ZohStepper` caches the constants of one dt.)
     """
-    if dt < 0:
-        raise ValueError(f"dt must be >= 0, got {dt!r}")
-    a, b0, _, hard = axis_constants(params)
-    s = np.asarray(state, float)
-    u_sat = saturate(u, params)
-    e, phi1, phi2 = _phi(a, dt)
-    y, v = s[..., 0], s[..., 1]
-    y_new = y + phi1 * v + b0 * phi2 * u_sat
-    v_new = e * v + b0 * phi1 * u_sat
-    hi = y_new >= hard
-    lo = y_new <= -hard
-    y_new = np.where(hi, hard, np.where(lo, -hard, y_new))
-    v_new = np.where(hi & (v_new > 0), 0.0, v_new)
-    v_new = np.where(lo & (v_new < 0), 0.0, v_new)
-    return np.stack([y_new, v_new], axis=-1)
+    return ZohStepper(params, dt).step(state, u)
 
 
 def rail_guard(position: float, velocity: float, u: float, axis: SliderAxisParams,

@@ -35,6 +35,7 @@ from udv_model.params import DEFAULT_SLIDER, SliderParams
 
 
 TORSO = humanoid.LINK_NAMES.index("torso")
+BATTERY = humanoid.LINK_NAMES.index("battery")
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,18 @@ class HumanoidPlant:
         self.rng = np.random.default_rng(seed)
         self.n = len(self.plan.t)
         self._make_disturbances(duration)
+        # The servos' joint angles are known in advance (the plan, late, plus
+        # the tracking error), and the pelvis frame is not rotated, so every
+        # link COM except the battery's offset is computed once, vectorised;
+        # per step only the slider offset is added (it moves the battery
+        # along the pelvis axes: link_com_positions).
+        j = np.maximum(np.arange(self.n) - self.delay, 0)
+        self._q_all = np.concatenate([self.plan.joints_right[j], self.plan.joints_left[j]], axis=1) + self.joint_err
+        self._base = humanoid.link_com_positions(self.plan.hip, self._q_all[:, :6], self._q_all[:, 6:], self.hp)
+        self._sign = np.array([self.hp.slider_x_sign, self.hp.slider_y_sign])
+        self._zoh = slider.ZohStepper(sliders, dt)
+        self._sole_l = self.plan.sole_left  # properties that build the array on every access
+        self._sole_r = self.plan.sole_right
         self.s = np.zeros((2, 2))
         # Start at plan sample k0 with the two samples before it in the
         # finite-difference history, so the first ZMP has its accelerations.
@@ -155,17 +168,19 @@ class HumanoidPlant:
 
     def _joint_targets(self, k: int) -> np.ndarray:
         """Where the servos put the joints at plan sample k: the plan, late, plus the error."""
-        j = max(k - self.delay, 0)
-        return np.concatenate([self.plan.joints_right[j], self.plan.joints_left[j]]) + self.joint_err[k]
+        return self._q_all[k]
 
     def _count(self, what: str) -> None:
         self.interventions[what] = self.interventions.get(what, 0) + 1
 
     # -- body ----------------------------------------------------------------
     def _positions(self, k: int) -> np.ndarray:
-        p = self.plan
-        return humanoid.link_com_positions(p.hip[k], self.q[:6], self.q[6:], self.hp,
-                                           (float(self.s[0, 0]), float(self.s[1, 0])))
+        """Link COMs (Eq. 11) at plan sample k with the sliders where they are."""
+        pos = self._base[k].copy()
+        if abs(self.s[0, 0]) > self.hp.slider_travel + 1e-12 or abs(self.s[1, 0]) > self.hp.slider_travel + 1e-12:
+            raise ValueError(f"slider position beyond the rail end stops +-{self.hp.slider_travel!r}")
+        pos[BATTERY, :2] += self._sign * self.s[:, 0]
+        return pos
 
     def _true_zmp(self, k: int, pos: np.ndarray) -> tuple[np.ndarray, float]:
         """Eq. 15 with finite-difference accelerations, pushes and impacts."""
@@ -191,8 +206,8 @@ class HumanoidPlant:
     def _feet(self, k: int):
         p = self.plan
         sup = p.support[k]
-        left = tuple(p.sole_left[k]) if sup in ("left", "double") else None
-        right = tuple(p.sole_right[k]) if sup in ("right", "double") else None
+        left = tuple(self._sole_l[k]) if sup in ("left", "double") else None
+        right = tuple(self._sole_r[k]) if sup in ("right", "double") else None
         return left, right
 
     # -- interface -----------------------------------------------------------
@@ -203,7 +218,7 @@ class HumanoidPlant:
         left, right = self._feet(k)
         forces = load_cells.cell_forces(F, (float(zmp[0]), float(zmp[1])), left, right, self.sole)
         forces = forces + self.d.load_cell_noise_n * self.rng.standard_normal(8) * (forces > 0)
-        cells = load_cells.cell_positions(tuple(self.plan.sole_left[k]), tuple(self.plan.sole_right[k]), self.sole)
+        cells = load_cells.cell_positions(tuple(self._sole_l[k]), tuple(self._sole_r[k]), self.sole)
         return WalkFrame(float(self.plan.t[k] - self.plan.t[self.k0]), np.maximum(forces, 0.0), cells,
                          (float(self.s[0, 0]), float(self.s[1, 0])), (float(self.s[0, 1]), float(self.s[1, 1])),
                          self.q.copy(), (float(zmp[0]), float(zmp[1])),
@@ -223,7 +238,7 @@ class HumanoidPlant:
                 self._count(why)
             out.append(v)
         self.applied = (out[0], out[1])
-        self.s = slider.step(self.s, np.array(out), self.dt, self.sliders)
+        self.s = self._zoh.step(self.s, np.array(out))
         # Joint servo: lag toward the plan plus a slowly varying tracking error.
         self.k += 1
         k = min(self.k, self.n - 1)

@@ -99,6 +99,7 @@ class SimulatedPlant(PlantBackend):
         self.sliders = sliders
         self.step_ns = int(round(1e9 / params.control_rate_hz))
         self.dt = self.step_ns * 1e-9
+        self._zoh = slider.ZohStepper(sliders, self.dt / params.substeps)
         self.interventions: dict[str, int] = {}
         self.reset(params.seed)
 
@@ -171,7 +172,7 @@ class SimulatedPlant(PlantBackend):
         u = np.array(self.applied)
         for _ in range(self.p.substeps):
             self.wheel_angle = self.wheel_angle + h * self._wheel_speeds()
-            self.s = slider.step(self.s, u, h, self.sliders)
+            self.s = self._zoh.step(self.s, u)  # slider.step at h, constants cached
             self.delta += blend * (angle - self.delta)
             self._last_inputs = single_track.Inputs(speed, self.delta, float(self.s[0, 0]))
             self.x = single_track.step(self.x, self._last_inputs, h, self.vehicle)
