@@ -262,6 +262,7 @@ def train_levels(e: Any, ec: Any, n_levels: int = paper.KMEANS_LEVELS,
     L1..Ln by weighted norm (module docstring).
     """
     from sklearn.cluster import KMeans  # heavy import, offline use only
+    from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
     e = np.asarray(e, dtype=float)
     ec = np.asarray(ec, dtype=float)
@@ -282,7 +283,11 @@ def train_levels(e: Any, ec: Any, n_levels: int = paper.KMEANS_LEVELS,
         km = KMeans(n_clusters=int(n_levels), init="random", n_init=int(n_init),
                     max_iter=int(max_iter), tol=0.0, algorithm="lloyd",
                     random_state=seed + i)
-        km.fit(feats)
+        # One thread: the data are two columns, and on a busy machine
+        # scikit-learn's OpenMP threads fight for the cores (measured: 34 s
+        # with the default pool against 8 s with one, 100,000 samples).
+        with threadpool_limits(limits=1):
+            km.fit(feats)
         centres = km.cluster_centers_ / sw  # back to physical units
         order = np.argsort((km.cluster_centers_ ** 2).sum(axis=1), kind="stable")
         per_axis.append(tuple((float(c[0]), float(c[1])) for c in centres[order]))
