@@ -211,3 +211,35 @@ def test_rogue_writers(probe, tmp_path):
         assert probe.spin_until(lambda: "udv_test_probe" in diag_values(diags, "udv_supervisor").get(key, ""), 10)
         sup = _status(diags, "udv_supervisor")[-1]
         assert sup.level == DiagnosticStatus.ERROR and "unexpected publisher" in sup.message
+
+
+def test_real_time_silence_and_stale_commands(probe, tmp_path):
+    """Real time: the supervisor holds on the steady clock when every sensor stops; the lower computer
+    zeroes a command older than its timeout."""
+    out = probe.collect(topic("voltage_cmd"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = _sensors(probe)
+    with node_process("udv_supervisor", {"sensor.grace_s": "0.005"}, tmp_path / "sup.log"):
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
+        probe.spin_for(0.5)
+        base = time.time_ns()
+        _steps(probe, pubs, out, [base + k * MS for k in range(1, 6)], enabled=False)
+        n = len(out)
+        probe.spin_for(0.5)  # the lower computer goes silent (link down)
+        assert len(out) > n and all(list(m.data) == [0.0, 0.0] for m in out)  # holds, on its own clock
+        assert any(s.level == DiagnosticStatus.ERROR and s.message.startswith("safe state: stale")
+                   for s in _status(diags, "udv_supervisor"))
+    states = probe.collect(topic("slider"))
+    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    sim = {"realtime": "true", "scenario": "steady-turn", "plant.control_rate_hz": "200.0",
+           "command_timeout_s": "0.1"}
+    with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
+        assert probe.spin_until(lambda: len(states) >= 5, 30), "sim bridge did not start"
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("voltage_cmd").name) >= 1, 10)
+        dpub.publish(convert.drive_cmd_to_msg(DriveCommand(0.0, 0.0, True)))  # stability control on
+        probe.spin_for(0.2)
+        vpub.publish(Float64MultiArray(data=[3.0, 0.0]))  # one command, then the writer dies
+        assert probe.spin_until(lambda: list(states[-1].effort) == [3.0, 0.0], 5), "command never applied"
+        t0 = time.monotonic()
+        assert probe.spin_until(lambda: list(states[-1].effort) == [0.0, 0.0], 5)
+        assert time.monotonic() - t0 < 2.0  # zeroed after command_timeout_s, not left driven
