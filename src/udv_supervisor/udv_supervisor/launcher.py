@@ -27,7 +27,12 @@ Real time (``realtime``) and the split between the two computers:
 
 Discovery (:func:`dds_env`): localhost only unless ``discovery`` is
 ``subnet`` or ``peers`` names other hosts; ``domain_id`` sets
-``ROS_DOMAIN_ID`` (default: the environment's, else 0).
+``ROS_DOMAIN_ID`` (default: the environment's, else 0). Every node gets a
+Fast DDS profile (:func:`fastdds_profile`) with a short participant lease
+(``lease_s``, 2 s; Fast DDS's default is 20 s), so that the endpoints of a
+node that died without a goodbye (SIGKILL, power, a cut cable) vanish from
+the graph in seconds: the supervisor sees a killed controller gone, and its
+respawned successor as the only instance, that soon.
 """
 
 from __future__ import annotations
@@ -103,6 +108,7 @@ class LaunchConfig:
     domain_id: int | None = None  # None: ROS_DOMAIN_ID of the environment (else 0)
     discovery: str = "localhost"  # or "subnet"
     peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
+    lease_s: float = 2.0  # DDS participant lease: a dead node's endpoints vanish after this (Fast DDS: 20 s)
 
 
 @dataclass
@@ -135,11 +141,43 @@ def check(cfg: LaunchConfig) -> None:
             raise LaunchError(f"bad peer {peer!r}: give host names or IP addresses, comma-separated")
     if not 0 < cfg.control_rate_hz <= 10000:
         raise LaunchError(f"control rate must be in (0, 10000] Hz, got {cfg.control_rate_hz:g}")
+    if not 0.2 <= cfg.lease_s <= 3600:
+        raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
         raise LaunchError(f"duration must not be negative, got {cfg.duration_s:g}")
 
 
-def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None) -> dict[str, str]:
+def fastdds_profile(lease_s: float) -> str:
+    """A Fast DDS XML profile: the default participant with a ``lease_s`` lease.
+
+    rmw_fastrtps builds every participant from the default profile and then
+    applies ROS's own discovery settings (domain, range, static peers), so
+    this changes the liveliness timing only. Announced every quarter lease.
+    """
+    def dur(x: float) -> str:
+        sec = int(x)
+        return f"<sec>{sec}</sec><nanosec>{int(round((x - sec) * 1e9))}</nanosec>"
+
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="udv_default_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseDuration>{dur(lease_s)}</leaseDuration>
+          <leaseAnnouncement>{dur(lease_s / 4)}</leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
+PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: Path | None = None) -> dict[str, str]:
     """The children's environment: domain ID and discovery, set explicitly.
 
     ``localhost`` (default): DDS discovery on this machine only, whatever the
@@ -156,6 +194,10 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None) -> dict[str, 
     else:
         env.pop("ROS_STATIC_PEERS", None)
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above rules
+    if profile_dir is not None and not any(env.get(v) for v in PROFILE_VARS):  # the user's own profile wins
+        path = Path(profile_dir) / "fastdds_profile.xml"
+        path.write_text(fastdds_profile(cfg.lease_s))
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
     return env
 
 
@@ -244,7 +286,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
 
         log_dir = Path(tempfile.mkdtemp(prefix=f"udv_{cfg.scenario}_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = dds_env(cfg)
+    env = dds_env(cfg, profile_dir=log_dir)
     env["PYTHONUNBUFFERED"] = "1"
     procs: dict[str, subprocess.Popen] = {}
     restarts: dict[str, int] = {}

@@ -1,0 +1,97 @@
+"""``udv launch --realtime --respawn``: a killed steering controller comes back, the graph resumes.
+
+The steady turn runs in real time with every node its own process. Once the
+steering controller drives the X slider (Q1), the test kills it with SIGKILL
+(no clean-up of any kind). From then until the launcher has started a new
+process every slider command the lower computer gets is 0 V; the supervisor
+activates the new controller, and the slider is driven again. Measured: the commands, seen by an
+in-test node, and the launcher's own report.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from udv_msgs_py.topics import topic
+
+#: Commands computed before the kill may still be in the pipeline (on a loaded 2-core machine
+#: the real-time graph lags by 0.1-0.2 s): ignore this long after it.
+IN_FLIGHT_S = 0.3
+
+
+def _children(pid: int, name: str) -> list[int]:
+    """Processes whose parent is ``pid`` and whose command line names ``name``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid and name in cmd:
+            out.append(int(d.name))
+    return out
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        except ProcessLookupError:
+            pass
+
+
+def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(probe, tmp_path):
+    cmds: list[tuple[float, list[float]]] = []
+    tv = topic("voltage_cmd")
+    probe.node.create_subscription(tv.msg_class, tv.name, lambda m: cmds.append((time.monotonic(), list(m.data))),
+                                   tv.qos_profile)
+    modes = probe.collect(topic("mode"))
+    udv = str(Path(sys.executable).parent / "udv")
+    log = tmp_path / "launch.log"
+    proc = subprocess.Popen([udv, "launch", "steady-turn", "--realtime", "--respawn", "--no-record",
+                             "--rate", "200", "--duration", "120"],
+                            stdout=open(log, "w"), stderr=subprocess.STDOUT, start_new_session=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        driven = lambda since: any(t > since and abs(u[0]) > 0.1 for t, u in cmds)  # noqa: E731
+        assert probe.spin_until(lambda: bool(modes) and modes[-1].data == 1 and driven(0.0), timeout=60.0), \
+            f"the turn never reached Q1 with a driven slider\n{log.read_text()[-3000:]}"
+        victims = _children(proc.pid, "udv_steering_ctrl")
+        assert len(victims) == 1, victims
+        os.kill(victims[0], signal.SIGKILL)
+        t_kill = time.monotonic()
+        # Back: a new process of the same node, started by the launcher. (The dead process's
+        # DDS endpoints linger until their lease runs out, so the publisher count cannot say.)
+        # The launcher's word first (cheap: the probe must keep up with the commands), then /proc.
+        assert probe.spin_until(lambda: "respawning it (restart 1)" in log.read_text(), timeout=30.0), \
+            f"the steering controller was not respawned\n{log.read_text()[-3000:]}"
+        respawned = lambda: [p for p in _children(proc.pid, "udv_steering_ctrl") if p != victims[0]]  # noqa: E731
+        assert probe.spin_until(lambda: bool(respawned()), timeout=10.0), \
+            f"the steering controller was not respawned\n{log.read_text()[-3000:]}"
+        t_back = time.monotonic()
+        assert probe.spin_until(lambda: driven(t_back), timeout=40.0), \
+            f"the respawned controller never drove the slider again\n{log.read_text()[-3000:]}"
+    finally:
+        _stop(proc)
+    # Zero from the kill (less what was already in the pipeline) until the new process is
+    # activated: the first driven command after the kill comes only once the new process exists.
+    after = [(t, u) for t, u in cmds if t > t_kill + IN_FLIGHT_S]
+    t_resume = next(t for t, u in after if abs(u[0]) > 0.1)
+    held = [u for t, u in after if t < t_resume]
+    assert t_resume > t_back, (f"driven {t_resume - t_kill:.2f} s after the kill, before the new process "
+                               f"existed ({t_back - t_kill:.2f} s)")
+    assert len(held) >= 5 and all(u == [0.0, 0.0] for u in held), held[:10]
+    out = log.read_text()
+    assert "respawning it (restart 1)" in out and "respawned udv_steering_ctrl 1 time(s)" in out, out[-2000:]
