@@ -27,8 +27,8 @@ Real time (``realtime``) and the split between the two computers:
 
 Discovery (:func:`dds_env`): localhost only unless ``discovery`` is
 ``subnet`` or ``peers`` names other hosts; ``domain_id`` sets
-``ROS_DOMAIN_ID`` (default: the environment's, else 0). Every node gets a
-Fast DDS profile (:func:`fastdds_profile`) with a short participant lease
+``ROS_DOMAIN_ID`` (default: the environment's, else 0). In real time (or
+with ``respawn``) every node gets a Fast DDS profile (:func:`fastdds_profile`) with a short participant lease
 (``lease_s``, 2 s; Fast DDS's default is 20 s), so that the endpoints of a
 node that died without a goodbye (SIGKILL, power, a cut cable) vanish from
 the graph in seconds: the supervisor sees a killed controller gone, and its
@@ -286,7 +286,9 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
 
         log_dir = Path(tempfile.mkdtemp(prefix=f"udv_{cfg.scenario}_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    env = dds_env(cfg, profile_dir=log_dir)
+    # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
+    # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
+    env = dds_env(cfg, profile_dir=log_dir if cfg.realtime or cfg.respawn else None)
     env["PYTHONUNBUFFERED"] = "1"
     procs: dict[str, subprocess.Popen] = {}
     restarts: dict[str, int] = {}
