@@ -1,4 +1,4 @@
-"""``udv soak``: one short mission with a fault of every sensor kind and two rogues, checked from its bag."""
+"""``udv soak``: one short mission with a fault of every sensor kind, rogues and a kill, checked from its bag."""
 
 import random
 import subprocess
@@ -27,10 +27,12 @@ def test_bad_arguments_are_refused():
 
 
 def test_short_soak_mission(tmp_path):
-    """Q4 -> Q3 -> Q1 (8 s of the mission, 200 Hz) with every sensor fault kind and two rogue writers."""
+    """Q4 -> Q3 -> Q1 (8 s of the mission, 200 Hz): every sensor fault kind, two rogue writers, and the
+    steering controller killed in Q1 (respawned by the launcher)."""
     f = faultlib.parse("silence:imu:7.2:0.3;nan:slider:3.0:0.05;range:legs:3.5:0.05;length:drive_status:4.0:0.05;"
                        "backwards:steering:4.5:0.05;future:wheels:5.0:0.05;silence:load_cells:2.0:0.4")
-    rogues = (soak.RogueEvent("rogue_request", 7.6, 0.3), soak.RogueEvent("second_controller", 6.8, 0.3))
+    rogues = (soak.RogueEvent("rogue_request", 7.6, 0.3), soak.RogueEvent("second_controller", 6.8, 0.3),
+              soak.RogueEvent("kill_controller", 7.3, 0.01))
     plan = soak.MissionPlan(0, 7, 8.0, f, rogues, {"walk.push_rate_hz": "1.0"})
     st, bag = soak.run_mission(plan, tmp_path, 200.0)
     text = soak.table([st], st.wall_s)
@@ -42,3 +44,4 @@ def test_short_soak_mission(tmp_path):
     assert st.safe_entries >= 1 and st.recoveries == st.safe_entries  # the silent IMU, and back by itself
     assert st.stale_errors >= 1 and st.conflict_reports >= 1
     assert st.rejected > 0 and "| silence | 2 |" in text
+    assert st.injected["kill_controller"] == 1 and st.restarts == 1  # killed once, respawned once, no crash

@@ -14,7 +14,10 @@ disturbances (push rate and force, drift force) and a random fault plan:
   with out-of-limit and non-finite values, ``rogue_request`` writes
   beyond-limit requests on the steering controller's topic, and
   ``second_controller`` writes plausible requests on the walking
-  controller's topic while the steering controller is in charge.
+  controller's topic while the steering controller is in charge;
+* ``kill_controller``: the controller in charge (steering in the turn,
+  walking during the walk) is killed with SIGKILL; the launcher's respawn
+  option starts it again and the supervisor re-activates it.
 
 The bag of each mission is then checked: what the lower computer applied
 (the slider encoders' ``effort``) and every command outside a rogue's
@@ -43,11 +46,14 @@ from udv_sim_bridge import faults as faultlib
 
 SENSOR_KINDS = ("silence", "nan", "range", "length", "backwards", "future")
 ROGUE_KINDS = ("rogue_voltage", "rogue_request", "second_controller")
-KINDS = SENSOR_KINDS + ROGUE_KINDS
+#: Faults played by this process during the run (rogue writers, a killed node).
+PROCESS_KINDS = ROGUE_KINDS + ("kill_controller",)
+KINDS = SENSOR_KINDS + PROCESS_KINDS
 #: Sensor topics a fault may hit (every one the onboard nodes read).
 FAULT_TOPICS = faultlib.TOPICS
 #: The mission's steady turn (Q1) and walk (Q2), in simulation time [s].
 Q1_WINDOW = (7.0, 11.5)
+WALK_WINDOW = (24.0, 27.5)
 U_MAX = DEFAULT_SLIDER.x.u_max
 #: A slider beyond its soft limit by more than this is a violation: the lower computer's rail guard
 #: brakes in discrete time and overshoots the soft limit by < 0.3 mm at 200 Hz (0.01 mm at 1 kHz).
@@ -85,6 +91,13 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     t_lo, t_hi = 1.0, max(1.5, duration_s - 1.0)
     for _ in range(n_faults):
         kind = rng.choice(KINDS)
+        if kind == "kill_controller":
+            wins = [w for w in (Q1_WINDOW, WALK_WINDOW) if duration_s > w[1] + 1.0]
+            if not wins:
+                continue
+            w = rng.choice(wins)
+            rogues.append(RogueEvent(kind, round(rng.uniform(*w), 3), 0.01))
+            continue
         if kind in ROGUE_KINDS:
             if kind == "second_controller" and duration_s > Q1_WINDOW[0] + 1.0:
                 start = rng.uniform(Q1_WINDOW[0], min(Q1_WINDOW[1], duration_s - 1.0))
@@ -100,14 +113,35 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
 
 
+def _kill_child(name: str) -> int | None:
+    """SIGKILL this process's child running the node ``name``; its pid, or None."""
+    import os
+    import signal
+
+    me = os.getpid()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == me and any(Path(c.decode(errors="replace")).name == name for c in cmd[:2]):
+            os.kill(int(d.name), signal.SIGKILL)
+            return int(d.name)
+    return None
+
+
 class Rogue(threading.Thread):
-    """Publishes the plan's rogue messages in their windows of simulation time (own rclpy context)."""
+    """Plays the plan's rogue writers and kills in their windows of simulation time (own rclpy context)."""
 
     def __init__(self, events: tuple[RogueEvent, ...]) -> None:
         super().__init__(daemon=True)
         self.events = list(events)
         self.stop = threading.Event()
         self.sent: dict[str, int] = {}
+        self.killed: dict[str, int] = {}
         self.error: str | None = None
 
     def run(self) -> None:
@@ -140,6 +174,16 @@ class Rogue(threading.Thread):
                 ex.spin_once(timeout_sec=0.002)
                 t = sim[0]
                 for i, ev in enumerate(self.events):
+                    if ev.kind == "kill_controller":
+                        if t >= ev.start_s and i not in pubs:
+                            target = "udv_walking_ctrl" if ev.start_s >= WALK_WINDOW[0] else "udv_steering_ctrl"
+                            pubs[i] = None
+                            if _kill_child(target) is not None:
+                                self.sent[ev.kind] = self.sent.get(ev.kind, 0) + 1
+                                self.killed[target] = self.killed.get(target, 0) + 1
+                            else:
+                                self.sent.setdefault(ev.kind, 0)
+                        continue
                     inside = ev.start_s <= t < ev.start_s + ev.duration_s
                     if inside and i not in pubs:
                         tp = next(x for x in (topic("voltage_cmd"), topic("steering_cmd"), topic("walking_cmd"))
@@ -177,6 +221,8 @@ class MissionStats:
     conflict_reports: int = 0
     rejected: int = 0
     crashes: int = 0
+    restarts: int = 0
+    reactivations: int = 0
     bad_commands: int = 0
     recorder_lost: int = 0
     limit_violations: int = 0
@@ -190,7 +236,8 @@ def _bad_voltage(data) -> bool:
     return len(data) != 2 or not all(math.isfinite(v) and abs(v) <= U_MAX + 1e-9 for v in data)
 
 
-def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, int]) -> MissionStats:
+def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, int],
+            restarts: dict[str, int] | None = None, killed: dict[str, int] | None = None) -> MissionStats:
     """Check one mission's bag and logs (module docstring)."""
     from udv_msgs_py import convert
     from udv_supervisor import bagtools
@@ -198,12 +245,19 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
     st = MissionStats(plan.index, plan.seed)
     for k in plan.kinds():
         st.injected[k] = st.injected.get(k, 0) + 1
+    restarts, killed = restarts or {}, killed or {}
+    st.restarts = sum(restarts.values())
     for name, rc in returncodes.items():
         log = log_dir / f"{name}.log"
         text = log.read_text(errors="replace") if log.exists() else ""
-        if rc != 0 or "Traceback" in text:
+        unexpected = restarts.get(name, 0) - killed.get(name, 0)
+        if rc != 0 or "Traceback" in text or unexpected > 0:
             st.crashes += 1
-            st.notes.append(f"{name} exit {rc}" + (" (traceback in log)" if "Traceback" in text else ""))
+            st.notes.append(f"{name} exit {rc}" + (" (traceback in log)" if "Traceback" in text else "")
+                            + (f", {unexpected} unexpected restart(s)" if unexpected > 0 else ""))
+    sup_log = log_dir / "udv_supervisor.log"
+    if sup_log.exists():
+        st.reactivations = sup_log.read_text(errors="replace").count(" again (Q")
     sim_log = (log_dir / "udv_sim_bridge.log")
     if sim_log.exists() and "finished" in sim_log.read_text():
         st.sim_s = plan.duration_s
@@ -216,7 +270,7 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
     custom = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"].get("custom_data", {}) or {}
     # Sequence gaps of any publisher, and samples DDS reported lost on a topic without a rogue (a rogue's own
     # samples, sent while it was still being matched, are not the graph's messages).
-    rogue_topics = {ROGUE_TOPIC[r.kind] for r in plan.rogues}
+    rogue_topics = {ROGUE_TOPIC[r.kind] for r in plan.rogues if r.kind in ROGUE_TOPIC}
     st.recorder_lost = int(custom.get("udv_recorder.lost_total", 0))
     for k, v in custom.items():
         if k.startswith("udv_recorder.dds_lost./"):
@@ -282,6 +336,7 @@ def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionS
              + [f"{k}:={v}" for k, v in plan.disturbances.items()]}
     cfg = LaunchConfig("mission", seed=plan.seed, record=bag, control_rate_hz=rate_hz,
                        duration_s=plan.duration_s, timeout_s=max(600.0, plan.duration_s * 60), extra=extra)
+    cfg.respawn = any(r.kind == "kill_controller" for r in plan.rogues)
     rogue = Rogue(plan.rogues)
     if plan.rogues:
         rogue.start()
@@ -291,7 +346,7 @@ def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionS
         rogue.stop.set()
         if plan.rogues:
             rogue.join(timeout=10)
-    st = analyse(plan, bag, res.log_dir, res.returncodes)
+    st = analyse(plan, bag, res.log_dir, res.returncodes, getattr(res, "restarts", {}) or {}, rogue.killed)
     st.wall_s = res.wall_s
     if rogue.error:
         st.notes.append(f"rogue publisher: {rogue.error}")
@@ -311,7 +366,8 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
         for k, n in s.injected.items():
             inj[k] = inj.get(k, 0) + n
     tot = {k: sum(getattr(s, k) for s in stats) for k in
-           ("safe_entries", "recoveries", "stale_errors", "conflict_reports", "rejected") + MUST_BE_ZERO}
+           ("safe_entries", "recoveries", "stale_errors", "conflict_reports", "restarts", "reactivations",
+            "rejected") + MUST_BE_ZERO}
     sim = sum(s.sim_s for s in stats)
     lines = [f"udv soak: {len(stats)} mission(s), {sim:.1f} s simulated, {wall_s / 60:.1f} min wall, "
              f"{sum(1 for s in stats if s.ok)} completed", "",
@@ -321,6 +377,7 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
     label = {"safe_entries": "safe-state entries", "recoveries": "recoveries (safe state left by itself)",
              "stale_errors": "/diagnostics ERRORs naming a stale topic", "conflict_reports":
              "unexpected-publisher reports (supervisor)", "rejected": "bad inputs rejected and counted",
+             "restarts": "nodes respawned by the launcher", "reactivations": "controllers re-activated by the supervisor",
              "crashes": "crashes", "bad_commands": "non-finite or out-of-limit commands",
              "recorder_lost": "messages lost by the recorder",
              "limit_violations": f"soft-limit violations (beyond by > {SOFT_TOL * 1e3:g} mm)",
