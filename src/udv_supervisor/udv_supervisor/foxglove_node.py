@@ -3,32 +3,35 @@
 ``udv launch SCENARIO --foxglove`` starts this node beside the graph; the
 Foxglove app connects to ``ws://localhost:8765`` (Open connection ->
 Foxglove WebSocket). The server is foxglove-sdk's (``foxglove.start_server``,
-protocol ``foxglove.websocket.v1``), bound to 127.0.0.1 unless ``host`` says
-otherwise.
+the Foxglove WebSocket protocol, subprotocol ``foxglove.sdk.v1`` in SDK
+0.30), bound to 127.0.0.1 unless ``host`` says otherwise.
 
 Every topic of :data:`udv_msgs_py.topics.TOPICS` gets one Foxglove channel,
 advertised at start: schema name = the ROS 2 type (``sensor_msgs/msg/Imu``),
 schema encoding ``ros2msg`` with the full message definition that the bags
 embed (:func:`udv_supervisor.mcap_bag.message_definition`), message encoding
 ``cdr``. Messages are taken raw and forwarded as they are (no decoding, no
-re-encoding). Log time: the message's header stamp when it has one,
-otherwise the node's clock (sim time in lockstep, as the recorder does). The
-server advertises the ``time`` capability and broadcasts that clock, so the
-app's timeline follows sim time in lockstep.
+re-encoding). Log time: the message's header stamp when it has one;
+otherwise its publication time (DDS source timestamp), in lockstep mapped
+to sim time through ``/clock`` (:class:`SimClockMap`). The server
+advertises the ``time`` capability and broadcasts that clock, so the app's
+timeline follows sim time in lockstep. A client that subscribes to a
+latched topic (mode, transitions) gets its current state at once.
 
 Never in the lockstep's way: the readers of control data are best-effort,
 keep-last (``depth``), so a slow live view loses samples instead of holding
 a writer back (a keep-last reliable writer never waits for a reader
-either); latched topics (mode, transitions) are read reliable and
-transient-local so that a client sees the current mode at once. The sim
-bridge's start gate counts this node's readers (the launcher raises its
-expected counts by this node's share), so they never stand in for a node
-the lockstep waits for. Client connections and subscriptions are handled
-by the SDK's own threads; nothing a client does reaches the ROS side except
-the subscription counters of the listener, which never raise.
+either); latched topics are read reliable and transient-local. There is no
+executor: a loop empties every reader ``poll_hz`` times a second, so the
+node's cost is one take per message, not one executor wake-up (and wait-set
+rebuild over two dozen readers) per message. The sim bridge's start gate
+counts this node's readers (the launcher raises its expected counts by this
+node's share), so they never stand in for a node the lockstep waits for.
+Client connections and subscriptions are handled by the SDK's own threads;
+the listener only counts them and never raises.
 
 Health on ``/diagnostics`` (``udv_foxglove``) every second: clients,
-subscribed channels, messages received and forwarded per second.
+subscriptions, messages received and forwarded per second.
 """
 
 from __future__ import annotations
@@ -40,12 +43,11 @@ from collections import deque
 from copy import copy
 from dataclasses import dataclass
 
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from udv_model.config import ParameterError, param
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic
 from udv_supervisor.mcap_bag import message_definition
 from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time, stamp_from_cdr
@@ -60,8 +62,10 @@ DEFAULT_PORT = 8765
 class FoxgloveParams:
     host: str = param("127.0.0.1", "address the WebSocket server binds to (127.0.0.1: this machine only)")
     port: int = param(DEFAULT_PORT, "WebSocket port (0: any free port, printed at start)", lo=0, hi=65535)
-    depth: int = param(10, "reader history per topic (keep last); older samples are dropped, never waited for",
-                       lo=1, hi=10000)
+    depth: int = param(100, "reader history per topic (keep last) between two polls; older samples are dropped, "
+                            "never waited for", lo=1, hi=100000)
+    poll_hz: float = param(100.0, "how often the readers are emptied (the live view's latency is one period)",
+                           lo=1.0, hi=1000.0, unit="Hz")
     time_broadcast_hz: float = param(20.0, "how often the server tells clients the current (sim) time",
                                      lo=0.1, hi=1000.0, unit="Hz")
     backlog: int = param(1024, "outgoing messages buffered per client; the oldest is dropped when full",
@@ -151,9 +155,44 @@ class _Listener:
             return len(self.subs), sum(len(s) for s in self.subs.values()), self.connects
 
 
+class SimClockMap:
+    """Sim time of an unstamped message from its DDS source timestamp (wall time of publication).
+
+    In lockstep the sim bridge publishes ``/clock`` before each step's
+    sensors, and every unstamped message of a step (a command, the mode) is
+    published after them: its sim time is that of the latest ``/clock``
+    published before it. Pure (no rclpy).
+    """
+
+    def __init__(self, keep: int = 20000) -> None:
+        self.wall: list[int] = []
+        self.sim: list[int] = []
+        self.keep = keep
+
+    def add(self, wall_ns: int, sim_ns: int) -> None:
+        if self.wall and wall_ns < self.wall[-1]:
+            return  # out of order (a second clock publisher): keep the map monotonic
+        self.wall.append(wall_ns)
+        self.sim.append(sim_ns)
+        if len(self.wall) > 2 * self.keep:
+            del self.wall[:-self.keep], self.sim[:-self.keep]
+
+    def at(self, wall_ns: int) -> int | None:
+        """Sim time at ``wall_ns``; None before the first clock."""
+        from bisect import bisect_right
+
+        i = bisect_right(self.wall, wall_ns)
+        return self.sim[i - 1] if i else None
+
+    def latest(self) -> int:
+        return self.sim[-1] if self.sim else 0
+
+
 class FoxgloveNode(Node):
+    """Readers of every contract topic, polled (no executor), and the foxglove-sdk server."""
+
     def __init__(self) -> None:
-        super().__init__("udv_foxglove")
+        super().__init__("udv_foxglove", start_parameter_services=False)
         self.p: FoxgloveParams = declare_and_load(self, FoxgloveParams)
         problem = port_problem(self.p.host, self.p.port) if self.p.port else None
         if problem:
@@ -170,6 +209,8 @@ class FoxgloveNode(Node):
                 server_listener=self.listener, context=self.fg_context, message_backlog_size=self.p.backlog)
         except Exception as exc:  # the SDK raises its own error types
             raise ParameterError(f"parameters 'host'/'port': cannot serve on {self.p.host}:{self.p.port}: {exc}") from exc
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_map = SimClockMap()
         self.stamped = {t.name: leads_with_time(t.msg_class) for t in TOPICS}
         #: Latched topics: what a late-joining ROS reader would get, resent to a client that subscribes.
         self.latched = {t.name: deque(maxlen=t.qos_profile.depth) for t in TOPICS
@@ -178,50 +219,62 @@ class FoxgloveNode(Node):
         self.received = 0
         self.forwarded = 0
         self.last_ns = 0
-        self.diag = Diagnostics(self, "udv_foxglove")
-        self.subs = {}
-        for t in TOPICS:
-            self.subs[t.name] = self.create_subscription(
-                t.msg_class, t.name, lambda raw, t=t: self._on_raw(t, raw), reader_qos(t, self.p.depth), raw=True)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)  # with use_sim_time a ROS timer would wait for /clock
-        self.create_timer(1.0 / self.p.time_broadcast_hz, self._broadcast_time, clock=steady)
-        self.create_timer(1.0, self._diag_tick, clock=steady)
+        self.diag = Diagnostics(self, "udv_foxglove", stamp_ns=self._now_ns)
+        self.subs = []
+        for t in TOPICS:  # /clock first: a poll maps the unstamped messages with the clocks it just took
+            sub = self.create_subscription(t.msg_class, t.name, lambda _m: None, reader_qos(t, self.p.depth),
+                                           raw=True)
+            self.subs.append((t, sub))
         self._diag_prev = (time.monotonic(), 0, 0)
         # The launcher waits for this line.
         self.get_logger().info(f"serving {len(TOPICS)} topics on ws://{self.p.host}:{self.server.port} "
                                f"(Foxglove: Open connection -> Foxglove WebSocket)")
 
     # -- messages ------------------------------------------------------------
-    def _on_raw(self, t: Topic, raw: bytes) -> None:
-        self._forward(t, raw)
-        sub = self.subs[t.name]
-        try:  # take what else is queued: one executor wake-up per message costs more than forwarding
-            with sub.handle:
-                for _ in range(TAKE_BATCH):
-                    r = sub.handle.take_message(sub.msg_type, True)
-                    if r is None:
-                        break
-                    self._forward(t, r[0])
-        except Exception:  # InvalidHandle while shutting down
-            pass
+    def poll(self) -> int:
+        """Take and forward everything queued on every topic; the number of messages."""
+        n = 0
+        for t, sub in self.subs:
+            try:
+                with sub.handle:
+                    for _ in range(TAKE_BATCH):
+                        r = sub.handle.take_message(sub.msg_type, True)
+                        if r is None:
+                            break
+                        self._forward(t, r[0], r[1])
+                        n += 1
+            except Exception as exc:  # InvalidHandle while shutting down; never stop the live view
+                self.get_logger().warning(f"{t.name}: {exc}", throttle_duration_sec=10.0)
+        return n
 
-    def _forward(self, t: Topic, raw: bytes) -> None:
+    def _forward(self, t: Topic, raw: bytes, info: dict | None) -> None:
         self.received += 1
+        src = int((info or {}).get("source_timestamp") or 0)
         ns = stamp_from_cdr(raw) if self.stamped[t.name] else None
-        if ns is not None:
-            self.last_ns = max(self.last_ns, ns)
+        if ns is not None and ns == 0 and not self.sim_time and src > UNSET_STAMP_AFTER_NS:
+            ns = None  # a stamp never filled in
+        if t.name == "/clock" and ns is not None and src:
+            self.clock_map.add(src, ns)
         ch = self.channels[t.name]
         latched = self.latched.get(t.name)
         live = ch.has_sinks()  # no client subscribed: nothing to do (the SDK would drop it too)
         if not live and latched is None:
             return
-        if ns is None or ns < 0 or (ns == 0 and self.get_clock().now().nanoseconds > UNSET_STAMP_AFTER_NS):
-            ns = max(self.get_clock().now().nanoseconds, 0)
+        if ns is None or ns < 0:
+            ns = self._unstamped_ns(src)
+        self.last_ns = max(self.last_ns, ns)
         if latched is not None:
             latched.append((raw, ns))
         if live:
             ch.log(raw, log_time=ns)
             self.forwarded += 1
+
+    def _unstamped_ns(self, src: int) -> int:
+        """Log time of a message without a header: sim time at its publication, or its publication time."""
+        if self.sim_time:
+            sim = self.clock_map.at(src) if src else None
+            return sim if sim is not None else self.clock_map.latest()
+        return src or time.time_ns()
 
     def _resend_latched(self) -> None:
         """The current state of latched topics (mode, transitions) for clients that just subscribed.
@@ -237,16 +290,16 @@ class FoxgloveNode(Node):
 
     # -- time, health ----------------------------------------------------------
     def _now_ns(self) -> int:
-        return max(self.get_clock().now().nanoseconds, self.last_ns)
+        return self.clock_map.latest() if self.sim_time else time.time_ns()
 
-    def _broadcast_time(self) -> None:
+    def tick_time(self) -> None:
         try:
             self._resend_latched()
             self.server.broadcast_time(self._now_ns())
         except Exception as exc:  # a client going away mid-call must never stop the node
             self.get_logger().warning(f"live view: {exc}", throttle_duration_sec=10.0)
 
-    def _diag_tick(self) -> None:
+    def tick_diag(self) -> None:
         from diagnostic_msgs.msg import DiagnosticStatus
 
         clients, nsubs, seen = self.listener.snapshot()
@@ -261,6 +314,24 @@ class FoxgloveNode(Node):
             "forwarded_per_s": f"{(self.forwarded - f0) / dt:.0f}"})
         self.diag.publish(DiagnosticStatus.OK, f"serving, {clients} client(s)")
 
+    def run(self, stop: list) -> None:
+        """Poll at ``poll_hz``, tell clients the time at ``time_broadcast_hz``, report health every second."""
+        period = 1.0 / self.p.poll_hz
+        t_time = 1.0 / self.p.time_broadcast_hz
+        now = time.monotonic()
+        next_poll, next_time, next_diag = now, now, now + 1.0
+        while not stop:
+            self.poll()
+            now = time.monotonic()
+            if now >= next_time:
+                self.tick_time()
+                next_time = max(next_time + t_time, now)
+            if now >= next_diag:
+                self.tick_diag()
+                next_diag = max(next_diag + 1.0, now)
+            next_poll = max(next_poll + period, now)
+            time.sleep(max(0.0, next_poll - time.monotonic()))
+
     def close(self) -> None:
         """Stop the server (clients see the connection close)."""
         server = getattr(self, "server", None)
@@ -273,9 +344,33 @@ class FoxgloveNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    """No executor: a poll loop takes what every reader holds, so the cost does not grow with the
+    message rate's wake-ups (an executor rebuilds its wait set of two dozen readers per message).
+    SIGINT/SIGTERM end the loop; the server is stopped and the exit code is 0."""
+    import signal
     import sys
 
-    sys.exit(run_node(FoxgloveNode, args))
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop: list[int] = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
+    node = None
+    code = 0
+    try:
+        node = FoxgloveNode()
+        node.run(stop)
+    except ParameterError as exc:
+        print(f"[udv_foxglove] parameter error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
 
 
 if __name__ == "__main__":
