@@ -44,7 +44,8 @@ def _load(cls, params_file: str | None, node: str, overrides: dict | None = None
 
 def cmd_launch(a: argparse.Namespace) -> int:
     from udv_supervisor import bagtools
-    from udv_supervisor.launcher import LaunchConfig, LaunchError, apply_dds_args, check, default_bag_dir, launch
+    from udv_supervisor.launcher import (LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ, LaunchConfig, LaunchError,
+                                         apply_dds_args, check, default_bag_dir, launch)
     from udv_sim_bridge.scenarios import SCENARIOS
 
     if a.scenario not in SCENARIOS:
@@ -54,6 +55,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
         print(f"udv launch: parameter file {a.params} does not exist", file=sys.stderr)
         return 2
     record = None if a.no_record else Path(a.record) if a.record else default_bag_dir(a.scenario)
+    if a.rate is None:
+        a.rate = REALTIME_RATE_HZ if a.realtime else LOCKSTEP_RATE_HZ
     cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, a.realtime, record,
                        a.rate, a.duration)
     if a.foxglove:
@@ -366,6 +369,8 @@ def cmd_gait(a: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from udv_supervisor.launcher import LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ
+
     p = argparse.ArgumentParser(prog="udv", description="UDV stability stack: launch, simulate, inspect.")
     sub = p.add_subparsers(dest="cmd", required=True)
     la = sub.add_parser("launch", help="run a scenario through the node graph (one process per node)")
@@ -375,7 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--realtime", action="store_true", help="wall clock instead of lockstep")
     la.add_argument("--record", help="bag directory (default bags/<time>_<scenario>/)")
     la.add_argument("--no-record", action="store_true")
-    la.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
+    la.add_argument("--rate", type=float, default=None,
+                    help=f"control rate [Hz]; default {LOCKSTEP_RATE_HZ:g} in lockstep, {REALTIME_RATE_HZ:g} in real time")
     la.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
     la.add_argument("--foxglove", action="store_true",
                     help="serve every topic live on a Foxglove WebSocket (ws://localhost:PORT)")

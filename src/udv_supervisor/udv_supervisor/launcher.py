@@ -56,6 +56,11 @@ LOWER_NODES = ("udv_driver", "udv_sim_bridge")
 #: Never respawned: the recorder (its bag cannot be reopened) and the sim bridge (its end ends the run).
 NO_RESPAWN = ("udv_recorder", "udv_sim_bridge")
 DISCOVERY = ("localhost", "subnet")
+#: ``udv launch``'s default control rates. Lockstep: the paper's 1 kHz (the rate does not bound
+#: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: a step
+#: costs the graph about 8-10 ms of CPU in rclpy, so 1 kHz is beyond two cores (README, real time).
+LOCKSTEP_RATE_HZ = 1000.0
+REALTIME_RATE_HZ = 200.0
 
 
 RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode", "/udv/mode_transitions",
@@ -452,7 +457,8 @@ def add_sim_bridge_parser(sub) -> None:
     sb.add_argument("--scenario", default="mission")
     sb.add_argument("--params", help="ROS 2 parameter YAML passed to both nodes")
     sb.add_argument("--seed", type=int, default=0)
-    sb.add_argument("--rate", type=float, default=1000.0, help="step rate [Hz]")
+    sb.add_argument("--rate", type=float, default=REALTIME_RATE_HZ,
+                    help=f"step rate [Hz] (default {REALTIME_RATE_HZ:g}; the onboard side must use the same)")
     sb.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
     add_dds_args(sb)
     sb.set_defaults(func=cmd_sim_bridge)

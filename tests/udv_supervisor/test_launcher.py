@@ -1,0 +1,72 @@
+"""The launcher's pure parts: which nodes start, the DDS environment, bad configurations."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from udv_supervisor import cli
+from udv_supervisor.launcher import LaunchConfig, LaunchError, check, dds_env, fastdds_profile, node_names
+
+
+def test_split_starts_each_side_only():
+    full = node_names(LaunchConfig("mission", record=Path("/tmp/x")))
+    assert full[0] == "udv_recorder" and full[-1] == "udv_sim_bridge" and "udv_driver" in full
+    onboard = node_names(LaunchConfig("mission", realtime=True, record=Path("/tmp/x"), sim=False))
+    assert onboard == ["udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"]
+    lower = node_names(LaunchConfig("mission", realtime=True, onboard=False))
+    assert lower == ["udv_driver", "udv_sim_bridge"]
+
+
+def test_discovery_is_localhost_whatever_the_environment_says(tmp_path):
+    base = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": "10.0.0.9", "ROS_LOCALHOST_ONLY": "0",
+            "ROS_DOMAIN_ID": "7"}
+    env = dds_env(LaunchConfig("mission"), base)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert "ROS_STATIC_PEERS" not in env and "ROS_LOCALHOST_ONLY" not in env
+    assert env["ROS_DOMAIN_ID"] == "7"  # inherited unless given
+    env = dds_env(LaunchConfig("mission", domain_id=42, peers=("10.1.0.2", "robot.local")), base, tmp_path)
+    assert env["ROS_DOMAIN_ID"] == "42" and env["ROS_STATIC_PEERS"] == "10.1.0.2;robot.local"
+    assert Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).parent == tmp_path
+    env = dds_env(LaunchConfig("mission", discovery="subnet"), {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"},
+                  tmp_path)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/mine.xml"  # the user's own profile wins
+
+
+def test_fastdds_profile_is_valid_xml_with_the_lease():
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    root = ET.fromstring(fastdds_profile(2.5))
+    part = root.find("f:participant", ns)
+    assert part.get("is_default_profile") == "true"
+    lease = part.find(".//f:leaseDuration", ns)
+    assert lease.find("f:sec", ns).text == "2" and lease.find("f:nanosec", ns).text == "500000000"
+    ann = part.find(".//f:leaseAnnouncement", ns)
+    assert ann.find("f:sec", ns).text == "0" and ann.find("f:nanosec", ns).text == "625000000"
+
+
+@pytest.mark.parametrize("cfg, match", [
+    (LaunchConfig("mission", sim=False), "real time only"),
+    (LaunchConfig("mission", realtime=True, sim=False, onboard=False), "nothing to start"),
+    (LaunchConfig("mission", discovery="internet"), "discovery"),
+    (LaunchConfig("mission", domain_id=233), "domain ID"),
+    (LaunchConfig("mission", peers=("a;b",)), "bad peer"),
+    (LaunchConfig("mission", control_rate_hz=0.0), "control rate"),
+    (LaunchConfig("mission", lease_s=0.0), "lease"),
+])
+def test_bad_configurations_are_clear_errors(cfg, match):
+    with pytest.raises(LaunchError, match=match):
+        check(cfg)
+
+
+def test_cli_rejects_the_split_in_lockstep_and_bad_options(capsys):
+    assert cli.main(["launch", "mission", "--no-sim", "--no-record"]) == 2
+    assert "real time only" in capsys.readouterr().err
+    assert cli.main(["sim-bridge", "--scenario", "mission"]) == 2
+    assert "--realtime" in capsys.readouterr().err
+    assert cli.main(["sim-bridge", "--realtime", "--scenario", "nowhere"]) == 2
+    assert "unknown scenario" in capsys.readouterr().err
+    assert cli.main(["launch", "mission", "--realtime", "--no-record", "--domain-id", "999"]) == 2
+    assert "domain ID" in capsys.readouterr().err
