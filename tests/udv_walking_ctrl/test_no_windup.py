@@ -38,11 +38,7 @@ def test_fuzzy_pid_saturated_for_10_s_reverses_at_once():
         assert abs(pid.integral) <= g.i_max
 
 
-@pytest.mark.parametrize("controller", [
-    "vufc-adrc-kmeans", "vufc-adrc",
-    pytest.param("pid", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: the walking PID's conditional integration ignores the soft-limit cut, so 10 s against the "
-        "limit integrate 0.5 m s and take 8 s to unwind (udv_walking_ctrl/controller.py)")))])
+@pytest.mark.parametrize("controller", ["vufc-adrc-kmeans", "vufc-adrc", "pid"])
 def test_walking_controller_pinned_at_the_soft_limit_no_windup(controller):
     """Slider held at +soft limit while the ZMP error asks for more: zero command, observer on the measurement."""
     c = WalkingController(WalkingParams(controller=controller))

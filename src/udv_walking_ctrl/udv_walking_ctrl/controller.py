@@ -28,9 +28,10 @@ Controllers (``controller`` parameter):
 * ``pid``: the section 5.2 baseline, a PID on the ZMP error producing the
   voltage directly, ``u = -slider_sign (kp e + ki int(e) dt + kd ec)``
   (the ball screw integrates the voltage into displacement, which moves the
-  ZMP). Conditional integration (frozen while saturated in the error's
-  direction) and a clamp ``+-i_max``. Gains are shared by both axes; they are
-  chosen, not from the paper (the paper gives none).
+  ZMP). Conditional integration (frozen while the output is saturated, or
+  zeroed at the soft limit, in the error's direction) and a clamp
+  ``+-i_max``. Gains are shared by both axes; the paper gives none (see
+  :class:`PidParams`).
 
 The VUFC's ``y_d`` is a static function of ``(e, ec)``, as the paper has it
 (no integral action): a constant ZMP offset is reduced by about
@@ -309,9 +310,11 @@ class WalkingController:
                 g = p.pid
                 u_raw = -ax.sign * (g.kp * ef + g.ki * ax.integral + g.kd * ecf)
                 saturated = not -vmax <= u_raw <= vmax
-                # Conditional integration: hold while saturated in the direction
-                # integrating would push further.
-                if not (saturated and (-ax.sign * g.ki * ef) * u_raw > 0.0):
+                # Conditional integration: hold while the output is cut (voltage
+                # saturated, or zeroed at the soft limit) in the direction
+                # integrating would push further: no windup against either.
+                cut = saturated or (y >= soft and u_raw > 0.0) or (y <= -soft and u_raw < 0.0)
+                if not (cut and (-ax.sign * g.ki * ef) * u_raw > 0.0):
                     ax.integral += ef * dt
                     if ax.integral > g.i_max:
                         ax.integral = g.i_max
