@@ -26,7 +26,7 @@ from rclpy.serialization import deserialize_message
 from rosutil import node_process
 
 from udv_msgs_py.topics import TOPICS, topic
-from udv_supervisor.foxglove_node import port_problem
+from udv_supervisor.foxglove_node import SimClockMap, port_problem
 from udv_supervisor.launcher import executable
 from udv_supervisor.recorder_node import leads_with_time
 
@@ -174,6 +174,28 @@ def check_decodes(got) -> None:
             assert st.sec * 10**9 + st.nanosec == log_time, name
 
 
+def _wait_port(port: int, timeout: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return True
+        time.sleep(0.1)
+    return False
+
+
+def test_sim_clock_map():
+    m = SimClockMap(keep=3)
+    assert m.at(100) is None and m.latest() == 0
+    for wall, sim in ((100, 0), (200, 5), (300, 10)):
+        m.add(wall, sim)
+    m.add(250, 99)  # out of order: ignored
+    assert (m.at(99), m.at(100), m.at(199), m.at(200), m.at(10**9)) == (None, 0, 0, 5, 10)
+    for k in range(4, 10):
+        m.add(k * 100, k * 5)
+    assert len(m.wall) <= 6 and m.at(10**9) == 45 and m.latest() == 45
+
+
 def test_port_problem_names_a_taken_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -242,6 +264,10 @@ def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
     port = free_port()
     mode = topic("mode")
     with node_process("udv_foxglove", {"port": str(port)}, tmp_path / "fg.log") as proc:
+        assert _wait_port(port), "the live view never listened"
+        raw = socket.create_connection(("127.0.0.1", port), timeout=10.0)
+        raw.sendall(b"hello\r\n\r\n")  # not a WebSocket handshake at all
+        raw.close()
         pub = probe.node.create_publisher(mode.msg_class, mode.name, mode.pub_qos)
         pub.publish(UInt8(data=3))
         t_pub = time.time_ns()
@@ -249,7 +275,12 @@ def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
         for _ in range(2):  # the second client connects after the first one has the mode: only the resend gives it
             probe.spin_for(0.2)
             c = WsClient(port, timeout=30.0)
-            subs = subscribe_all(c, handshake(c, 30.0))
+            chans = handshake(c, 30.0)
+            # Nonsense from a client: an unknown channel, text that is no JSON, an unknown op.
+            c.send_json({"op": "subscribe", "subscriptions": [{"id": 10**6, "channelId": 10**6}]})
+            c._send(0x1, b"not json")
+            c.send_json({"op": "no-such-op"})
+            subs = subscribe_all(c, chans)
             g = collect(c, subs, lambda g: count(g, mode.name) >= 1, 30.0)
             c.close_abruptly()
             assert count(g, mode.name) >= 1, f"no {mode.name} on client {len(got) + 1}"
