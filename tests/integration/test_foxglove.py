@@ -239,9 +239,10 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         missing = [n for n in want if not count(got2, n)]
         assert not missing, f"no message on {missing} (got {sorted({n for n, _, _ in got2})})"
         check_decodes(got1 + got2)
-        # Lockstep stamps: sim time from 0, strictly increasing on a sensor topic.
+        # Lockstep stamps: sim time from 0, in order on a sensor topic (equal for a step the
+        # sim bridge re-published because it went unanswered on a loaded machine).
         stamps = [lt for n, lt, _ in got1 + got2 if n == imu]
-        assert stamps[0] < 10 * 10**9 and all(b > a for a, b in zip(stamps, stamps[1:]))
+        assert stamps[0] < 10 * 10**9 and all(b >= a for a, b in zip(stamps, stamps[1:])), stamps
         c2.close_abruptly()
         rc = proc.wait(timeout=120)
     finally:
