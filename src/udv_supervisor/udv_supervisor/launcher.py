@@ -249,6 +249,9 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
         p += [f"control_rate_hz:={cfg.control_rate_hz}"]
     if name == "udv_supervisor" and cfg.realtime:
         p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
+    if name in ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl") and cfg.realtime:
+        # A step missing a sensor topic completes without it after a few periods, not lockstep's 0.25 s.
+        p += [f"sensor.grace_s:={max(3.0 / cfg.control_rate_hz, 0.001)}"]
     if name == "udv_recorder":
         # Topics whose publishers the sim bridge cannot see matched to the recorder.
         p += [f"output:={cfg.record}", f"ready_topics:={','.join(RECORDER_READY_TOPICS)}"]
