@@ -17,7 +17,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from udv_msgs_py.topics import topic
+
+pytestmark = pytest.mark.integration
 
 #: Commands computed before the kill may still be in the pipeline (on a loaded 2-core machine
 #: the real-time graph lags by 0.1-0.2 s): ignore this long after it.
