@@ -59,10 +59,12 @@ class SensorHealthParams:
     """Nested in a node's parameters as ``sensor``: ``sensor.timeout.imu``, ``sensor.grace_s``, ..."""
 
     timeout: SensorTimeouts = field(default_factory=SensorTimeouts)
-    grace_s: float = param(0.25, "steady clock: how long a step waits for a topic that has not come before it "
-                                "completes without it (then at once while that topic stays silent); lockstep: "
-                                "well above the DDS skew within one step; real time: a few control periods",
-                                lo=0.0001, hi=60.0, unit="s")
+    grace_s: float = param(1.5, "steady clock: how long a step waits for a topic that has not come before it "
+                           "completes without it (then at once while that topic stays silent); lockstep: above "
+                           "the sim bridge's resend_after_s (a step re-published after a discovery race is still "
+                           "complete) and any DDS delay on a loaded machine; real time: a few control periods "
+                           "(udv launch --realtime sets 3)",
+                           lo=0.0001, hi=60.0, unit="s")
     future_tolerance_s: float = param(1.0, "a sensor stamp further than this ahead of the node's clock is rejected",
                                       lo=0.001, hi=3600.0, unit="s")
 

@@ -66,7 +66,8 @@ CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd"),
 @dataclass(frozen=True)
 class SupervisorNodeParams:
     core: SupervisorParams = field(default_factory=SupervisorParams)
-    command_wait_s: float = param(2.0, "longest wait for the active controller's command of a step; then hold",
+    command_wait_s: float = param(3.0, "longest wait for the active controller's command of a step; then hold "
+                                  "(lockstep: above the controllers' sensor.grace_s)",
                                   lo=0.0001, hi=600.0, unit="s")
     leg_encoders: bool = param(False, "take STthetadot from /udv/legs/joint_states (part of every step); "
                                "false: a vehicular-only graph, STthetadot = 0, Q2 unreachable")
