@@ -25,6 +25,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -254,6 +255,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException, Finished):
         pass
+    except RCLError as exc:
+        # SIGINT while the executor builds its wait set: rclpy's handler has shut the context
+        # down first and spin() raises this instead of ExternalShutdownException. A clean stop.
+        if rclpy.ok():
+            raise
+        del exc
     finally:
         if node is not None:
             close = getattr(node, "close", None)
