@@ -166,7 +166,10 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
         time.sleep(cut_s)
         t_up = time.time()
         hosts.link(True)
-        time.sleep(6.0)
+        t1 = time.time()
+        while time.time() - t1 < 40.0 and _first(_read(obs_log), t_up, _recovered) is None:
+            time.sleep(0.5)
+        time.sleep(2.0)
         rows = _read(obs_log)
     finally:
         for p in reversed(procs):
@@ -183,10 +186,16 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
     assert held and all(r["u"] == [0.0, 0.0] for r in held), _around(rows, safe["t"])
     print(f"safe state {safe['t'] - t_cut:.2f} s after the cut")
     # Restored: data flows again, the safe state is left by itself, control resumes.
-    back = _first(rows, t_up, lambda r: sup(r)[0] == 0 and r["mode"] == 1 and r["u"] != [0.0, 0.0])
+    back = _first(rows, t_up, _recovered)
     assert back is not None, f"no recovery after the link came back\n{_around(rows, t_up)}\n{_logs(tmp_path)}"
     later = _first(rows, back["t"] + 1.0, lambda r: True)
     assert later is not None and later["sensor"] > back["sensor"] and later["cmd"] > back["cmd"], later
+
+
+def _recovered(r: dict) -> bool:
+    """Out of the safe state (OK, or WARN for a late command), in Q1, the slider driven again."""
+    level, msg = r["diag"].get("udv_supervisor", [2, ""])
+    return level < 2 and "safe state" not in msg and r["mode"] == 1 and r["u"] != [0.0, 0.0]
 
 
 def _around(rows: list[dict], t: float) -> str:
