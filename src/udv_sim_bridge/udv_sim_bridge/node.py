@@ -47,6 +47,7 @@ import time
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from udv_model.config import param
@@ -362,7 +363,22 @@ class SimBridgeNode(Node):
         self.diag.values.update({"step": str(self.steps_done), "finished": "true"})
         self.diag.publish(DiagnosticStatus.OK, "finished")
         self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall")
+        self._drain()
         raise Finished()
+
+    def _drain(self, timeout_s: float = 5.0) -> None:
+        """Before exiting, wait until every reliable reader (the recorder
+        above all) has acknowledged what this node published: a writer that
+        exits takes its unsent samples with it, and a recorder lagging under
+        load would otherwise miss the run's last steps."""
+        deadline = time.monotonic() + timeout_s
+        pending = [pub for pub in list(self.pubs.values()) + [self.clock_pub, self.diag.pub]
+                   if pub is not None]
+        for pub in pending:
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{pub.topic_name}: not every reader acknowledged the last "
+                                          f"messages within {timeout_s} s")
 
 
 def main(args: list[str] | None = None) -> None:
