@@ -98,6 +98,7 @@ class SupervisorNode(Node):
         self.alive = {name: False for name in CONTROLLERS}
         self.seen_alive = {name: False for name in CONTROLLERS}
         self.extra_writers: dict[str, list[str]] = {name: [] for name in CONTROLLERS}
+        self.own_gids: dict[str, set] = {name: set() for name in CONTROLLERS}
         self.resync: set[str] = set()
         self.lost: set[str] = set()
         self.lost_events = 0
@@ -307,6 +308,12 @@ class SupervisorNode(Node):
             if not extra and self.extra_writers[name]:
                 self.resync.add(name)
             self.extra_writers[name] = extra
+            gids = {bytes(i.endpoint_gid[:16]) for i in own}
+            if gids - self.own_gids[name] and self.own_gids[name] and self.active == name:
+                # A new instance of the controller in charge (respawned before its old endpoints expired):
+                # the new one starts inactive, so it counts as lost and is activated again.
+                self._lose(name)
+            self.own_gids[name] = gids
             if alive and name in self.lost:
                 self.lost.discard(name)
                 self.get_logger().info(f"{node_name} is back")
