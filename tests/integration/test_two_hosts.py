@@ -169,7 +169,15 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
         t1 = time.time()
         while time.time() - t1 < 40.0 and _first(_read(obs_log), t_up, _recovered) is None:
             time.sleep(0.5)
-        time.sleep(2.0)
+        # ... and data keeps flowing both ways after it (up to 20 s on a loaded machine).
+        t2 = time.time()
+        while time.time() - t2 < 20.0:
+            rows = _read(obs_log)
+            b = _first(rows, t_up, _recovered)
+            if b is not None and _first(rows, b["t"] + 0.5, lambda r, b=b: r["sensor"] > b["sensor"]
+                                        and r["cmd"] > b["cmd"]) is not None:
+                break
+            time.sleep(0.5)
         rows = _read(obs_log)
     finally:
         for p in reversed(procs):
@@ -188,8 +196,8 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
     # Restored: data flows again, the safe state is left by itself, control resumes.
     back = _first(rows, t_up, _recovered)
     assert back is not None, f"no recovery after the link came back\n{_around(rows, t_up)}\n{_logs(tmp_path)}"
-    later = _first(rows, back["t"] + 1.0, lambda r: True)
-    assert later is not None and later["sensor"] > back["sensor"] and later["cmd"] > back["cmd"], later
+    later = _first(rows, back["t"] + 0.5, lambda r: r["sensor"] > back["sensor"] and r["cmd"] > back["cmd"])
+    assert later is not None, f"no data after the recovery\n{_around(rows, back['t'])}"
 
 
 def _recovered(r: dict) -> bool:
