@@ -41,6 +41,26 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
     base = np.concatenate([plan.joints_right, plan.joints_left], axis=1)[idx_j]  # (n, 12)
     td = np.nonzero((plan.support[1:] == "double") & (plan.support[:-1] != "double"))[0] + 1
     per_step = np.linspace(0.0, step_s, samples_per_step, endpoint=False)
+    # Ten samples per step, at evenly spaced times within each step; ZMP_ec
+    # is the change of ZMP_e since the previous sample (m per interval).
+    ts = (np.arange(steps_per_walker)[:, None] * step_s + per_step[None]).ravel() + (delay + 2) * dt
+    si = np.minimum(np.round(ts / dt).astype(int), n - 1)
+    lag = round(step_s / samples_per_step / dt)
+    si_prev = np.maximum(si - lag, 0)
+    # The ZMP is needed only at the sampled instants; the kinematics (the
+    # costly part) is evaluated there and at the neighbours of the central
+    # second difference, not on the whole time grid (4x fewer points; the
+    # values are the same as on the whole grid, to the bit).
+    need = np.unique(np.concatenate([si, si_prev]))
+    mid = np.clip(need, 1, n - 2)
+    pts = np.unique(np.concatenate([need, mid - 1, mid, mid + 1]))
+    at = {int(j): k for k, j in enumerate(pts)}
+    i_need = np.array([at[int(j)] for j in need])
+    i_lo, i_mid, i_hi = (np.array([at[int(j)] for j in mid + o]) for o in (-1, 0, 1))
+    col = {int(j): k for k, j in enumerate(need)}
+    c_now = np.array([col[int(j)] for j in si])
+    c_prev = np.array([col[int(j)] for j in si_prev])
+    tp = t[pts]
     es, ecs = [], []
     done = 0
     for c0 in range(0, walkers, chunk):
@@ -51,11 +71,10 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
         f = rng.uniform(0.2, d.joint_error_max_hz, (b, 1, 12, 3))
         ph = rng.uniform(0, 2 * math.pi, (b, 1, 12, 3))
         amp = (d.joint_error_rad * k / math.sqrt(1.5))[:, None, None]
-        q = base[None] + amp * np.sin(2 * math.pi * f * t[None, :, None, None] + ph).sum(-1)
-        pos = humanoid.link_com_positions(plan.hip[None], q[..., :6], q[..., 6:], hp)  # (b, n, 9, 3)
-        acc = np.empty_like(pos)
-        acc[:, 1:-1] = (pos[:, 2:] - 2 * pos[:, 1:-1] + pos[:, :-2]) / (dt * dt)
-        acc[:, 0], acc[:, -1] = acc[:, 1], acc[:, -2]
+        q = base[pts][None] + amp * np.sin(2 * math.pi * f * tp[None, :, None, None] + ph).sum(-1)
+        pos_p = humanoid.link_com_positions(plan.hip[pts][None], q[..., :6], q[..., 6:], hp)  # (b, P, 9, 3)
+        pos = pos_p[:, i_need]  # (b, N, 9, 3) at the needed instants
+        acc = (pos_p[:, i_hi] - 2 * pos_p[:, i_mid] + pos_p[:, i_lo]) / (dt * dt)
         # Touch-down impacts and pushes, as in the plant.
         impact = np.zeros((b, n))
         T = d.impact_duration_s
@@ -78,6 +97,7 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
         for w in range(b):
             off[w], drift = slow_disturbances(d.scaled(k[w]), rng, t)
             push[w] += drift
+        impact, push = impact[:, need], push[:, need]
         acc[..., 2] += impact[..., None]
         wgt = m * (acc[..., 2] + hp.g)
         den = wgt.sum(-1)
@@ -86,14 +106,9 @@ def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = pap
               + wgt[..., TORSO] * off[:, None, 0]) / den
         zy = ((wgt * pos[..., 1]).sum(-1) - (mz * acc[..., 1]).sum(-1) + push[..., 1] * d.push_height_m
               + wgt[..., TORSO] * off[:, None, 1]) / den
-        e = np.stack([zx, zy], -1) - plan.zmp_desired[None]
-        # Ten samples per step, at evenly spaced times within each step; ZMP_ec
-        # is the change of ZMP_e since the previous sample (m per interval).
-        ts = (np.arange(steps_per_walker)[:, None] * step_s + per_step[None]).ravel() + (delay + 2) * dt
-        si = np.minimum(np.round(ts / dt).astype(int), n - 1)
-        lag = round(step_s / samples_per_step / dt)
-        es.append(e[:, si].reshape(-1, 2))
-        ecs.append((e[:, si] - e[:, np.maximum(si - lag, 0)]).reshape(-1, 2))
+        e = np.stack([zx, zy], -1) - plan.zmp_desired[need][None]
+        es.append(e[:, c_now].reshape(-1, 2))
+        ecs.append((e[:, c_now] - e[:, c_prev]).reshape(-1, 2))
         done += b
         if progress is not None:
             progress(done, walkers)
