@@ -70,3 +70,36 @@ def test_cli_rejects_the_split_in_lockstep_and_bad_options(capsys):
     assert "unknown scenario" in capsys.readouterr().err
     assert cli.main(["launch", "mission", "--realtime", "--no-record", "--domain-id", "999"]) == 2
     assert "domain ID" in capsys.readouterr().err
+
+
+def test_a_second_interrupt_while_stopping_kills_every_node_left():
+    """``timeout`` sends SIGTERM, the launcher starts its graceful stop, a
+    second signal arrives: no node may survive the launcher (they run in
+    sessions of their own, so nothing else would stop them)."""
+    import signal
+    import subprocess
+    import sys
+
+    from udv_supervisor.launcher import _stop
+
+    stubborn = "import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); print('up', flush=True); time.sleep(60)"
+    procs = {n: subprocess.Popen([sys.executable, "-c", stubborn], stdout=subprocess.PIPE, start_new_session=True)
+             for n in ("a", "b")}
+    for p in procs.values():
+        assert p.stdout.readline() == b"up\n"
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, interrupt)
+    signal.setitimer(signal.ITIMER_REAL, 0.3)
+    try:
+        _stop(procs, ["a", "b"], grace=30.0)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert all(p.returncode == -signal.SIGKILL for p in procs.values())

@@ -217,9 +217,18 @@ class Finished(Exception):
 
 
 def make_executor():
-    """The nodes' executor: SingleThreadedExecutor, or ``UDV_EXECUTOR=events`` for
-    rclpy's experimental EventsExecutor (kept for measurements; see the README's
-    real-time figures for why it is not the default)."""
+    """The nodes' executor: the SingleThreadedExecutor, or rclpy's
+    EventsExecutor (``rclpy.experimental``) with ``UDV_EXECUTOR=events``.
+
+    The EventsExecutor is faster: in lockstep (steady turn, 1 kHz, 2 cores)
+    182 steps/s against 114, because half of a node's CPU under the
+    SingleThreadedExecutor is the executor rebuilding and scanning its wait
+    set in Python (py-spy). But on Jazzy 7.1.6 it failed in two of our
+    fault tests: a respawned controller was never activated again, and in
+    real time after an overload the supervisor's safe state never cleared.
+    So the launcher picks it only for lockstep runs without respawn, where
+    one step is in flight and nothing restarts (README, "Real time").
+    Run either with :func:`spin`."""
     kind = os.environ.get("UDV_EXECUTOR", "single")
     if kind == "events":
         from rclpy.experimental import EventsExecutor
@@ -228,6 +237,16 @@ def make_executor():
     if kind != "single":
         raise ParameterError(f"UDV_EXECUTOR must be 'single' or 'events', got {kind!r}")
     return SingleThreadedExecutor()
+
+
+def spin(executor) -> None:
+    """Spin until shutdown. The EventsExecutor's own ``spin()`` on Jazzy
+    7.1.6 never fires timers and ignores SIGINT; a ``spin_once`` loop does both."""
+    if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
+        while rclpy.ok(context=executor.context):
+            executor.spin_once(timeout_sec=0.1)
+    else:
+        executor.spin()
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -249,7 +268,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             finally:
                 prof.dump_stats(os.path.join(prof_dir, f"{node.get_name()}.prof"))
         else:
-            executor.spin()
+            spin(executor)
     except ParameterError as exc:
         print(f"[{getattr(node, 'get_name', lambda: 'udv')()}] parameter error: {exc}", file=sys.stderr)
         code = 2

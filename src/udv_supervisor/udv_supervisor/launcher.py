@@ -267,18 +267,32 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
 
 
 def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 35.0) -> None:
-    for name in order:
-        proc = procs.get(name)
-        if proc is None or proc.poll() is not None:
-            continue
-        try:
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=grace)
-        except ProcessLookupError:
-            pass
+    """SIGINT each node in ``order`` and wait up to ``grace`` for it (then SIGKILL).
+
+    A second Ctrl-C / SIGTERM while this waits (``timeout`` escalating, an
+    impatient user) ends the grace: every node still running is killed at
+    once, so none is left behind driving the graph.
+    """
+    try:
+        for name in order:
+            proc = procs.get(name)
+            if proc is None or proc.poll() is not None:
+                continue
+            try:
+                proc.send_signal(signal.SIGINT)
+                proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=grace)
+            except ProcessLookupError:
+                pass
+    except KeyboardInterrupt:
+        print("udv launch: interrupted again while stopping; killing the remaining nodes", file=sys.stderr)
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+        for proc in procs.values():
+            proc.wait(timeout=10)
 
 
 def launch(cfg: LaunchConfig) -> LaunchResult:
@@ -298,6 +312,8 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
     env = dds_env(cfg, profile_dir=log_dir if cfg.realtime or cfg.respawn else None)
     env["PYTHONUNBUFFERED"] = "1"
+    if not cfg.realtime and not cfg.respawn:  # see udv_msgs_py.node_tools.make_executor
+        env.setdefault("UDV_EXECUTOR", "events")
     procs: dict[str, subprocess.Popen] = {}
     restarts: dict[str, int] = {}
     logs = []

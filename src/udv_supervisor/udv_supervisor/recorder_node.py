@@ -315,6 +315,8 @@ def main(args: list[str] | None = None) -> None:
     code = 0
     try:
         node = RecorderNode()
+        # Not the nodes' EventsExecutor: with raw (serialized) subscriptions its
+        # spin_once raises "SystemError: null argument to internal routine" (Jazzy 7.1.6).
         ex = SingleThreadedExecutor()
         ex.add_node(node)
         while not stop:
