@@ -313,7 +313,11 @@ class SupervisorNode(Node):
                 # A new instance of the controller in charge (respawned before its old endpoints expired):
                 # the new one starts inactive, so it counts as lost and is activated again.
                 self._lose(name)
-            self.own_gids[name] = gids
+            if gids:
+                # Not cleared while the endpoints are only unknown for a moment: a respawned instance
+                # first shows as _NODE_NAME_UNKNOWN_ just as the old one expires, and its GID must
+                # still be compared with the old one's (else it is taken for the instance in charge).
+                self.own_gids[name] = gids
             if alive and name in self.lost:
                 self.lost.discard(name)
                 self.get_logger().info(f"{node_name} is back")
