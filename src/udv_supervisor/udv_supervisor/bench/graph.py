@@ -308,9 +308,12 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     with MemorySampler() as mem:
         # Interleaved, so that each lockstep run has a bound measured under
         # the same load (a shared machine's load drifts within minutes).
-        pps, locks = [], []
+        # Each under the executor of the graph it bounds: the lockstep graph
+        # runs the EventsExecutor, the real-time one the SingleThreadedExecutor.
+        pps, pps_rt, locks = [], [], []
         for _ in range(reps):
-            pps.append(pingpong(pp_steps, env))
+            pps.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "events"}))
+            pps_rt.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "single"}))
             locks.append(lockstep_run(lock_s))
         rts = [realtime_run(rt_s, settle) for _ in range(reps)]
         rec_bag = work / "mission_bag"
@@ -322,7 +325,8 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             trials.append(tr)
             if tr["lost"]:
                 break
-    raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps], lockstep=locks,
+    raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps],
+               pingpong_single=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_rt], lockstep=locks,
                realtime=rts, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
                peak_rss_kib=mem.peak_kib)
     # 3. lockstep
@@ -330,12 +334,12 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     rate, rate_sp = median_spread([r["sim_per_wall"] for r in locks])
     share = median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(locks, pps)])[0]
     rows.append(Row(3, f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", rate, "x",
-                    rate_sp, [Peer("bare rclpy ping-pong, 2 processes, same messages and QoS (steps/s / 1000)",
+                    rate_sp, [Peer("bare rclpy ping-pong, 2 processes, same messages, QoS and executor (steps/s / 1000)",
                                    bound, "x", bound_sp, share,
                                    "ratio = share of the bound, median over the interleaved pairs")],
                     target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share >= LOCKSTEP_SHARE))
     # 4. real time
-    rtt = [x for p in pps for x in p["rtt_s"]]
+    rtt = [x for p in pps_rt for x in p["rtt_s"]]
     rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)
     p50, p50_sp = median_spread([r["latency_p50_s"] for r in rts])
     p99, p99_sp = median_spread([r["latency_p99_s"] for r in rts])

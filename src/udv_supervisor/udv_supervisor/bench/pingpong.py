@@ -15,7 +15,8 @@ contract names round-robin at ``R`` messages/s in total (1 ms batches), after
 each has a matched reader; it prints one JSON line with the count sent per
 topic, for the recorder's loss test (:mod:`udv_supervisor.bench.graph`).
 
-Each runs under a SingleThreadedExecutor, like the nodes (``run_node``).
+Each runs under the nodes' executor (``node_tools.make_executor``, ``UDV_EXECUTOR``):
+the benchmark runs the ping-pong with the one the lockstep graph uses.
 """
 
 from __future__ import annotations
@@ -62,9 +63,10 @@ def _wait(executor, cond, timeout: float) -> bool:
 def echo() -> int:
     """Answer each complete step (6 messages with one stamp) with both commands."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     from udv_model.signals import DriveCommand, SliderCommand
+    from udv_msgs_py.node_tools import make_executor, spin
     from udv_msgs_py import convert
     from udv_msgs_py.topics import topic
 
@@ -92,10 +94,10 @@ def echo() -> int:
     for k in ("clock",) + SENSOR_KEYS:
         t = topic(k)
         node.create_subscription(t.msg_class, PREFIX + t.name, cb(k), t.qos_profile)
-    ex = SingleThreadedExecutor()
+    ex = make_executor()
     ex.add_node(node)
     try:
-        ex.spin()
+        spin(ex)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -107,8 +109,8 @@ def echo() -> int:
 def ping(steps: int, warmup: int, timeout: float) -> int:
     """Play the bridge for ``warmup + steps`` steps; print the JSON result."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
+    from udv_msgs_py.node_tools import make_executor
     from udv_msgs_py.topics import topic
 
     rclpy.init()
@@ -123,7 +125,7 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
     for k in COMMAND_KEYS:
         t = topic(k)
         node.create_subscription(t.msg_class, PREFIX + t.name, cb, t.qos_profile)
-    ex = SingleThreadedExecutor()
+    ex = make_executor()
     ex.add_node(node)
     out: dict = {}
     try:
