@@ -21,12 +21,12 @@ from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.node import Node
 
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
+from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
@@ -39,20 +39,20 @@ class SteeringNodeParams:
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
-class SteeringCtrlNode(LifecycleNode):
+class SteeringCtrlNode(ControllerNode):
+    ACTIVATED = "activated (Q1): driving the X slider"
+    HOLDING = "the slider"
+
     def __init__(self) -> None:
         super().__init__("udv_steering_ctrl")
         self.params: SteeringParams = declare_and_load(self, SteeringParams)
         self.np: SteeringNodeParams = declare_and_load(self, SteeringNodeParams)
-        self.stale_reason = ""
         self.ctrl = SteeringController(self.params)
-        self.active = False
-        self.steps = 0
         self.diag = Diagnostics(self, "udv_steering_ctrl")
         self.timing = self.diag.timing(1.0 / self.params.control_rate_hz,
                                        not self.get_parameter("use_sim_time").value)
 
-    # -- lifecycle ---------------------------------------------------------
+    # -- lifecycle (udv_msgs_py.controller_node) ------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         tc, ts = topic("steering_cmd"), topic("steering_state")
         # Plain publishers (not lifecycle-managed): the node gates them itself.
@@ -62,21 +62,8 @@ class SteeringCtrlNode(LifecycleNode):
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state: State) -> TransitionCallbackReturn:
+    def reset_controller(self) -> None:
         self.ctrl.reset()
-        self.timing.loop.restart()
-        self.active = True
-        self.get_logger().info("activated (Q1): driving the X slider")
-        return super().on_activate(state)
-
-    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
-        self.active = False
-        self.get_logger().info("deactivated: no slider commands")
-        return super().on_deactivate(state)
-
-    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        self.active = False
-        return TransitionCallbackReturn.SUCCESS
 
     # -- control step ----------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
@@ -84,15 +71,7 @@ class SteeringCtrlNode(LifecycleNode):
             return
         self.steps += 1
         t = convert.ns_to_s(stamp_ns)
-        stale = self.frames.stale
-        if stale and not self.stale_reason:
-            self.stale_reason = "stale " + ", ".join(f"{topic(k).name} ({a:.3f} s)" for k, a in sorted(stale.items()))
-            self.get_logger().error(f"{self.stale_reason}: holding the slider")
-            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
-        elif not stale and self.stale_reason and frame is not None:
-            self.get_logger().info("sensor data back: controller restarts from a reset state")
-            self.stale_reason = ""
-            self.ctrl.reset()
+        stale = self.check_stale(self.frames.stale, frame is not None)
         if frame is None or stale:
             cmd = HOLD
         else:
@@ -116,14 +95,8 @@ class SteeringCtrlNode(LifecycleNode):
             self.diag.publish()
 
 
-def _make() -> SteeringCtrlNode:
-    node = SteeringCtrlNode()
-    node.trigger_configure()
-    return node
-
-
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(_make, args))
+    sys.exit(run_node(SteeringCtrlNode.configured, args))
 
 
 if __name__ == "__main__":

@@ -26,13 +26,13 @@ import sys
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.lifecycle import Node as LifecycleNode
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.node import Node
 
 from udv_model.config import ParameterError, param
 from udv_model.signals import SliderCommand
 from udv_msgs_py import convert
+from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.health import SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
@@ -52,7 +52,10 @@ class WalkingNodeParams:
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
-class WalkingCtrlNode(LifecycleNode):
+class WalkingCtrlNode(ControllerNode):
+    ACTIVATED = "activated (Q2): driving the X and Y sliders"
+    HOLDING = "the sliders"
+
     def __init__(self) -> None:
         super().__init__("udv_walking_ctrl")
         self.params: WalkingParams = declare_and_load(self, WalkingParams)
@@ -66,16 +69,13 @@ class WalkingCtrlNode(LifecycleNode):
         except ValueError as exc:
             raise ParameterError(f"parameters 'gait_horizon_s' / 'control_rate_hz': gait plan: {exc}") from exc
         self.stepper = WalkingStepper(self.params, ref, ctrl)
-        self.active = False
-        self.steps = 0
         self.held = 0
         self.held_run = 0
         self.last_error = ""
-        self.stale_reason = ""
         self.diag = Diagnostics(self, "udv_walking_ctrl")
         self.timing = self.diag.timing(self.params.dt, not self.get_parameter("use_sim_time").value)
 
-    # -- lifecycle ---------------------------------------------------------
+    # -- lifecycle (udv_msgs_py.controller_node) ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
@@ -83,36 +83,15 @@ class WalkingCtrlNode(LifecycleNode):
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
-    def on_activate(self, state: State) -> TransitionCallbackReturn:
-        self.stepper.reset()
-        self.timing.loop.restart()
-        self.active = True
-        self.get_logger().info("activated (Q2): driving the X and Y sliders")
-        return super().on_activate(state)
-
-    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
-        self.active = False
-        self.get_logger().info("deactivated: no slider commands")
-        return super().on_deactivate(state)
-
-    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
-        self.active = False
-        return TransitionCallbackReturn.SUCCESS
+    def reset_controller(self) -> None:
+        self.stepper.reset()  # the next walking step starts the controller from scratch
 
     # -- control step ----------------------------------------------------
     def _on_step(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
         if not self.active:
             return
         self.steps += 1
-        stale = self.inputs.stale
-        if stale and not self.stale_reason:
-            self.stale_reason = "stale " + ", ".join(f"{topic(k).name} ({a:.3f} s)" for k, a in sorted(stale.items()))
-            self.get_logger().error(f"{self.stale_reason}: holding the sliders")
-            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
-        elif not stale and self.stale_reason and parts is not None:
-            self.get_logger().info("sensor data back: the controller restarts from a reset state")
-            self.stale_reason = ""
-            self.stepper.reset()  # the next walking step starts the controller from scratch
+        stale = self.check_stale(self.inputs.stale, parts is not None)
         if parts is None or stale:  # already counted per topic by the assembler
             res = self.stepper.hold("; ".join(errors) or self.stale_reason, walking=self.stepper.walking)
         else:
@@ -158,14 +137,8 @@ class WalkingCtrlNode(LifecycleNode):
             self.diag.publish()
 
 
-def _make() -> WalkingCtrlNode:
-    node = WalkingCtrlNode()
-    node.trigger_configure()
-    return node
-
-
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(_make, args))
+    sys.exit(run_node(WalkingCtrlNode.configured, args))
 
 
 if __name__ == "__main__":

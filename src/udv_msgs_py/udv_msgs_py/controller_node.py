@@ -1,0 +1,77 @@
+"""The lifecycle shared by the two slider controllers (steering Q1, walking Q2).
+
+Each controller node configures itself at start and stays *inactive*; the
+supervisor activates it on entering its mode and deactivates it on leaving.
+Activation resets the control law and the loop statistics. While a sensor
+topic is stale the node holds and says so once (log and ``/diagnostics``
+ERROR naming the topics); when every topic is fresh again the control law
+restarts from a reset state, so no integrator or observer carries old data.
+
+A subclass sets :attr:`ACTIVATED` (the log line on activation) and
+:attr:`HOLDING` (what a stale input holds), and implements
+:meth:`reset_controller`.
+"""
+
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.lifecycle import Node as LifecycleNode
+from rclpy.lifecycle import State, TransitionCallbackReturn
+
+from udv_msgs_py.topics import topic
+
+
+class ControllerNode(LifecycleNode):
+    ACTIVATED = "activated"
+    HOLDING = "the sliders"
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self.active = False
+        self.steps = 0
+        self.stale_reason = ""
+
+    @classmethod
+    def configured(cls) -> "ControllerNode":
+        """The node, configured (inactive): the entry scripts' factory."""
+        node = cls()
+        node.trigger_configure()
+        return node
+
+    def reset_controller(self) -> None:
+        raise NotImplementedError
+
+    # -- lifecycle ---------------------------------------------------------
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self.reset_controller()
+        self.timing.loop.restart()
+        self.active = True
+        self.get_logger().info(self.ACTIVATED)
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().info("deactivated: no slider commands")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.active = False
+        return TransitionCallbackReturn.SUCCESS
+
+    # -- stale inputs --------------------------------------------------------
+    def check_stale(self, stale: dict[str, float], have_input: bool) -> bool:
+        """Track the stale topics of this step (``{key: age}``); True while any is stale.
+
+        On the first stale step: log and ``/diagnostics`` ERROR. On the first
+        step with every topic fresh and a complete input: the controller
+        restarts from a reset state.
+        """
+        if stale and not self.stale_reason:
+            self.stale_reason = "stale " + ", ".join(f"{topic(k).name} ({a:.3f} s)" for k, a in sorted(stale.items()))
+            self.get_logger().error(f"{self.stale_reason}: holding {self.HOLDING}")
+            self.diag.publish(DiagnosticStatus.ERROR, self.stale_reason)
+        elif not stale and self.stale_reason and have_input:
+            self.get_logger().info("sensor data back: the controller restarts from a reset state")
+            self.stale_reason = ""
+            self.reset_controller()
+        return bool(stale)
