@@ -247,6 +247,38 @@ def test_mission_bag_decoded_message_by_message_matches_the_publishers(tmp_path)
     assert [m.data.split()[0] for _ns, m in msgs["/udv/mode_transitions"]] == ["S43", "S31"]
 
 
+def test_recorder_frozen_as_the_run_ends_still_gets_the_last_steps(tmp_path):
+    """The recorder is frozen (SIGSTOP) 0.5 s of sim time before the end and kept frozen for 2 s of
+    wall time, while the sim bridge runs to its last step and exits: the bridge must wait for the
+    recorder to acknowledge its last messages before it exits (a publisher that exits takes its
+    unsent samples along), so the bag still holds every step up to the last one published."""
+    bag = tmp_path / "bag"
+    duration = 2.0
+    n_steps = int(round(duration * RATE))
+    probe, clock = _clock_probe()
+    run = Run("steady-turn", bag, duration)
+    try:
+        nodes = run.find_nodes()
+        assert probe.spin_until(lambda: clock and clock[-1] >= (duration - 0.5) * 1e9, timeout=90), \
+            "run did not start"
+        os.kill(nodes["udv_recorder"], signal.SIGSTOP)
+        frozen = time.monotonic()
+        # The graph goes on without the recorder (lockstep waits for the controllers, not for it).
+        assert probe.spin_until(lambda: clock[-1] >= (n_steps - 1) * DT_NS, timeout=60), "the run stalled"
+        probe.spin_for(max(0.0, 2.0 - (time.monotonic() - frozen)))
+        os.kill(nodes["udv_recorder"], signal.SIGCONT)
+        assert run.wait(timeout=90) == 0, f"launch failed (see {run.log.name})"
+    finally:
+        run.stop()
+        probe.close()
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
+    last = _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"))
+    assert last == max(clock) == (n_steps - 1) * DT_NS, "the last steps are missing from the bag"
+    for name, n in bagtools.topic_counts(bag).items():
+        _assert_sent(custom, name, n)
+
+
 def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
     """A recorder frozen while a shallow publisher bursts: the gap is counted and reported (WARN)."""
     from diagnostic_msgs.msg import DiagnosticStatus
