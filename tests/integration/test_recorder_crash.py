@@ -337,3 +337,43 @@ def test_real_time_drops_are_reported_on_diagnostics(tmp_path):
     # Gaps in the sequence are "lost"; numbers before the first one received "before_join".
     missing = lost + int(v.get("before_join./udv/imu", 0))
     assert bagtools.topic_counts(bag)["/udv/imu"] == int(v["received./udv/imu"]) == n - missing
+
+
+def test_a_far_future_stamp_moves_no_log_time(tmp_path):
+    """One IMU message stamped 1000 s ahead among normal ones, then unstamped commands: every log
+    time stays on the recorder's clock, and the far-future stamp is counted."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float64MultiArray
+
+    from rosutil import node_process
+
+    bag = tmp_path / "bag"
+    probe = Probe("udv_test_future")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    imu = probe.node.create_publisher(Imu, "/udv/imu", qos)
+    cmd = probe.node.create_publisher(Float64MultiArray, "/udv/slider/voltage_cmd", qos)
+    try:
+        with node_process("udv_recorder", {"output": str(bag), "use_sim_time": "false"},
+                          log=tmp_path / "recorder.log") as rec:
+            assert probe.spin_until(lambda: imu.get_subscription_count() > 0 and cmd.get_subscription_count() > 0,
+                                    timeout=30)
+            t0 = time.time_ns()
+            for k in range(30):
+                m = Imu()
+                ns = time.time_ns() + (1000 * 10**9 if k == 10 else 0)
+                m.header.stamp.sec, m.header.stamp.nanosec = divmod(ns, 10**9)
+                imu.publish(m)
+                cmd.publish(Float64MultiArray(data=[0.0, 0.0]))
+                probe.spin_for(0.01)
+            probe.spin_for(0.5)
+            t1 = time.time_ns()
+            rec.send_signal(signal.SIGINT)
+            rec.wait(timeout=30)
+    finally:
+        probe.close()
+    times = [ns for t, ns, _m in iter_decoded(bag / "bag.mcap") if t in ("/udv/imu", "/udv/slider/voltage_cmd")]
+    assert len(times) == 60
+    assert all(t0 - 10**9 <= ns <= t1 + 10**9 for ns in times), "a log time left the recording's span"
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["udv_recorder.future_stamps"] == "1"

@@ -18,7 +18,10 @@ Messages are taken raw (the CDR bytes, no re-encoding), several per
 executor wake-up. Log time: the message's header stamp when it has one (so
 that in lockstep a step's messages share the step's time, whatever order
 the recorder takes them in), otherwise the node's clock (sim time in
-lockstep, as rosbag2 does with ``use_sim_time``). The MCAP message's
+lockstep, as rosbag2 does with ``use_sim_time``), never before the last log
+time. A stamp more than ``stamp_future_tolerance_s`` ahead of the clock is
+not believed (receive time instead, counted as ``future_stamps``), so one
+far-future stamp cannot carry the later unstamped messages with it. The MCAP message's
 ``sequence`` is the publisher's DDS sequence number. A channel is created
 at its topic's first message with the QoS its publishers offer (as rosbag2
 does); topics nobody published are listed at close with the contract's.
@@ -136,6 +139,11 @@ class RecorderParams:
                                   lo=0.001, hi=10.0, unit="s")
     chunk_kib: int = param(64, "MCAP chunk size", lo=1, hi=65536, unit="KiB")
     compression: str = param("none", "MCAP chunk compression", choices=("none", "zstd", "lz4"))
+    stamp_future_tolerance_s: float = param(
+        60.0, "a header stamp further ahead of the recorder's clock than this is not used as log time "
+        "(the receive time is, and it is counted as future_stamps): one far-future stamp must not "
+        "move the log times of the messages after it. Above the recorder's worst lag in lockstep",
+        lo=0.001, hi=1e6, unit="s")
 
 
 class RecorderNode(Node):
@@ -163,6 +171,8 @@ class RecorderNode(Node):
         self.conns: dict[str, int] = {}
         self.subs = {}
         self.last_ns = 0
+        self.future_tol_ns = int(self.p.stamp_future_tolerance_s * 1e9)
+        self.future_stamps = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
         #: Wall time (ns, system clock) of SIGINT/SIGTERM: later messages are not recorded.
@@ -218,10 +228,14 @@ class RecorderNode(Node):
             return
         self.last_msg_wall = time.monotonic()
         ns = stamp_from_cdr(raw) if self.stamped[t.name] else None
-        if ns is None or ns < 0 or (ns == 0 and self.get_clock().now().nanoseconds > UNSET_STAMP_AFTER_NS):
+        now = self.get_clock().now().nanoseconds
+        if ns is not None and ns > now + self.future_tol_ns:
+            self.future_stamps += 1  # a stamp far ahead (a faulty clock, an injected fault)
+            ns = None
+        if ns is None or ns < 0 or (ns == 0 and now > UNSET_STAMP_AFTER_NS):
             # No stamp, or one never filled in (0 while the clock is far past 0;
             # in lockstep the first step's stamp 0 is a real time).
-            ns = max(self.get_clock().now().nanoseconds, self.last_ns)
+            ns = max(now, self.last_ns)
         self.last_ns = max(self.last_ns, ns)
         seq = info.get("publication_sequence_number") if info else None
         self.writer.write(self._channel(t), ns, raw, seq or 0)
@@ -267,6 +281,7 @@ class RecorderNode(Node):
         vals["dds_lost_total"] = str(dds)
         vals["received_total"] = str(sum(self.counts.values()))
         vals["chunks_flushed"] = str(self.writer.flushes)
+        vals["future_stamps"] = str(self.future_stamps)
         return vals
 
     def _diag_tick(self) -> None:
