@@ -104,3 +104,23 @@ def assert_sliders_on_rail(positions, where: str = "") -> float:
     assert top < DEFAULT_SLIDER.x.hard_stop, f"{where}: slider at the hard stop ({top:.4f} m)"
     assert top <= DEFAULT_SLIDER.x.soft_limit + 1e-3, f"{where}: slider beyond the soft limit ({top:.4f} m)"
     return top
+
+
+def launcher_children(ppid: int) -> dict[str, int]:
+    """Node name -> pid of the processes ``udv launch`` (pid ``ppid``) started."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) != ppid:
+            continue
+        for part in cmd[:2]:
+            name = Path(part.decode(errors="replace")).name
+            if name.startswith("udv_"):
+                out[name] = int(d.name)
+    return out

@@ -292,3 +292,37 @@ def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
             assert deserialize_message(raw, UInt8).data == 3
             assert abs(log_time - t_pub) < 60 * 10**9  # wall time (no header: the node's clock)
         assert proc.poll() is None, "the live view died when a client went away"
+
+
+def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):
+    """The live view only watches: killed mid-run, the launcher says so and the run finishes."""
+    from rosutil import launcher_children
+
+    port = free_port()
+    log = open(tmp_path / "launch.log", "w")
+    proc = subprocess.Popen([executable("udv"), "launch", "steady-turn", "--no-record", "--rate", "200",
+                             "--duration", "3", "--foxglove", "--foxglove-port", str(port)],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        c = WsClient(port, timeout=30.0)  # serving: the graph is up
+        handshake(c, 30.0)
+        c.close_abruptly()
+        t0 = time.monotonic()
+        while "udv_sim_bridge" not in (kids := launcher_children(proc.pid)):  # the rest of the graph started
+            assert time.monotonic() - t0 < 60 and proc.poll() is None, "the graph did not start"
+            time.sleep(0.1)
+        os.kill(kids["udv_foxglove"], signal.SIGKILL)
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=10)
+        log.close()
+    out = (tmp_path / "launch.log").read_text()
+    assert "udv_foxglove exited with -9; the run goes on without it" in out, out
+    assert rc == 0 and "run finished" in out, out
+

@@ -28,7 +28,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rosutil import Probe, assert_sliders_on_rail
+from rosutil import Probe, assert_sliders_on_rail, launcher_children
 from udv_msgs_py.topics import topic
 from udv_supervisor import bagtools, cli
 from udv_supervisor.launcher import executable
@@ -41,26 +41,6 @@ KILL_AT_S = 0.5
 #: Topics the sim bridge publishes once per step (clock first).
 STEP_TOPICS = ("/clock", "/udv/imu", "/udv/wheels/joint_states", "/udv/steering/joint_states",
                "/udv/slider/joint_states", "/udv/slider/drive_status")
-
-
-def _children(ppid: int) -> dict[str, int]:
-    """Node name -> pid of the launcher's children."""
-    out = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) != ppid:
-            continue
-        for part in cmd[:2]:
-            name = Path(part.decode(errors="replace")).name
-            if name.startswith("udv_"):
-                out[name] = int(d.name)
-    return out
 
 
 class Run:
@@ -76,7 +56,7 @@ class Run:
     def find_nodes(self, timeout: float = 60.0) -> dict[str, int]:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout and self.proc.poll() is None:
-            self.nodes.update(_children(self.proc.pid))
+            self.nodes.update(launcher_children(self.proc.pid))
             if "udv_sim_bridge" in self.nodes:
                 return self.nodes
             time.sleep(0.1)

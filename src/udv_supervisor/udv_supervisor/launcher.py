@@ -55,6 +55,8 @@ NODE_ORDER = ("udv_recorder", "udv_foxglove", "udv_supervisor", "udv_steering_ct
 LOWER_NODES = ("udv_driver", "udv_sim_bridge")
 #: Never respawned: the recorder (its bag cannot be reopened) and the sim bridge (its end ends the run).
 NO_RESPAWN = ("udv_recorder", "udv_sim_bridge")
+#: Nodes that only watch: the run goes on without them (a lost live view must not stop a robot).
+OBSERVERS = ("udv_foxglove",)
 DISCOVERY = ("localhost", "subnet")
 #: ``udv launch``'s default control rates. Lockstep: the paper's 1 kHz (the rate does not bound
 #: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: a step
@@ -339,6 +341,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
                                procs[name], 30.0)
         sim = procs.get("udv_sim_bridge")
         dead_since: dict[str, float] = {}
+        gone_observers: set[str] = set()
         while True:
             if sim is not None:
                 rc = sim.poll()
@@ -348,7 +351,13 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             elif cfg.duration_s > 0 and time.monotonic() - t0 >= cfg.duration_s:
                 ok = True  # onboard only: the wall-clock run length is over
                 break
-            dead = [n for n, p in procs.items() if n != "udv_sim_bridge" and p.poll() is not None]
+            for n in OBSERVERS:
+                if n in procs and n not in gone_observers and procs[n].poll() is not None:
+                    gone_observers.add(n)
+                    print(f"udv launch: {n} exited with {procs[n].returncode}; the run goes on without it "
+                          f"(logs in {log_dir})", file=sys.stderr, flush=True)
+            dead = [n for n, p in procs.items()
+                    if n != "udv_sim_bridge" and n not in OBSERVERS and p.poll() is not None]
             if dead and not cfg.respawn:
                 print(f"udv launch: node(s) {', '.join(dead)} exited early; stopping the run "
                       f"(logs in {log_dir})", file=sys.stderr)
@@ -388,7 +397,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
         if restore is not None:
             signal.signal(signal.SIGTERM, restore)
     codes = {n: p.returncode for n, p in procs.items()}
-    ok = ok and all(c == 0 for c in codes.values())
+    ok = ok and all(c == 0 for n, c in codes.items() if n not in OBSERVERS)
     return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok, restarts)
 
 
