@@ -27,7 +27,7 @@ from rosutil import node_process
 
 from udv_msgs_py.topics import TOPICS, topic
 from udv_supervisor.foxglove_node import SimClockMap, port_problem
-from udv_supervisor.launcher import executable
+from udv_supervisor.launcher import executable, stop_group
 from udv_supervisor.recorder_node import leads_with_time
 
 #: What the SDK's server accepts (0.30 speaks foxglove.sdk.v1; the app offers both).
@@ -246,13 +246,7 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         c2.close_abruptly()
         rc = proc.wait(timeout=120)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=40)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+        stop_group(proc, grace=40.0)
         log.close()
     out = (tmp_path / "launch.log").read_text()
     assert rc == 0 and "run finished" in out, out
@@ -314,13 +308,7 @@ def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):
         os.kill(kids["udv_foxglove"], signal.SIGKILL)
         rc = proc.wait(timeout=120)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=40)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=10)
+        stop_group(proc, grace=40.0)
         log.close()
     out = (tmp_path / "launch.log").read_text()
     assert "udv_foxglove exited with -9; the run goes on without it" in out, out

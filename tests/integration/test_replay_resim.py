@@ -34,6 +34,7 @@ import numpy as np
 import pytest
 
 from udv_supervisor import cli
+from udv_supervisor.launcher import stop_group
 from udv_supervisor.replay import BagSource
 
 pytestmark = pytest.mark.integration
@@ -45,34 +46,13 @@ LISTEN = {"/udv/imu": "sensor_msgs/msg/Imu", "/udv/slider/voltage_cmd": "std_msg
 TIMING_BOUND_S = 5e-3
 
 
-def _stop(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 20.0) -> None:
-    """Stop a process started in its own session; SIGKILL its group if it lingers."""
-    if proc.poll() is None:
-        with _suppress():
-            os.killpg(proc.pid, sig)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            with _suppress():
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-
-
-class _suppress:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, tp, *_):
-        return tp is not None and issubclass(tp, ProcessLookupError)
-
-
 def run_udv(args: list[str], timeout: float = 120.0) -> subprocess.CompletedProcess:
     proc = subprocess.Popen([UDV, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
         out, err = proc.communicate(timeout=timeout)
     finally:
-        _stop(proc)
+        stop_group(proc, grace=20.0)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
@@ -105,7 +85,7 @@ def _replay_once(bag: Path, out: Path) -> dict:
         print(r.stdout.strip().splitlines()[-1])
         time.sleep(0.5)
     finally:
-        _stop(listener)
+        stop_group(listener, grace=20.0)
     return json.loads(out.read_text())
 
 
@@ -177,7 +157,7 @@ def test_replay_ctrl_c_is_clean(bag):
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=20)
     finally:
-        _stop(proc, signal.SIGKILL)
+        stop_group(proc, grace=20.0, sig=signal.SIGKILL)
     assert proc.returncode == 0, err
     assert "interrupted after" in out and "Traceback" not in err, (out, err)
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from udv_msgs_py.topics import topic
+from udv_supervisor.launcher import stop_group
 
 pytestmark = pytest.mark.integration
 
@@ -42,18 +43,6 @@ def _children(pid: int, name: str) -> list[int]:
         if ppid == pid and name in cmd:
             out.append(int(d.name))
     return out
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
-        except ProcessLookupError:
-            pass
 
 
 def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(probe, tmp_path):
@@ -88,7 +77,7 @@ def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(
         assert probe.spin_until(lambda: driven(t_back), timeout=40.0), \
             f"the respawned controller never drove the slider again\n{log.read_text()[-3000:]}"
     finally:
-        _stop(proc)
+        stop_group(proc, grace=60.0)
     # Zero from the kill (less what was already in the pipeline) until the new process is
     # activated: the first driven command after the kill comes only once the new process exists.
     after = [(t, u) for t, u in cmds if t > t_kill + IN_FLIGHT_S]

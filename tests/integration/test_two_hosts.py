@@ -19,13 +19,14 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from udv_supervisor.launcher import stop_group
 
 HERE = Path(__file__).resolve().parent
 pytestmark = pytest.mark.integration
@@ -81,20 +82,6 @@ class TwoHosts:
     def popen(self, side: str, args: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen:
         return subprocess.Popen(["ip", "netns", "exec", self.ns[side], *args], stdout=open(log, "w"),
                                 stderr=subprocess.STDOUT, env=env, start_new_session=True)
-
-
-def _stop(proc: subprocess.Popen, grace: float = 40.0) -> None:
-    """SIGINT to the process group (the launcher stops its nodes), SIGKILL if it hangs."""
-    if proc.poll() is not None:
-        return
-    try:
-        os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(timeout=grace)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    except ProcessLookupError:
-        pass
 
 
 @pytest.fixture
@@ -180,7 +167,7 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
         rows = _read(obs_log)
     finally:
         for p in reversed(procs):
-            _stop(p)
+            stop_group(p, grace=40.0)
     sup = lambda r: r["diag"].get("udv_supervisor", [0, ""])  # noqa: E731
     # Cut: the onboard side sees its sensors go stale and enters its safe state (ERROR naming the
     # stale topics) while the link is still down, and from then on commands 0 V. (How soon depends

@@ -8,7 +8,6 @@ missing or malformed) stop the node with a message naming the parameter.
 
 import math
 import subprocess
-import sys
 
 import pytest
 

@@ -27,7 +27,6 @@ import json
 import math
 import sys
 
-import numpy as np
 from pathlib import Path
 
 from udv_model import config, paper

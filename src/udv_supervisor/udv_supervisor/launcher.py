@@ -38,6 +38,7 @@ respawned successor as the only instance, that soon.
 from __future__ import annotations
 
 import datetime as _dt
+import contextlib
 import os
 import shutil
 import signal
@@ -295,6 +296,23 @@ def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 3
                 proc.kill()
         for proc in procs.values():
             proc.wait(timeout=10)
+
+
+def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SIGINT) -> None:
+    """Stop a process started with ``start_new_session=True`` and its whole group:
+    ``sig`` (SIGINT: ``udv launch`` then stops its nodes), SIGKILL to the group if
+    it is still there after ``grace`` seconds."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, sig)
+        proc.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    except ProcessLookupError:
+        proc.wait(timeout=10)
 
 
 def launch(cfg: LaunchConfig) -> LaunchResult:

@@ -875,7 +875,7 @@ def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
         tr = walks[0]
         n = len(walks)
         fig10_walking(tr, out / FIGURES["fig10"][0],
-                      f"Walking stability, recorded run (paper Fig. 10)" + (f", first of {n} segments" if n > 1 else ""))
+                      "Walking stability, recorded run (paper Fig. 10)" + (f", first of {n} segments" if n > 1 else ""))
         made.append("fig10")
         if not np.all(np.isnan(tr.zmp_true)):
             fig13_zmp(tr, out / FIGURES["fig13"][0])

@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -39,6 +38,7 @@ import time
 from pathlib import Path
 
 from udv_supervisor.bench import Peer, Row, median_spread, percentile
+from udv_supervisor.launcher import stop_group
 
 #: Targets of issue 6.
 LOCKSTEP_SHARE = 0.70
@@ -125,7 +125,7 @@ def pingpong(steps: int, env: dict[str, str]) -> dict:
         out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps)],
                              env=env, capture_output=True, text=True, timeout=120)
     finally:
-        _stop_group(echo)
+        stop_group(echo)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     if not lines:
         raise RuntimeError(f"ping-pong gave no result: {out.stderr[-500:]}")
@@ -135,20 +135,6 @@ def pingpong(steps: int, env: dict[str, str]) -> dict:
     return d
 
 
-def _stop_group(proc: subprocess.Popen, grace: float = 10.0) -> None:
-    if proc.poll() is not None:
-        return
-    try:
-        os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(timeout=grace)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=grace)
-    except ProcessLookupError:
-        pass
-
-
-# ---------------------------------------------------------------- lockstep
 def lockstep_run(duration: float, record: Path | None = None) -> dict:
     """One ``udv launch mission`` in lockstep; sim s per wall s and the log dir."""
     from udv_supervisor.launcher import LaunchConfig, launch
@@ -281,7 +267,7 @@ def recorder_trial(rate: float, seconds: float, work: Path, env: dict[str, str])
         out = subprocess.run([sys.executable, "-m", "udv_supervisor.bench.pingpong", "blast", "--rate", str(rate),
                               "--seconds", str(seconds)], env=env, capture_output=True, text=True, timeout=120)
     finally:
-        _stop_group(rec, grace=60.0)
+        stop_group(rec, grace=60.0)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     if not lines:
         raise RuntimeError(f"blaster gave no result: {out.stderr[-500:]}")
