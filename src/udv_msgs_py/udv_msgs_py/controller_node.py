@@ -7,6 +7,13 @@ topic is stale the node holds and says so once (log and ``/diagnostics``
 ERROR naming the topics); when every topic is fresh again the control law
 restarts from a reset state, so no integrator or observer carries old data.
 
+A lifecycle request that is not a transition of the current state (activate
+while active, deactivate while inactive, e.g. from a supervisor that took a
+respawned instance for a new one) is answered, never raised: rclpy 7.1.6
+raises ``RCLError`` from inside its ``change_state`` service and the node
+dies. A request for the state the node is already in succeeds (it is
+there); any other fails, with a warning.
+
 A subclass sets :attr:`ACTIVATED` (the log line on activation) and
 :attr:`HOLDING` (what a stale input holds), and implements
 :meth:`reset_controller`.
@@ -16,7 +23,14 @@ from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import Node as LifecycleNode
+from lifecycle_msgs.msg import Transition
 from rclpy.lifecycle import State, TransitionCallbackReturn
+
+from rclpy._rclpy_pybind11 import RCLError
+
+#: Transition id -> the state it leads to (lifecycle_msgs), for requests that are already done.
+GOAL_STATE = {Transition.TRANSITION_ACTIVATE: "active", Transition.TRANSITION_DEACTIVATE: "inactive",
+              Transition.TRANSITION_CONFIGURE: "inactive", Transition.TRANSITION_CLEANUP: "unconfigured"}
 
 from udv_msgs_py.topics import topic
 
@@ -30,6 +44,7 @@ class ControllerNode(LifecycleNode):
         self.active = False
         self.steps = 0
         self.stale_reason = ""
+        self.lifecycle_refused = 0
 
     @classmethod
     def configured(cls) -> "ControllerNode":
@@ -42,6 +57,18 @@ class ControllerNode(LifecycleNode):
         raise NotImplementedError
 
     # -- lifecycle ---------------------------------------------------------
+    def _LifecycleNodeMixin__change_state(self, transition_id: int) -> TransitionCallbackReturn:
+        """rclpy's private transition step (name-mangled), made total: see the module docstring."""
+        try:
+            return super()._LifecycleNodeMixin__change_state(transition_id)
+        except RCLError:
+            current = self._state_machine.current_state[1]
+            done = GOAL_STATE.get(transition_id) == current
+            self.lifecycle_refused += 0 if done else 1
+            self.get_logger().warning(f"lifecycle transition {transition_id} requested in state '{current}': "
+                                      + ("already there" if done else "refused"))
+            return TransitionCallbackReturn.SUCCESS if done else TransitionCallbackReturn.FAILURE
+
     def on_activate(self, state: State) -> TransitionCallbackReturn:
         self.reset_controller()
         self.timing.loop.restart()

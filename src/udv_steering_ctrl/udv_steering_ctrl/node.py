@@ -87,6 +87,7 @@ class SteeringCtrlNode(ControllerNode):
 
     def _publish_diag(self) -> None:
         self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
+                                 "lifecycle_refused": str(self.lifecycle_refused),
                                  "controller": self.params.controller, "k_source": self.params.k_source,
                                  "stale_topics": ",".join(topic(k).name for k in sorted(self.frames.stale)) or "-"})
         if self.stale_reason and self.active:

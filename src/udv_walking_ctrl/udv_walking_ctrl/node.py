@@ -126,6 +126,7 @@ class WalkingCtrlNode(ControllerNode):
 
     def _publish_diag(self) -> None:
         self.diag.values.update({"active": str(self.active), "steps": str(self.steps),
+                                 "lifecycle_refused": str(self.lifecycle_refused),
                                  "held_steps": str(self.held), "controller": self.params.controller,
                                  "walking": str(self.stepper.walking),
                                  "stale_topics": ",".join(topic(k).name for k in sorted(self.inputs.stale)) or "-"})
