@@ -243,3 +243,71 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
         t0 = time.monotonic()
         assert probe.spin_until(lambda: list(states[-1].effort) == [0.0, 0.0], 5)
         assert time.monotonic() - t0 < 2.0  # zeroed after command_timeout_s, not left driven
+
+
+#: A steering controller that dies while the supervisor's activation request is in flight
+#: (the request's future then never completes).
+_DIES_ON_ACTIVATE = """
+import os, rclpy
+from rclpy.lifecycle import Node, TransitionCallbackReturn
+from rclpy.node import Node as Plain
+from udv_msgs_py.topics import topic
+class Fake(Node):
+    def __init__(self):
+        super().__init__("udv_steering_ctrl")
+        t = topic("steering_cmd")
+        self.pub = Plain.create_publisher(self, t.msg_class, t.name, t.pub_qos)
+    def on_activate(self, state):
+        os._exit(1)
+rclpy.init()
+n = Fake()
+n.trigger_configure()
+print("up", flush=True)
+rclpy.spin(n)
+"""
+
+
+def test_controller_dying_mid_activation_does_not_hang_the_supervisor(probe, tmp_path):
+    """The activation request never gets an answer: after lifecycle_timeout_s the supervisor counts it
+    as failed, keeps answering every step with 0 V, and activates the next instance that comes."""
+    import os
+    import subprocess
+    import sys
+
+    from udv_supervisor.launcher import fastdds_profile, stop_group
+
+    out = probe.collect(topic("voltage_cmd"))
+    pubs = _sensors(probe)
+    sup_params = {"use_sim_time": "true", "command_wait_s": "0.5", "reactivate_after_s": "0.2",
+                  "lifecycle_timeout_s": "1.0", "core.flags.debounce_s": "0.005"}
+    with node_process("udv_supervisor", sup_params, tmp_path / "sup.log"):
+        # The 2 s DDS lease of `udv launch --respawn`, so that the dead process leaves the graph soon.
+        (tmp_path / "lease.xml").write_text(fastdds_profile(2.0))
+        env = {**os.environ, "FASTRTPS_DEFAULT_PROFILES_FILE": str(tmp_path / "lease.xml")}
+        fake = subprocess.Popen([sys.executable, "-c", _DIES_ON_ACTIVATE], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, start_new_session=True, env=env)
+        try:
+            assert fake.stdout.readline().strip() == b"up"
+            assert probe.spin_until(lambda: probe.node.count_publishers(topic("steering_cmd").name) >= 1
+                                    and probe.node.count_subscribers(topic("imu").name) >= 1, 30)
+            probe.spin_for(0.5)
+            stamps = iter(k * MS for k in range(1, 100000))
+            for _ in range(40):  # into Q1: the supervisor activates the fake, which dies
+                _steps(probe, pubs, out, [next(stamps)])
+                if fake.poll() is not None:
+                    break
+            assert fake.wait(timeout=10) == 1, "the fake controller was never activated"
+            # Every later step is still answered (0 V): the supervisor is not stuck in the call.
+            n = len(out)
+            _steps(probe, pubs, out, [next(stamps) for _ in range(5)])
+            assert all(list(m.data) == [0.0, 0.0] for m in out[n:])
+            assert probe.spin_until(lambda: "did not answer transition" in (tmp_path / "sup.log").read_text(), 10)
+        finally:
+            stop_group(fake, grace=5.0)
+        with node_process("udv_steering_ctrl", {"use_sim_time": "true"}, tmp_path / "ctrl.log"):  # a respawn
+            assert probe.spin_until(lambda: probe.node.count_publishers(topic("steering_cmd").name) >= 1, 30)
+            probe.spin_for(0.5)
+            t0 = time.monotonic()
+            while out[-1].data[0] == 0.0 and time.monotonic() - t0 < 30.0:
+                _steps(probe, pubs, out, [next(stamps)])
+            assert out[-1].data[0] < 0.0, "the next instance was not activated"

@@ -25,7 +25,7 @@ the measured ZMP, as in the paper's test) and the slider encoders.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

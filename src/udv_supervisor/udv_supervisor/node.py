@@ -118,6 +118,7 @@ class SupervisorNode(Node):
         self.pending: deque = deque()
         self.active: str | None = None  # the controller actually activated
         self.busy = False
+        self.lc_call: tuple | None = None  # (future, sent at, controller, transition, rest, target, u)
         self.wait_since: float | None = None
         self.steps = 0
         self.held_steps = 0
@@ -256,14 +257,22 @@ class SupervisorNode(Node):
         req = ChangeState.Request()
         req.transition.id = transition
         fut = client.call_async(req)
-        fut.add_done_callback(lambda f: self._lifecycle_done(f, name, transition, steps[1:], target, u))
+        self.lc_call = (fut, time.monotonic(), name, transition, steps[1:], target, u)
+        fut.add_done_callback(self._lifecycle_done)
 
-    def _lifecycle_done(self, fut, name: str, transition: int, rest: list, target, u) -> None:
+    def _lifecycle_done(self, fut) -> None:
+        if self.lc_call is None or self.lc_call[0] is not fut:
+            return  # abandoned by the watchdog: its outcome no longer counts
+        _f, _t0, name, transition, rest, target, u = self.lc_call
+        self.lc_call = None
         ok = False
         try:
             ok = bool(fut.result().success)
         except Exception as exc:  # service died mid-call
             self.diag.reject("lifecycle", f"{name}: {exc}")
+        self._lifecycle_result(name, transition, ok, rest, target, u)
+
+    def _lifecycle_result(self, name: str, transition: int, ok: bool, rest: list, target, u) -> None:
         if transition == LcTransition.TRANSITION_DEACTIVATE:
             self.active = None
         elif ok:
@@ -272,6 +281,18 @@ class SupervisorNode(Node):
             self.diag.reject("lifecycle", f"activating {CONTROLLERS[name][0]} failed: sliders hold")
         self.queues[name].clear()
         self._lifecycle(rest, target, u)
+
+    def _lifecycle_overdue(self) -> None:
+        """A lifecycle call unanswered for ``lifecycle_timeout_s`` (its node died mid-call: the
+        future never completes) counts as failed, so the supervisor goes on with 0 V instead of
+        waiting for ever."""
+        _f, t0, name, transition, rest, target, u = self.lc_call
+        if time.monotonic() - t0 <= self.p.lifecycle_timeout_s:
+            return
+        self.lc_call = None
+        self.diag.reject("lifecycle", f"{CONTROLLERS[name][0]} did not answer transition {transition} "
+                                      f"within {self.p.lifecycle_timeout_s:g} s")
+        self._lifecycle_result(name, transition, False, rest, target, u)
 
     def _lose(self, name: str) -> None:
         """The controller in charge is gone: its steps hold, it counts as inactive."""
@@ -336,6 +357,8 @@ class SupervisorNode(Node):
 
     # -- timers -------------------------------------------------------------
     def _watchdog(self) -> None:
+        if self.lc_call is not None:
+            self._lifecycle_overdue()
         if self.wait_since is not None and time.monotonic() - self.wait_since > self.p.command_wait_s:
             stamp_ns, decision, expected = self.pending.popleft()
             self.wait_since = None
