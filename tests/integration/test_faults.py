@@ -148,10 +148,9 @@ def test_killed_controller_never_leaves_the_slider_driven_and_is_reactivated(pro
         with node_process("udv_steering_ctrl", {"use_sim_time": "true"}, tmp_path / "ctrl2.log"):  # a respawn
             assert probe.spin_until(lambda: probe.node.count_publishers(topic("steering_cmd").name) >= 1, 30)
             probe.spin_for(0.5)
-            for _ in range(60):
+            t0 = time.monotonic()  # by wall time, not a step count: reactivation is on the steady clock
+            while out[-1].data[0] == 0.0 and time.monotonic() - t0 < 30.0:
                 _steps(probe, pubs, out, [next(stamps)])
-                if out[-1].data[0] != 0.0:
-                    break
             assert out[-1].data[0] < 0.0, "the respawned controller was not activated again"
         for m in out:
             assert len(m.data) == 2 and all(math.isfinite(v) and abs(v) <= U_MAX for v in m.data)
@@ -311,3 +310,33 @@ def test_controller_dying_mid_activation_does_not_hang_the_supervisor(probe, tmp
             while out[-1].data[0] == 0.0 and time.monotonic() - t0 < 30.0:
                 _steps(probe, pubs, out, [next(stamps)])
             assert out[-1].data[0] < 0.0, "the next instance was not activated"
+
+
+def test_a_step_whose_slider_command_never_comes_is_held_and_the_run_goes_on(probe, tmp_path):
+    """Lockstep liveness: the driver answers a step but the slider command is lost. After
+    voltage_hold_after_s the sim bridge holds that step (0 V applied), reports it and goes on,
+    and the next steps pair with their own commands again."""
+    diags = probe.collect(topic("diagnostics"))
+    states = probe.collect(topic("slider"))
+    for k in ("imu", "wheels", "steering", "drive_status"):
+        probe.collect(topic(k))
+    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
+           "voltage_hold_after_s": "0.5"}
+    with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
+        assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
+
+        def step(u, timeout=10.0):
+            n = len(states)
+            dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
+            if u is not None:
+                vpub.publish(Float64MultiArray(data=u))
+            assert probe.spin_until(lambda: len(states) > n, timeout), "the lockstep stalled"
+            return list(states[-1].effort)
+
+        assert step([3.0, 0.0]) == [3.0, 0.0]
+        t0 = time.monotonic()
+        assert step(None) == [0.0, 0.0]  # the lost command: held, not waited for for ever
+        assert time.monotonic() - t0 >= 0.4
+        assert step([-2.0, 0.0]) == [-2.0, 0.0] and step([1.0, 0.0]) == [1.0, 0.0]
+        assert probe.spin_until(lambda: diag_values(diags, "udv_sim_bridge").get("stall_holds") == "1", 5)

@@ -83,6 +83,10 @@ class SimBridgeParams:
     resend_after_s: float = param(1.0, "lockstep: re-publish a step nobody answered after this long (dedup by stamp)",
                                   lo=0.01, hi=600.0, unit="s")
     start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
+    voltage_hold_after_s: float = param(
+        10.0, "lockstep: a step whose slider command has not come this long after it was first published "
+        "is held at 0 V and the run goes on (counted as stall_holds, /diagnostics WARN): liveness when "
+        "an answer was lost. Above the supervisor's command_wait_s", lo=0.01, hi=3600.0, unit="s")
     stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
     command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
                                      lo=0.001, hi=10.0, unit="s")
@@ -109,6 +113,8 @@ class SimBridgeNode(Node):
         self.writers: list[str] = []
         self.writers_ok = True
         self.quiet_until = 0.0
+        self.stall_holds = 0
+        self.step_first_wall = time.monotonic()
         self.quiet_dropped = 0
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.duration = self.p.duration_s or self.scenario.duration
@@ -164,7 +170,9 @@ class SimBridgeNode(Node):
             self.quiet_until = 0.0
             if self.quiet_dropped and self.voltage is None:
                 # The step's own answer was dropped in the quiet time: hold it, so that the next
-                # step's answer is the next command (lockstep pairing restored).
+                # step's answer is the next command (lockstep pairing restored). If that answer came
+                # before the writer change it was discarded with it, and the step waits for
+                # voltage_hold_after_s (commands carry no step stamp to tell the cases apart).
                 self.voltage = HOLD
                 self._maybe_advance()
         if ok != self.writers_ok:
@@ -253,7 +261,7 @@ class SimBridgeNode(Node):
         if not self.p.realtime:
             self.last_step_msgs.append((self.clock_pub, convert.clock_msg(ns)))
         self._publish_sensors(ns)
-        self.step_wall = time.monotonic()
+        self.step_wall = self.step_first_wall = time.monotonic()
         self.resends_this_step = 0
 
     def _publish_sensors(self, ns: int) -> None:
@@ -316,7 +324,19 @@ class SimBridgeNode(Node):
         return od
 
     def _check_stall(self) -> None:
-        if self.started and self.last_step_msgs and time.monotonic() - self.step_wall > self.p.resend_after_s:
+        if not (self.started and self.last_step_msgs):
+            return
+        now = time.monotonic()
+        if self.voltage is None and now - self.step_first_wall > self.p.voltage_hold_after_s:
+            self.stall_holds += 1
+            self.diag.values["stall_holds"] = str(self.stall_holds)
+            self.get_logger().warning(f"step {self.steps_done}: no slider command for "
+                                      f"{self.p.voltage_hold_after_s:g} s: holding it (0 V) and going on")
+            self.diag.publish(DiagnosticStatus.WARN, f"step {self.steps_done} held: its slider command never came")
+            self.voltage = HOLD
+            self.step_first_wall = now
+            self._maybe_advance()
+        elif now - self.step_wall > self.p.resend_after_s:
             self._resend()
 
     # -- real time ---------------------------------------------------------
