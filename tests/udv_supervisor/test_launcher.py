@@ -103,3 +103,34 @@ def test_a_second_interrupt_while_stopping_kills_every_node_left():
                 p.kill()
                 p.wait()
     assert all(p.returncode == -signal.SIGKILL for p in procs.values())
+
+
+def test_nodes_die_with_a_killed_launcher(tmp_path):
+    """SIGKILL of the launcher (a test's last resort, the OOM killer) takes its nodes along:
+    they run in sessions of their own, so nothing else would stop them."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import subprocess, sys, time\n"
+        "from udv_supervisor.launcher import _die_with_parent\n"
+        "p = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'], start_new_session=True,"
+        " preexec_fn=_die_with_parent)\n"
+        "print(p.pid, flush=True)\n"
+        "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    child = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 10:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(child, signal.SIGKILL)
+    raise AssertionError("the child outlived its killed launcher")

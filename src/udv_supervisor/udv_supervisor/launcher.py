@@ -298,6 +298,21 @@ def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 3
             proc.wait(timeout=10)
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGKILL when the launcher dies (Linux ``PR_SET_PDEATHSIG``).
+
+    The nodes run in sessions of their own (a Ctrl-C on the terminal reaches only the
+    launcher, which stops them in order), so nothing else would stop them if the
+    launcher itself were killed: they would go on publishing into the next run's domain.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # not Linux: the graceful stop is all there is
+        pass
+
+
 def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SIGINT) -> None:
     """Stop a process started with ``start_new_session=True`` and its whole group:
     ``sig`` (SIGINT: ``udv launch`` then stops its nodes), SIGKILL to the group if
@@ -348,7 +363,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
         log = open(log_dir / f"{name}.log", mode)
         logs.append(log)
         procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
-                                       env=env, start_new_session=True)
+                                       env=env, start_new_session=True, preexec_fn=_die_with_parent)
 
     sim: subprocess.Popen | None = None
     try:
