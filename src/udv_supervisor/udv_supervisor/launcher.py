@@ -298,6 +298,20 @@ def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 3
             proc.wait(timeout=10)
 
 
+def _load_libc():
+    try:
+        import ctypes
+
+        return ctypes.CDLL("libc.so.6", use_errno=True)
+    except OSError:  # not Linux: the graceful stop is all there is
+        return None
+
+
+#: Loaded in the parent: the child between fork and exec only makes one call (no import there,
+#: which could deadlock on the import lock when the parent has threads).
+_LIBC = _load_libc()
+
+
 def _die_with_parent() -> None:
     """In the child before exec: SIGKILL when the launcher dies (Linux ``PR_SET_PDEATHSIG``).
 
@@ -305,12 +319,8 @@ def _die_with_parent() -> None:
     launcher, which stops them in order), so nothing else would stop them if the
     launcher itself were killed: they would go on publishing into the next run's domain.
     """
-    try:
-        import ctypes
-
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):  # not Linux: the graceful stop is all there is
-        pass
+    if _LIBC is not None:
+        _LIBC.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
 
 
 def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SIGINT) -> None:
