@@ -206,12 +206,18 @@ def test_port_problem_names_a_taken_port():
     assert "0..65535" in port_problem("127.0.0.1", 70000)
 
 
-def test_launch_serves_every_topic_live(tmp_path: Path):
+def _launch_with_live_view(tmp_path: Path, duration: float):
+    """``udv launch steady-turn --foxglove`` at 200 Hz on a free port: (port, process, log file)."""
     port = free_port()
     log = open(tmp_path / "launch.log", "w")
     proc = subprocess.Popen([executable("udv"), "launch", "steady-turn", "--no-record", "--rate", "200",
-                             "--duration", "4", "--foxglove", "--foxglove-port", str(port)],
+                             "--duration", f"{duration:g}", "--foxglove", "--foxglove-port", str(port)],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    return port, proc, log
+
+
+def test_launch_serves_every_topic_live(tmp_path: Path):
+    port, proc, log = _launch_with_live_view(tmp_path, 4.0)
     try:
         # First client: all channels advertised with their ROS 2 schema.
         c1 = WsClient(port, timeout=30.0)
@@ -292,11 +298,7 @@ def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):
     """The live view only watches: killed mid-run, the launcher says so and the run finishes."""
     from rosutil import launcher_children
 
-    port = free_port()
-    log = open(tmp_path / "launch.log", "w")
-    proc = subprocess.Popen([executable("udv"), "launch", "steady-turn", "--no-record", "--rate", "200",
-                             "--duration", "3", "--foxglove", "--foxglove-port", str(port)],
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    port, proc, log = _launch_with_live_view(tmp_path, 3.0)
     try:
         c = WsClient(port, timeout=30.0)  # serving: the graph is up
         handshake(c, 30.0)
