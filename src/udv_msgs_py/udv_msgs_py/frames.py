@@ -113,13 +113,17 @@ class PartsAssembler:
         except (BadMessage, ValueError) as exc:
             self.diag.reject(key, str(exc))
             value = _Bad(str(exc))
-        if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
-            if stamp < self.last_stamp_ns:
-                self.diag.reject(f"{key}.stamp_backwards",
-                                 f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
+        if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
+            self.diag.reject(f"{key}.stamp_backwards",
+                             f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
             return
         self.last_rx[key] = now
-        self.sync.add(key, stamp, value, now)
+        if not self.sync.add(key, stamp, value, now):
+            # The step it belongs to has completed without it: a topic known
+            # to be silent that speaks again comes after the others. The
+            # grouper now waits for it from the next step on; counted, not
+            # logged (it is the normal end of a silence).
+            self.diag.rejected[f"{key}.late"] = self.diag.rejected.get(f"{key}.late", 0) + 1
 
     def _flush(self) -> None:
         while self.sync.flush_overdue(time.monotonic()):

@@ -1,0 +1,78 @@
+"""The step assembler at the end of a sensor silence (soak mission 20, `udv soak --seed 2`).
+
+While a topic is silent, its steps complete without it, so the first
+messages it sends again arrive after their step has completed. Those late
+messages must still tell the grouper that the topic speaks again; before
+the fix they were dropped before the grouper saw them, the topic stayed
+"silent" for good, every later message of it came late in turn, and the
+supervisor never left its safe state.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+
+from udv_msgs_py import frames
+from udv_msgs_py.health import SensorHealthParams, SensorTimeouts
+from udv_msgs_py.node_tools import Diagnostics
+
+MS = 1_000_000
+
+
+def _msg(stamp_ns: int):
+    return SimpleNamespace(header=SimpleNamespace(stamp=Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)))
+
+
+@pytest.fixture
+def assembler(monkeypatch):
+    monkeypatch.setattr(frames, "_PARSERS", {"imu": lambda m: "imu", "legs": lambda m: "legs"})
+    rclpy.init()
+    node = rclpy.create_node("udv_test_frames")
+    done: list[tuple[int, tuple[str, ...], tuple[str, ...]]] = []
+    health = SensorHealthParams(timeout=SensorTimeouts(imu=0.01, legs=0.01), grace_s=0.5)
+    diag = Diagnostics(node, "udv_test_frames")
+    asm = frames.PartsAssembler(node, diag, ("imu", "legs"),
+                                lambda s, parts, errors: done.append(
+                                    (s, tuple(sorted(parts or ())), tuple(errors))), health)
+    try:
+        yield asm, done, diag
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_topic_that_speaks_again_late_is_waited_for_again(assembler):
+    asm, done, diag = assembler
+    step = 5 * MS
+    asm._on_msg("imu", _msg(step))
+    asm._on_msg("legs", _msg(step))
+    assert done[-1][:2] == (step, ("imu", "legs"))
+    # legs falls silent: its first missed step waits the grace, the next ones do not wait.
+    for k in range(2, 30):
+        asm._on_msg("imu", _msg(k * step))
+        asm.sync.flush_overdue(1e12)
+    assert done[-1][:2] == (29 * step, ()) and asm.stale == {"legs": pytest.approx(0.14)}
+    # legs speaks again, but after imu: its step has completed already.
+    asm._on_msg("imu", _msg(30 * step))
+    assert done[-1][0] == 30 * step
+    asm._on_msg("legs", _msg(30 * step))
+    assert diag.rejected.get("legs.late") == 1
+    # From the next step on, the step waits for legs, and legs is fresh again.
+    asm._on_msg("imu", _msg(31 * step))
+    assert done[-1][0] == 30 * step, "the step must wait for legs once it speaks again"
+    asm._on_msg("legs", _msg(31 * step))
+    assert done[-1][:2] == (31 * step, ("imu", "legs"))
+    assert asm.stale == {} and asm.missing == ()
+
+
+def test_backwards_stamps_are_rejected_and_do_not_count_as_speaking(assembler):
+    asm, done, diag = assembler
+    asm._on_msg("imu", _msg(10 * MS))
+    asm._on_msg("legs", _msg(10 * MS))
+    asm._on_msg("legs", _msg(5 * MS))
+    assert diag.rejected == {"legs.stamp_backwards": 1}
+    assert [d[0] for d in done] == [10 * MS]
