@@ -1,6 +1,7 @@
 """udv sim walking --compare: the claims are evaluated on the numbers, not assumed."""
 
 import json
+import warnings
 
 import pytest
 
@@ -41,9 +42,13 @@ def test_compare_runs_every_controller_and_plots(tmp_path):
 
 
 def test_cli_compare_json_and_bad_seeds(capsys):
-    assert cli.main(["sim", "walking", "--compare", "--seeds", "1", "--duration", "0.4", "--json"]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 0.4 s has no support transition: undefined, not a warning
+        assert cli.main(["sim", "walking", "--compare", "--seeds", "1", "--duration", "0.4", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["seeds"] == [1] and len(out["claims"]) == 11
+    assert out["mean"]["pid"]["zmp_x_overshoot_pct"] is None
+    assert out["mean"]["pid"]["zmp_x_max_error_m"] > 0
     assert cli.main(["sim", "walking", "--compare", "--seeds", "a,b"]) == 2
     assert "comma-separated" in capsys.readouterr().err
     with pytest.raises(ValueError):

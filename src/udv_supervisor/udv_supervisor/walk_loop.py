@@ -22,6 +22,7 @@ Measures (README, "Walking"):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,8 +99,9 @@ def walking_metrics(tr: WalkTrace, controller: str) -> dict:
             overs.append(max(0.0, float(np.nanmax(sign * dev))) / ref * 100.0)
             half = a + (b - a) // 2
             sse.append(float(np.nanmean(np.abs(e[half:b]))))
-        out[f"zmp_{ax}_overshoot_pct"] = float(np.mean(overs))
-        out[f"zmp_{ax}_steady_state_error_m"] = float(np.mean(sse))
+        # No support transition in the run (shorter than a phase): undefined, NaN (null in --json).
+        out[f"zmp_{ax}_overshoot_pct"] = float(np.mean(overs)) if overs else math.nan
+        out[f"zmp_{ax}_steady_state_error_m"] = float(np.mean(sse)) if sse else math.nan
         lv = tr.level[:, i]
         lv = lv[lv > 0]
         out[f"level_max_{ax}"] = int(lv.max()) if len(lv) else 0
