@@ -23,6 +23,7 @@ setup(
             'udv_supervisor = udv_supervisor.node:main',
             'udv_recorder = udv_supervisor.recorder_node:main',
             'udv_foxglove = udv_supervisor.foxglove_node:main',
+            'udv_compose = udv_supervisor.compose:main',
             'udv = udv_supervisor.cli:main'
         ],
     },

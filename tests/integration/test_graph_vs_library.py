@@ -26,8 +26,9 @@ def _library(scenario: str, seed: int):
                steering=SteeringParams(control_rate_hz=RATE), plant=PlantParams(control_rate_hz=RATE, seed=seed))
 
 
-def _graph(scenario: str, seed: int, bag):
-    res = launch(LaunchConfig(scenario, seed=seed, record=bag, control_rate_hz=RATE, timeout_s=240))
+def _graph(scenario: str, seed: int, bag, compose: bool = False):
+    res = launch(LaunchConfig(scenario, seed=seed, record=bag, control_rate_hz=RATE, timeout_s=240,
+                              compose=compose))
     assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
     return bagtools.summarize(bag)
 
@@ -47,8 +48,15 @@ def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
     assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
 
 
-def test_mission_mode_sequence_and_recording(tmp_path):
-    s = _graph("mission", 3, tmp_path / "bag")
+@pytest.fixture(scope="module")
+def mission_bags(tmp_path_factory):
+    """The mission on seed 3, once with a process per node and once composed (``--compose``)."""
+    root = tmp_path_factory.mktemp("mission")
+    return {c: (root / c, _graph("mission", 3, root / c, c == "composed")) for c in ("separate", "composed")}
+
+
+def test_mission_mode_sequence_and_recording(mission_bags):
+    bag, s = mission_bags["separate"]
     assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
     assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34", "S42", "S24"]
     assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
@@ -60,6 +68,28 @@ def test_mission_mode_sequence_and_recording(tmp_path):
     assert s.counts["/udv/gait/clock"] == steps
     assert s.counts["/udv/walking_ctrl/zmp_measured"] == int(round(6.0 * RATE))  # 6 s of walking
     assert s.counts["/udv/mode_transitions"] == 6
-    sl = bagtools.read_topics(tmp_path / "bag", ["/udv/slider/joint_states"])["/udv/slider/joint_states"]
+    sl = bagtools.read_topics(bag, ["/udv/slider/joint_states"])["/udv/slider/joint_states"]
     assert len(sl) == steps
     assert_sliders_on_rail([list(m.position) for _ns, m in sl], "mission graph")
+
+
+def test_composed_processes_run_the_same_mission(mission_bags):
+    """Composed, the onboard nodes share one process and the supervisor switches the
+    controllers through the same lifecycle services in it: the run is the same, message for
+    message, on the topics that carry the control (the process layout changes only the speed)."""
+    topics = ["/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd",
+              "/udv/slider/joint_states"]
+    a = bagtools.read_topics(mission_bags["separate"][0], topics)
+    b = bagtools.read_topics(mission_bags["composed"][0], topics)
+    for t in ("/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd"):
+        assert [list(m.data) for _ns, m in a[t]] == [list(m.data) for _ns, m in b[t]], t
+    assert len(a["/udv/slider/voltage_cmd"]) == int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))
+    assert [list(m.position) for _ns, m in a["/udv/slider/joint_states"]] == \
+        [list(m.position) for _ns, m in b["/udv/slider/joint_states"]]
+    # The walking controller may answer the step of its activation or not (the activation and
+    # that step's sensors race); that answer is a hold, and what it drives is the same.
+    wa = [list(m.data) for _ns, m in a["/udv/walking_ctrl/slider_cmd"]]
+    wb = [list(m.data) for _ns, m in b["/udv/walking_ctrl/slider_cmd"]]
+    assert abs(len(wa) - len(wb)) <= 1 and len(wb) >= 1000
+    assert [u for u in wa if any(u)] == [u for u in wb if any(u)]
+    assert mission_bags["composed"][1].mode_sequence == [4, 3, 1, 3, 4, 2, 4]

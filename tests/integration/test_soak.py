@@ -3,6 +3,7 @@
 import random
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -50,3 +51,44 @@ def test_short_soak_mission(tmp_path):
     assert st.rejected > 0 and "| silence | 2 |" in text
     assert st.injected["kill_controller"] == 1 and st.restarts == 1  # killed once, respawned once, no crash
     assert st.reactivations == 1  # and in charge again
+
+
+def test_ctrl_c_ends_the_soak_with_the_table(tmp_path):
+    """Ctrl-C reaches the launcher of the running mission first, which stops its nodes and
+    returns; the soak must end there (it once went on with the next mission), print the table
+    of the missions before it, and leave no node behind."""
+    import os
+    import signal
+    import time
+
+    from rosutil import launcher_children
+
+    from udv_supervisor.launcher import stop_group
+
+    proc = subprocess.Popen([sys.executable, "-m", "udv_supervisor.cli", "soak", "--minutes", "30", "--seed", "3",
+                             "--mission-s", "6", "--faults", "0", "--keep", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not launcher_children(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert launcher_children(proc.pid), "no mission started"
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        stop_group(proc, grace=20.0, sig=signal.SIGKILL)
+    assert "udv soak: interrupted" in out, out
+    assert "mission 1:" not in out, out  # no mission after the interrupted one
+    assert "Traceback" not in out, out
+    assert "udv soak: 0 mission(s)" in out and "| faults injected | count |" in out, out
+    left = [d.name for d in Path("/proc").iterdir() if d.name.isdigit()
+            and str(tmp_path).encode() in _cmdline(d)]
+    assert not left, f"nodes left running: {left}"
+
+
+def _cmdline(d: Path) -> bytes:
+    try:
+        return (d / "cmdline").read_bytes()
+    except OSError:
+        return b""

@@ -6,9 +6,11 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+import yaml
 
 from udv_supervisor import cli
-from udv_supervisor.launcher import LaunchConfig, LaunchError, check, dds_env, fastdds_profile, node_names
+from udv_supervisor.launcher import (LaunchConfig, LaunchError, _node_args, check, dds_env, fastdds_profile,
+                                     node_names, overrides_yaml, processes)
 
 
 def test_split_starts_each_side_only():
@@ -18,6 +20,39 @@ def test_split_starts_each_side_only():
     assert onboard == ["udv_recorder", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"]
     lower = node_names(LaunchConfig("mission", realtime=True, onboard=False))
     assert lower == ["udv_driver", "udv_sim_bridge"]
+
+
+def test_compose_groups_each_side_in_one_process():
+    cfg = LaunchConfig("mission", record=Path("/tmp/x"), compose=True)
+    assert processes(cfg) == {"udv_recorder": ("udv_recorder",),
+                              "udv_onboard": ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"),
+                              "udv_lower": ("udv_driver", "udv_sim_bridge")}
+    assert list(processes(LaunchConfig("mission"))) == node_names(LaunchConfig("mission"))  # one each
+    onboard = processes(LaunchConfig("mission", realtime=True, sim=False, compose=True))
+    assert list(onboard) == ["udv_onboard"]
+
+
+def test_composed_overrides_are_per_node_and_equal_the_command_line():
+    """A composed process gets the launcher's -p overrides as a params file, one section per
+    node: parsed the way rcl parses -p values, nested at the dots."""
+    cfg = LaunchConfig("mission", seed=7, compose=True, extra={"udv_supervisor": ["command_wait_s:=0.5"]})
+    doc = yaml.safe_load(overrides_yaml(("udv_driver", "udv_sim_bridge"), cfg))
+    bridge = doc["udv_sim_bridge"]["ros__parameters"]
+    assert bridge["plant"]["seed"] == 7 and bridge["plant"]["control_rate_hz"] == 1000.0
+    assert bridge["scenario"] == "mission" and bridge["realtime"] is False
+    assert doc["udv_driver"]["ros__parameters"]["rate_hz"] == 1000.0
+    assert "plant" not in doc["udv_driver"]["ros__parameters"]
+    for node in ("udv_supervisor", "udv_steering_ctrl"):
+        flat = {}
+        args = _node_args(node, cfg)
+        for i, a in enumerate(args):
+            if a == "-p":
+                k, _, v = args[i + 1].partition(":=")
+                flat[k] = yaml.safe_load(v)
+        sec = yaml.safe_load(overrides_yaml((node,), cfg))[node]["ros__parameters"]
+        assert sec == flat, node
+    assert yaml.safe_load(overrides_yaml(("udv_supervisor",), cfg))["udv_supervisor"]["ros__parameters"][
+        "command_wait_s"] == 0.5
 
 
 def test_discovery_is_localhost_whatever_the_environment_says(tmp_path):
@@ -55,6 +90,7 @@ def test_fastdds_profile_is_valid_xml_with_the_lease():
     (LaunchConfig("mission", peers=("a;b",)), "bad peer"),
     (LaunchConfig("mission", control_rate_hz=0.0), "control rate"),
     (LaunchConfig("mission", lease_s=0.0), "lease"),
+    (LaunchConfig("mission", compose=True, respawn=True), "--compose and --respawn"),
 ])
 def test_bad_configurations_are_clear_errors(cfg, match):
     with pytest.raises(LaunchError, match=match):

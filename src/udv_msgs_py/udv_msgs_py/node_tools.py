@@ -251,26 +251,38 @@ def spin(executor) -> None:
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
+    return run_nodes((factory,), args)
+
+
+def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Several nodes in one process and one executor (a composed process, as a
+    ROS 2 component container runs them): init, build each, spin, shut all
+    down cleanly; exit code. A node's :class:`Finished` ends them all."""
     rclpy.init(args=args)
-    node = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
         executor = make_executor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
-        if prof_dir:  # developer aid: cProfile each node, stats written at exit
+        if prof_dir:  # developer aid: cProfile each process, stats written at exit
             import cProfile
 
             prof = cProfile.Profile()
             try:
                 prof.runcall(executor.spin)
             finally:
-                prof.dump_stats(os.path.join(prof_dir, f"{node.get_name()}.prof"))
+                prof.dump_stats(os.path.join(prof_dir, "+".join(n.get_name() for n in nodes) + ".prof"))
         else:
             spin(executor)
     except ParameterError as exc:
-        print(f"[{getattr(node, 'get_name', lambda: 'udv')()}] parameter error: {exc}", file=sys.stderr)
+        # Raised while a node declares its parameters: name the node being built.
+        where = factories[min(len(nodes), len(factories) - 1)]
+        name = getattr(where, "__qualname__", "udv").split(".")[0]
+        print(f"[{name}] parameter error: {exc}", file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException, Finished):
         pass
@@ -281,7 +293,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             raise
         del exc
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             close = getattr(node, "close", None)
             if callable(close):
                 close()

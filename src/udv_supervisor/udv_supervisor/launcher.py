@@ -20,6 +20,11 @@ Real time (``realtime``) and the split between the two computers:
   computer that follows the topic contract supplies the sensors.
 * ``onboard=False`` (``udv sim-bridge --realtime``) starts only the sim
   bridge and the scenario driver: the lower computer (and its operator).
+* ``compose`` (``--compose``): each side's nodes in one process
+  (``udv_compose``, :data:`COMPOSED`): the onboard nodes in ``udv_onboard``,
+  the driver and the sim bridge in ``udv_lower``, one log each. Fewer
+  processes on few cores, and a lockstep step crosses two process
+  boundaries instead of three (README, "Composed processes").
 * ``respawn``: a node that exits before the run is over is started again
   (same arguments, its log appended) after ``respawn_delay_s``; not the
   recorder (a new process cannot append to its bag) nor the sim bridge
@@ -58,6 +63,9 @@ LOWER_NODES = ("udv_driver", "udv_sim_bridge")
 NO_RESPAWN = ("udv_recorder", "udv_sim_bridge")
 #: Nodes that only watch: the run goes on without them (a lost live view must not stop a robot).
 OBSERVERS = ("udv_foxglove",)
+#: ``--compose``: the process that runs each side's nodes together (``udv_compose``).
+COMPOSED = {"udv_onboard": ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"),
+            "udv_lower": ("udv_driver", "udv_sim_bridge")}
 DISCOVERY = ("localhost", "subnet")
 #: ``udv launch``'s default control rates. Lockstep: the paper's 1 kHz (the rate does not bound
 #: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: a step
@@ -117,6 +125,7 @@ class LaunchConfig:
     discovery: str = "localhost"  # or "subnet"
     peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
     lease_s: float = 2.0  # DDS participant lease: a dead node's endpoints vanish after this (Fast DDS: 20 s)
+    compose: bool = False  # each side's nodes in one process (COMPOSED) instead of one process per node
 
 
 @dataclass
@@ -127,6 +136,9 @@ class LaunchResult:
     log_dir: Path
     ok: bool
     restarts: dict[str, int] = field(default_factory=dict)
+    #: Ended by Ctrl-C / SIGTERM (the nodes were stopped cleanly); a caller running several
+    #: launches (``udv soak``) stops there instead of going on with the next.
+    interrupted: bool = False
 
 
 class LaunchError(ValueError):
@@ -153,6 +165,9 @@ def check(cfg: LaunchConfig) -> None:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
         raise LaunchError(f"duration must not be negative, got {cfg.duration_s:g}")
+    if cfg.compose and cfg.respawn:
+        raise LaunchError("--compose and --respawn do not go together: a composed process that dies takes "
+                          "all its nodes along, and restarting it would restart the supervisor too")
 
 
 def fastdds_profile(lease_s: float) -> str:
@@ -221,7 +236,26 @@ def node_names(cfg: LaunchConfig) -> list[str]:
     return names
 
 
-def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
+def processes(cfg: LaunchConfig) -> dict[str, tuple[str, ...]]:
+    """Process name -> the nodes it runs, in start order: one process per node,
+    or with ``cfg.compose`` each side's nodes in one (:data:`COMPOSED`)."""
+    out: dict[str, tuple[str, ...]] = {}
+    for n in node_names(cfg):
+        group = next((g for g, members in COMPOSED.items() if n in members), None) if cfg.compose else None
+        if group is None:
+            out[n] = (n,)
+        else:
+            out[group] = out.get(group, ()) + (n,)
+    return out
+
+
+def process_of(procs: dict[str, tuple[str, ...]], node: str) -> str | None:
+    """The process that runs ``node``, or None."""
+    return next((p for p, members in procs.items() if node in members), None)
+
+
+def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
+    """The ``key:=value`` parameter overrides the launcher gives node ``name``."""
     p: list[str] = []
     sim_time = "false" if cfg.realtime else "true"
     if name == "udv_sim_bridge":
@@ -261,12 +295,58 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if name == "udv_foxglove":
         p += [f"port:={cfg.foxglove_port}"]
     p += cfg.extra.get(name, [])
+    return p
+
+
+def _nest(flat: dict[str, object]) -> dict:
+    """``{"plant.seed": 3}`` -> ``{"plant": {"seed": 3}}`` (the parameter YAML's nesting)."""
+    out: dict = {}
+    for key, value in flat.items():
+        d = out
+        *path, last = key.split(".")
+        for part in path:
+            d = d.setdefault(part, {})
+        d[last] = value
+    return out
+
+
+def overrides_yaml(nodes: tuple[str, ...], cfg: LaunchConfig) -> str:
+    """The launcher's overrides of a composed process as a ROS 2 parameter file, one
+    section per node: a ``-p`` on its command line would reach every node in it. The values
+    are parsed as YAML, as rcl parses a ``-p`` value."""
+    import yaml
+
+    doc = {}
+    for n in nodes:
+        flat = {}
+        for item in _overrides(n, cfg):
+            key, _, value = item.partition(":=")
+            flat[key] = yaml.safe_load(value) if value != "" else ""
+        doc[n] = {"ros__parameters": _nest(flat)}
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
+    """The command line of node ``name`` run on its own."""
     args = [executable(name), "--ros-args"]
     if cfg.params_file is not None:
         args += ["--params-file", str(cfg.params_file)]
-    for item in p:
+    for item in _overrides(name, cfg):
         args += ["-p", item]
     return args
+
+
+def _process_args(proc: str, nodes: tuple[str, ...], cfg: LaunchConfig, work: Path) -> list[str]:
+    """The command line of process ``proc``: a node on its own, or ``udv_compose`` with its nodes
+    (the launcher's overrides in ``work/<proc>.params.yaml``, after the user's params file)."""
+    if nodes == (proc,):
+        return _node_args(proc, cfg)
+    path = work / f"{proc}.params.yaml"
+    path.write_text(overrides_yaml(nodes, cfg))
+    args = [executable("udv_compose"), *nodes, "--ros-args"]
+    if cfg.params_file is not None:
+        args += ["--params-file", str(cfg.params_file)]
+    return args + ["--params-file", str(path)]
 
 
 def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 35.0) -> None:
@@ -342,7 +422,7 @@ def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SI
 
 def launch(cfg: LaunchConfig) -> LaunchResult:
     check(cfg)
-    nodes = node_names(cfg)
+    groups = processes(cfg)
     if cfg.record is not None:
         cfg.record = Path(cfg.record)
         if cfg.record.exists():
@@ -364,6 +444,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     logs = []
     t0 = time.monotonic()
     ok = False
+    interrupted = False
     restore = None
     if threading.current_thread() is threading.main_thread():
         # SIGTERM (e.g. from `timeout` or CI) must stop the children too.
@@ -372,17 +453,19 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     def start(name: str, mode: str = "w") -> None:
         log = open(log_dir / f"{name}.log", mode)
         logs.append(log)
-        procs[name] = subprocess.Popen(_node_args(name, cfg), stdout=log, stderr=subprocess.STDOUT,
+        procs[name] = subprocess.Popen(_process_args(name, groups[name], cfg, log_dir), stdout=log,
+                                       stderr=subprocess.STDOUT,
                                        env=env, start_new_session=True, preexec_fn=_die_with_parent)
 
     sim: subprocess.Popen | None = None
     try:
-        for name in nodes:
+        for name in groups:
             start(name)
             if name in ("udv_recorder", "udv_foxglove"):
                 _wait_for_line(log_dir / f"{name}.log", "recording" if name == "udv_recorder" else "serving",
                                procs[name], 30.0)
-        sim = procs.get("udv_sim_bridge")
+        bridge = process_of(groups, "udv_sim_bridge")
+        sim = procs.get(bridge) if bridge is not None else None
         dead_since: dict[str, float] = {}
         gone_observers: set[str] = set()
         while True:
@@ -400,12 +483,12 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
                     print(f"udv launch: {n} exited with {procs[n].returncode}; the run goes on without it "
                           f"(logs in {log_dir})", file=sys.stderr, flush=True)
             dead = [n for n, p in procs.items()
-                    if n != "udv_sim_bridge" and n not in OBSERVERS and p.poll() is not None]
+                    if n != bridge and n not in OBSERVERS and p.poll() is not None]
             if dead and not cfg.respawn:
                 print(f"udv launch: node(s) {', '.join(dead)} exited early; stopping the run "
                       f"(logs in {log_dir})", file=sys.stderr)
                 break
-            lost = [n for n in dead if n in NO_RESPAWN]
+            lost = [n for n in dead if set(groups[n]) & set(NO_RESPAWN)]
             if lost:
                 print(f"udv launch: {', '.join(lost)} exited early and is not respawned; stopping the run "
                       f"(logs in {log_dir})", file=sys.stderr)
@@ -427,13 +510,18 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     except KeyboardInterrupt:
         # Onboard only with no duration: Ctrl-C / SIGTERM is how the run ends.
         ok = not cfg.sim and cfg.duration_s == 0
+        interrupted = True
         print("udv launch: interrupted; stopping the nodes", file=sys.stderr)
     finally:
         # The recorder first: once the sim bridge has stopped nothing new is
         # published, and the recorder drains its queues while every publisher
         # is still alive (a publisher that exits takes its unsent samples along).
-        order = [n for n in ("udv_sim_bridge", "udv_recorder", "udv_foxglove", "udv_driver", "udv_steering_ctrl",
-                             "udv_walking_ctrl", "udv_supervisor") if n in procs]
+        order = []
+        for n in ("udv_sim_bridge", "udv_recorder", "udv_foxglove", "udv_driver", "udv_steering_ctrl",
+                  "udv_walking_ctrl", "udv_supervisor"):
+            pname = process_of(groups, n)
+            if pname in procs and pname not in order:
+                order.append(pname)
         _stop(procs, order)
         for log in logs:
             log.close()
@@ -441,7 +529,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             signal.signal(signal.SIGTERM, restore)
     codes = {n: p.returncode for n, p in procs.items()}
     ok = ok and all(c == 0 for n, c in codes.items() if n not in OBSERVERS)
-    return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok, restarts)
+    return LaunchResult(cfg.record, codes, time.monotonic() - t0, log_dir, ok, restarts, interrupted)
 
 
 def _terminate(signum, frame):
@@ -487,6 +575,9 @@ def add_split_args(la) -> None:
                          "0 = until Ctrl-C")
     la.add_argument("--respawn", action="store_true",
                     help="restart a node that exits early (not the recorder nor the sim bridge)")
+    la.add_argument("--compose", action="store_true",
+                    help="run each side's nodes in one process (udv_compose): the onboard nodes together, the "
+                         "driver and the sim bridge together; fewer processes, faster on few cores")
     add_dds_args(la)
 
 

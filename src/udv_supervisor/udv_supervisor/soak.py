@@ -346,6 +346,8 @@ def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionS
         rogue.stop.set()
         if plan.rogues:
             rogue.join(timeout=10)
+    if res.interrupted:  # Ctrl-C / SIGTERM reached the launcher first: the soak ends here
+        raise KeyboardInterrupt("launch interrupted")
     st = analyse(plan, bag, res.log_dir, res.returncodes, getattr(res, "restarts", {}) or {}, rogue.killed)
     st.wall_s = res.wall_s
     if rogue.error:
@@ -439,8 +441,20 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     if faults < 0:
         print("udv soak: --faults must be >= 0", file=sys.stderr)
         return 2
-    stats, wall = soak(minutes, seed, rate, mission_s, faults, Path(keep) if keep else None,
-                       out=lambda s: print(s, flush=True))
+    import signal
+    import threading
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    restore = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() \
+        else None
+    try:
+        stats, wall = soak(minutes, seed, rate, mission_s, faults, Path(keep) if keep else None,
+                           out=lambda s: print(s, flush=True))
+    finally:
+        if restore is not None:
+            signal.signal(signal.SIGTERM, restore)
     print()
     print(table(stats, wall))
     if json_out:

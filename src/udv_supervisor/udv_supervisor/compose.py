@@ -1,0 +1,70 @@
+"""udv_compose: several of the project's nodes in one process (``udv launch --compose``).
+
+The ROS 2 way of running nodes together is a component container: the
+nodes stay separate nodes (own names, parameters, topics, lifecycle), but
+share one process and one executor. Here that is the onboard computer's
+nodes (supervisor, steering and walking controllers) in one process and
+the lower computer's (scenario driver, sim bridge) in another, so a
+lockstep step crosses a process boundary twice, as the bare ping-pong of
+``make bench`` does, instead of three times and between five processes
+on two cores. The topic contract is unchanged: in-process messages still
+go through the middleware.
+
+Usage: ``udv_compose udv_supervisor udv_steering_ctrl [...] --ros-args
+--params-file F``. Per-node parameters come in the params files (sections
+named after the nodes), since a ``-p`` on the command line would reach
+every node of the process.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Callable
+
+from rclpy.node import Node
+
+from udv_msgs_py.node_tools import run_nodes
+
+#: Node name -> (module, factory attribute path): the same factories as each node's own ``main``.
+FACTORIES: dict[str, tuple[str, str]] = {
+    "udv_supervisor": ("udv_supervisor.node", "SupervisorNode"),
+    "udv_steering_ctrl": ("udv_steering_ctrl.node", "SteeringCtrlNode.configured"),
+    "udv_walking_ctrl": ("udv_walking_ctrl.node", "WalkingCtrlNode.configured"),
+    "udv_driver": ("udv_sim_bridge.driver_node", "DriverNode"),
+    "udv_sim_bridge": ("udv_sim_bridge.node", "SimBridgeNode"),
+}
+
+
+def factory(name: str) -> Callable[[], Node]:
+    """The factory that builds node ``name``; ValueError for a name that cannot be composed."""
+    if name not in FACTORIES:
+        raise ValueError(f"cannot compose {name!r}: composable nodes are {', '.join(FACTORIES)}")
+    module, path = FACTORIES[name]
+    obj = importlib.import_module(module)
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    names, ros_args = argv[:cut], argv[cut:]
+    if not names:
+        print("udv_compose: name the nodes to run, e.g. udv_compose udv_supervisor udv_steering_ctrl "
+              "--ros-args ...", file=sys.stderr)
+        sys.exit(2)
+    if len(set(names)) != len(names):
+        print(f"udv_compose: a node is named twice in {' '.join(names)}", file=sys.stderr)
+        sys.exit(2)
+    try:
+        factories = [factory(n) for n in names]
+    except ValueError as exc:
+        print(f"udv_compose: {exc}", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(run_nodes(factories, ["udv_compose", *ros_args]))
+
+
+if __name__ == "__main__":
+    main()
