@@ -135,17 +135,18 @@ def pingpong(steps: int, env: dict[str, str]) -> dict:
     return d
 
 
-def lockstep_run(duration: float, record: Path | None = None) -> dict:
-    """One ``udv launch mission`` in lockstep; sim s per wall s and the log dir."""
-    from udv_supervisor.launcher import LaunchConfig, launch
+def lockstep_run(duration: float, record: Path | None = None, compose: bool = False) -> dict:
+    """One ``udv launch mission`` in lockstep (``compose``: ``--compose``); sim s per wall s and the log dir."""
+    from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
-    cfg = LaunchConfig("mission", record=record, duration_s=duration, timeout_s=600.0)
+    cfg = LaunchConfig("mission", record=record, duration_s=duration, timeout_s=600.0, compose=compose)
     res = launch(cfg)
     if not res.ok:
         raise RuntimeError(f"lockstep mission failed: {res.returncodes} (logs {res.log_dir})")
-    t0, t1 = _bridge_times(res.log_dir / "udv_sim_bridge.log")
+    log = res.log_dir / f"{process_of(processes(cfg), 'udv_sim_bridge')}.log"
+    t0, t1 = _bridge_times(log)
     if t0 is None or t1 is None or t1 <= t0:
-        raise RuntimeError(f"no start/finish lines in {res.log_dir / 'udv_sim_bridge.log'}")
+        raise RuntimeError(f"no start/finish lines in {log}")
     return {"sim_per_wall": duration / (t1 - t0), "stepping_wall_s": t1 - t0, "launch_wall_s": res.wall_s,
             "log_dir": str(res.log_dir)}
 
@@ -226,12 +227,13 @@ def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: floa
             "period_max_s": max(periods)}
 
 
-def realtime_run(duration: float, settle_s: float) -> dict:
-    """One ``udv launch mission --realtime`` with the probe listening."""
+def realtime_run(duration: float, settle_s: float, compose: bool = False) -> dict:
+    """One ``udv launch mission --realtime`` (``--compose``) with the probe listening."""
     from udv_supervisor.launcher import LaunchConfig, launch
 
     with _Probe() as probe:
-        res = launch(LaunchConfig("mission", realtime=True, record=None, duration_s=duration, timeout_s=300.0))
+        res = launch(LaunchConfig("mission", realtime=True, record=None, duration_s=duration, timeout_s=300.0,
+                                  compose=compose))
         time.sleep(0.2)
     if not res.ok:
         raise RuntimeError(f"real-time mission failed: {res.returncodes} (logs {res.log_dir})")
@@ -296,12 +298,16 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         # the same load (a shared machine's load drifts within minutes).
         # Each under the executor of the graph it bounds: the lockstep graph
         # runs the EventsExecutor, the real-time one the SingleThreadedExecutor.
-        pps, pps_rt, locks = [], [], []
+        pps, pps_rt, locks, locks_c = [], [], [], []
         for _ in range(reps):
             pps.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "events"}))
             pps_rt.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "single"}))
             locks.append(lockstep_run(lock_s))
-        rts = [realtime_run(rt_s, settle) for _ in range(reps)]
+            locks_c.append(lockstep_run(lock_s, compose=True))
+        rts, rts_c = [], []
+        for _ in range(reps):
+            rts.append(realtime_run(rt_s, settle))
+            rts_c.append(realtime_run(rt_s, settle, compose=True))
         rec_bag = work / "mission_bag"
         rec_lock = lockstep_run(lock_s, record=rec_bag)
         rec_counts = _bag_counts(rec_bag)
@@ -313,7 +319,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                 break
     raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps],
                pingpong_single=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_rt], lockstep=locks,
-               realtime=rts, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
+               lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
                peak_rss_kib=mem.peak_kib)
     # 3. lockstep
     bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
@@ -324,6 +330,13 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                                    bound, "x", bound_sp, share,
                                    "ratio = share of the bound, median over the interleaved pairs")],
                     target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share >= LOCKSTEP_SHARE))
+    rate_c, rate_c_sp = median_spread([r["sim_per_wall"] for r in locks_c])
+    share_c = median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(locks_c, pps)])[0]
+    rows.append(Row(3, "the same, --compose (onboard nodes in one process, driver and sim bridge in another)",
+                    rate_c, "x", rate_c_sp,
+                    [Peer("bare rclpy ping-pong (as above)", bound, "x", bound_sp, share_c,
+                          "ratio = share of the bound, median over the interleaved pairs")],
+                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share_c >= LOCKSTEP_SHARE))
     # 4. real time
     rtt = [x for p in pps_rt for x in p["rtt_s"]]
     rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)
@@ -340,6 +353,14 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                     target=f"< {OVERRUN_SHARE:.1%}", met=ov < OVERRUN_SHARE,
                     note=f"{sum(r['overruns'] for r in rts)} of {sum(r['periods'] for r in rts)} periods"))
     rows.append(Row(4, "real time 1 kHz: loop-period jitter p99 (|period - 1 ms|)", jit, "s", jit_sp))
+    c99, c99_sp = median_spread([r["latency_p99_s"] for r in rts_c])
+    cov = median_spread([r["overrun_share"] for r in rts_c])[0]
+    cjit = median_spread([r["jitter_p99_s"] for r in rts_c])[0]
+    rows.append(Row(4, "real time 1 kHz, --compose: sensor-to-command latency p99", c99, "s", c99_sp, [pp_peer99],
+                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=c99 < LATENCY_P99_S,
+                    note=f"p50 {median_spread([r['latency_p50_s'] for r in rts_c])[0] * 1e3:.2f} ms; overruns "
+                         f"{cov:.1%} ({sum(r['overruns'] for r in rts_c)} of {sum(r['periods'] for r in rts_c)} "
+                         f"periods); jitter p99 {cjit * 1e3:.2f} ms"))
     # 5. recording
     ok = [t for t in trials if not t["lost"]]
     best = max((t["send_rate"] for t in ok), default=0.0)
