@@ -97,3 +97,13 @@ def test_percentile() -> None:
     assert percentile(v, 100) == 100
     with pytest.raises(ValueError):
         percentile([], 50)
+
+
+def test_process_names_for_the_memory_table() -> None:
+    from udv_supervisor.bench.graph import _process_name
+
+    assert _process_name([b"/v/bin/python", b"/v/bin/udv_supervisor", b"--ros-args", b""]) == "udv_supervisor"
+    assert _process_name([b"/v/bin/python", b"/v/bin/udv_compose", b"udv_driver", b"udv_sim_bridge",
+                          b"--ros-args", b"--params-file", b"x"]) == "udv_compose(udv_driver+udv_sim_bridge)"
+    assert _process_name([b"python", b"-m", b"udv_supervisor.bench.pingpong", b"echo"]) == \
+        "udv_supervisor.bench.pingpong"

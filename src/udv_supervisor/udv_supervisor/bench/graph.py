@@ -92,8 +92,11 @@ class MemorySampler:
 
 def _process_name(cmd: list[bytes]) -> str:
     args = [c.decode(errors="replace") for c in cmd if c]
-    for a in args[:3]:
+    for i, a in enumerate(args[:3]):
         base = os.path.basename(a)
+        if base == "udv_compose":  # named for its nodes: udv_compose(udv_supervisor+...)
+            nodes = args[i + 1:args.index("--ros-args")] if "--ros-args" in args else args[i + 1:]
+            return f"udv_compose({'+'.join(nodes)})"
         if base.startswith("udv_"):
             return base
     if "-m" in args:
