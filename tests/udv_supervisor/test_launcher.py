@@ -170,3 +170,13 @@ def test_nodes_die_with_a_killed_launcher(tmp_path):
         time.sleep(0.05)
     os.kill(child, signal.SIGKILL)
     raise AssertionError("the child outlived its killed launcher")
+
+
+def test_an_empty_override_is_an_empty_string_not_a_parse_error():
+    """``-p faults:=`` stops rcl at init ("Couldn't parse parameter override rule"): a soak
+    mission whose faults were all rogue writers died that way."""
+    cfg = LaunchConfig("mission", extra={"udv_sim_bridge": ["faults:="]})
+    args = _node_args("udv_sim_bridge", cfg)
+    assert "faults:=''" in args and "faults:=" not in args
+    sec = yaml.safe_load(overrides_yaml(("udv_sim_bridge",), cfg))["udv_sim_bridge"]["ros__parameters"]
+    assert sec["faults"] == ""

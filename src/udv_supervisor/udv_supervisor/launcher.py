@@ -332,7 +332,9 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if cfg.params_file is not None:
         args += ["--params-file", str(cfg.params_file)]
     for item in _overrides(name, cfg):
-        args += ["-p", item]
+        key, _, value = item.partition(":=")
+        # rcl refuses "-p key:=" (no value); "''" is YAML for the empty string.
+        args += ["-p", item if value != "" else f"{key}:=''"]
     return args
 
 
