@@ -295,7 +295,8 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
     if name == "udv_foxglove":
         p += [f"port:={cfg.foxglove_port}"]
     p += cfg.extra.get(name, [])
-    return p
+    # rcl refuses "-p key:=" (no value); "''" is YAML for the empty string.
+    return [item if item.partition(":=")[2] != "" else f"{item.partition(':=')[0]}:=''" for item in p]
 
 
 def _nest(flat: dict[str, object]) -> dict:
@@ -321,7 +322,7 @@ def overrides_yaml(nodes: tuple[str, ...], cfg: LaunchConfig) -> str:
         flat = {}
         for item in _overrides(n, cfg):
             key, _, value = item.partition(":=")
-            flat[key] = yaml.safe_load(value) if value != "" else ""
+            flat[key] = yaml.safe_load(value)
         doc[n] = {"ros__parameters": _nest(flat)}
     return yaml.safe_dump(doc, sort_keys=False)
 
@@ -332,9 +333,7 @@ def _node_args(name: str, cfg: LaunchConfig) -> list[str]:
     if cfg.params_file is not None:
         args += ["--params-file", str(cfg.params_file)]
     for item in _overrides(name, cfg):
-        key, _, value = item.partition(":=")
-        # rcl refuses "-p key:=" (no value); "''" is YAML for the empty string.
-        args += ["-p", item if value != "" else f"{key}:=''"]
+        args += ["-p", item]
     return args
 
 
