@@ -273,7 +273,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
 
             prof = cProfile.Profile()
             try:
-                prof.runcall(executor.spin)
+                prof.runcall(spin, executor)  # the same loop as without profiling
             finally:
                 prof.dump_stats(os.path.join(prof_dir, "+".join(n.get_name() for n in nodes) + ".prof"))
         else:

@@ -444,11 +444,10 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     import signal
     import threading
 
-    def _term(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
+    from udv_supervisor.launcher import _terminate
 
-    restore = signal.signal(signal.SIGTERM, _term) if threading.current_thread() is threading.main_thread() \
-        else None
+    restore = signal.signal(signal.SIGTERM, _terminate) \
+        if threading.current_thread() is threading.main_thread() else None
     try:
         stats, wall = soak(minutes, seed, rate, mission_s, faults, Path(keep) if keep else None,
                            out=lambda s: print(s, flush=True))
