@@ -25,3 +25,63 @@ def test_step_sync_drops_stale_partial_steps_and_late_parts():
     assert done == [20] and s.dropped == 1
     s.add("b", 10, 0)  # too late: step 10 was dropped
     assert done == [20] and s.late == 1
+
+
+class _FakePub:
+    """A publisher whose writer side matches its readers after ``match_after`` polls."""
+
+    topic_name = "/udv/cmd_drive"
+
+    def __init__(self, match_after: int | None) -> None:
+        self.polls = 0
+        self.match_after = match_after
+        self.sent: list = []
+        self.matched_when_sent: list[int] = []
+
+    def get_subscription_count(self) -> int:
+        self.polls += 1
+        return 2 if self.match_after is not None and self.polls > self.match_after else 1
+
+    def publish(self, msg) -> None:
+        self.sent.append(msg)
+        self.matched_when_sent.append(self.get_subscription_count())
+
+
+class _FakeNode:
+    def __init__(self) -> None:
+        self.warnings: list[str] = []
+
+    def get_subscriptions_info_by_topic(self, name):
+        return ["udv_sim_bridge", "udv_recorder"]  # two readers known to the graph
+
+    def get_logger(self):
+        node = self
+
+        class _L:
+            def warning(self, m):
+                node.warnings.append(m)
+        return _L()
+
+
+def test_first_publish_waits_until_every_known_reader_has_matched():
+    from udv_msgs_py.node_tools import hold_first_publish, readers_unmatched
+
+    node, pub = _FakeNode(), _FakePub(match_after=20)
+    assert readers_unmatched(node, pub) == 1
+    hold_first_publish(node, pub)
+    pub.publish("step 0")
+    assert pub.sent == ["step 0"] and pub.matched_when_sent == [2]  # held until the recorder matched
+    assert pub.polls > 20 and not node.warnings
+    polls = pub.polls
+    pub.publish("step 1")  # from the second message on: no polling before the send
+    assert pub.sent == ["step 0", "step 1"] and pub.polls == polls + 1
+
+
+def test_first_publish_goes_out_after_the_timeout_with_a_warning():
+    from udv_msgs_py.node_tools import hold_first_publish
+
+    node, pub = _FakeNode(), _FakePub(match_after=None)  # e.g. a reader with an incompatible QoS
+    hold_first_publish(node, pub, timeout_s=0.02)
+    pub.publish("step 0")
+    assert pub.sent == ["step 0"]
+    assert len(node.warnings) == 1 and "/udv/cmd_drive" in node.warnings[0] and "1 known reader" in node.warnings[0]

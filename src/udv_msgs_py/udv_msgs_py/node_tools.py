@@ -212,6 +212,44 @@ class Diagnostics:
         self.pub.publish(arr)
 
 
+def readers_unmatched(node: Node, pub) -> int:
+    """How many readers of ``pub``'s topic the ROS graph knows of that ``pub`` has not matched yet.
+
+    DDS matches a writer and a reader on each side separately: the reader
+    (say, the recorder's) may see the writer while the writer does not see
+    the reader yet, and what the writer sends in between never reaches it.
+    """
+    return max(0, len(node.get_subscriptions_info_by_topic(pub.topic_name)) - pub.get_subscription_count())
+
+
+def hold_first_publish(node: Node, pub, timeout_s: float = 2.0) -> None:
+    """Make ``pub``'s first message wait until every known reader has matched ``pub``.
+
+    For lockstep: a run's first messages are sent milliseconds after the
+    recorder said it was ready (its readers matched every writer), so a
+    writer whose own side of the match is still in flight would lose its
+    first steps for the recorder (counted as ``before_join``). The wait
+    polls :func:`readers_unmatched` (matching runs in the middleware's
+    threads, not in the executor); after ``timeout_s`` (a reader with an
+    incompatible QoS never matches) the message goes out with a warning
+    naming the topic. Later messages are published at once.
+    """
+    publish = pub.publish
+
+    def first(msg) -> None:
+        pub.publish = publish  # from the second message on: the plain publish
+        t0 = time.monotonic()
+        while readers_unmatched(node, pub) and time.monotonic() - t0 < timeout_s:
+            time.sleep(0.0005)
+        left = readers_unmatched(node, pub)
+        if left:
+            node.get_logger().warning(f"{pub.topic_name}: {left} known reader(s) not matched after "
+                                      f"{timeout_s:g} s; publishing anyway")
+        publish(msg)
+
+    pub.publish = first
+
+
 class Finished(Exception):
     """Raised from a callback when a node's run is complete (clean exit 0)."""
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
@@ -38,6 +38,8 @@ class DriverNode(Node):
         self.diag = Diagnostics(self, "udv_driver")
         t = topic("cmd_drive")
         self.pub = self.create_publisher(t.msg_class, t.name, t.pub_qos)
+        if not self.p.realtime:
+            hold_first_publish(self, self.pub)  # the recorder gets step 0 too
         self.count = 0
         self.last_clock_ns: int | None = None
         if self.p.realtime:

@@ -29,7 +29,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
 
@@ -58,6 +58,9 @@ class SteeringCtrlNode(ControllerNode):
         # Plain publishers (not lifecycle-managed): the node gates them itself.
         self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
         self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
+        if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
+            for pub in (self.cmd_pub, self.state_pub):
+                hold_first_publish(self, pub)
         self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS

@@ -53,7 +53,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
 from udv_supervisor.core import Decision, SafeHold, SupervisorCore, SupervisorParams
@@ -108,6 +108,8 @@ class SupervisorNode(Node):
         self.cmd_pub = self._pub("voltage_cmd")
         self.mode_pub = self._pub("mode")
         self.tr_pub = self._pub("transitions")
+        if self.sim_time:  # lockstep: the recorder gets the first step too (mode, transitions: latched)
+            hold_first_publish(self, self.cmd_pub)
         self.queues: dict[str, deque] = {}
         self.lc_clients: dict[str, object] = {}
         for name, (node_name, key) in CONTROLLERS.items():

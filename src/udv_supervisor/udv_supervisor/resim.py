@@ -482,6 +482,10 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
                 out[t][stamp] = v[-1]
         if active:
             change(Transition.TRANSITION_DEACTIVATE)
+        # A participant that missed the first announcements shows at the next periodic one.
+        spin_until(lambda: time.monotonic() - t_created >= GUARD_SETTLE_S, start_timeout_s + GUARD_SETTLE_S,
+                   "at the end")
+        guard()
         if extra:  # the last step's stamped outputs may trail (another writer, another order)
             t_end = time.monotonic() + DRAIN_S
             while time.monotonic() < t_end:
@@ -512,6 +516,12 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
 #: The domain check runs no earlier than this after resim joined the domain
 #: (and again every second of the run).
 GUARD_DISCOVERY_S = 1.5
+#: ... and once more at the end, no earlier than this after joining: Fast DDS
+#: (LOCALHOST discovery) sometimes misses the first participant announcements
+#: and another participant then shows only at the next periodic one, 3 s after
+#: the start (measured: 3.13 s in 3 of 10 tries); resim writes no output until
+#: that check has passed.
+GUARD_SETTLE_S = 4.0
 
 #: After the last step: how long to collect trailing stamped outputs.
 DRAIN_S = 0.5

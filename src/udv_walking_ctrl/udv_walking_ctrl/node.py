@@ -35,7 +35,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
 from udv_walking_ctrl.stepper import STATE_LABELS, GaitReference, StepResult, WalkingStepper
@@ -79,6 +79,9 @@ class WalkingCtrlNode(ControllerNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
+        if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
+            for pub in self.pubs.values():
+                hold_first_publish(self, pub)
         self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
