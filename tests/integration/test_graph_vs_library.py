@@ -76,30 +76,21 @@ def test_mission_mode_sequence_and_recording(mission_bags):
 def test_composed_processes_run_the_same_mission(mission_bags):
     """Composed, the onboard nodes share one process and the supervisor switches the
     controllers through the same lifecycle services in it: the run is the same, message for
-    message, on the topics that carry the control (the process layout changes only the speed),
-    up to the walk.
+    message, on the topics that carry the control (the process layout changes only the speed).
 
-    From the walk on, the two runs may differ by a known race (README, "Node graph and
-    lockstep"): commands carry no step stamp, and the walking controller may or may not answer
-    the step at which it is activated, which shifts the pairing of its commands with the steps
-    by one for the whole walk. So from Q2 on this checks only what that race leaves alike."""
+    The walk included: an activated controller answers only the steps after its activation
+    step (``ControllerNode.answers``), so the step at which it is activated, whose sensors
+    race the activation request, can no longer shift the pairing of its commands by one."""
     topics = ["/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd",
               "/udv/slider/joint_states"]
     a = bagtools.read_topics(mission_bags["separate"][0], topics)
     b = bagtools.read_topics(mission_bags["composed"][0], topics)
     steps = int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))
     assert len(a["/udv/slider/voltage_cmd"]) == len(b["/udv/slider/voltage_cmd"]) == steps
-    q2 = int(round(22.715 * RATE))  # the step of S42 on this seed (asserted below)
-    for t in ("/udv/slider/voltage_cmd",):
-        assert [list(m.data) for _ns, m in a[t]][:q2 + 1] == [list(m.data) for _ns, m in b[t]][:q2 + 1], t
-    assert [list(m.data) for _ns, m in a["/udv/steering_ctrl/slider_cmd"]] == \
-        [list(m.data) for _ns, m in b["/udv/steering_ctrl/slider_cmd"]]
-    pa = [list(m.position) for _ns, m in a["/udv/slider/joint_states"]]
-    pb = [list(m.position) for _ns, m in b["/udv/slider/joint_states"]]
-    assert pa[:q2 + 2] == pb[:q2 + 2]
-    # The walk: the same number of walking commands within the one the race may add. (A
-    # one-step shift of the pairing moves the sliders by up to 4 cm by the end of the walk.)
-    assert abs(len(a["/udv/walking_ctrl/slider_cmd"]) - len(b["/udv/walking_ctrl/slider_cmd"])) <= 1
+    for t in topics:
+        da = [list(m.position if t.endswith("joint_states") else m.data) for _ns, m in a[t]]
+        db = [list(m.position if t.endswith("joint_states") else m.data) for _ns, m in b[t]]
+        assert da and da == db, t
     for s in (mission_bags["separate"][1], mission_bags["composed"][1]):
         assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
         assert s.transitions[4] == "S42 Q4->Q2 t=22.715"

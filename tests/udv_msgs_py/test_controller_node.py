@@ -58,3 +58,48 @@ def test_repeated_and_impossible_transitions_are_answered_not_raised(graph):
     assert _request(client_node, ex, Transition.TRANSITION_DEACTIVATE) and not node.active
     assert _request(client_node, ex, Transition.TRANSITION_DEACTIVATE) and not node.active
     assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE) and node.active  # still in service
+
+
+def test_lockstep_controller_answers_only_the_steps_after_its_activation_step():
+    """The supervisor activates a controller while holding step k (the mode's first step) and
+    pairs its commands with steps k+1, k+2, ... in order. Step k's sensors race the activation
+    request to the controller; answering them would shift the whole mode by one step. So in
+    lockstep the controller answers only steps stamped after the sim clock at activation."""
+    from rosgraph_msgs.msg import Clock
+
+    from udv_msgs_py import convert
+
+    rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true"])
+    node = SteeringCtrlNode.configured()
+    client_node = rclpy.create_node("udv_test_lifecycle_client")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    ex.add_node(client_node)
+    try:
+        k = 6_500_000_000  # step k: its /clock comes before its sensors
+        clock_pub = client_node.create_publisher(Clock, "/clock", 10)
+        for _ in range(200):
+            clock_pub.publish(convert.clock_msg(k))
+            ex.spin_once(timeout_sec=0.02)
+            if node.get_clock().now().nanoseconds == k:
+                break
+        assert node.get_clock().now().nanoseconds == k
+        node._on_frame(k, None, ["before activation"])  # step k's sensors before the request
+        assert node.steps == 0
+        assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE) and node.active
+        assert node.answer_after_ns == k
+        node._on_frame(k, None, ["after activation"])  # ... or after it: still not answered
+        assert node.steps == 0 and not node.answers(k)
+        node._on_frame(k + 5_000_000, None, ["step k+1"])  # the first step the supervisor pairs
+        assert node.steps == 1 and node.answers(k + 5_000_000)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        client_node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_real_time_controller_answers_every_step_once_active(graph):
+    node, client_node, ex = graph  # no sim clock: nothing to compare a stamp with
+    assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE)
+    assert node.answer_after_ns is None and node.answers(0)

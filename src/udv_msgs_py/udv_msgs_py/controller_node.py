@@ -14,6 +14,17 @@ raises ``RCLError`` from inside its ``change_state`` service and the node
 dies. A request for the state the node is already in succeeds (it is
 there); any other fails, with a warning.
 
+Which step a controller answers first (lockstep). The supervisor activates
+a controller while it holds the step ``k`` on which the mode was entered,
+and pairs the controller's commands with the steps that follow in order
+(the commands carry no stamp). Step ``k``'s sensor messages reach the
+controller too, before or after the activation request: answered, they
+would shift every command of the mode by one step, in some runs and not
+in others. So an activated controller answers only steps stamped after the
+sim time at its activation (:meth:`answers`): the clock of step ``k`` is
+published before its sensors, so that is step ``k + 1`` on. In real time
+(no sim clock) it answers every step it gets.
+
 A subclass sets :attr:`ACTIVATED` (the log line on activation) and
 :attr:`HOLDING` (what a stale input holds), and implements
 :meth:`reset_controller`.
@@ -45,6 +56,8 @@ class ControllerNode(LifecycleNode):
         self.steps = 0
         self.stale_reason = ""
         self.lifecycle_refused = 0
+        #: Lockstep: the sim time at activation; only later steps are answered (module docstring).
+        self.answer_after_ns: int | None = None
 
     @classmethod
     def configured(cls) -> "ControllerNode":
@@ -73,8 +86,15 @@ class ControllerNode(LifecycleNode):
         self.reset_controller()
         self.timing.loop.restart()
         self.active = True
+        self.answer_after_ns = (self.get_clock().now().nanoseconds
+                                if self.get_parameter("use_sim_time").value else None)
         self.get_logger().info(self.ACTIVATED)
         return super().on_activate(state)
+
+    def answers(self, stamp_ns: int) -> bool:
+        """Whether the step stamped ``stamp_ns`` gets a command: active, and (lockstep) a step
+        after the one the controller was activated on."""
+        return self.active and (self.answer_after_ns is None or stamp_ns > self.answer_after_ns)
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
         self.active = False

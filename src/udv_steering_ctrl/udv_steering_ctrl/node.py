@@ -70,7 +70,7 @@ class SteeringCtrlNode(ControllerNode):
 
     # -- control step ----------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
-        if not self.active:
+        if not self.answers(stamp_ns):
             return
         self.steps += 1
         t = convert.ns_to_s(stamp_ns)

@@ -91,7 +91,7 @@ class WalkingCtrlNode(ControllerNode):
 
     # -- control step ----------------------------------------------------
     def _on_step(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
-        if not self.active:
+        if not self.answers(stamp_ns):
             return
         self.steps += 1
         stale = self.check_stale(self.inputs.stale, parts is not None)
