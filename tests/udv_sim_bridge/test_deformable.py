@@ -119,3 +119,45 @@ def test_standing_centres_the_sliders_before_the_gait():
     assert abs(xs[-1]) < 2e-3                       # centred when the gait starts
     assert xs.max() < 2e-3                          # no overshoot past the centre
     assert np.abs(np.array(us)).max() <= 24.0
+
+
+def test_sliders_handed_over_off_centre_move_the_first_zmp_by_the_static_shift_only():
+    """The gait starts with the battery where the vehicle left it. Eq. 15's finite differences
+    must not see the hand-over as a jump from rest: the first walking ZMP differs from the one
+    with centred sliders by the static cart-table shift (m_s / M) x only (G(0) of
+    humanoid.slider_zmp_transfer), for a slider at rest and for one moving at constant speed.
+    Setting the state alone put 0.44 m of phantom ZMP into the first sample at 200 Hz."""
+    from udv_model import humanoid
+    from udv_sim_bridge.humanoid_plant import HumanoidPlant
+
+    g0 = float(np.real(humanoid.slider_zmp_transfer(0.0)))
+    hp = humanoid.DEFAULT_HUMANOID
+    ref = HumanoidPlant(1.0, 1.0 / RATE, 3).observe()
+    for x, y, vx, vy in ((0.0006, 0.0, 0.0084, 0.0), (-0.05, 0.02, 0.0, 0.0), (0.1, -0.04, -0.2, 0.1)):
+        h = HumanoidPlant(1.0, 1.0 / RATE, 3)
+        h.take_sliders(np.array([[x, vx], [y, vy]]))
+        f = h.observe()
+        assert f.slider_position == (x, y) and f.slider_velocity == (vx, vy)
+        shift = np.array(f.zmp_true) - np.array(ref.zmp_true)
+        # rtol: G(0) takes the battery's share of the weight as m_s / M; in Eq. 15 it is of the
+        # weight the links' vertical accelerations make at this sample (within 2 %).
+        np.testing.assert_allclose(shift, g0 * np.array([hp.slider_x_sign * x, hp.slider_y_sign * y]),
+                                   rtol=0.02, atol=1e-9)
+
+
+def test_walk_after_a_steady_turn_starts_like_the_library_loop():
+    """The deformable plant's first walking sample, with the slider a little off-centre after
+    standing (as in the mission), is the library loop's first sample up to the static shift."""
+    from udv_model import humanoid
+
+    dp = DeformablePlant(PlantParams(control_rate_hz=RATE, seed=4), SCHED)
+    dp.vehicle.s[0] = (0.0006, 0.0084)
+    lib = run_walking("vufc-adrc-kmeans", duration=1.0, seed=4, dt=1.0 / RATE)
+    while dp.phase() != "walking":
+        dp.observe()
+        dp.step(SliderCommand((0.0, 0.0)), DriveCommand(0.0, 0.0, False))  # switch off: no centring
+    f, h = dp.observe()
+    x = f.slider.position[0]
+    assert 0.0005 < abs(x) < 0.01  # it really is off-centre
+    g0 = float(np.real(humanoid.slider_zmp_transfer(0.0)))
+    assert abs(h.walk_frame.zmp_true[0] - lib.zmp_true[0, 0]) <= 1.02 * g0 * abs(x) + 1e-9

@@ -209,3 +209,33 @@ def test_bad_inputs_raise():
         Adrc(AdrcParams(), 0.0)
     with pytest.raises(ValueError):
         Adrc(AdrcParams(omega_o=-1.0), DT)
+
+
+@pytest.mark.parametrize("rate_hz", [200.0, 1000.0])
+def test_restart_on_a_moving_slider_is_bumpless_from_its_measured_state(rate_hz):
+    """The mission's walk starts with the X slider still coasting (8.4 mm/s) from its centring.
+    Reset at rest, the observer reads that motion as a disturbance and the paper's gains (omega_o
+    1000 rad/s, b0 0.08) answer with full-scale voltage; reset from the measured state, the start
+    is smooth."""
+    dt = 1.0 / rate_hz
+    x0, v0 = 0.0006, 0.0084
+
+    def first_steps(reset_v0: float) -> np.ndarray:
+        c = Adrc(AdrcParams(), dt, u_max=AXIS.u_max)
+        c.reset(x0, reset_v0)
+        s = np.array([x0, v0])
+        us = []
+        for _ in range(int(0.1 * rate_hz)):
+            out = c.step(x0, s[0])
+            s = slider.step(s, out.u, dt, AXIS)
+            us.append(out.u)
+        return np.abs(np.array(us))
+
+    assert first_steps(0.0).max() == AXIS.u_max        # at rest: saturated
+    assert first_steps(v0).max() < 0.1 * AXIS.u_max    # from the measured state: smooth
+    c = Adrc(AdrcParams(), dt)
+    c.reset(x0, v0)
+    # Set one period before the first sample, so that the first prediction is x0.
+    assert c.z == (x0 - v0 * dt, v0, 0.0) and (c.td.rd1, c.td.rd2) == (x0 - v0 * dt, v0)
+    with pytest.raises(ValueError, match="finite"):
+        c.reset(0.0, math.nan)

@@ -268,3 +268,18 @@ def test_shipped_default_levels_are_the_trained_file():
         norm = np.sqrt(0.7 * c[:, 0] ** 2 + 0.3 * c[:, 1] ** 2)
         assert np.all(np.diff(norm) > 0)
         assert 0.001 < c[0, 0] < 0.02 and 0.05 < c[-1, 0] < 0.3
+
+
+def test_adrc_starts_from_the_measured_slider_velocity():
+    """At the gait's first step the ADRC starts from the encoders' state (bumpless), not at rest:
+    its velocity estimate is the slider's, and the first command is small."""
+    v0 = (0.0084, -0.003)
+    ctrl = WalkingController(WalkingParams(control_rate_hz=200.0))
+    ux, uy, tel = ctrl.step(0.0, (0.06, -0.15), (0.06, -0.15), (0.0006, 0.0), v0)
+    assert (tel["z2_x"], tel["z2_y"]) == pytest.approx(v0, abs=1e-12)
+    assert max(abs(ux), abs(uy)) < 2.5
+    _, _, tel = WalkingController(WalkingParams(control_rate_hz=200.0)).step(
+        0.0, (0.06, -0.15), (0.06, -0.15), (0.0006, 0.0))
+    assert (tel["z2_x"], tel["z2_y"]) == (0.0, 0.0)  # no velocity given: at rest
+    with pytest.raises(ValueError, match="slider_vel"):
+        WalkingController().step(0.0, ZERO, ZERO, ZERO, (math.nan, 0.0))

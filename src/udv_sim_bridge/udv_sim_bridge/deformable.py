@@ -178,7 +178,7 @@ class DeformablePlant:
         self.k += 1
         if self.schedule is not None and self.k == self.k_gait:
             # The gait starts: the humanoid plant takes over the sliders' state.
-            self.humanoid.s = self.vehicle.s.copy()
+            self.humanoid.take_sliders(self.vehicle.s)
 
     def truth(self) -> PlantTruth:
         tr = self.vehicle.truth()

@@ -211,6 +211,26 @@ class HumanoidPlant:
         return left, right
 
     # -- interface -----------------------------------------------------------
+    def take_sliders(self, state: np.ndarray) -> None:
+        """Start from the sliders' state ``(2, 2)`` (rows X, Y: position, velocity) instead of rest.
+
+        The deformable plant hands the sliders over at the gait's first sample, wherever the
+        vehicle left them. Eq. 15's finite differences must see that motion, not a jump: the
+        history is primed with the battery on its constant-velocity path to ``state``
+        (``x - 2 v dt``, ``x - v dt``), so the first ZMP carries no phantom acceleration. (Setting
+        ``s`` alone left the history at rest: a 0.6 mm offset at 200 Hz put a 23 m/s^2 battery
+        acceleration, 0.44 m of ZMP, into the first walking sample.)
+        """
+        state = np.array(state, dtype=float).reshape(2, 2)
+        if not np.all(np.isfinite(state)):
+            raise ValueError(f"slider state must be finite, got {state.tolist()}")
+        self._hist = []
+        for back in (2, 1):
+            x = np.clip(state[:, 0] - back * self.dt * state[:, 1], -self.hp.slider_travel, self.hp.slider_travel)
+            self.s = np.column_stack([x, state[:, 1]])
+            self._hist.append(self._positions(max(self.k - back, 0)))
+        self.s = state
+
     def observe(self) -> WalkFrame:
         k = min(self.k, self.n - 1)
         pos = self._positions(k)

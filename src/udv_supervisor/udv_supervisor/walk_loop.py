@@ -60,7 +60,7 @@ def run_walking(controller: str, duration: float = 6.0, seed: int = 0, dt: float
         f = plant.observe()
         try:
             zmp = load_cells.centre_of_pressure(f.load_cells, f.cell_positions)
-            ux, uy, tel = ctrl.step(f.t, f.zmp_desired, zmp, f.slider_position)
+            ux, uy, tel = ctrl.step(f.t, f.zmp_desired, zmp, f.slider_position, f.slider_velocity)
         except ValueError:  # no ground contact or a bad reading: hold
             zmp, ux, uy, tel = (np.nan, np.nan), 0.0, 0.0, {}
         plant.step((ux, uy))

@@ -235,9 +235,9 @@ class TrackingDifferentiator:
         self.rd1 = 0.0
         self.rd2 = 0.0
 
-    def reset(self, y0: float = 0.0) -> None:
+    def reset(self, y0: float = 0.0, v0: float = 0.0) -> None:
         self.rd1 = float(y0)
-        self.rd2 = 0.0
+        self.rd2 = float(v0)
 
     def step(self, y_desired: float) -> tuple[float, float]:
         """Advance one period toward ``y_desired``; returns ``(rd1, rd2)``."""
@@ -288,14 +288,24 @@ class Adrc:
         """The voltage the observer will assume was applied last period."""
         return self._u
 
-    def reset(self, y0: float = 0.0) -> None:
-        """Restart at rest at displacement ``y0`` with no disturbance estimate."""
-        y0 = float(y0)
-        if not math.isfinite(y0):
-            raise ValueError(f"ADRC reset position must be finite, got {y0!r}")
-        self.td.reset(y0)
-        self._z1 = y0
-        self._z2 = 0.0
+    def reset(self, y0: float = 0.0, v0: float = 0.0) -> None:
+        """Restart from the slider's state (displacement ``y0``, velocity ``v0``, by default at
+        rest) with no disturbance estimate.
+
+        Bumpless: the observer and the tracked target both start in that state. An observer
+        started at rest on a moving slider reads the motion as a disturbance: with the paper's
+        omega_o = 1000 rad/s and b0 = 0.08, 8 mm/s at the start put the X slider into +-24 V
+        bang-bang for the first steps of a walk (the mission's, where the slider still coasts
+        from its centring). ``(y0, v0)`` is the state at the first step's sample; the observer
+        and the target are set one period before it (``y0 - v0 dt``), so that their first
+        prediction is ``y0`` and the first innovation is zero."""
+        y0, v0 = float(y0), float(v0)
+        if not (math.isfinite(y0) and math.isfinite(v0)):
+            raise ValueError(f"ADRC reset state must be finite, got y0={y0!r}, v0={v0!r}")
+        before = y0 - v0 * self.dt
+        self.td.reset(before, v0)
+        self._z1 = before
+        self._z2 = v0
         self._z3 = 0.0
         self._u = 0.0
 

@@ -240,17 +240,21 @@ class WalkingController:
         self.last = {}
 
     def step(self, t: float, zmp_desired: Any, zmp_measured: Any,
-             slider_pos: Any) -> tuple[float, float, dict[str, Any]]:
+             slider_pos: Any, slider_vel: Any = None) -> tuple[float, float, dict[str, Any]]:
         """Voltages ``(u_x, u_y)`` and telemetry for one period.
 
         ``zmp_desired``, ``zmp_measured``: ``(x, y)`` [m]; ``slider_pos``:
-        ``(x, y)`` encoder positions [m]. ``ValueError`` if anything is not
-        finite or not a pair.
+        ``(x, y)`` encoder positions [m]; ``slider_vel``: ``(x, y)`` encoder
+        velocities [m/s] (``None``: at rest), used only where the ADRC
+        (re)starts, so that it starts from the slider's state
+        (:meth:`udv_walking_ctrl.adrc.Adrc.reset`). ``ValueError`` if anything
+        is not finite or not a pair.
         """
         t = float(t)
         zd = _pair(zmp_desired, "zmp_desired")
         zm = _pair(zmp_measured, "zmp_measured")
         pos = _pair(slider_pos, "slider_pos")
+        vel = (0.0, 0.0) if slider_vel is None else _pair(slider_vel, "slider_vel")
         if not math.isfinite(t):
             raise ValueError(f"t must be finite, got {t!r}")
         tel: dict[str, Any] = {"t": t}
@@ -275,7 +279,7 @@ class WalkingController:
                 ax.ec = ax.ecf = 0.0
                 ax.hist = [e] * self._n_grade
                 ax.hist_i = 0
-                ax.adrc.reset(y)
+                ax.adrc.reset(y, vel[i])
             else:
                 ax.ec += alpha * ((e - ax.e_prev) / dt - ax.ec)
                 ax.e_prev = e

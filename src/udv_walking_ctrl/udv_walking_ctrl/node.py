@@ -100,7 +100,7 @@ class WalkingCtrlNode(ControllerNode):
         else:
             clock = parts["gait_clock"]
             res = self.stepper.step(clock.walking, clock.plan_time, parts["load_cells"].forces,
-                                    parts["slider"].position)
+                                    parts["slider"].position, parts["slider"].velocity)
             if res.error is not None:
                 self.diag.reject("control_step", res.error)
         self._count(res)

@@ -105,7 +105,7 @@ class WalkingStepper:
     def hold(self, why: str, walking: bool = False) -> StepResult:
         return StepResult((0.0, 0.0), walking, False, error=why)
 
-    def step(self, walking: bool, plan_time: float, forces, slider_pos) -> StepResult:
+    def step(self, walking: bool, plan_time: float, forces, slider_pos, slider_vel=None) -> StepResult:
         if not walking:
             self.walking = False
             return StepResult((0.0, 0.0), False, True)
@@ -116,7 +116,7 @@ class WalkingStepper:
         try:
             res.zmp_desired, cells = self.ref.at(plan_time)
             res.zmp = load_cells.centre_of_pressure(forces, cells)
-            ux, uy, tel = self.ctrl.step(plan_time, res.zmp_desired, res.zmp, slider_pos)
+            ux, uy, tel = self.ctrl.step(plan_time, res.zmp_desired, res.zmp, slider_pos, slider_vel)
         except ValueError as exc:
             res.error = str(exc)
             return res
