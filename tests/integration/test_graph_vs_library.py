@@ -94,3 +94,24 @@ def test_composed_processes_run_the_same_mission(mission_bags):
     for s in (mission_bags["separate"][1], mission_bags["composed"][1]):
         assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
         assert s.transitions[4] == "S42 Q4->Q2 t=22.715"
+
+
+def test_mission_walk_is_the_library_walk(mission_bags):
+    """The mission walks after driving: the sliders come to the walk from a steady turn and their
+    centring, not from rest as in ``udv sim walking``. The walk must still be the library's walk
+    (same plant, seed and rate) up to the few tenths of a millimetre the centring leaves: a
+    hand-over that the plant or the ADRC takes for a jump (it was: 0.15 m of ZMP error and
+    +-24 V at the first steps) fails this."""
+    from udv_supervisor.walk_loop import run_walking
+
+    bag, _s = mission_bags["separate"]
+    d = bagtools.read_topics(bag, ["/udv/walking_ctrl/zmp_desired", "/udv/walking_ctrl/zmp_measured"])
+    zd = np.array([[m.point.x, m.point.y] for _ns, m in d["/udv/walking_ctrl/zmp_desired"]])
+    zm = np.array([[m.point.x, m.point.y] for _ns, m in d["/udv/walking_ctrl/zmp_measured"]])
+    lib = run_walking("vufc-adrc-kmeans", duration=6.0, seed=3, dt=1.0 / RATE)
+    assert zd.shape == lib.zmp_d.shape
+    np.testing.assert_allclose(zd, lib.zmp_d, atol=1e-12)  # the same gait plan, sample for sample
+    e, e_lib = np.abs(zm - zd), np.abs(lib.zmp - lib.zmp_d)
+    np.testing.assert_allclose(e.max(0), e_lib.max(0), rtol=0.10)
+    np.testing.assert_allclose(np.sqrt((e ** 2).mean(0)), np.sqrt((e_lib ** 2).mean(0)), rtol=0.05)
+    np.testing.assert_allclose(e[:20], e_lib[:20], atol=2e-3)  # the first steps, where it went wrong
