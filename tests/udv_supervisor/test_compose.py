@@ -17,6 +17,20 @@ def test_every_composed_node_has_its_own_factory():
         assert callable(compose.factory(name))
 
 
+@pytest.mark.parametrize("name", sorted(compose.FACTORIES))
+def test_composed_factory_is_the_one_the_nodes_own_main_runs(name, monkeypatch):
+    """``udv_compose`` builds each node as its console script does: what ``main()`` hands to
+    ``run_node`` is the factory of ``compose.FACTORIES`` (so the two cannot drift apart)."""
+    import importlib
+
+    module = importlib.import_module(compose.FACTORIES[name][0])
+    seen = []
+    monkeypatch.setattr(module, "run_node", lambda f, args=None: seen.append(f) or 0)
+    with pytest.raises(SystemExit):
+        module.main([])
+    assert seen == [compose.factory(name)]
+
+
 @pytest.mark.parametrize("argv, why", [
     ([], "name the nodes"),
     (["udv_supervisor", "udv_supervisor"], "named twice"),
