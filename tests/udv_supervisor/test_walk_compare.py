@@ -53,3 +53,19 @@ def test_cli_compare_json_and_bad_seeds(capsys):
     assert "comma-separated" in capsys.readouterr().err
     with pytest.raises(ValueError):
         walk_compare.compare(seeds=())
+
+
+def test_compare_uses_the_given_parameters_and_disturbances_for_every_controller():
+    from dataclasses import replace
+
+    from udv_sim_bridge.humanoid_plant import WalkDisturbances
+    from udv_supervisor.walk_loop import run_walking
+    from udv_walking_ctrl.controller import WalkingParams
+
+    p = WalkingParams(control_rate_hz=250.0)
+    d = replace(WalkDisturbances(), push_rate_hz=0.0, drift_force_n=0.0)
+    res = walk_compare.compare((5,), 0.4, params=p, disturbances=d)
+    for c in ("pid", "vufc-adrc", "vufc-adrc-kmeans"):
+        lib = run_walking(c, duration=0.4, seed=5, dt=1 / 250.0, params=replace(p, controller=c), disturbances=d)
+        assert res.mean[c]["zmp_x_max_error_m"] == lib.metrics["zmp_x_max_error_m"], c
+        assert res.traces[c].t[1] == pytest.approx(1 / 250.0)

@@ -108,3 +108,56 @@ def test_cli_gait_fig5_and_walking_fig13(tmp_path, capsys):
     assert cli.main(["sim", "walking", "--duration", "0.6", "--plot-zmp", str(f13)]) == 0
     for f in (f5, f13):
         assert f.stat().st_size > 20_000
+
+
+PARAMS_YAML = """
+udv_sim_bridge:
+  ros__parameters:
+    walk:
+      push_rate_hz: 0.0
+      ground_step_m: 0.0
+      joint_error_rad: 0.0
+udv_walking_ctrl:
+  ros__parameters:
+    control_rate_hz: 500.0
+    controller: pid          # --controller wins
+    vufc_x:
+      k_y: 0.15
+    sensor:
+      grace_s: 1.0           # the node's own: accepted, unused by the library loop
+"""
+
+
+def test_cli_walking_params_file_is_read_as_the_graph_reads_it(tmp_path, capsys):
+    """``--params`` gives the loop the walking controller's section and the sim bridge's walk.*
+    disturbances of one ROS 2 parameter file (the one ``udv launch walk --params`` would take)."""
+    from dataclasses import replace
+
+    from udv_walking_ctrl.controller import WalkingParams
+    from udv_walking_ctrl.vufc import VufcParams
+
+    f = tmp_path / "p.yaml"
+    f.write_text(PARAMS_YAML)
+    assert cli.main(["sim", "walking", "--duration", "0.5", "--json", "--params", str(f)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    p = WalkingParams(control_rate_hz=500.0, vufc_x=VufcParams(k_y=0.15))
+    d = replace(WalkDisturbances(), push_rate_hz=0.0, ground_step_m=0.0, joint_error_rad=0.0)
+    lib = run_walking("vufc-adrc-kmeans", duration=0.5, seed=0, dt=1 / 500.0, params=p, disturbances=d).metrics
+    assert out["controller"] == "vufc-adrc-kmeans"
+    assert out["zmp_x_max_error_m"] == lib["zmp_x_max_error_m"]
+    assert out["zmp_y_steady_state_error_m"] == lib["zmp_y_steady_state_error_m"]
+    assert cli.main(["sim", "walking", "--duration", "0.5", "--json"]) == 0  # without: the defaults
+    assert json.loads(capsys.readouterr().out)["zmp_x_max_error_m"] != out["zmp_x_max_error_m"]
+
+
+@pytest.mark.parametrize("text, names", [
+    ("udv_sim_bridge:\n  ros__parameters:\n    walk:\n      push_rat_hz: 1.0\n", "push_rat_hz"),
+    ("udv_walking_ctrl:\n  ros__parameters:\n    vufc_x:\n      k_e: -1.0\n", "k_e"),
+    ("udv_walking_ctrl:\n  ros__parameters:\n    cotroller: pid\n", "cotroller"),
+])
+def test_cli_walking_bad_params_file_names_the_parameter(tmp_path, capsys, text, names):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    assert cli.main(["sim", "walking", "--duration", "0.2", "--params", str(f)]) == 2
+    assert names in capsys.readouterr().err
+    assert cli.main(["sim", "walking", "--compare", "--seeds", "0", "--duration", "0.2", "--params", str(f)]) == 2

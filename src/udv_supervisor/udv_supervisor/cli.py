@@ -136,6 +136,33 @@ def run_steering(controller: str, seed: int = 0, params_file: str | None = None,
     return tr, m, q1[0]
 
 
+def walking_setup(params_file: str | None, controller: str):
+    """``(WalkingParams, WalkDisturbances)`` for the walking library loop from a ROS 2 parameter
+    file, read as the graph reads it: the ``udv_walking_ctrl`` section for the controller (its
+    node-only parameters are accepted and unused here) and the ``walk.*`` parameters of the
+    ``udv_sim_bridge`` section for the disturbances, so that one file drives ``udv sim walking``
+    and ``udv launch walk`` alike. ``controller`` overrides the file's."""
+    from udv_sim_bridge.humanoid_plant import WalkDisturbances
+    from udv_walking_ctrl.controller import WalkingParams
+    from udv_walking_ctrl.node import WalkingNodeParams
+
+    vals = config.load_yaml(params_file, "udv_walking_ctrl") if params_file else {}
+    node_only = {n for n, _t, _f in config.flat_fields(WalkingNodeParams)} | {"use_sim_time"}
+    vals = {k: v for k, v in vals.items() if k not in node_only}
+    vals["controller"] = controller
+    try:
+        params = config.build(WalkingParams, vals)
+    except ParameterError as exc:
+        raise ParameterError(f"{params_file}, udv_walking_ctrl: {exc}") from None
+    sim = config.load_yaml(params_file, "udv_sim_bridge") if params_file else {}
+    walk = {k[len("walk."):]: v for k, v in sim.items() if k.startswith("walk.")}
+    try:
+        dist = config.build(WalkDisturbances, walk)
+    except ParameterError as exc:
+        raise ParameterError(f"{params_file}, udv_sim_bridge walk.*: {exc}") from None
+    return params, dist
+
+
 def cmd_sim(a: argparse.Namespace) -> int:
     if a.what == "walking":
         return cmd_sim_walking(a)
@@ -176,7 +203,9 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
     if a.controller not in CONTROLLERS:
         print(f"udv sim walking: --controller must be one of {', '.join(CONTROLLERS)}", file=sys.stderr)
         return 2
-    tr = run_walking(a.controller, duration=a.duration if a.duration != 10.0 else 6.0, seed=a.seed)
+    params, dist = walking_setup(a.params, a.controller)
+    tr = run_walking(a.controller, duration=a.duration if a.duration != 10.0 else 6.0, seed=a.seed,
+                     dt=params.dt, params=params, disturbances=dist)
     # NaN (e.g. the slider overshoot of the PID, which has no slider target) is null in JSON.
     out = {k: (None if isinstance(tr.metrics[k], float) and math.isnan(tr.metrics[k]) else tr.metrics[k])
            for k in WALK_KEYS}
@@ -210,7 +239,8 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
         print("udv sim walking --compare: --seeds names no seed", file=sys.stderr)
         return 2
     duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
-    res = walk_compare.compare(seeds, duration)
+    params, dist = walking_setup(a.params, "vufc-adrc-kmeans")
+    res = walk_compare.compare(seeds, duration, params=params, disturbances=dist)
     if a.plot:
         walk_compare.plot(res, a.plot)
     claims = res.claims()
@@ -402,7 +432,8 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--json", action="store_true")
     si.add_argument("--plot")
     si.add_argument("--seed", type=int, default=0)
-    si.add_argument("--params")
+    si.add_argument("--params", help="ROS 2 parameter YAML: the controller's section (steering: "
+                    "udv_steering_ctrl; walking: udv_walking_ctrl) and the sim bridge's plant.* / walk.*")
     si.add_argument("--duration", type=float, default=10.0, help="steering 10 s, walking 6 s by default")
     si.add_argument("--plot-zmp", help="walking: Fig. 13 (load-cell ZMP against the simulated ZMP, levels)")
     si.add_argument("--compare", action="store_true",

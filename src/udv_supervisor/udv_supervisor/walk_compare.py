@@ -11,14 +11,15 @@ simulation's numbers, never assumed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from udv_model import paper
+from udv_sim_bridge.humanoid_plant import WalkDisturbances
 from udv_supervisor.walk_loop import WalkTrace, run_walking
-from udv_walking_ctrl.controller import CONTROLLERS
+from udv_walking_ctrl.controller import CONTROLLERS, WalkingParams
 
 #: Metrics averaged over seeds (keys of walk_loop.walking_metrics).
 AVERAGED = ("zmp_x_max_error_m", "zmp_y_max_error_m", "zmp_x_rms_error_m", "zmp_y_rms_error_m",
@@ -93,8 +94,12 @@ def extra_metrics(tr: WalkTrace) -> dict[str, float]:
 
 
 def compare(seeds: tuple[int, ...] = (0, 1, 2), duration: float = paper.WALK_EVAL_WINDOW_S,
-            progress=None) -> Comparison:
-    """Run every controller on every seed; ``progress(done, total)`` if given."""
+            progress=None, params: WalkingParams | None = None,
+            disturbances: WalkDisturbances = WalkDisturbances()) -> Comparison:
+    """Run every controller on every seed; ``progress(done, total)`` if given. ``params``:
+    the walking parameters (their ``controller`` is replaced by each in turn; default the
+    defaults), ``disturbances``: the plant's (the same for every controller)."""
+    params = params or WalkingParams()
     if not seeds:
         raise ValueError("compare needs at least one seed")
     res = Comparison(tuple(seeds), duration)
@@ -103,7 +108,8 @@ def compare(seeds: tuple[int, ...] = (0, 1, 2), duration: float = paper.WALK_EVA
     for c in CONTROLLERS:
         rows = []
         for s in seeds:
-            tr = run_walking(c, duration=duration, seed=s)
+            tr = run_walking(c, duration=duration, seed=s, dt=params.dt,
+                             params=replace(params, controller=c), disturbances=disturbances)
             tr.metrics.update(extra_metrics(tr))
             rows.append(tr.metrics)
             if s == seeds[0]:
