@@ -15,6 +15,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 import signal
 import socket
 import struct
@@ -315,4 +316,9 @@ def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):
     out = (tmp_path / "launch.log").read_text()
     assert "udv_foxglove exited with -9; the run goes on without it" in out, out
     assert rc == 0 and "run finished" in out, out
+    # ... and it really ran: the live view's readers, gone with it, are not waited for (they
+    # were, until the sim bridge gave up after start_timeout_s and exited 0 having run nothing).
+    logs = Path(re.search(r"node logs: (\S+)\)", out).group(1))
+    bridge = (logs / "udv_sim_bridge.log").read_text()
+    assert "finished 600 steps" in bridge and "giving up" not in bridge, bridge
 

@@ -254,6 +254,11 @@ class Finished(Exception):
     """Raised from a callback when a node's run is complete (clean exit 0)."""
 
 
+class Failed(Exception):
+    """Raised from a callback when a node's run cannot go on: its message is logged as an
+    error and the process exits with 1 (a run that never started is not a run that finished)."""
+
+
 def make_executor():
     """The nodes' executor: the SingleThreadedExecutor, or rclpy's
     EventsExecutor (``rclpy.experimental``) with ``UDV_EXECUTOR=events``.
@@ -324,6 +329,9 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException, Finished):
         pass
+    except Failed as exc:
+        print(f"[{'+'.join(n.get_name() for n in nodes) or 'udv'}] failed: {exc}", file=sys.stderr)
+        code = 1
     except RCLError as exc:
         # SIGINT while the executor builds its wait set: rclpy's handler has shut the context
         # down first and spin() raises this instead of ExternalShutdownException. A clean stop.

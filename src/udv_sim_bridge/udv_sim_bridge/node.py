@@ -55,7 +55,7 @@ from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.node_tools import Diagnostics, Finished, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
 from udv_msgs_py.topics import topic
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib
@@ -80,6 +80,13 @@ class SimBridgeParams:
     expect_clock_subscribers: int = param(0, "... and /clock this many (each use_sim_time node has one, the driver two)",
                                           lo=0, hi=100)
     wait_for_recorder: bool = param(False, "lockstep: start only after /udv/recorder/ready")
+    observer_nodes: str = param("udv_foxglove", "comma-separated nodes that only watch (the live view): "
+                                "not in the expect_* counts; their readers are waited for on top of them "
+                                "while the graph lists them, so that they never stand in for a needed "
+                                "reader, and a live view that died is not waited for")
+    start_settle_s: float = param(0.25, "lockstep: the graph must stay matched this long before the run "
+                                  "starts (a reader can match a moment before the graph lists its node)",
+                                  lo=0.0, hi=10.0, unit="s")
     resend_after_s: float = param(1.0, "lockstep: re-publish a step nobody answered after this long (dedup by stamp)",
                                   lo=0.01, hi=600.0, unit="s")
     start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
@@ -132,6 +139,8 @@ class SimBridgeNode(Node):
         self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile)
         self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile)
         self.recorder_ready = False
+        self.observers = {n.strip() for n in self.p.observer_nodes.split(",") if n.strip()}
+        self.matched_since: float | None = None
         tr = topic("recorder_ready")
         self.create_subscription(tr.msg_class, tr.name, self._on_recorder_ready, tr.qos_profile)
         self.voltage: SliderCommand | None = None
@@ -218,31 +227,51 @@ class SimBridgeNode(Node):
         self.recorder_ready = bool(msg.data)
 
     # -- lockstep --------------------------------------------------------
-    def _graph_ready(self) -> bool:
+    def _unmatched(self) -> list[str]:
+        """What the lockstep start still waits for; empty once the graph is matched."""
+        out = []
         if self.p.wait_for_recorder and not self.recorder_ready:
-            return False
-        if self.clock_pub.get_subscription_count() < self.p.expect_clock_subscribers:
-            return False
+            out.append(f"{topic('recorder_ready').name} (the recorder is not ready)")
+
+        def need(pub, n: int) -> None:
+            if n <= 0:
+                return
+            # The observers' readers the graph lists come on top of the count.
+            want = n + sum(1 for i in self.get_subscriptions_info_by_topic(pub.topic_name)
+                           if i.node_name in self.observers)
+            have = pub.get_subscription_count()
+            if have < want:
+                out.append(f"{pub.topic_name} ({have} of {want} readers)")
+
+        need(self.clock_pub, self.p.expect_clock_subscribers)
         for k in SENSOR_KEYS:
-            if self.pubs[k].get_subscription_count() < self.p.expect_subscribers:
-                return False
+            need(self.pubs[k], self.p.expect_subscribers)
         for k in HUMANOID_KEYS:
-            if self.pubs[k].get_subscription_count() < self.p.expect_humanoid_subscribers:
-                return False
-        return (self.count_publishers(topic("voltage_cmd").name) > 0
-                and self.count_publishers(topic("cmd_drive").name) > 0)
+            need(self.pubs[k], self.p.expect_humanoid_subscribers)
+        for key in ("voltage_cmd", "cmd_drive"):
+            if self.count_publishers(topic(key).name) == 0:
+                out.append(f"{topic(key).name} (no writer)")
+        return out
 
     def _try_start(self) -> None:
         if self.started:
             return
-        if self._graph_ready():
+        missing = self._unmatched()
+        now = time.monotonic()
+        if missing:
+            self.matched_since = None
+        elif self.matched_since is None:
+            self.matched_since = now
+        if not missing and now - self.matched_since >= self.p.start_settle_s:
             self.started = True
             self.start_timer.cancel()
             self.get_logger().info(f"graph matched: lockstep run of '{self.p.scenario}', {self.n_steps} steps")
             self._publish_step()
-        elif time.monotonic() - self.wall_start > self.p.start_timeout_s:
-            self.get_logger().error("graph not matched within start_timeout_s; giving up")
-            raise Finished()
+        elif missing and now - self.wall_start > self.p.start_timeout_s:
+            msg = f"graph not matched within start_timeout_s ({self.p.start_timeout_s:g} s): waiting for " + \
+                "; ".join(missing)
+            self.get_logger().error(msg + "; giving up")
+            raise Failed(msg)
 
     def _maybe_advance(self) -> None:
         if self.p.realtime or not self.started or self.voltage is None or self.drive is None:

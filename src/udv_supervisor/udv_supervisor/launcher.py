@@ -265,12 +265,10 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
         # /clock readers: the time source of every use_sim_time node (supervisor,
         # steering, walking, driver), plus the driver's and the recorder's own subscriptions.
         n_clock = 7 if cfg.record is not None else 5
-        if cfg.foxglove_port is not None:
-            # The live view reads every topic (and /clock twice, like the recorder): counted, so
-            # that its readers never stand in for a node the lockstep waits for.
-            n_sub, n_hum, n_clock = n_sub + 1, n_hum + 1, n_clock + 2
+        # The live view (an observer) reads every topic too; it is not counted here: the sim
+        # bridge adds the readers of the observer_nodes the graph lists (see its start rule).
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
-              f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
+              f"observer_nodes:={','.join(OBSERVERS)}", f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
               f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
               f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
     else:
