@@ -8,6 +8,7 @@ real, in-process: the node must answer every request and keep running.
 
 from __future__ import annotations
 
+import contextlib
 import pytest
 import rclpy
 from lifecycle_msgs.msg import Transition
@@ -17,9 +18,10 @@ from rclpy.executors import SingleThreadedExecutor
 from udv_steering_ctrl.node import SteeringCtrlNode
 
 
-@pytest.fixture
-def graph():
-    rclpy.init()
+@contextlib.contextmanager
+def _graph(args: list[str] | None = None):
+    """A configured steering controller and a client node in one executor."""
+    rclpy.init(args=args)
     node = SteeringCtrlNode.configured()
     client_node = rclpy.create_node("udv_test_lifecycle_client")
     ex = SingleThreadedExecutor()
@@ -32,6 +34,12 @@ def graph():
         node.destroy_node()
         client_node.destroy_node()
         rclpy.try_shutdown()
+
+
+@pytest.fixture
+def graph():
+    with _graph() as g:
+        yield g
 
 
 def _request(client_node, ex, transition: int) -> bool:
@@ -69,13 +77,7 @@ def test_lockstep_controller_answers_only_the_steps_after_its_activation_step():
 
     from udv_msgs_py import convert
 
-    rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true"])
-    node = SteeringCtrlNode.configured()
-    client_node = rclpy.create_node("udv_test_lifecycle_client")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    ex.add_node(client_node)
-    try:
+    with _graph(["--ros-args", "-p", "use_sim_time:=true"]) as (node, client_node, ex):
         k = 6_500_000_000  # step k: its /clock comes before its sensors
         clock_pub = client_node.create_publisher(Clock, "/clock", 10)
         for _ in range(200):
@@ -92,11 +94,6 @@ def test_lockstep_controller_answers_only_the_steps_after_its_activation_step():
         assert node.steps == 0 and not node.answers(k)
         node._on_frame(k + 5_000_000, None, ["step k+1"])  # the first step the supervisor pairs
         assert node.steps == 1 and node.answers(k + 5_000_000)
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        client_node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def test_real_time_controller_answers_every_step_once_active(graph):
