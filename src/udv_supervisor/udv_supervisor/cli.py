@@ -6,7 +6,8 @@
   udv sim-bridge --realtime [--scenario S] [--rate HZ] [--duration S] [--domain-id N] [--peers H]   the lower computer
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
-  udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE]
+                  [--params FILE]
+  udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE] [--params FILE]
   udv gait [--plot FILE] [--cycles 2]   the gait plan and Fig. 5
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
