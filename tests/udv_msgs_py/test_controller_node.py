@@ -100,3 +100,18 @@ def test_real_time_controller_answers_every_step_once_active(graph):
     node, client_node, ex = graph  # no sim clock: nothing to compare a stamp with
     assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE)
     assert node.answer_after_ns is None and node.answers(0)
+
+
+def test_a_step_partly_received_before_activation_is_not_answered():
+    """Without a /clock (sim time still 0), a step whose first sensor messages came before the
+    activation request is the activation step too: it completes after the request, unanswered."""
+    from udv_model.signals import ImuReading
+
+    from udv_msgs_py import convert
+
+    with _graph(["--ros-args", "-p", "use_sim_time:=true"]) as (node, client_node, ex):
+        k = 30_000_000
+        node.frames._on_msg("imu", convert.imu_to_msg(k, ImuReading(k * 1e-9, 0.2, 0.0, 2.9)))
+        assert node.frames.newest_part_ns == k and node.get_clock().now().nanoseconds == 0
+        assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE)
+        assert node.answer_after_ns == k and not node.answers(k) and node.answers(k + 5_000_000)

@@ -51,8 +51,12 @@ class _FakeNode:
     def __init__(self) -> None:
         self.warnings: list[str] = []
 
+    listed = ("udv_sim_bridge", "udv_recorder")  # readers known to the graph
+
     def get_subscriptions_info_by_topic(self, name):
-        return ["udv_sim_bridge", "udv_recorder"]  # two readers known to the graph
+        from types import SimpleNamespace
+
+        return [SimpleNamespace(node_name=n) for n in self.listed]
 
     def get_logger(self):
         node = self
@@ -85,3 +89,30 @@ def test_first_publish_goes_out_after_the_timeout_with_a_warning():
     pub.publish("step 0")
     assert pub.sent == ["step 0"]
     assert len(node.warnings) == 1 and "/udv/cmd_drive" in node.warnings[0] and "1 known reader" in node.warnings[0]
+
+
+def test_first_publish_waits_for_a_named_reader_the_graph_does_not_list_yet():
+    """The writer's side may not know the recorder at all yet (no reader listed, none matched):
+    with ``readers`` it waits until the graph lists the recorder's reader and it is matched."""
+    from udv_msgs_py.node_tools import hold_first_publish
+
+    node, pub = _FakeNode(), _FakePub(match_after=0)
+    node.listed = ("udv_sim_bridge",)  # the recorder not discovered yet: nothing looks unmatched
+    polls = {"n": 0}
+    real = node.get_subscriptions_info_by_topic
+
+    def listing(name):
+        polls["n"] += 1
+        if polls["n"] > 30:
+            node.listed = ("udv_sim_bridge", "udv_recorder")
+        return real(name)
+
+    node.get_subscriptions_info_by_topic = listing
+    hold_first_publish(node, pub, readers="udv_recorder")
+    pub.publish("step 0")
+    assert polls["n"] > 30 and pub.sent == ["step 0"] and not node.warnings
+    node2, pub2 = _FakeNode(), _FakePub(match_after=0)
+    node2.listed = ("udv_sim_bridge",)
+    hold_first_publish(node2, pub2, timeout_s=0.02, readers="udv_recorder")
+    pub2.publish("step 0")
+    assert pub2.sent == ["step 0"] and "no reader of udv_recorder known" in node2.warnings[0]

@@ -21,9 +21,11 @@ and pairs the controller's commands with the steps that follow in order
 controller too, before or after the activation request: answered, they
 would shift every command of the mode by one step, in some runs and not
 in others. So an activated controller answers only steps stamped after the
-sim time at its activation (:meth:`answers`): the clock of step ``k`` is
-published before its sensors, so that is step ``k + 1`` on. In real time
-(no sim clock) it answers every step it gets.
+sim time at its activation and after every sensor message it has received by
+then (:meth:`answers`): the clock of step ``k`` is published before its
+sensors, and a step whose messages came partly before the request is step
+``k`` too, so that is step ``k + 1`` on. In real time (no sim clock) it
+answers every step it gets.
 
 A subclass sets :attr:`ACTIVATED` (the log line on activation) and
 :attr:`HOLDING` (what a stale input holds), and implements
@@ -86,10 +88,17 @@ class ControllerNode(LifecycleNode):
         self.reset_controller()
         self.timing.loop.restart()
         self.active = True
-        self.answer_after_ns = (self.get_clock().now().nanoseconds
-                                if self.get_parameter("use_sim_time").value else None)
+        if self.get_parameter("use_sim_time").value:
+            seen = self.newest_input_ns()
+            self.answer_after_ns = max(self.get_clock().now().nanoseconds, -1 if seen is None else seen)
+        else:
+            self.answer_after_ns = None
         self.get_logger().info(self.ACTIVATED)
         return super().on_activate(state)
+
+    def newest_input_ns(self) -> int | None:
+        """The newest stamp among the sensor messages received so far, complete step or not."""
+        return None
 
     def answers(self, stamp_ns: int) -> bool:
         """Whether the step stamped ``stamp_ns`` gets a command: active, and (lockstep) a step

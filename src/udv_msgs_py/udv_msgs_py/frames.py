@@ -87,6 +87,8 @@ class PartsAssembler:
         self.listen_since = time.monotonic()
         self.subs = []
         self.last_stamp_ns: int | None = None
+        #: The newest stamp of any accepted message, complete step or not.
+        self.newest_part_ns: int | None = None
         for key in self.keys:
             t = topic(key)
             self.subs.append(node.create_subscription(
@@ -118,6 +120,8 @@ class PartsAssembler:
                              f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
             return
         self.last_rx[key] = now
+        if self.newest_part_ns is None or stamp > self.newest_part_ns:
+            self.newest_part_ns = stamp
         if not self.sync.add(key, stamp, value, now):
             # The step it belongs to has completed without it: a topic known
             # to be silent that speaks again comes after the others. The

@@ -222,7 +222,13 @@ def readers_unmatched(node: Node, pub) -> int:
     return max(0, len(node.get_subscriptions_info_by_topic(pub.topic_name)) - pub.get_subscription_count())
 
 
-def hold_first_publish(node: Node, pub, timeout_s: float = 2.0) -> None:
+#: ROS parameter of the lockstep nodes: the readers each first message on a recorded topic
+#: waits for (:func:`hold_first_publish`); the launcher sets it to the recorder when it records.
+AWAIT_READERS_DESC = ("lockstep: comma-separated nodes (e.g. udv_recorder) whose readers the first message "
+                      "on each output topic waits for, until the graph lists them and they are matched")
+
+
+def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "") -> None:
     """Make ``pub``'s first message wait until every known reader has matched ``pub``.
 
     For lockstep: a run's first messages are sent milliseconds after the
@@ -233,18 +239,31 @@ def hold_first_publish(node: Node, pub, timeout_s: float = 2.0) -> None:
     threads, not in the executor); after ``timeout_s`` (a reader with an
     incompatible QoS never matches) the message goes out with a warning
     naming the topic. Later messages are published at once.
+
+    ``readers`` (comma-separated node names, e.g. ``udv_recorder``): also wait
+    until the graph lists a reader of each of these nodes on the topic. The
+    writer's participant may not know the recorder at all yet (Fast DDS can
+    miss the first discovery announcements; the next come 3 s later), while
+    the recorder already matched the writer; 28 steps were lost that way.
     """
     publish = pub.publish
+    need = {n.strip() for n in readers.split(",") if n.strip()}
+
+    def waiting() -> str:
+        listed = {i.node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)}
+        missing = sorted(need - listed)
+        if missing:
+            return f"no reader of {', '.join(missing)} known"
+        left = readers_unmatched(node, pub)
+        return f"{left} known reader(s) not matched" if left else ""
 
     def first(msg) -> None:
         pub.publish = publish  # from the second message on: the plain publish
         t0 = time.monotonic()
-        while readers_unmatched(node, pub) and time.monotonic() - t0 < timeout_s:
+        while (why := waiting()) and time.monotonic() - t0 < timeout_s:
             time.sleep(0.0005)
-        left = readers_unmatched(node, pub)
-        if left:
-            node.get_logger().warning(f"{pub.topic_name}: {left} known reader(s) not matched after "
-                                      f"{timeout_s:g} s; publishing anyway")
+        if why:
+            node.get_logger().warning(f"{pub.topic_name}: {why} after {timeout_s:g} s; publishing anyway")
         publish(msg)
 
     pub.publish = first

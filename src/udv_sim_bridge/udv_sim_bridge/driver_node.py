@@ -18,7 +18,7 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
@@ -28,6 +28,7 @@ class DriverParams:
     scenario: str = param("mission", "scenario to drive", choices=SCENARIOS)
     realtime: bool = param(False, "publish on the wall clock instead of answering /clock")
     rate_hz: float = param(1000.0, "real time: publish rate", lo=1.0, hi=10000.0, unit="Hz")
+    await_readers: str = param("", AWAIT_READERS_DESC)
 
 
 class DriverNode(Node):
@@ -39,7 +40,7 @@ class DriverNode(Node):
         t = topic("cmd_drive")
         self.pub = self.create_publisher(t.msg_class, t.name, t.pub_qos)
         if not self.p.realtime:
-            hold_first_publish(self, self.pub)  # the recorder gets step 0 too
+            hold_first_publish(self, self.pub, readers=self.p.await_readers)  # the recorder gets step 0 too
         self.count = 0
         self.last_clock_ns: int | None = None
         if self.p.realtime:

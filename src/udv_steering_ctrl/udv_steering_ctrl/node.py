@@ -24,12 +24,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.node import Node
 
+from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
 
@@ -37,6 +38,7 @@ from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, Steer
 @dataclass(frozen=True)
 class SteeringNodeParams:
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
+    await_readers: str = param("", AWAIT_READERS_DESC)
 
 
 class SteeringCtrlNode(ControllerNode):
@@ -60,13 +62,16 @@ class SteeringCtrlNode(ControllerNode):
         self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in (self.cmd_pub, self.state_pub):
-                hold_first_publish(self, pub)
+                hold_first_publish(self, pub, readers=self.np.await_readers)
         self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
         self.ctrl.reset()
+
+    def newest_input_ns(self) -> int | None:
+        return self.frames.newest_part_ns
 
     # -- control step ----------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:

@@ -287,6 +287,9 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
     if name in ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl") and cfg.realtime:
         # A step missing a sensor topic completes without it after a few periods, not lockstep's 0.25 s.
         p += [f"sensor.grace_s:={max(3.0 / cfg.control_rate_hz, 0.001)}"]
+    if name in ("udv_driver", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl") and \
+            cfg.record is not None and not cfg.realtime:
+        p += ["await_readers:=udv_recorder"]  # each first message waits until the recorder is matched
     if name == "udv_recorder":
         # Topics whose publishers the sim bridge cannot see matched to the recorder.
         p += [f"output:={cfg.record}", f"ready_topics:={','.join(RECORDER_READY_TOPICS)}"]

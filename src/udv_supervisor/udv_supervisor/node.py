@@ -53,7 +53,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
 from udv_supervisor.core import Decision, SafeHold, SupervisorCore, SupervisorParams
@@ -66,6 +66,7 @@ CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd"),
 @dataclass(frozen=True)
 class SupervisorNodeParams:
     core: SupervisorParams = field(default_factory=SupervisorParams)
+    await_readers: str = param("", AWAIT_READERS_DESC)
     command_wait_s: float = param(3.0, "longest wait for the active controller's command of a step; then hold "
                                   "(lockstep: above the controllers' sensor.grace_s)",
                                   lo=0.0001, hi=600.0, unit="s")
@@ -109,7 +110,7 @@ class SupervisorNode(Node):
         self.mode_pub = self._pub("mode")
         self.tr_pub = self._pub("transitions")
         if self.sim_time:  # lockstep: the recorder gets the first step too (mode, transitions: latched)
-            hold_first_publish(self, self.cmd_pub)
+            hold_first_publish(self, self.cmd_pub, readers=self.p.await_readers)
         self.queues: dict[str, deque] = {}
         self.lc_clients: dict[str, object] = {}
         for name, (node_name, key) in CONTROLLERS.items():

@@ -35,7 +35,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
 from udv_walking_ctrl.stepper import STATE_LABELS, GaitReference, StepResult, WalkingStepper
@@ -50,6 +50,7 @@ class WalkingNodeParams:
     error_after_s: float = param(0.1, "diagnostics go to ERROR after this long of consecutive held walking steps",
                                  lo=0.0, hi=60.0, unit="s")
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
+    await_readers: str = param("", AWAIT_READERS_DESC)
 
 
 class WalkingCtrlNode(ControllerNode):
@@ -81,13 +82,16 @@ class WalkingCtrlNode(ControllerNode):
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in self.pubs.values():
-                hold_first_publish(self, pub)
+                hold_first_publish(self, pub, readers=self.np.await_readers)
         self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
         self.stepper.reset()  # the next walking step starts the controller from scratch
+
+    def newest_input_ns(self) -> int | None:
+        return self.inputs.newest_part_ns
 
     # -- control step ----------------------------------------------------
     def _on_step(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
