@@ -30,6 +30,13 @@ from typing import Any, Callable
 
 from udv_model.config import param
 
+#: Description of the lockstep nodes' ``await_readers`` parameter: the readers each first
+#: message on a recorded topic waits for (``node_tools.hold_first_publish``); the launcher
+#: sets it to the recorder when it records. Here, not in node_tools, so that parameter
+#: classes stay importable without rclpy (the library loops read them).
+AWAIT_READERS_DESC = ("lockstep: comma-separated nodes (e.g. udv_recorder) whose readers the first message "
+                      "on each output topic waits for, until the graph lists them and they are matched")
+
 #: Every sensor topic key of the contract that a node may read.
 SENSOR_TOPICS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
 

@@ -31,6 +31,7 @@ from rclpy.node import Node
 
 from udv_model import config
 from udv_model.config import ParameterError
+from udv_msgs_py.health import AWAIT_READERS_DESC  # noqa: F401 (the nodes' parameter, used with hold_first_publish)
 from udv_msgs_py.timing import LatencyStats, LoopStats
 
 
@@ -220,12 +221,6 @@ def readers_unmatched(node: Node, pub) -> int:
     the reader yet, and what the writer sends in between never reaches it.
     """
     return max(0, len(node.get_subscriptions_info_by_topic(pub.topic_name)) - pub.get_subscription_count())
-
-
-#: ROS parameter of the lockstep nodes: the readers each first message on a recorded topic
-#: waits for (:func:`hold_first_publish`); the launcher sets it to the recorder when it records.
-AWAIT_READERS_DESC = ("lockstep: comma-separated nodes (e.g. udv_recorder) whose readers the first message "
-                      "on each output topic waits for, until the graph lists them and they are matched")
 
 
 def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "") -> None:

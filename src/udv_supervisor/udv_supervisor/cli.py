@@ -145,7 +145,7 @@ def walking_setup(params_file: str | None, controller: str):
     and ``udv launch walk`` alike. ``controller`` overrides the file's."""
     from udv_sim_bridge.humanoid_plant import WalkDisturbances
     from udv_walking_ctrl.controller import WalkingParams
-    from udv_walking_ctrl.node import WalkingNodeParams
+    from udv_walking_ctrl.node_params import WalkingNodeParams
 
     vals = config.load_yaml(params_file, "udv_walking_ctrl") if params_file else {}
     node_only = {n for n, _t, _f in config.flat_fields(WalkingNodeParams)} | {"use_sim_time"}

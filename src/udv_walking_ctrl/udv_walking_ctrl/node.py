@@ -23,34 +23,23 @@ exit code 2.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State, TransitionCallbackReturn
 from rclpy.node import Node
 
-from udv_model.config import ParameterError, param
+from udv_model.config import ParameterError
 from udv_model.signals import SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
-from udv_msgs_py.health import SensorHealthParams
-from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
+from udv_walking_ctrl.node_params import WalkingNodeParams
 from udv_walking_ctrl.stepper import STATE_LABELS, GaitReference, StepResult, WalkingStepper
 
 INPUT_KEYS = ("load_cells", "slider", "gait_clock")
-
-
-@dataclass(frozen=True)
-class WalkingNodeParams:
-    gait_horizon_s: float = param(30.0, "length of the shared gait plan (longest walk from one gait start)",
-                                  lo=1.0, hi=3600.0, unit="s")
-    error_after_s: float = param(0.1, "diagnostics go to ERROR after this long of consecutive held walking steps",
-                                 lo=0.0, hi=60.0, unit="s")
-    sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
-    await_readers: str = param("", AWAIT_READERS_DESC)
 
 
 class WalkingCtrlNode(ControllerNode):
