@@ -213,14 +213,17 @@ class Diagnostics:
         self.pub.publish(arr)
 
 
-def readers_unmatched(node: Node, pub) -> int:
-    """How many readers of ``pub``'s topic the ROS graph knows of that ``pub`` has not matched yet.
+def readers_unmatched(node: Node, pub, infos: list | None = None) -> int:
+    """How many readers of ``pub``'s topic the ROS graph knows of that ``pub`` has not matched yet
+    (``infos``: the topic's subscriptions, if already fetched).
 
     DDS matches a writer and a reader on each side separately: the reader
     (say, the recorder's) may see the writer while the writer does not see
     the reader yet, and what the writer sends in between never reaches it.
     """
-    return max(0, len(node.get_subscriptions_info_by_topic(pub.topic_name)) - pub.get_subscription_count())
+    if infos is None:
+        infos = node.get_subscriptions_info_by_topic(pub.topic_name)
+    return max(0, len(infos) - pub.get_subscription_count())
 
 
 def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "") -> None:
@@ -245,11 +248,11 @@ def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "
     need = {n.strip() for n in readers.split(",") if n.strip()}
 
     def waiting() -> str:
-        listed = {i.node_name for i in node.get_subscriptions_info_by_topic(pub.topic_name)}
-        missing = sorted(need - listed)
+        infos = node.get_subscriptions_info_by_topic(pub.topic_name)
+        missing = sorted(need - {i.node_name for i in infos})
         if missing:
             return f"no reader of {', '.join(missing)} known"
-        left = readers_unmatched(node, pub)
+        left = readers_unmatched(node, pub, infos)
         return f"{left} known reader(s) not matched" if left else ""
 
     def first(msg) -> None:
