@@ -4,6 +4,7 @@ for small inputs, departure above 0.3 g."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -189,3 +190,52 @@ def test_small_speed_guard():
 def test_steady_state_fails_beyond_grip():
     with pytest.raises(RuntimeError):
         st.steady_state(20.0, 0.3)
+
+
+# ---------------------------------------------------------------- the plant's float path
+def _states(n: int, seed: int = 3) -> np.ndarray:
+    """Random states and inputs across the linear range, the bend and beyond grip."""
+    rng = np.random.default_rng(seed)
+    s = np.column_stack([rng.uniform(0.0, 15.0, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n),
+                         rng.uniform(-4, 4, n), rng.uniform(-50, 50, n), rng.uniform(-50, 50, n)])
+    u = np.column_stack([rng.uniform(0.0, 15.0, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.33, 0.33, n)])
+    return s, u
+
+
+def test_tyre_float_path_equals_array_path():
+    alphas = np.concatenate([np.linspace(-0.5, 0.5, 2001), [0.0, -0.0, F_LIN * FZ / C, -F_LIN * FZ / C]])
+    for a in alphas:  # math.expm1 and NumPy's may differ in the last bit
+        assert tyre.lateral_force_one(float(a), C, FZ, V.mu, F_LIN) == pytest.approx(float(_force(a)), rel=1e-15)
+    assert math.copysign(1.0, tyre.lateral_force_one(0.0, C, FZ, V.mu, F_LIN)) == -1.0  # -0.0, as the array path
+    assert math.isnan(tyre.lateral_force_one(math.nan, C, FZ, V.mu, F_LIN))
+    with pytest.raises(ValueError):
+        tyre.lateral_force_one(0.1, C, -1.0, V.mu, F_LIN)
+    with pytest.raises(ValueError):
+        tyre.lateral_force_one(0.1, C, FZ, 0.2, F_LIN)
+
+
+@pytest.mark.parametrize("params", [V, dataclasses.replace(V, speed_time_constant=0.0)])
+def test_float_path_equals_array_path(params):
+    """derivatives_one / step_one / imu_accelerations_one are the array functions, term for term."""
+    states, inputs = _states(300)
+    for s, (spd, d, y) in zip(states, inputs):
+        inp = st.Inputs(float(spd), float(d), float(y))
+        assert st.derivatives_one(tuple(s), inp, params) == pytest.approx(st.derivatives(s, inp, params),
+                                                                         rel=1e-13, abs=1e-12)
+        assert st.step_one(tuple(s), inp, 1e-3, params) == pytest.approx(st.step(s, inp, 1e-3, params),
+                                                                         rel=1e-13, abs=1e-12)
+        ax, ay = st.imu_accelerations(s, inp, params, lever_arm=(0.3, -0.1))
+        assert st.imu_accelerations_one(tuple(s), inp, params, lever_arm=(0.3, -0.1)) == pytest.approx(
+            (float(ax), float(ay)), rel=1e-13, abs=1e-12)
+
+
+def test_float_path_trajectory_equals_array_path():
+    """A 2 s manoeuvre through the grip limit, stepped both ways."""
+    a = st.initial_state(speed=2.0)
+    b = tuple(a)
+    for k in range(2000):
+        inp = st.Inputs(2.0 + k * 0.006, 0.3 * math.sin(k * 0.004), -0.3 * math.sin(k * 0.002))
+        a = st.step(a, inp, 1e-3)
+        b = st.step_one(b, inp, 1e-3)
+    assert abs(float(a[st.R])) > 1.0  # well into the nonlinear range
+    assert b == pytest.approx(a, rel=1e-12, abs=1e-12)

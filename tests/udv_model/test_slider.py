@@ -155,3 +155,21 @@ def test_fig9_move_is_feasible_in_table5_time():
 def test_negative_dt_rejected():
     with pytest.raises(ValueError):
         slider.step([0, 0], 0, -0.1, AX)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 5e-3, 0.05])
+def test_zoh_float_path_equals_array_path(dt):
+    """ZohStepper.step_one (the plant's per-step path) is step, end stops and saturation included."""
+    ax_y = dataclasses.replace(DEFAULT_SLIDER.y, Bz=3e-4, hard_stop=0.2, soft_limit=0.18)
+    params = SliderParams(x=AX, y=ax_y)
+    both = slider.ZohStepper(params, dt)
+    one = slider.ZohStepper(AX, dt)
+    rng = np.random.default_rng(5)
+    cases = [(0.349, 1.0, 30.0), (-0.349, -1.0, -30.0), (0.35, -0.5, 0.0), (-0.2, 0.3, -5.0)]
+    cases += [tuple(v) for v in np.column_stack([rng.uniform(-0.36, 0.36, 200), rng.uniform(-1, 1, 200),
+                                                 rng.uniform(-40, 40, 200)])]
+    for y, v, u in cases:
+        for axis in (0, 1):
+            ref = slider.step(np.array([[y, v], [y, v]]), np.array([u, u]), dt, params)[axis]
+            assert both.step_one(float(y), float(v), float(u), axis) == tuple(ref)
+        assert one.step_one(float(y), float(v), float(u)) == tuple(slider.step([y, v], u, dt, AX))

@@ -25,6 +25,7 @@ loop, and lateral load transfer is not modelled (single track).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -44,13 +45,16 @@ __all__ = [
     "R",
     "axle_forces",
     "derivatives",
+    "derivatives_one",
     "imu_accelerations",
+    "imu_accelerations_one",
     "initial_state",
     "lateral_acceleration",
     "simulate",
     "slip_angles",
     "steady_state",
     "step",
+    "step_one",
 ]
 
 UX, VY, R, PSI, PX, PY = range(6)
@@ -129,6 +133,58 @@ def step(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHIC
     k3 = derivatives(s + 0.5 * dt * k2, inputs, params)
     k4 = derivatives(s + dt * k3, inputs, params)
     return s + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+# ---------------------------------------------------------------- one vehicle, plain floats
+# The plant steps one vehicle a thousand times a simulated second; NumPy's cost per call on
+# six-element arrays was most of its step (263 us of RK4 against about 25 us here). These are
+# the functions above, term for term, on a state tuple (tests hold them to the array versions).
+
+def derivatives_one(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
+    """:func:`derivatives` of one state ``(u_x, v_y, r, psi, X, Y)``, as a tuple."""
+    ux, vy, r, psi = state[0], state[1], state[2], state[3]
+    d = params.slider_ratio * inputs.slider_x
+    a, b = params.a0 + d, params.b0 - d
+    u = max(ux, params.min_slip_speed)
+    delta = inputs.delta
+    alpha1 = (vy + a * r) / u - delta
+    alpha2 = (vy - b * r) / u
+    w = params.m * params.g / params.L
+    f = params.tyre_linear_limit_g
+    F1 = tyre.lateral_force_one(alpha1, params.C1, w * b, params.mu, f)
+    F2 = tyre.lateral_force_one(alpha2, params.C2, w * a, params.mu, f)
+    cd = math.cos(delta)
+    vy_dot = (F1 * cd + F2) / params.m - ux * r
+    r_dot = (a * F1 * cd - b * F2) / params.Iz
+    tau = params.speed_time_constant
+    ux_dot = (inputs.speed - ux) / tau if tau > 0 else 0.0
+    cp, sp = math.cos(psi), math.sin(psi)
+    return (ux_dot, vy_dot, r_dot, r, ux * cp - vy * sp, ux * sp + vy * cp)
+
+
+def step_one(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
+    """:func:`step` (classic RK4) of one state, as a tuple."""
+    s = tuple(float(v) for v in state)
+    if params.speed_time_constant == 0:
+        s = (float(inputs.speed),) + s[1:]
+    h = 0.5 * dt
+    k1 = derivatives_one(s, inputs, params)
+    k2 = derivatives_one(tuple(x + h * k for x, k in zip(s, k1)), inputs, params)
+    k3 = derivatives_one(tuple(x + h * k for x, k in zip(s, k2)), inputs, params)
+    k4 = derivatives_one(tuple(x + dt * k for x, k in zip(s, k3)), inputs, params)
+    c = dt / 6.0
+    return tuple(x + c * (q1 + 2.0 * q2 + 2.0 * q3 + q4) for x, q1, q2, q3, q4 in zip(s, k1, k2, k3, k4))
+
+
+def imu_accelerations_one(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE,
+                          lever_arm=(0.0, 0.0)) -> tuple[float, float]:
+    """:func:`imu_accelerations` of one state."""
+    d = derivatives_one(state, inputs, params)
+    ux, vy, r = state[0], state[1], state[2]
+    px, py = lever_arm
+    r_dot = d[R]
+    return (d[UX] - vy * r - r_dot * py - r * r * px,
+            d[VY] + ux * r + r_dot * px - r * r * py)
 
 
 def simulate(state, inputs: Inputs, duration: float, dt: float,

@@ -99,7 +99,7 @@ class ZohStepper:
     """:func:`step` with the ZOH constants of one ``dt`` computed once (the
     plants call it every control period; the arithmetic is :func:`step`'s)."""
 
-    __slots__ = ("a", "b0", "u_max", "hard", "e", "phi1", "phi2", "dt")
+    __slots__ = ("a", "b0", "u_max", "hard", "e", "phi1", "phi2", "dt", "_one")
 
     def __init__(self, params: Params, dt: float) -> None:
         if dt < 0:
@@ -107,6 +107,8 @@ class ZohStepper:
         self.dt = dt
         self.a, self.b0, self.u_max, self.hard = axis_constants(params)
         self.e, self.phi1, self.phi2 = _phi(self.a, dt)
+        cols = [np.atleast_1d(c) for c in (self.u_max, self.b0, self.hard, self.phi1, self.phi2, self.e)]
+        self._one = tuple(tuple(float(c[i]) for c in cols) for i in range(len(cols[0])))
 
     def step(self, state, u) -> np.ndarray:
         s = np.asarray(state, float)
@@ -121,6 +123,20 @@ class ZohStepper:
         v_new = np.where(hi & (v_new > 0), 0.0, v_new)
         v_new = np.where(lo & (v_new < 0), 0.0, v_new)
         return np.stack([y_new, v_new], axis=-1)
+
+    def step_one(self, y: float, v: float, u: float, axis: int | None = None) -> tuple[float, float]:
+        """:meth:`step` of one axis in plain floats: ``(y, v)`` after ``dt``.
+
+        ``axis`` (0 = X, 1 = Y) picks the axis when the stepper holds both."""
+        u_max, b0, hard, phi1, phi2, e = self._one[0 if axis is None else axis]
+        u_sat = min(max(u, -u_max), u_max)
+        y_new = y + phi1 * v + b0 * phi2 * u_sat
+        v_new = e * v + b0 * phi1 * u_sat
+        if y_new >= hard:
+            return hard, (0.0 if v_new > 0 else v_new)
+        if y_new <= -hard:
+            return -hard, (0.0 if v_new < 0 else v_new)
+        return y_new, v_new
 
 
 def step(state, u, dt: float, params: Params) -> np.ndarray:

@@ -21,9 +21,11 @@ visible bend of Fig. 12(a) above 0.3 g.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["cornering_stiffness", "lateral_force", "slip_angle_for_force"]
+__all__ = ["cornering_stiffness", "lateral_force", "lateral_force_one", "slip_angle_for_force"]
 
 
 def _limits(C, Fz, mu, linear_fraction):
@@ -47,6 +49,29 @@ def lateral_force(alpha, C, Fz, mu, linear_fraction):
     sat = F_lin - dF * np.expm1(-C * excess / dF)
     F_mag = np.where(mag <= alpha_lin, C * mag, sat)
     return -np.sign(alpha) * F_mag
+
+
+def lateral_force_one(alpha: float, C: float, Fz: float, mu: float, linear_fraction: float) -> float:
+    """:func:`lateral_force` of one axle in plain floats (the plant's per-step path).
+
+    The same arithmetic, without NumPy's per-call cost on scalars (tested
+    against :func:`lateral_force`)."""
+    if not (C > 0 and Fz > 0):
+        raise ValueError("cornering stiffness C and load Fz must be > 0")
+    if not 0 < linear_fraction < mu:
+        raise ValueError(f"need 0 < linear_fraction < mu, got {linear_fraction!r}, {mu!r}")
+    F_lin = linear_fraction * Fz
+    mag = abs(alpha)
+    if mag <= F_lin / C:
+        F_mag = C * mag
+    else:
+        dF = (mu - linear_fraction) * Fz
+        F_mag = F_lin - dF * math.expm1(-C * (mag - F_lin / C) / dF)
+    if alpha > 0:
+        return -F_mag
+    if alpha < 0:
+        return F_mag
+    return -0.0 if alpha == 0 else math.nan  # -0.0 as -sign(0)*0 in lateral_force
 
 
 def cornering_stiffness(alpha, C, Fz, mu, linear_fraction):

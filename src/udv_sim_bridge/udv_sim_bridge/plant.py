@@ -121,8 +121,18 @@ class SimulatedPlant(PlantBackend):
     def _count(self, what: str) -> None:
         self.interventions[what] = self.interventions.get(what, 0) + 1
 
-    def _wheel_speeds(self) -> np.ndarray:
-        u, r = self.x[single_track.UX], self.x[single_track.R]
+    @property
+    def x(self) -> np.ndarray:
+        """The single-track state ``[u_x, v_y, r, psi, X, Y]`` (a copy)."""
+        return np.array(self._x)
+
+    @x.setter
+    def x(self, state) -> None:
+        self._x = tuple(float(v) for v in np.asarray(state, float).reshape(single_track.N_STATES))
+
+    def _wheel_speeds(self, x=None) -> np.ndarray:
+        x = self._x if x is None else x
+        u, r = x[single_track.UX], x[single_track.R]
         half = 0.5 * self.vehicle.track_width * r
         return np.array([u - half, u + half, u - half, u + half]) / self.vehicle.wheel_radius
 
@@ -130,8 +140,8 @@ class SimulatedPlant(PlantBackend):
         t = self.time_ns * 1e-9
         n = self.p.noise
         z = self.rng.standard_normal(13)
-        ax, ay = single_track.imu_accelerations(self.x, self._last_inputs, self.vehicle)
-        r = float(self.x[single_track.R])
+        ax, ay = single_track.imu_accelerations_one(self._x, self._last_inputs, self.vehicle)
+        r = self._x[single_track.R]
         imu = ImuReading(t, r + n.yaw_rate * z[0], float(ax) + n.accel * z[1], float(ay) + n.accel * z[2],
                          n.yaw_rate * z[3], n.yaw_rate * z[4], self.vehicle.g + n.accel * z[5])
         w = self._wheel_speeds() + n.wheel_speed * z[6:10]
@@ -169,16 +179,21 @@ class SimulatedPlant(PlantBackend):
         h = self.dt / self.p.substeps
         tau = self.p.steering_time_constant
         blend = 1.0 if tau == 0 else 1.0 - math.exp(-h / tau)
-        u = np.array(self.applied)
+        (ux, vx), (uy, vy) = (float(v) for v in self.s[0]), (float(v) for v in self.s[1])
+        x = self._x
         for _ in range(self.p.substeps):
-            self.wheel_angle = self.wheel_angle + h * self._wheel_speeds()
-            self.s = self._zoh.step(self.s, u)  # slider.step at h, constants cached
+            self.wheel_angle = self.wheel_angle + h * self._wheel_speeds(x)
+            # slider.step and single_track.step at h, in plain floats (the same arithmetic)
+            ux, vx = self._zoh.step_one(ux, vx, self.applied[0], 0)
+            uy, vy = self._zoh.step_one(uy, vy, self.applied[1], 1)
             self.delta += blend * (angle - self.delta)
-            self._last_inputs = single_track.Inputs(speed, self.delta, float(self.s[0, 0]))
-            self.x = single_track.step(self.x, self._last_inputs, h, self.vehicle)
+            self._last_inputs = single_track.Inputs(speed, self.delta, ux)
+            x = single_track.step_one(x, self._last_inputs, h, self.vehicle)
+        self.s = np.array([[ux, vx], [uy, vy]])
+        self.x = x
         self._k += 1
 
     def truth(self) -> PlantTruth:
-        return PlantTruth(self.time_ns * 1e-9, tuple(float(v) for v in self.x),
+        return PlantTruth(self.time_ns * 1e-9, self._x,
                           (float(self.s[0, 0]), float(self.s[1, 0])), (float(self.s[0, 1]), float(self.s[1, 1])),
                           self.delta, self.applied)
