@@ -107,3 +107,20 @@ def test_process_names_for_the_memory_table() -> None:
                           b"--ros-args", b"--params-file", b"x"]) == "udv_compose(udv_driver+udv_sim_bridge)"
     assert _process_name([b"python", b"-m", b"udv_supervisor.bench.pingpong", b"echo"]) == \
         "udv_supervisor.bench.pingpong"
+
+
+def test_the_ping_pong_carries_the_bridge_step() -> None:
+    """The bound's step is the sim bridge's: the same topics (a topic added to the bridge but not here
+    made the bound lighter than the graph it bounds)."""
+    from udv_sim_bridge.node import STEP_KEYS, SimBridgeParams
+
+    from udv_supervisor.bench import pingpong
+
+    assert pingpong.SENSOR_KEYS == STEP_KEYS
+    assert pingpong.GROUND_TRUTH_DECIMATION == SimBridgeParams().ground_truth_decimation
+    msgs = pingpong._messages(5_000_000)
+    assert set(msgs) == {"clock", "ground_truth", *STEP_KEYS}
+    from udv_msgs_py.topics import topic
+
+    for k, m in msgs.items():
+        assert isinstance(m, topic(k).msg_class), k

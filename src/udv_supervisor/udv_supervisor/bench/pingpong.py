@@ -2,10 +2,11 @@
 
 ``python -m udv_supervisor.bench.pingpong echo`` answers every step;
 ``... ping --steps N`` plays the sim bridge: per step it publishes what the
-bridge publishes in lockstep (``/clock`` and the five sensor messages, same
-types, sizes and QoS as the topic contract, pre-built, only the stamps
-change), waits for the two commands (``voltage_cmd``, ``cmd_drive``, same
-types and QoS) and goes on. Nothing else runs, so its steps per second bound
+bridge publishes in lockstep (``/clock``, the eight sensor messages of
+``udv_sim_bridge.node.STEP_KEYS`` and, every ``GROUND_TRUTH_DECIMATION``-th
+step, the ground truth; same types, sizes and QoS as the topic contract,
+pre-built, only the stamps change), waits for the two commands
+(``voltage_cmd``, ``cmd_drive``, same types and QoS) and goes on. Nothing else runs, so its steps per second bound
 a lockstep graph on this machine, and its per-step round trip bounds the
 sensor-to-command latency. Topics live under ``/bench`` so that nothing else
 answers. ``ping`` prints one JSON line: steps/s and round-trip percentiles.
@@ -26,8 +27,13 @@ import json
 import sys
 import time
 
-SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
+#: The bridge's step (``udv_sim_bridge.node.STEP_KEYS``; a test holds the two equal).
+SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
 COMMAND_KEYS = ("voltage_cmd", "cmd_drive")
+#: The blaster's topics: the five vehicular sensor topics, as in every earlier recorder figure.
+BLAST_KEYS = SENSOR_KEYS[:5]
+#: The sim bridge's default ``ground_truth_decimation``; the ground truth has no reader here, as in the bench's graph.
+GROUND_TRUTH_DECIMATION = 10
 PREFIX = "/bench"
 
 
@@ -42,7 +48,26 @@ def _messages(ns: int) -> dict:
             "wheels": convert.wheels_to_msg(ns, WheelReading(t, (1.0, 1.1, 1.2, 1.3), (60.0,) * 4)),
             "steering": convert.steering_to_msg(ns, SteeringReading(t, 0.02)),
             "slider": convert.slider_to_msg(ns, SliderReading(t, (0.01, -0.02), (0.0, 0.0)), (1.0, 0.0)),
-            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, True))}
+            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, True)),
+            "legs": convert.legs_to_msg(ns, [0.1] * len(convert.LEG_JOINT_NAMES), [0.0] * len(convert.LEG_JOINT_NAMES)),
+            "load_cells": convert.load_cells_to_msg(ns, [250.0] * len(convert.CELL_NAMES)),
+            "gait_clock": convert.gait_clock_to_msg(ns, False),
+            "ground_truth": _odometry(ns)}
+
+
+def _odometry(ns: int):
+    """The bridge's ground-truth message (``SimBridgeNode._odometry``'s fields)."""
+    from nav_msgs.msg import Odometry
+
+    from udv_msgs_py import convert
+
+    od = Odometry()
+    od.header.stamp = convert.ns_to_time(ns)
+    od.header.frame_id, od.child_frame_id = "odom", "base_link"
+    od.pose.pose.position.x, od.pose.pose.position.y = 1.0, 2.0
+    od.pose.pose.orientation.w = 1.0
+    od.twist.twist.linear.x = 8.0
+    return od
 
 
 def _set_stamp(key: str, msg, ns: int) -> None:
@@ -61,7 +86,7 @@ def _wait(executor, cond, timeout: float) -> bool:
 
 
 def echo() -> int:
-    """Answer each complete step (6 messages with one stamp) with both commands."""
+    """Answer each complete step (``/clock`` and the sensor messages, one stamp) with both commands."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -116,7 +141,9 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
     rclpy.init()
     node = rclpy.create_node("udv_bench_ping")
     keys = ("clock",) + SENSOR_KEYS
-    pubs = {k: node.create_publisher(topic(k).msg_class, PREFIX + topic(k).name, topic(k).pub_qos) for k in keys}
+    pubs = {k: node.create_publisher(topic(k).msg_class, PREFIX + topic(k).name, topic(k).pub_qos)
+            for k in keys + ("ground_truth",)}
+    readers = {k: pubs[k] for k in keys}  # the ground truth has none
     got = {"n": 0}
 
     def cb(_msg) -> None:
@@ -129,7 +156,7 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
     ex.add_node(node)
     out: dict = {}
     try:
-        matched = _wait(ex, lambda: all(p.get_subscription_count() > 0 for p in pubs.values())
+        matched = _wait(ex, lambda: all(p.get_subscription_count() > 0 for p in readers.values())
                         and all(node.count_publishers(PREFIX + topic(k).name) > 0 for k in COMMAND_KEYS), timeout)
         if not matched:
             print(json.dumps({"error": "echo not matched"}), flush=True)
@@ -143,7 +170,8 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
             ns = (i + 1) * 1_000_000
             want = got["n"] + len(COMMAND_KEYS)
             t0 = time.perf_counter()
-            for k in keys:
+            step_keys = keys + ("ground_truth",) if i % GROUND_TRUTH_DECIMATION == 0 else keys
+            for k in step_keys:
                 _set_stamp(k, msgs[k], ns)
                 pubs[k].publish(msgs[k])
             while got["n"] < want:
@@ -171,7 +199,7 @@ def blast(rate: float, seconds: float, timeout: float) -> int:
 
     rclpy.init()
     node = rclpy.create_node("udv_bench_blast")
-    pubs = {k: node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in SENSOR_KEYS}
+    pubs = {k: node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in BLAST_KEYS}
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     try:
@@ -181,15 +209,15 @@ def blast(rate: float, seconds: float, timeout: float) -> int:
         time.sleep(0.5)  # let the reader's side of the match settle too
         msgs = _messages(0)
         n_total = int(rate * seconds)
-        sent = dict.fromkeys(SENSOR_KEYS, 0)
+        sent = dict.fromkeys(BLAST_KEYS, 0)
         per_ms = rate / 1000.0
         t0 = time.perf_counter()
         i = 0
         while i < n_total:
             due = min(n_total, int((time.perf_counter() - t0) * 1000.0 * per_ms) + 1)
             while i < due:
-                k = SENSOR_KEYS[i % len(SENSOR_KEYS)]
-                ns = 1_000_000 * (1 + i // len(SENSOR_KEYS))
+                k = BLAST_KEYS[i % len(BLAST_KEYS)]
+                ns = 1_000_000 * (1 + i // len(BLAST_KEYS))
                 _set_stamp(k, msgs[k], ns)
                 pubs[k].publish(msgs[k])
                 sent[k] += 1
