@@ -96,6 +96,14 @@ def test_lockstep_controller_answers_only_the_steps_after_its_activation_step():
         assert node.steps == 1 and node.answers(k + 5_000_000)
 
 
+def test_the_inputs_are_passive_exactly_while_the_controller_is_inactive(graph):
+    node, client_node, ex = graph
+    assert node.assembler is node.frames and node.frames.passive  # configured: inactive
+    assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE) and not node.frames.passive
+    assert _request(client_node, ex, Transition.TRANSITION_DEACTIVATE) and node.frames.passive
+    assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE) and not node.frames.passive
+
+
 def test_real_time_controller_answers_every_step_once_active(graph):
     node, client_node, ex = graph  # no sim clock: nothing to compare a stamp with
     assert _request(client_node, ex, Transition.TRANSITION_ACTIVATE)

@@ -27,9 +27,17 @@ sensors, and a step whose messages came partly before the request is step
 ``k`` too, so that is step ``k + 1`` on. In real time (no sim clock) it
 answers every step it gets.
 
+While inactive, the node's input assembler is passive
+(:meth:`udv_msgs_py.frames.PartsAssembler.set_passive`): it keeps only the
+newest stamp that the rule above needs and each topic's arrival time, and
+parses nothing. An inactive controller answers nothing, and on two cores
+the parsing and grouping of the modes it is not in took CPU time from the
+step chain.
+
 A subclass sets :attr:`ACTIVATED` (the log line on activation) and
-:attr:`HOLDING` (what a stale input holds), and implements
-:meth:`reset_controller`.
+:attr:`HOLDING` (what a stale input holds), implements
+:meth:`reset_controller`, and calls :meth:`attach_inputs` with its
+assembler when it configures.
 """
 
 from __future__ import annotations
@@ -60,6 +68,7 @@ class ControllerNode(LifecycleNode):
         self.lifecycle_refused = 0
         #: Lockstep: the sim time at activation; only later steps are answered (module docstring).
         self.answer_after_ns: int | None = None
+        self.assembler = None
 
     @classmethod
     def configured(cls) -> "ControllerNode":
@@ -70,6 +79,11 @@ class ControllerNode(LifecycleNode):
 
     def reset_controller(self) -> None:
         raise NotImplementedError
+
+    def attach_inputs(self, assembler) -> None:
+        """The node's input assembler (a ``PartsAssembler``): passive while the node is inactive."""
+        self.assembler = assembler
+        assembler.set_passive(not self.active)
 
     # -- lifecycle ---------------------------------------------------------
     def _LifecycleNodeMixin__change_state(self, transition_id: int) -> TransitionCallbackReturn:
@@ -93,12 +107,14 @@ class ControllerNode(LifecycleNode):
             self.answer_after_ns = max(self.get_clock().now().nanoseconds, -1 if seen is None else seen)
         else:
             self.answer_after_ns = None
+        if self.assembler is not None:
+            self.assembler.set_passive(False)
         self.get_logger().info(self.ACTIVATED)
         return super().on_activate(state)
 
     def newest_input_ns(self) -> int | None:
         """The newest stamp among the sensor messages received so far, complete step or not."""
-        return None
+        return None if self.assembler is None else self.assembler.newest_part_ns
 
     def answers(self, stamp_ns: int) -> bool:
         """Whether the step stamped ``stamp_ns`` gets a command: active, and (lockstep) a step
@@ -107,11 +123,15 @@ class ControllerNode(LifecycleNode):
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
         self.active = False
+        if self.assembler is not None:
+            self.assembler.set_passive(True)
         self.get_logger().info("deactivated: no slider commands")
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
         self.active = False
+        if self.assembler is not None:
+            self.assembler.set_passive(True)
         return TransitionCallbackReturn.SUCCESS
 
     # -- stale inputs --------------------------------------------------------

@@ -69,6 +69,13 @@ class PartsAssembler:
     the topics whose last good message is older than their
     ``sensor.timeout.<topic>`` on the step stamps. A stamp going backwards
     or too far ahead of the node's clock is rejected and counted.
+
+    Passive (:meth:`set_passive`; an inactive controller, which answers no
+    step): a message only updates :attr:`newest_part_ns` (after the future
+    check) and the topic's arrival time; it is not parsed nor grouped. Made
+    active again, the assembler ignores the stamps it had seen while passive
+    (their steps are the activation step or older, which a controller does not
+    answer), so a step half received before does not wait for the other half.
     """
 
     def __init__(self, node: Node, diag: Diagnostics, keys: tuple[str, ...], on_parts: PartsCallback,
@@ -89,12 +96,21 @@ class PartsAssembler:
         self.last_stamp_ns: int | None = None
         #: The newest stamp of any accepted message, complete step or not.
         self.newest_part_ns: int | None = None
+        self.passive = False
+        #: Active again: messages stamped at or before this are ignored (seen while passive).
+        self.ignore_upto_ns: int | None = None
         for key in self.keys:
             t = topic(key)
             self.subs.append(node.create_subscription(
                 t.msg_class, t.name, lambda msg, k=key: self._on_msg(k, msg), t.qos_profile))
         period = min(0.05, max(0.001, self.health.grace_s / 4))
         self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def set_passive(self, passive: bool) -> None:
+        """Passive: track stamps only (class docstring). Active again: ignore what came meanwhile."""
+        if self.passive and not passive:
+            self.ignore_upto_ns = self.newest_part_ns
+        self.passive = passive
 
     def _on_msg(self, key: str, msg) -> None:
         now = time.monotonic()
@@ -103,12 +119,14 @@ class PartsAssembler:
         except Exception as exc:  # malformed header: cannot even place it in a step
             self.diag.reject(key, f"unreadable stamp: {exc}")
             return
-        now_ns = self.node.get_clock().now().nanoseconds
-        # Sim time before the first /clock reads 0: judge against the last step instead.
-        ref = now_ns if now_ns > 0 else (self.last_stamp_ns or 0)
-        why = future_reason(stamp, ref, self.health.future_tolerance_s)
-        if why is not None:
-            self.diag.reject(f"{key}.future_stamp", why)
+        if self.passive:
+            self.last_rx[key] = now
+            if (self.newest_part_ns is None or stamp > self.newest_part_ns) and self._future_ok(key, stamp):
+                self.newest_part_ns = stamp
+            return
+        if self.ignore_upto_ns is not None and stamp <= self.ignore_upto_ns:
+            return
+        if not self._future_ok(key, stamp):
             return
         try:
             value = _PARSERS[key](msg)
@@ -128,6 +146,16 @@ class PartsAssembler:
             # grouper now waits for it from the next step on; counted, not
             # logged (it is the normal end of a silence).
             self.diag.rejected[f"{key}.late"] = self.diag.rejected.get(f"{key}.late", 0) + 1
+
+    def _future_ok(self, key: str, stamp: int) -> bool:
+        now_ns = self.node.get_clock().now().nanoseconds
+        # Sim time before the first /clock reads 0: judge against the last step instead.
+        ref = now_ns if now_ns > 0 else (self.last_stamp_ns or 0)
+        why = future_reason(stamp, ref, self.health.future_tolerance_s)
+        if why is not None:
+            self.diag.reject(f"{key}.future_stamp", why)
+            return False
+        return True
 
     def _flush(self) -> None:
         while self.sync.flush_overdue(time.monotonic()):

@@ -64,14 +64,12 @@ class SteeringCtrlNode(ControllerNode):
             for pub in (self.cmd_pub, self.state_pub):
                 hold_first_publish(self, pub, readers=self.np.await_readers)
         self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor)
+        self.attach_inputs(self.frames)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
         self.ctrl.reset()
-
-    def newest_input_ns(self) -> int | None:
-        return self.frames.newest_part_ns
 
     # -- control step ----------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:

@@ -73,14 +73,12 @@ class WalkingCtrlNode(ControllerNode):
             for pub in self.pubs.values():
                 hold_first_publish(self, pub, readers=self.np.await_readers)
         self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor)
+        self.attach_inputs(self.inputs)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
         self.stepper.reset()  # the next walking step starts the controller from scratch
-
-    def newest_input_ns(self) -> int | None:
-        return self.inputs.newest_part_ns
 
     # -- control step ----------------------------------------------------
     def _on_step(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
