@@ -180,3 +180,26 @@ def test_an_empty_override_is_an_empty_string_not_a_parse_error():
     assert "faults:=''" in args and "faults:=" not in args
     sec = yaml.safe_load(overrides_yaml(("udv_sim_bridge",), cfg))["udv_sim_bridge"]["ros__parameters"]
     assert sec["faults"] == ""
+
+
+def test_the_recorder_is_ready_only_when_it_has_matched_every_topic_of_the_bridge_step():
+    """DDS matches writer and reader separately: the bridge's start sees its writers matched, the
+    recorder's ready must see its readers matched to them (step 0 was once lost to the bag)."""
+    from udv_msgs_py.topics import TOPICS, topic
+    from udv_sim_bridge.node import STEP_KEYS
+
+    from udv_supervisor.launcher import RECORDER_READY_TOPICS
+
+    bridge = {topic(k).name for k in ("clock",) + STEP_KEYS + ("ground_truth", "sim_zmp")}
+    assert bridge <= set(RECORDER_READY_TOPICS)
+    assert set(RECORDER_READY_TOPICS) <= {t.name for t in TOPICS}  # the recorder refuses others
+    assert len(set(RECORDER_READY_TOPICS)) == len(RECORDER_READY_TOPICS)
+
+
+def test_integer_rates_and_durations_become_floats():
+    """The nodes declare them as doubles; 200 (an int) stopped every node with a type error."""
+    from udv_supervisor.launcher import LaunchConfig, _overrides
+
+    cfg = LaunchConfig("mission", control_rate_hz=200, duration_s=3)
+    assert isinstance(cfg.control_rate_hz, float) and isinstance(cfg.duration_s, float)
+    assert "plant.control_rate_hz:=200.0" in _overrides("udv_sim_bridge", cfg)

@@ -248,6 +248,8 @@ class SimBridgeNode(Node):
             need(self.pubs[k], self.p.expect_subscribers)
         for k in HUMANOID_KEYS:
             need(self.pubs[k], self.p.expect_humanoid_subscribers)
+        if self.p.wait_for_recorder:  # the ground truth's one reader is the recorder (step 0's too)
+            need(self.pubs["ground_truth"], 1)
         for key in ("voltage_cmd", "cmd_drive"):
             if self.count_publishers(topic(key).name) == 0:
                 out.append(f"{topic(key).name} (no writer)")

@@ -74,10 +74,18 @@ LOCKSTEP_RATE_HZ = 1000.0
 REALTIME_RATE_HZ = 200.0
 
 
+#: The topics the recorder's readers must have matched before it says it is ready (lockstep).
+#: DDS matches the two sides of a link separately: the sim bridge sees its own writers matched,
+#: not the recorder's readers, so its topics are here too (a CI run lost step 0's slider
+#: message to a reader that had not matched the bridge yet).
 RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode", "/udv/mode_transitions",
                          "/udv/steering_ctrl/slider_cmd", "/udv/steering_ctrl/state",
                          "/udv/walking_ctrl/slider_cmd", "/udv/walking_ctrl/state",
-                         "/udv/walking_ctrl/zmp_desired", "/udv/walking_ctrl/zmp_measured")
+                         "/udv/walking_ctrl/zmp_desired", "/udv/walking_ctrl/zmp_measured",
+                         # the sim bridge: /clock, the step's sensor topics (STEP_KEYS), the truth
+                         "/clock", "/udv/imu", "/udv/wheels/joint_states", "/udv/steering/joint_states",
+                         "/udv/slider/joint_states", "/udv/slider/drive_status", "/udv/legs/joint_states",
+                         "/udv/feet/load_cells", "/udv/gait/clock", "/udv/sim/ground_truth", "/udv/sim/zmp")
 
 
 def repo_root() -> Path:
@@ -126,6 +134,13 @@ class LaunchConfig:
     peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
     lease_s: float = 2.0  # DDS participant lease: a dead node's endpoints vanish after this (Fast DDS: 20 s)
     compose: bool = False  # each side's nodes in one process (COMPOSED) instead of one process per node
+
+    def __post_init__(self) -> None:
+        # The nodes declare these as doubles: an int (rate 200) would stop them with a type error.
+        for name in ("control_rate_hz", "duration_s", "timeout_s", "respawn_delay_s", "lease_s"):
+            v = getattr(self, name)
+            if isinstance(v, int) and not isinstance(v, bool):
+                setattr(self, name, float(v))
 
 
 @dataclass
