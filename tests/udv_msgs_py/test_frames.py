@@ -79,24 +79,27 @@ def test_backwards_stamps_are_rejected_and_do_not_count_as_speaking(assembler):
 
 
 def test_passive_assembler_tracks_stamps_only_and_drops_the_half_step_on_activation(assembler, monkeypatch):
-    """An inactive controller's assembler: no parsing, no steps, the newest stamp kept (the
-    activation rule needs it). Active again, a step half received while passive is ignored,
-    not waited for, and the next step completes at once."""
+    """An inactive controller's assembler: no steps, the newest stamp kept (the activation rule
+    needs it), bad messages still counted. Active again, a step half received while passive is
+    ignored, not waited for, and the next step completes at once."""
     asm, done, diag = assembler
+    from udv_msgs_py.convert import BadMessage
 
-    def no_parse(_m):
-        raise AssertionError("a passive assembler parses nothing")
+    def bad_legs(_m):
+        raise BadMessage("legs: 11 positions, expected 12")
 
-    monkeypatch.setattr(frames, "_PARSERS", {"imu": no_parse, "legs": no_parse})
+    monkeypatch.setattr(frames, "_PARSERS", {"imu": lambda m: "imu", "legs": bad_legs})
     asm.set_passive(True)
     for k in range(1, 4):
         asm._on_msg("imu", _msg(k * MS))
         asm._on_msg("legs", _msg(k * MS))
     asm._on_msg("imu", _msg(4 * MS))  # step 4: half of it before the activation
-    assert done == [] and asm.newest_part_ns == 4 * MS and set(asm.last_rx) == {"imu", "legs"}
+    assert done == [] and asm.sync.pending == {}
+    assert asm.newest_part_ns == 4 * MS and set(asm.last_rx) == {"imu", "legs"}
+    assert diag.rejected == {"legs": 3}  # a broken sensor shows before its mode comes
     # A far-future stamp is still rejected: it would silence the controller until then.
     asm._on_msg("legs", _msg(4_000_000_000 * 10**9))  # beyond the wall clock (this node has no sim time)
-    assert asm.newest_part_ns == 4 * MS and diag.rejected == {"legs.future_stamp": 1}
+    assert asm.newest_part_ns == 4 * MS and diag.rejected == {"legs": 3, "legs.future_stamp": 1}
 
     monkeypatch.setattr(frames, "_PARSERS", {"imu": lambda m: "imu", "legs": lambda m: "legs"})
     asm.set_passive(False)
@@ -105,5 +108,5 @@ def test_passive_assembler_tracks_stamps_only_and_drops_the_half_step_on_activat
     asm._on_msg("imu", _msg(5 * MS))
     asm._on_msg("legs", _msg(5 * MS))
     assert done == [(5 * MS, ("imu", "legs"), ())]
-    assert diag.rejected == {"legs.future_stamp": 1}  # nothing counted late, missing or dropped
+    assert diag.rejected == {"legs": 3, "legs.future_stamp": 1}  # nothing late, missing or dropped
     assert asm.sync.dropped == 0

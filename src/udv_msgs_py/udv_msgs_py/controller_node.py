@@ -28,11 +28,11 @@ sensors, and a step whose messages came partly before the request is step
 answers every step it gets.
 
 While inactive, the node's input assembler is passive
-(:meth:`udv_msgs_py.frames.PartsAssembler.set_passive`): it keeps only the
+(:meth:`udv_msgs_py.frames.PartsAssembler.set_passive`): it keeps the
 newest stamp that the rule above needs and each topic's arrival time, and
-parses nothing. An inactive controller answers nothing, and on two cores
-the parsing and grouping of the modes it is not in took CPU time from the
-step chain.
+still validates and counts bad messages, but builds no steps. An inactive
+controller answers nothing, and on two cores the step grouping of the
+modes it is not in took CPU time from the step chain.
 
 A subclass sets :attr:`ACTIVATED` (the log line on activation) and
 :attr:`HOLDING` (what a stale input holds), implements

@@ -71,8 +71,9 @@ class PartsAssembler:
     or too far ahead of the node's clock is rejected and counted.
 
     Passive (:meth:`set_passive`; an inactive controller, which answers no
-    step): a message only updates :attr:`newest_part_ns` (after the future
-    check) and the topic's arrival time; it is not parsed nor grouped. Made
+    step): a message updates :attr:`newest_part_ns` (after the future check)
+    and the topic's arrival time, and is validated (a bad one is counted and
+    reported as always), but not grouped into steps. Made
     active again, the assembler ignores the stamps it had seen while passive
     (their steps are the activation step or older, which a controller does not
     answer), so a step half received before does not wait for the other half.
@@ -121,8 +122,14 @@ class PartsAssembler:
             return
         if self.passive:
             self.last_rx[key] = now
-            if (self.newest_part_ns is None or stamp > self.newest_part_ns) and self._future_ok(key, stamp):
+            if self.newest_part_ns is None or stamp > self.newest_part_ns:
+                if not self._future_ok(key, stamp):
+                    return
                 self.newest_part_ns = stamp
+            try:  # still checked and counted: a broken sensor shows before the mode that needs it
+                _PARSERS[key](msg)
+            except (BadMessage, ValueError) as exc:
+                self.diag.reject(key, str(exc))
             return
         if self.ignore_upto_ns is not None and stamp <= self.ignore_upto_ns:
             return
