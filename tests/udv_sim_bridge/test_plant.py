@@ -28,6 +28,18 @@ def test_same_seed_same_sensors_other_seed_other_noise():
     assert fa[-1].imu.yaw_rate != fc[-1].imu.yaw_rate
 
 
+def test_the_two_slider_encoders_have_independent_noise():
+    """X and Y are two encoders: their errors are independent (they were once one sample)."""
+    plant = SimulatedPlant(PlantParams(seed=3))
+    frames = _run(plant, 2000, SliderCommand((0.0, 0.0)), DriveCommand(0.0, 0.0, False))
+    pos = np.array([f.slider.position for f in frames])  # the sliders rest at 0: pure noise
+    vel = np.array([f.slider.velocity for f in frames])
+    sigma = plant.p.noise
+    for err, s in ((pos, sigma.slider_position), (vel, sigma.slider_velocity)):
+        assert np.std(err, axis=0) == pytest.approx([s, s], rel=0.1)
+        assert abs(np.corrcoef(err.T)[0, 1]) < 0.1
+
+
 def test_is_a_backend():
     assert isinstance(SimulatedPlant(), PlantBackend)
 

@@ -139,7 +139,7 @@ class SimulatedPlant(PlantBackend):
     def observe(self) -> SensorFrame:
         t = self.time_ns * 1e-9
         n = self.p.noise
-        z = self.rng.standard_normal(13)
+        z = self.rng.standard_normal(15)
         ax, ay = single_track.imu_accelerations_one(self._x, self._last_inputs, self.vehicle)
         r = self._x[single_track.R]
         imu = ImuReading(t, r + n.yaw_rate * z[0], float(ax) + n.accel * z[1], float(ay) + n.accel * z[2],
@@ -147,8 +147,9 @@ class SimulatedPlant(PlantBackend):
         w = self._wheel_speeds() + n.wheel_speed * z[6:10]
         wheels = WheelReading(t, tuple(float(v) for v in self.wheel_angle), tuple(float(v) for v in w))
         steering = SteeringReading(t, self.delta + n.steering * z[10])
-        pos = self.s[:, 0] + n.slider_position * z[11]
-        vel = self.s[:, 1] + n.slider_velocity * z[12]
+        # One noise sample per encoder (X, Y): two encoders, two independent errors.
+        pos = self.s[:, 0] + n.slider_position * z[11:13]
+        vel = self.s[:, 1] + n.slider_velocity * z[13:15]
         sl = SliderReading(t, (float(pos[0]), float(pos[1])), (float(vel[0]), float(vel[1])))
         drive = DriveStatus(t, self.enabled, False, self.applied)
         return SensorFrame(t, imu, wheels, steering, sl, drive)
