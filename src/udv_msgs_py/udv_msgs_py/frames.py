@@ -108,7 +108,7 @@ class PartsAssembler:
         self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def set_passive(self, passive: bool) -> None:
-        """Passive: track stamps only (class docstring). Active again: ignore what came meanwhile."""
+        """Passive: stamps and checks, no steps (class docstring). Active again: ignore what came meanwhile."""
         if self.passive and not passive:
             self.ignore_upto_ns = self.newest_part_ns
         self.passive = passive
