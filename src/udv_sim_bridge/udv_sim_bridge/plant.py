@@ -191,7 +191,7 @@ class SimulatedPlant(PlantBackend):
             self._last_inputs = single_track.Inputs(speed, self.delta, ux)
             x = single_track.step_one(x, self._last_inputs, h, self.vehicle)
         self.s = np.array([[ux, vx], [uy, vy]])
-        self.x = x
+        self._x = x  # already a tuple of floats: not through the setter's conversion
         self._k += 1
 
     def truth(self) -> PlantTruth:
