@@ -126,20 +126,13 @@ class PartsAssembler:
                 if not self._future_ok(key, stamp):
                     return
                 self.newest_part_ns = stamp
-            try:  # still checked and counted: a broken sensor shows before the mode that needs it
-                _PARSERS[key](msg)
-            except (BadMessage, ValueError) as exc:
-                self.diag.reject(key, str(exc))
+            self._parse(key, msg)  # still checked and counted: a broken sensor shows before its mode
             return
         if self.ignore_upto_ns is not None and stamp <= self.ignore_upto_ns:
             return
         if not self._future_ok(key, stamp):
             return
-        try:
-            value = _PARSERS[key](msg)
-        except (BadMessage, ValueError) as exc:
-            self.diag.reject(key, str(exc))
-            value = _Bad(str(exc))
+        value = self._parse(key, msg)
         if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
             self.diag.reject(f"{key}.stamp_backwards",
                              f"stamp {stamp} ns went backwards (last step {self.last_stamp_ns} ns)")
@@ -153,6 +146,14 @@ class PartsAssembler:
             # grouper now waits for it from the next step on; counted, not
             # logged (it is the normal end of a silence).
             self.diag.rejected[f"{key}.late"] = self.diag.rejected.get(f"{key}.late", 0) + 1
+
+    def _parse(self, key: str, msg):
+        """The reading, or a ``_Bad`` holding why the message failed validation (counted)."""
+        try:
+            return _PARSERS[key](msg)
+        except (BadMessage, ValueError) as exc:
+            self.diag.reject(key, str(exc))
+            return _Bad(str(exc))
 
     def _future_ok(self, key: str, stamp: int) -> bool:
         now_ns = self.node.get_clock().now().nanoseconds
