@@ -31,7 +31,6 @@ from rclpy.node import Node
 
 from udv_model import config
 from udv_model.config import ParameterError
-from udv_msgs_py.health import AWAIT_READERS_DESC  # noqa: F401 (the nodes' parameter, used with hold_first_publish)
 from udv_msgs_py.timing import LatencyStats, LoopStats
 
 

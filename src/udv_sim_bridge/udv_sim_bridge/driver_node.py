@@ -18,7 +18,8 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
-from udv_msgs_py.node_tools import AWAIT_READERS_DESC, Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.health import AWAIT_READERS_DESC
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
