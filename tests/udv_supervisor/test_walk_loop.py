@@ -64,6 +64,48 @@ def test_the_slider_moves_the_zmp_by_its_mass_share():
     assert shift == pytest.approx(share * fb.slider_position[0], rel=0.05)
 
 
+@pytest.mark.parametrize("model", ["dynamic", "displacement"])
+def test_slider_zmp_models_closed_form(model):
+    """While the X slider accelerates, Eq. 15 moves the ZMP by
+    ``(m_s/M) (y - (z_b/g) y'')`` (the cart-table term: the ZMP first goes the
+    wrong way); the paper's step (4) (``slider_zmp = displacement``) by
+    ``(m_s/M) y`` alone. Twin plants on the same seed, one slider driven."""
+    from dataclasses import replace
+
+    from udv_model import humanoid
+
+    quiet = replace(QUIET, slider_zmp=model)
+    a, b = HumanoidPlant(0.5, 1e-3, 0, quiet), HumanoidPlant(0.5, 1e-3, 0, quiet)
+    hp = a.hp
+    share = humanoid.slider_zmp_transfer(0.0, hp)
+    z_b_over_g = (share - humanoid.slider_zmp_transfer(1.0, hp)) / share  # G(s) = share (1 - (z_b/g) s^2)
+    pos, shifts = [], []
+    for _ in range(60):  # 24 V from rest: the battery accelerates for the whole window
+        fa, fb = a.observe(), b.observe()
+        pos.append(fb.slider_position[0])
+        shifts.append(fb.zmp_true[0] - fa.zmp_true[0])
+        a.step((0.0, 0.0))
+        b.step((24.0, 0.0))
+    y, dz = np.array(pos), np.array(shifts)
+    acc = (y[2:] - 2 * y[1:-1] + y[:-2]) / 1e-6  # the plant's own central difference, one sample late
+    k = np.arange(20, 58)
+    assert np.all(acc[k - 1] > 0.5)  # accelerating hard (the rated 1.92 m/s^2 at 24 V)
+    expected = share * (y[k] - (z_b_over_g * acc[k - 1] if model == "dynamic" else 0.0))
+    # the links' vertical accelerations while walking change the battery's share of the weight by a few per cent
+    assert dz[k] == pytest.approx(expected, rel=0.05, abs=2e-5)
+    if model == "dynamic":
+        assert np.all(dz[k] < 0)  # the wrong way first: the RHP zero
+    else:
+        assert np.all(dz[k] > 0)
+
+
+def test_unknown_slider_zmp_model_is_refused():
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match="slider_zmp"):
+        HumanoidPlant(0.5, 1e-3, 0, replace(QUIET, slider_zmp="quasi"))
+
+
 def test_cli_walking_json_keys(capsys):
     assert cli.main(["sim", "walking", "--controller", "pid", "--duration", "0.5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

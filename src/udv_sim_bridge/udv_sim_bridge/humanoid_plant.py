@@ -9,7 +9,9 @@ What the sim bridge plays in walking mode (section 3.2, 5.2, 6.1):
   guard and voltage limit of the lower computer;
 * the true ZMP is Eq. 15 over the multi-body model (``udv_model.humanoid``,
   sliders included), from the links' positions and their finite-difference
-  accelerations, plus the moment of external pushes on the torso;
+  accelerations, plus the moment of external pushes on the torso
+  (``slider_zmp = "displacement"``: the sliders' own acceleration left out,
+  the paper's step (4));
 * disturbances, all seeded: pushes (a Poisson train of horizontal force
   pulses at torso height), ground unevenness (each touch-down lands on a
   ground patch a few mm high or low: a short vertical acceleration pulse of
@@ -34,8 +36,11 @@ from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, SliderParams
 
 
+PELVIS = humanoid.LINK_NAMES.index("pelvis")
 TORSO = humanoid.LINK_NAMES.index("torso")
 BATTERY = humanoid.LINK_NAMES.index("battery")
+#: ``WalkDisturbances.slider_zmp``: the multi-body ZMP, or the paper's step (4).
+SLIDER_ZMP_MODELS = ("dynamic", "displacement")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,10 @@ class WalkDisturbances:
     drift_force_n: float = param(40.0, "slowly varying horizontal force on the torso (cable drag, wind, "
                                  "slope; amplitude per axis)", lo=0.0, hi=2000.0, unit="N")
     drift_max_hz: float = param(0.3, "highest frequency in the drift force", lo=0.01, hi=5.0, unit="Hz")
+    slider_zmp: str = param("dynamic", "how the sliders enter the true ZMP: 'dynamic' = Eq. 15 with the battery's "
+                            "acceleration on the rails (the cart-table term); 'displacement' = through their "
+                            "position only, as the paper's step (4) computes it (docs/parameters.md, section 14)",
+                            choices=SLIDER_ZMP_MODELS)
 
     def scaled(self, k: float) -> "WalkDisturbances":
         """All disturbance amplitudes times ``k`` (used to randomise training data)."""
@@ -96,8 +105,11 @@ class HumanoidPlant:
     def __init__(self, duration: float, dt: float, seed: int = 0,
                  disturbances: WalkDisturbances = WalkDisturbances(),
                  sliders: SliderParams = DEFAULT_SLIDER, plan: gait.GaitPlan | None = None) -> None:
+        if disturbances.slider_zmp not in SLIDER_ZMP_MODELS:
+            raise ValueError(f"slider_zmp must be one of {SLIDER_ZMP_MODELS}, got {disturbances.slider_zmp!r}")
         self.dt = dt
         self.d = disturbances
+        self._displacement_zmp = disturbances.slider_zmp == "displacement"
         self.sliders = sliders
         self.delay = int(round(disturbances.servo_delay_s / dt))
         self.k0 = self.delay + 2  # first sample run: its two predecessors prime Eq. 15's differences
@@ -192,6 +204,12 @@ class HumanoidPlant:
         else:
             acc = np.zeros_like(pos)
         acc = acc.copy()
+        if self._displacement_zmp:
+            # Paper, section 4.2, step (4): the ZMP "according to the actual
+            # displacement of the slider". The battery accelerates with the pelvis
+            # (the frame it rides in, never rotated here); its travel on the rails
+            # enters through its position only.
+            acc[BATTERY, :2] = acc[PELVIS, :2]
         acc[:, 2] += self.impact[k]
         w = self.masses * (acc[:, 2] + self.hp.g)
         den = float(w.sum())
