@@ -8,6 +8,7 @@
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
                   [--params FILE]
   udv sim walking --compare [--seeds 0,1,2] [--duration 6] [--json] [--plot FILE] [--params FILE]
+  udv sim walking --tune {pid,vufc-adrc,vufc-adrc-kmeans} [--seeds 0,1,2] [--top N] [--json] [--params FILE]
   udv gait [--plot FILE] [--cycles 2]   the gait plan and Fig. 5
   udv circular-test [--json] [--plot FILE] [--seed N] [--params FILE]
   udv levels train --samples 100000 [--seed N] --out FILE
@@ -199,8 +200,13 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
     from udv_supervisor.walk_loop import run_walking
     from udv_walking_ctrl.controller import CONTROLLERS
 
+    if a.compare and a.tune:
+        print("udv sim walking: --compare and --tune are separate runs; give one", file=sys.stderr)
+        return 2
     if a.compare:
         return cmd_walking_compare(a)
+    if a.tune:
+        return cmd_walking_tune(a)
     if a.controller not in CONTROLLERS:
         print(f"udv sim walking: --controller must be one of {', '.join(CONTROLLERS)}", file=sys.stderr)
         return 2
@@ -227,17 +233,24 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
     return 0
 
 
+def _seeds(text: str, what: str) -> tuple[int, ...] | None:
+    """``--seeds`` as a tuple, or None after printing why it is not one."""
+    try:
+        seeds = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        print(f"udv sim walking {what}: --seeds must be comma-separated integers, got {text!r}", file=sys.stderr)
+        return None
+    if not seeds:
+        print(f"udv sim walking {what}: --seeds names no seed", file=sys.stderr)
+        return None
+    return seeds
+
+
 def cmd_walking_compare(a: argparse.Namespace) -> int:
     from udv_supervisor import walk_compare
 
-    try:
-        seeds = tuple(int(x) for x in a.seeds.split(",") if x.strip())
-    except ValueError:
-        print(f"udv sim walking --compare: --seeds must be comma-separated integers, got {a.seeds!r}",
-              file=sys.stderr)
-        return 2
-    if not seeds:
-        print("udv sim walking --compare: --seeds names no seed", file=sys.stderr)
+    seeds = _seeds(a.seeds, "--compare")
+    if seeds is None:
         return 2
     duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
     params, dist = walking_setup(a.params, "vufc-adrc-kmeans")
@@ -258,6 +271,47 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
     print("|---|---|---|")
     for c, h, f in claims:
         print(f"| {c} | {'holds' if h else 'does not hold'} | {f} |")
+    return 0
+
+
+def cmd_walking_tune(a: argparse.Namespace) -> int:
+    """``udv sim walking --tune C``: C's grid (udv_supervisor.walk_tune) on --seeds, best first."""
+    from udv_supervisor import walk_tune
+    from udv_supervisor.progress import Progress
+    from udv_walking_ctrl.controller import CONTROLLERS
+
+    if a.tune not in CONTROLLERS:
+        print(f"udv sim walking --tune: the controller must be one of {', '.join(CONTROLLERS)}, got {a.tune!r}",
+              file=sys.stderr)
+        return 2
+    seeds = _seeds(a.seeds, "--tune")
+    if seeds is None:
+        return 2
+    if a.top is not None and a.top < 1:
+        print(f"udv sim walking --tune: --top must be at least 1, got {a.top}", file=sys.stderr)
+        return 2
+    duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
+    params, dist = walking_setup(a.params, a.tune)
+    grid = walk_tune.GRIDS[a.tune]
+    n = math.prod(len(v) for v in grid.values()) * len(seeds)
+    with Progress(n, f"tuning {a.tune}", enabled=not a.json) as bar:
+        points = walk_tune.tune(a.tune, seeds, duration, params=params, disturbances=dist, progress=bar)
+    best = walk_tune.parameter_block(points[0].params, a.tune)
+    if a.json:
+        print(json.dumps({"controller": a.tune, "seeds": list(seeds), "duration_s": duration,
+                          "points": [{"values": p.values, "score_m": p.score, "mean": p.mean} for p in points],
+                          "best": {"udv_walking_ctrl": {"ros__parameters": best}}}))
+        return 0
+    print(f"udv sim walking --tune {a.tune}: {len(points)} points x seeds {a.seeds}, first {duration:g} s, "
+          f"ranked by the mean of the X and Y RMS ZMP errors")
+    print(walk_tune.table(points, a.top))
+    print()
+    print("Best, as a parameter block:")
+    print("udv_walking_ctrl:\n  ros__parameters:")
+    for group, vals in best.items():
+        print(f"    {group}:")
+        for k, v in vals.items():
+            print(f"      {k}: {v:g}")
     return 0
 
 
@@ -439,7 +493,10 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument("--plot-zmp", help="walking: Fig. 13 (load-cell ZMP against the simulated ZMP, levels)")
     si.add_argument("--compare", action="store_true",
                     help="walking: all three controllers on --seeds, a table beside the paper's claims")
-    si.add_argument("--seeds", default="0,1,2", help="walking --compare: comma-separated seeds")
+    si.add_argument("--seeds", default="0,1,2", help="walking --compare / --tune: comma-separated seeds")
+    si.add_argument("--tune", metavar="CONTROLLER",
+                    help="walking: run CONTROLLER's grid of free gains on --seeds, best first (udv_supervisor.walk_tune)")
+    si.add_argument("--top", type=int, help="walking --tune: print only the best N points")
     si.set_defaults(func=cmd_sim)
     ci = sub.add_parser("circular-test", help="section 6.2 fixed-steering-angle test, library loop")
     ci.add_argument("--json", action="store_true")
