@@ -320,6 +320,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     rclpy.init(args=args)
     nodes: list[Node] = []
     code = 0
+    executor = None
     try:
         for factory in factories:
             nodes.append(factory())
@@ -355,6 +356,10 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             raise
         del exc
     finally:
+        if executor is not None:
+            # Drops the executor's half-run wait generator, which holds the entities it took:
+            # without this, destroy_node can block for good on a handle still "in use".
+            executor.shutdown(timeout_sec=1.0)
         for node in reversed(nodes):
             close = getattr(node, "close", None)
             if callable(close):
