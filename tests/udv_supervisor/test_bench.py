@@ -90,6 +90,18 @@ def test_realtime_stats_counts_latency_overruns_and_jitter() -> None:
     assert st["jitter_p99_s"] == pytest.approx(0.3e-3)
 
 
+def test_realtime_stats_at_200_hz_and_a_run_too_short_to_settle() -> None:
+    ms = 1_000_000
+    sensors = [(5 * k * ms, 5 * k * ms + 100_000) for k in range(400)]  # 2 s at 200 Hz
+    commands = [5 * k * ms + 2 * ms for k in range(400)]
+    st = realtime_stats(sensors, commands, 5e-3, settle_s=1.0)
+    assert st["periods"] == 199 and st["overruns"] == 0
+    assert st["jitter_p99_s"] == pytest.approx(0.0, abs=1e-12)  # 5 ms periods at the 5 ms nominal
+    assert st["latency_p50_s"] == pytest.approx(2e-3)
+    with pytest.raises(RuntimeError, match="only 6 sensor messages after the first 1.97 s"):
+        realtime_stats(sensors, commands, 5e-3, settle_s=1.97)
+
+
 def test_percentile() -> None:
     v = list(range(1, 101))
     assert percentile(v, 50) == 50

@@ -6,13 +6,14 @@
    log lines "graph matched" and "finished" (ROS log stamps, wall clock), so
    process start-up and discovery are not counted. The bound: steps per
    second of the bare ping-pong (:mod:`.pingpong`) in the same run.
-4. **Real time**: ``udv launch mission --realtime``; a probe node in this
+4. **Real time**: ``udv launch mission --realtime`` at 1 kHz (the issue's
+   rate) and at 200 Hz (the launcher's real-time default); a probe node in this
    process subscribes to the slider's sensor message and to the arbitrated
    voltage command. Latency = arrival of the first command after a sensor
    message minus that message's stamp (the bridge stamps at publish, wall
    clock); a period with no command before the next sensor message is an
    overrun (the lower computer holds the old command); jitter = |period -
-   1 ms| of consecutive sensor stamps. The first ``settle_s`` are dropped
+   nominal period| of consecutive sensor stamps. The first ``settle_s`` are dropped
    (the nodes are still discovering each other: the bridge does not wait in
    real time). Beside it: the ping-pong's per-step round trip.
 5. **Recording**: the recorder (``udv_recorder``, as the launcher starts it)
@@ -38,7 +39,7 @@ import time
 from pathlib import Path
 
 from udv_supervisor.bench import Peer, Row, median_spread, percentile
-from udv_supervisor.launcher import stop_group
+from udv_supervisor.launcher import REALTIME_RATE_HZ, stop_group
 
 #: Targets of issue 6.
 LOCKSTEP_SHARE = 0.70
@@ -198,8 +199,21 @@ class _Probe:
 
         self._stop = True
         self.thread.join()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
+        self.ex.shutdown(timeout_sec=1.0)
+        # destroy_node has been seen to block for good inside Publisher.destroy
+        # just after a real-time graph stopped, and the benchmark with it. The probe's
+        # figures are taken by then: tear it down in a thread, and go on without it after
+        # 10 s (the process's exit cleans up what is left).
+        def teardown() -> None:
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.ctx)
+
+        t = threading.Thread(target=teardown, daemon=True)
+        t.start()
+        t.join(10.0)
+        if t.is_alive():
+            print("udv bench: the real-time probe's node did not shut down within 10 s; going on without "
+                  "waiting for it", file=sys.stderr)
 
 
 def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: float,
@@ -209,6 +223,9 @@ def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: floa
         raise RuntimeError(f"real-time run: only {len(sensors)} sensor messages seen")
     t_first = sensors[0][0]
     s = [x for x in sensors if x[0] - t_first >= settle_s * 1e9]
+    if len(s) < 10:
+        raise RuntimeError(f"real-time run: only {len(s)} sensor messages after the first {settle_s:g} s "
+                           f"({len(sensors)} in all); run it longer")
     cmds = sorted(commands)
     lat, overruns = [], 0
     j = 0
@@ -230,17 +247,17 @@ def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: floa
             "period_max_s": max(periods)}
 
 
-def realtime_run(duration: float, settle_s: float, compose: bool = False) -> dict:
-    """One ``udv launch mission --realtime`` (``--compose``) with the probe listening."""
+def realtime_run(duration: float, settle_s: float, compose: bool = False, rate_hz: float = 1000.0) -> dict:
+    """One ``udv launch mission --realtime --rate rate_hz`` (``--compose``) with the probe listening."""
     from udv_supervisor.launcher import LaunchConfig, launch
 
     with _Probe() as probe:
-        res = launch(LaunchConfig("mission", realtime=True, record=None, duration_s=duration, timeout_s=300.0,
-                                  compose=compose))
+        res = launch(LaunchConfig("mission", realtime=True, record=None, control_rate_hz=rate_hz,
+                                  duration_s=duration, timeout_s=300.0, compose=compose))
         time.sleep(0.2)
     if not res.ok:
         raise RuntimeError(f"real-time mission failed: {res.returncodes} (logs {res.log_dir})")
-    return realtime_stats(probe.sensors, probe.commands, 1e-3, settle_s)
+    return realtime_stats(probe.sensors, probe.commands, 1.0 / rate_hz, settle_s)
 
 
 # ---------------------------------------------------------------- recorder
@@ -292,6 +309,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     raw: dict = {"work_dir": str(work)}
     lock_s = 1.0 if quick else 3.0
     rt_s = 2.0 if quick else 4.0
+    rt_def_s = 4.0 if quick else 8.0
     settle = 1.0
     pp_steps = 500 if quick else 2000
     reps = 1 if quick else repeats
@@ -307,10 +325,15 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             pps_rt.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "single"}))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
-        rts, rts_c = [], []
+        rts, rts_c, rts_def, rts_def_c = [], [], [], []
         for _ in range(reps):
             rts.append(realtime_run(rt_s, settle))
             rts_c.append(realtime_run(rt_s, settle, compose=True))
+            # The probe meets the graph about 2 s into a real-time run (the bridge does not wait
+            # for discovery in real time): a longer run, so that the settled part has a few
+            # hundred periods at 200 Hz too.
+            rts_def.append(realtime_run(rt_def_s, settle, rate_hz=REALTIME_RATE_HZ))
+            rts_def_c.append(realtime_run(rt_def_s, settle, compose=True, rate_hz=REALTIME_RATE_HZ))
         rec_bag = work / "mission_bag"
         rec_lock = lockstep_run(lock_s, record=rec_bag)
         rec_counts = _bag_counts(rec_bag)
@@ -322,7 +345,8 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                 break
     raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps],
                pingpong_single=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_rt], lockstep=locks,
-               lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
+               lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
+               realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
                peak_rss_kib=mem.peak_kib)
     # 3. lockstep
     bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
@@ -364,6 +388,15 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                     note=f"p50 {median_spread([r['latency_p50_s'] for r in rts_c])[0] * 1e3:.2f} ms; overruns "
                          f"{cov:.1%} ({sum(r['overruns'] for r in rts_c)} of {sum(r['periods'] for r in rts_c)} "
                          f"periods); jitter p99 {cjit * 1e3:.2f} ms"))
+    for runs, how in ((rts_def, ""), (rts_def_c, ", --compose")):
+        d50 = median_spread([r["latency_p50_s"] for r in runs])[0]
+        d99, d99_sp = median_spread([r["latency_p99_s"] for r in runs])
+        dov = median_spread([r["overrun_share"] for r in runs])[0]
+        djit = median_spread([r["jitter_p99_s"] for r in runs])[0]
+        rows.append(Row(4, f"real time {REALTIME_RATE_HZ:g} Hz (the --realtime default){how}: sensor-to-command "
+                           f"latency p99", d99, "s", d99_sp,
+                        note=f"p50 {d50 * 1e3:.2f} ms; overruns {dov:.1%} ({sum(r['overruns'] for r in runs)} of "
+                             f"{sum(r['periods'] for r in runs)} periods); jitter p99 {djit * 1e3:.2f} ms"))
     # 5. recording
     ok = [t for t in trials if not t["lost"]]
     best = max((t["send_rate"] for t in ok), default=0.0)
