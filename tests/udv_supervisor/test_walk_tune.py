@@ -83,6 +83,17 @@ def test_cli_tune_json_and_its_block_reads_back(tmp_path, capsys):
     assert params == walk_tune.apply(replace(WalkingParams(), controller="vufc-adrc-kmeans"), best)
 
 
+def test_cli_tune_text_prints_the_ranking_and_a_block_of_doubles(capsys):
+    assert cli.main(["sim", "walking", "--tune", "pid", "--seeds", "1", "--duration", "0.2", "--top", "2"]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [r.split("|")[1].strip() for r in rows] == ["1", "2"]  # --top 2
+    block = yaml.safe_load(out[out.index("udv_walking_ctrl:"):])
+    gains = block["udv_walking_ctrl"]["ros__parameters"]["pid"]
+    assert set(gains) == {"kp", "ki", "kd"}
+    assert all(type(v) is float for v in gains.values())  # ROS 2 double parameters refuse integers
+
+
 @pytest.mark.parametrize("argv, says", [
     (["--tune", "fuzzy-pid"], "must be one of"),
     (["--tune", "pid", "--seeds", "a"], "comma-separated integers"),

@@ -311,7 +311,7 @@ def cmd_walking_tune(a: argparse.Namespace) -> int:
     for group, vals in best.items():
         print(f"    {group}:")
         for k, v in vals.items():
-            print(f"      {k}: {v:g}")
+            print(f"      {k}: {float(v)!r}")  # a float: ROS 2 refuses an integer for a double parameter
     return 0
 
 
