@@ -218,7 +218,10 @@ def _launch_with_live_view(tmp_path: Path, duration: float):
 
 
 def test_launch_serves_every_topic_live(tmp_path: Path):
-    port, proc, log = _launch_with_live_view(tmp_path, 4.0)
+    # 8 s of simulated time: the second client must still find the run going after the first
+    # one's handshake and collection (with 4 s a full suite on 2 cores once saw the run end, and
+    # the server close, before the second client had every topic).
+    port, proc, log = _launch_with_live_view(tmp_path, 8.0)
     try:
         # First client: all channels advertised with their ROS 2 schema.
         c1 = WsClient(port, timeout=30.0)
