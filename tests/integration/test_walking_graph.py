@@ -9,11 +9,15 @@ and every walking voltage reaches the sliders through
 ``/udv/slider/voltage_cmd`` (one command path). 200 Hz keeps the test short.
 """
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from rosutil import assert_sliders_on_rail
 from udv_supervisor import bagtools
+from udv_supervisor.cli import walking_setup
 from udv_supervisor.launcher import LaunchConfig, launch
 from udv_supervisor.walk_loop import run_walking
 from udv_walking_ctrl.stepper import STATE_LABELS
@@ -21,16 +25,28 @@ from udv_walking_ctrl.stepper import STATE_LABELS
 pytestmark = pytest.mark.integration
 RATE = 200.0
 SEED = 5
+PAPER_ZMP = Path(__file__).resolve().parents[2] / "docs" / "params" / "walk_paper_zmp.yaml"
 TOPICS = ["/udv/walking_ctrl/zmp_measured", "/udv/walking_ctrl/zmp_desired", "/udv/walking_ctrl/state",
           "/udv/walking_ctrl/slider_cmd", "/udv/slider/voltage_cmd", "/udv/gait/clock",
           "/udv/slider/joint_states", "/udv/mode_transitions", "/udv/legs/joint_states"]
 
 
-def test_walk_graph_matches_library_loop(tmp_path):
+@pytest.mark.parametrize("params_file", [None, PAPER_ZMP], ids=["defaults", "paper-zmp-model"])
+def test_walk_graph_matches_library_loop(tmp_path, params_file):
+    """With the defaults, and with a parameter file that changes the plant's ZMP model and
+    the controllers' gains: the file reaches the sim bridge and the walking node in the graph
+    as it reaches the library loop."""
     bag = tmp_path / "bag"
-    res = launch(LaunchConfig("walk", seed=SEED, record=bag, control_rate_hz=RATE, timeout_s=240))
+    res = launch(LaunchConfig("walk", params_file=params_file, seed=SEED, record=bag, control_rate_hz=RATE,
+                              timeout_s=240))
     assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
-    lib = run_walking("vufc-adrc-kmeans", duration=6.0, seed=SEED, dt=1.0 / RATE)
+    if params_file is None:
+        lib = run_walking("vufc-adrc-kmeans", duration=6.0, seed=SEED, dt=1.0 / RATE)
+    else:
+        params, dist = walking_setup(str(params_file), "vufc-adrc-kmeans")
+        assert dist.slider_zmp == "displacement"
+        lib = run_walking("vufc-adrc-kmeans", duration=6.0, seed=SEED, dt=1.0 / RATE,
+                          params=replace(params, control_rate_hz=RATE), disturbances=dist)
     n = len(lib.t)
     d = bagtools.read_topics(bag, TOPICS)
 
