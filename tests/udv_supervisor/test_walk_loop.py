@@ -203,3 +203,4 @@ def test_cli_walking_bad_params_file_names_the_parameter(tmp_path, capsys, text,
     assert cli.main(["sim", "walking", "--duration", "0.2", "--params", str(f)]) == 2
     assert names in capsys.readouterr().err
     assert cli.main(["sim", "walking", "--compare", "--seeds", "0", "--duration", "0.2", "--params", str(f)]) == 2
+

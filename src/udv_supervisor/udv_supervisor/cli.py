@@ -540,6 +540,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, FileNotFoundError, FileExistsError) as exc:
         print(f"udv {args.cmd}: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (``udv topics | head``): not an error of ours. Point stdout at
+        # /dev/null so that the interpreter's final flush does not raise again.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a writer cut off this way
 
 
 if __name__ == "__main__":
