@@ -13,7 +13,7 @@ import pytest
 
 from udv_supervisor.bench import Row, percentile
 from udv_supervisor.bench.__main__ import main, markdown, run
-from udv_supervisor.bench.graph import realtime_stats
+from udv_supervisor.bench.graph import _realtime_summary, realtime_stats
 
 HAVE_FL = importlib.util.find_spec("fuzzylite") is not None
 HAVE_ADRC = importlib.util.find_spec("pyadrc") is not None
@@ -100,6 +100,14 @@ def test_realtime_stats_at_200_hz_and_a_run_too_short_to_settle() -> None:
     assert st["latency_p50_s"] == pytest.approx(2e-3)
     with pytest.raises(RuntimeError, match="only 6 sensor messages after the first 1.97 s"):
         realtime_stats(sensors, commands, 5e-3, settle_s=1.97)
+
+
+def test_realtime_summary_takes_medians_and_sums_the_periods() -> None:
+    runs = [{"latency_p99_s": p99, "latency_p50_s": 1e-3, "overrun_share": ov, "jitter_p99_s": 2e-3,
+             "overruns": n, "periods": 100} for p99, ov, n in ((4e-3, 0.02, 2), (9e-3, 0.05, 5), (5e-3, 0.03, 3))]
+    p99, spread, note = _realtime_summary(runs)
+    assert p99 == pytest.approx(5e-3) and spread == pytest.approx(5e-3)  # median, max - min
+    assert note == "p50 1.00 ms; overruns 3.0% (10 of 300 periods); jitter p99 2.00 ms"
 
 
 def test_percentile() -> None:

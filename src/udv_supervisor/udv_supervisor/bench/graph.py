@@ -302,14 +302,27 @@ def recorder_trial(rate: float, seconds: float, work: Path, env: dict[str, str])
     return {"target_rate": rate, "send_rate": d["rate"], "sent": sum(sent.values()), "lost": lost}
 
 
+def _realtime_summary(runs: list[dict]) -> tuple[float, float, str]:
+    """Median p99 latency, its spread, and a note with the p50, the overruns and the jitter."""
+    p99, p99_sp = median_spread([r["latency_p99_s"] for r in runs])
+    p50 = median_spread([r["latency_p50_s"] for r in runs])[0]
+    ov = median_spread([r["overrun_share"] for r in runs])[0]
+    jit = median_spread([r["jitter_p99_s"] for r in runs])[0]
+    note = (f"p50 {p50 * 1e3:.2f} ms; overruns {ov:.1%} ({sum(r['overruns'] for r in runs)} of "
+            f"{sum(r['periods'] for r in runs)} periods); jitter p99 {jit * 1e3:.2f} ms")
+    return p99, p99_sp, note
+
+
 def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]:
     """Sections 3-5 (rows and raw data)."""
     env = dict(os.environ)
     work = Path(tempfile.mkdtemp(prefix="udv_bench_"))
     raw: dict = {"work_dir": str(work)}
     lock_s = 1.0 if quick else 3.0
-    rt_s = 2.0 if quick else 4.0
-    rt_def_s = 4.0 if quick else 8.0
+    # The probe meets a real-time graph about 2 s into the run (the bridge does not wait for
+    # discovery in real time): 2 s runs saw no sensor message at all.
+    rt_s = 4.0
+    rt_def_s = 6.0 if quick else 8.0
     settle = 1.0
     pp_steps = 500 if quick else 2000
     reps = 1 if quick else repeats
@@ -329,9 +342,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         for _ in range(reps):
             rts.append(realtime_run(rt_s, settle))
             rts_c.append(realtime_run(rt_s, settle, compose=True))
-            # The probe meets the graph about 2 s into a real-time run (the bridge does not wait
-            # for discovery in real time): a longer run, so that the settled part has a few
-            # hundred periods at 200 Hz too.
+            # Longer at 200 Hz, so that the settled part has a few hundred periods too.
             rts_def.append(realtime_run(rt_def_s, settle, rate_hz=REALTIME_RATE_HZ))
             rts_def_c.append(realtime_run(rt_def_s, settle, compose=True, rate_hz=REALTIME_RATE_HZ))
         rec_bag = work / "mission_bag"
@@ -380,23 +391,13 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                     target=f"< {OVERRUN_SHARE:.1%}", met=ov < OVERRUN_SHARE,
                     note=f"{sum(r['overruns'] for r in rts)} of {sum(r['periods'] for r in rts)} periods"))
     rows.append(Row(4, "real time 1 kHz: loop-period jitter p99 (|period - 1 ms|)", jit, "s", jit_sp))
-    c99, c99_sp = median_spread([r["latency_p99_s"] for r in rts_c])
-    cov = median_spread([r["overrun_share"] for r in rts_c])[0]
-    cjit = median_spread([r["jitter_p99_s"] for r in rts_c])[0]
+    c99, c99_sp, cnote = _realtime_summary(rts_c)
     rows.append(Row(4, "real time 1 kHz, --compose: sensor-to-command latency p99", c99, "s", c99_sp, [pp_peer99],
-                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=c99 < LATENCY_P99_S,
-                    note=f"p50 {median_spread([r['latency_p50_s'] for r in rts_c])[0] * 1e3:.2f} ms; overruns "
-                         f"{cov:.1%} ({sum(r['overruns'] for r in rts_c)} of {sum(r['periods'] for r in rts_c)} "
-                         f"periods); jitter p99 {cjit * 1e3:.2f} ms"))
+                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=c99 < LATENCY_P99_S, note=cnote))
     for runs, how in ((rts_def, ""), (rts_def_c, ", --compose")):
-        d50 = median_spread([r["latency_p50_s"] for r in runs])[0]
-        d99, d99_sp = median_spread([r["latency_p99_s"] for r in runs])
-        dov = median_spread([r["overrun_share"] for r in runs])[0]
-        djit = median_spread([r["jitter_p99_s"] for r in runs])[0]
+        d99, d99_sp, dnote = _realtime_summary(runs)
         rows.append(Row(4, f"real time {REALTIME_RATE_HZ:g} Hz (the --realtime default){how}: sensor-to-command "
-                           f"latency p99", d99, "s", d99_sp,
-                        note=f"p50 {d50 * 1e3:.2f} ms; overruns {dov:.1%} ({sum(r['overruns'] for r in runs)} of "
-                             f"{sum(r['periods'] for r in runs)} periods); jitter p99 {djit * 1e3:.2f} ms"))
+                           f"latency p99", d99, "s", d99_sp, note=dnote))
     # 5. recording
     ok = [t for t in trials if not t["lost"]]
     best = max((t["send_rate"] for t in ok), default=0.0)
