@@ -357,8 +357,10 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         del exc
     finally:
         if executor is not None:
-            # Drops the executor's half-run wait generator, which holds the entities it took:
-            # without this, destroy_node can block for good on a handle still "in use".
+            # rclpy's order: the executor first (it drops its half-run wait generator and its
+            # nodes), then the nodes. A hang in destroy_node was seen once in the bench's probe,
+            # which skipped this; it was not reproduced, so this is the documented order, not a
+            # proven fix.
             executor.shutdown(timeout_sec=1.0)
         for node in reversed(nodes):
             close = getattr(node, "close", None)
