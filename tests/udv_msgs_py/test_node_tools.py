@@ -116,3 +116,60 @@ def test_first_publish_waits_for_a_named_reader_the_graph_does_not_list_yet():
     hold_first_publish(node2, pub2, timeout_s=0.02, readers="udv_recorder")
     pub2.publish("step 0")
     assert pub2.sent == ["step 0"] and "no reader of udv_recorder known" in node2.warnings[0]
+
+
+def test_spin_under_the_events_executor_fires_timers_raises_and_ends_at_shutdown():
+    """``spin`` drives the EventsExecutor through ``spin_until_future_complete`` on a future
+    that never completes (many events per call): timers on both clocks still fire, a
+    callback's exception ends the spin as ``spin_once`` did (a node's ``Finished``), and a
+    context shutdown ends it (``run_nodes`` takes ``ExternalShutdownException`` as a clean stop)."""
+    import threading
+    import time
+
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.executors import ExternalShutdownException
+
+    from udv_msgs_py.node_tools import spin
+
+    class Stop(Exception):
+        pass
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("udv_test_spin", context=ctx)
+        from rclpy.experimental import EventsExecutor
+
+        ex = EventsExecutor(context=ctx)  # what make_executor() builds, on this test's own context
+        ex.add_node(node)
+        ticks = {"ros": 0, "steady": 0}
+
+        def ros_tick() -> None:
+            ticks["ros"] += 1
+
+        def steady_tick() -> None:
+            ticks["steady"] += 1
+            if ticks["steady"] == 20:
+                raise Stop()
+
+        node.create_timer(0.005, ros_tick)
+        node.create_timer(0.005, steady_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        t0 = time.monotonic()
+        try:
+            spin(ex)
+            raise AssertionError("spin returned without the callback's exception")
+        except Stop:
+            pass
+        assert ticks["steady"] == 20 and ticks["ros"] >= 10
+        assert time.monotonic() - t0 < 5.0
+        threading.Timer(0.3, lambda: rclpy.try_shutdown(context=ctx)).start()
+        t0 = time.monotonic()
+        try:
+            spin(ex)  # ends once the context is shut down, as SingleThreadedExecutor.spin() does
+        except ExternalShutdownException:
+            pass
+        assert time.monotonic() - t0 < 2.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -300,10 +300,18 @@ def make_executor():
 
 def spin(executor) -> None:
     """Spin until shutdown. The EventsExecutor's own ``spin()`` on Jazzy
-    7.1.6 never fires timers and ignores SIGINT; a ``spin_once`` loop does both."""
+    7.1.6 never fires timers and ignores SIGINT (on 7.1.5 it also ignores
+    ``shutdown()``). ``spin_until_future_complete`` on a future that never
+    completes, in 0.1 s slices, fires timers, ends on SIGINT and lets a
+    callback's exception out, like the ``spin_once`` loop before it, and it
+    handles every ready event in one call instead of one per call: a composed
+    lockstep mission ran about 10 % faster with it (``make bench``, section 3)."""
     if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
+        from rclpy.task import Future
+
+        never = Future()
         while rclpy.ok(context=executor.context):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(never, timeout_sec=0.1)
     else:
         executor.spin()
 
