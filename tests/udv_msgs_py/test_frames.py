@@ -110,3 +110,102 @@ def test_passive_assembler_tracks_stamps_only_and_drops_the_half_step_on_activat
     assert done == [(5 * MS, ("imu", "legs"), ())]
     assert diag.rejected == {"legs": 3, "legs.future_stamp": 1}  # nothing late, missing or dropped
     assert asm.sync.dropped == 0
+
+
+# -- raw inputs (the controllers): decode when used, the stamp from the CDR bytes when passive ----------
+
+def _serialized_step(ns: int) -> dict[str, bytes]:
+    """Every sensor topic's message of one step, serialized as the middleware carries it."""
+    from rclpy.serialization import serialize_message
+
+    from udv_supervisor.bench.pingpong import SENSOR_KEYS, _messages
+
+    msgs = _messages(ns)
+    return {k: serialize_message(msgs[k]) for k in SENSOR_KEYS}
+
+
+@pytest.mark.parametrize("ns", [0, 5 * MS, 1_797_241_577_984_117_668, 2**31 * 10**9 - 1])
+def test_the_cdr_stamp_is_the_decoded_header_stamp_of_every_sensor_topic(ns):
+    from rclpy.serialization import deserialize_message
+
+    from udv_msgs_py.convert import time_to_ns
+    from udv_msgs_py.topics import topic
+
+    for key, data in _serialized_step(ns).items():
+        decoded = deserialize_message(data, topic(key).msg_class)
+        assert frames.cdr_stamp_ns(data) == time_to_ns(decoded.header.stamp) == ns, key
+
+
+def test_the_cdr_stamp_reads_big_endian_and_gives_up_on_other_encapsulations():
+    import struct
+
+    be = b"\x00\x00\x00\x00" + struct.pack(">iI", 12, 345)
+    assert frames.cdr_stamp_ns(be) == 12 * 10**9 + 345
+    le = _serialized_step(7 * MS)["imu"]
+    assert le[:2] == b"\x00\x01"  # what Fast DDS writes here: CDR little-endian
+    assert frames.cdr_stamp_ns(b"\x00\x07" + le[2:]) is None  # XCDR2: decode instead
+    assert frames.cdr_stamp_ns(le[:11]) is None  # too short to hold a stamp
+
+
+@pytest.fixture
+def raw_assembler():
+    """A controller's assembler (``raw``) on the walking node's inputs, with the real parsers."""
+    rclpy.init()
+    node = rclpy.create_node("udv_test_frames_raw")
+    done: list[tuple[int, tuple[str, ...], tuple[str, ...]]] = []
+    health = SensorHealthParams(grace_s=0.5, passive_check_every=10)
+    diag = Diagnostics(node, "udv_test_frames_raw")
+    asm = frames.PartsAssembler(node, diag, ("load_cells", "slider", "gait_clock"),
+                                lambda s, parts, errors: done.append(
+                                    (s, tuple(sorted(parts or ())), tuple(errors))), health, raw=True)
+    try:
+        yield asm, done, diag
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _feed(asm, ns: int, broken_cells: bool = False) -> None:
+    from rclpy.serialization import serialize_message
+
+    from udv_msgs_py import convert
+    from udv_msgs_py.topics import topic
+
+    step = _serialized_step(ns)
+    if broken_cells:
+        step["load_cells"] = serialize_message(
+            convert.load_cells_to_msg(ns, [float("nan")] + [250.0] * (len(convert.CELL_NAMES) - 1)))
+    for k in asm.keys:
+        asm._on_raw(k, topic(k).msg_class, step[k])
+
+
+def test_a_passive_raw_assembler_checks_one_message_in_n_and_keeps_every_stamp(raw_assembler):
+    asm, done, diag = raw_assembler
+    asm.set_passive(True)
+    decoded = []
+    real = frames.deserialize_message
+    frames.deserialize_message = lambda data, cls: decoded.append(cls) or real(data, cls)
+    try:
+        for k in range(1, 26):
+            _feed(asm, k * MS, broken_cells=True)  # a broken load cell while the robot drives
+    finally:
+        frames.deserialize_message = real
+    assert done == [] and asm.newest_part_ns == 25 * MS and set(asm.last_rx) == set(asm.keys)
+    assert len(decoded) == 3 * 3  # messages 1, 11 and 21 of each of the three topics
+    assert diag.rejected == {"load_cells": 3}  # still reported before Q2 comes
+    # Active: every message decoded and used; the broken one rejected each time.
+    asm.set_passive(False)
+    _feed(asm, 26 * MS)
+    assert done[-1] == (26 * MS, ("gait_clock", "load_cells", "slider"), ())
+    _feed(asm, 27 * MS, broken_cells=True)
+    _feed(asm, 28 * MS, broken_cells=True)
+    assert diag.rejected == {"load_cells": 5} and done[-1][0] == 28 * MS and done[-1][1] == ()
+
+
+def test_a_raw_assembler_rejects_bytes_that_do_not_decode(raw_assembler):
+    from udv_msgs_py.topics import topic
+
+    asm, done, diag = raw_assembler
+    asm._on_raw("load_cells", topic("load_cells").msg_class, b"\x00\x01\x00\x00\x05")
+    assert diag.rejected == {"load_cells": 1} and "undecodable message (5 bytes)" in diag.last_reject
+    assert done == [] and asm.newest_part_ns is None

@@ -13,11 +13,13 @@ sliders for that step instead of stalling the lockstep graph.
 
 from __future__ import annotations
 
+import struct
 import time
 from typing import Callable
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from udv_model.signals import SensorFrame
 from udv_msgs_py import convert
@@ -40,6 +42,26 @@ _PARSERS = {
     "load_cells": convert.load_cells_from_msg,
     "gait_clock": convert.gait_clock_from_msg,
 }
+
+
+_CDR_STAMP = {b"\x00\x01": struct.Struct("<iI"), b"\x00\x00": struct.Struct(">iI")}  # CDR_LE, CDR_BE
+
+
+def cdr_stamp_ns(data: bytes) -> int | None:
+    """The ``header.stamp`` of a serialized message whose first field is a
+    ``std_msgs/Header`` (every sensor topic of the contract), in ns; None
+    when the encapsulation is not plain CDR (the caller decodes it instead).
+
+    CDR (XCDR1, what Fast DDS writes for ROS 2): a 4-byte encapsulation
+    header (representation id, options), then the fields in order, each
+    aligned to its size from the end of that header: ``stamp.sec`` (int32)
+    at offset 4 and ``stamp.nanosec`` (uint32) at 8.
+    """
+    st = _CDR_STAMP.get(bytes(data[:2]))
+    if st is None or len(data) < 12:
+        return None
+    sec, nsec = st.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
 
 
 class _Bad:
@@ -72,15 +94,24 @@ class PartsAssembler:
 
     Passive (:meth:`set_passive`; an inactive controller, which answers no
     step): a message updates :attr:`newest_part_ns` (after the future check)
-    and the topic's arrival time, and is validated (a bad one is counted and
-    reported as always), but not grouped into steps. Made
+    and the topic's arrival time, but is not grouped into steps. Made
     active again, the assembler ignores the stamps it had seen while passive
     (their steps are the activation step or older, which a controller does not
     answer), so a step half received before does not wait for the other half.
+
+    ``raw`` (the controllers): the subscriptions take the serialized message
+    and decode it only when it is used. Active, every message is decoded
+    (:func:`rclpy.serialization.deserialize_message`, the same conversion a
+    typed take does). Passive, the stamp is read from the CDR bytes
+    (:func:`cdr_stamp_ns`) and one message in ``sensor.passive_check_every``
+    of each topic is decoded and validated, so a broken sensor is still
+    reported before its mode comes. Decoding costs 10-20 µs a message in
+    Python; an inactive controller takes every message of its topics at the
+    control rate, and in Q3 and Q4 both controllers are inactive.
     """
 
     def __init__(self, node: Node, diag: Diagnostics, keys: tuple[str, ...], on_parts: PartsCallback,
-                 health: SensorHealthParams | None = None) -> None:
+                 health: SensorHealthParams | None = None, raw: bool = False) -> None:
         self.node = node
         self.diag = diag
         self.on_parts = on_parts
@@ -100,10 +131,16 @@ class PartsAssembler:
         self.passive = False
         #: Active again: messages stamped at or before this are ignored (seen while passive).
         self.ignore_upto_ns: int | None = None
+        self.raw = raw
+        #: Passive messages per topic since the last decoded one (``raw``).
+        self._skipped: dict[str, int] = {}
         for key in self.keys:
             t = topic(key)
-            self.subs.append(node.create_subscription(
-                t.msg_class, t.name, lambda msg, k=key: self._on_msg(k, msg), t.qos_profile))
+            if raw:
+                cb = (lambda data, k=key, c=t.msg_class: self._on_raw(k, c, data))
+            else:
+                cb = (lambda msg, k=key: self._on_msg(k, msg))
+            self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile, raw=raw))
         period = min(0.05, max(0.001, self.health.grace_s / 4))
         self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -113,6 +150,32 @@ class PartsAssembler:
             self.ignore_upto_ns = self.newest_part_ns
         self.passive = passive
 
+    def _on_raw(self, key: str, msg_class, data: bytes) -> None:
+        """A serialized message (``raw``): decoded when active, its stamp only when passive."""
+        if self.passive:
+            stamp = cdr_stamp_ns(data)
+            n = self._skipped.get(key, self.health.passive_check_every - 1) + 1  # the first one is checked
+            if stamp is not None and n < self.health.passive_check_every:
+                self._skipped[key] = n
+                self._passive(key, stamp, time.monotonic())
+                return
+            self._skipped[key] = 0  # this one is decoded and checked
+        try:
+            msg = deserialize_message(data, msg_class)
+        except Exception as exc:  # not a valid serialization of the topic's type
+            self.diag.reject(key, f"undecodable message ({len(data)} bytes): {exc}")
+            return
+        self._on_msg(key, msg)
+
+    def _passive(self, key: str, stamp: int, now: float) -> bool:
+        """A passive message's stamp and arrival; False when its stamp is rejected."""
+        self.last_rx[key] = now
+        if self.newest_part_ns is None or stamp > self.newest_part_ns:
+            if not self._future_ok(key, stamp):
+                return False
+            self.newest_part_ns = stamp
+        return True
+
     def _on_msg(self, key: str, msg) -> None:
         now = time.monotonic()
         try:
@@ -121,12 +184,8 @@ class PartsAssembler:
             self.diag.reject(key, f"unreadable stamp: {exc}")
             return
         if self.passive:
-            self.last_rx[key] = now
-            if self.newest_part_ns is None or stamp > self.newest_part_ns:
-                if not self._future_ok(key, stamp):
-                    return
-                self.newest_part_ns = stamp
-            self._parse(key, msg)  # still checked and counted: a broken sensor shows before its mode
+            if self._passive(key, stamp, now):
+                self._parse(key, msg)  # still checked and counted: a broken sensor shows before its mode
             return
         if self.ignore_upto_ns is not None and stamp <= self.ignore_upto_ns:
             return
@@ -194,10 +253,11 @@ class FrameAssembler(PartsAssembler):
     """
 
     def __init__(self, node: Node, diag: Diagnostics, on_frame: FrameCallback,
-                 extra_keys: tuple[str, ...] = (), health: SensorHealthParams | None = None) -> None:
+                 extra_keys: tuple[str, ...] = (), health: SensorHealthParams | None = None,
+                 raw: bool = False) -> None:
         self.on_frame = on_frame
         self.extra: dict = {}
-        super().__init__(node, diag, SENSOR_KEYS + tuple(extra_keys), self._frame, health)
+        super().__init__(node, diag, SENSOR_KEYS + tuple(extra_keys), self._frame, health, raw)
 
     def _frame(self, stamp_ns: int, parts: dict | None, errors: list[str]) -> None:
         if parts is None:

@@ -74,6 +74,9 @@ class SensorHealthParams:
                            lo=0.0001, hi=60.0, unit="s")
     future_tolerance_s: float = param(1.0, "a sensor stamp further than this ahead of the node's clock is rejected",
                                       lo=0.001, hi=3600.0, unit="s")
+    passive_check_every: int = param(10, "an inactive controller decodes and checks one message in this many of "
+                                     "each topic (it uses none of them; the supervisor checks every vehicular and "
+                                     "leg message); 1: every message", lo=1, hi=1000)
 
 
 class StepGrouper:

@@ -63,7 +63,8 @@ class SteeringCtrlNode(ControllerNode):
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in (self.cmd_pub, self.state_pub):
                 hold_first_publish(self, pub, readers=self.np.await_readers)
-        self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor)
+        # raw: while inactive, most messages are not decoded (frames.PartsAssembler)
+        self.frames = FrameAssembler(self, self.diag, self._on_frame, (), self.np.sensor, raw=True)
         self.attach_inputs(self.frames)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS

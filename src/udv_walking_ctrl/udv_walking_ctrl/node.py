@@ -72,7 +72,8 @@ class WalkingCtrlNode(ControllerNode):
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in self.pubs.values():
                 hold_first_publish(self, pub, readers=self.np.await_readers)
-        self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor)
+        # raw: while inactive, most messages are not decoded (frames.PartsAssembler)
+        self.inputs = PartsAssembler(self, self.diag, INPUT_KEYS, self._on_step, self.np.sensor, raw=True)
         self.attach_inputs(self.inputs)
         self.diag_timer = self.create_timer(1.0, self._publish_diag)
         return TransitionCallbackReturn.SUCCESS
