@@ -156,14 +156,18 @@ def imu_from_msg(msg: Imu) -> ImuReading:
 
 # -- drive status ----------------------------------------------------------------------
 
+def drive_status_level(s: DriveStatus) -> bytes:
+    """The drive's diagnostic level: ERROR on a fault, OK enabled, WARN disabled."""
+    return DiagnosticStatus.ERROR if s.fault else (DiagnosticStatus.OK if s.enabled else DiagnosticStatus.WARN)
+
+
 def drive_status_to_msg(ns: int, s: DriveStatus) -> DiagnosticArray:
     arr = DiagnosticArray()
     arr.header.stamp = ns_to_time(ns)
     st = DiagnosticStatus()
     st.name = "slider_drive"
     st.hardware_id = "com_slider"
-    st.level = DiagnosticStatus.ERROR if s.fault else (
-        DiagnosticStatus.OK if s.enabled else DiagnosticStatus.WARN)
+    st.level = drive_status_level(s)
     st.message = "fault" if s.fault else ("enabled" if s.enabled else "disabled")
     st.values = [KeyValue(key="enabled", value="true" if s.enabled else "false"),
                  KeyValue(key="fault", value="true" if s.fault else "false")]

@@ -63,6 +63,7 @@ from udv_sim_bridge.deformable import DeformablePlant
 from udv_sim_bridge.humanoid_plant import WalkDisturbances
 from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
+from udv_sim_bridge.step_messages import StepMessages
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 HUMANOID_KEYS = ("legs", "load_cells", "gait_clock")
@@ -154,6 +155,7 @@ class SimBridgeNode(Node):
         self.resends = 0
         self.resends_this_step = 0
         self.last_step_msgs: list = []
+        self.step_msgs = StepMessages()  # one message per topic, refilled each step
         if self.p.realtime:
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
@@ -290,21 +292,16 @@ class SimBridgeNode(Node):
         ns = self.plant.time_ns
         self.last_step_msgs = []
         if not self.p.realtime:
-            self.last_step_msgs.append((self.clock_pub, convert.clock_msg(ns)))
+            self.last_step_msgs.append((self.clock_pub, self.step_msgs.clock_at(ns)))
         self._publish_sensors(ns)
         self.step_wall = self.step_first_wall = time.monotonic()
         self.resends_this_step = 0
 
     def _publish_sensors(self, ns: int) -> None:
         f, h = self.plant.observe()
-        msgs = [(self.pubs["imu"], convert.imu_to_msg(ns, f.imu)),
-                (self.pubs["wheels"], convert.wheels_to_msg(ns, f.wheels)),
-                (self.pubs["steering"], convert.steering_to_msg(ns, f.steering)),
-                (self.pubs["slider"], convert.slider_to_msg(ns, f.slider, self.plant.applied)),
-                (self.pubs["drive_status"], convert.drive_status_to_msg(ns, f.drive)),
-                (self.pubs["legs"], convert.legs_to_msg(ns, h.leg_position, h.leg_velocity)),
-                (self.pubs["load_cells"], convert.load_cells_to_msg(ns, h.load_cells)),
-                (self.pubs["gait_clock"], convert.gait_clock_to_msg(ns, h.walking, h.plan_time_ns))]
+        built = self.step_msgs.fill(ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, f.drive,
+                                    h.leg_position, h.leg_velocity, h.load_cells, h.walking, h.plan_time_ns)
+        msgs = [(self.pubs[k], m) for k, m in zip(STEP_KEYS, built)]
         if self.faults:
             keyed = [(k, m) for k, (_p, m) in zip(STEP_KEYS, msgs)]
             keyed = faultlib.apply(self.faults, ns * 1e-9, ns, keyed, self.injected)

@@ -1,0 +1,55 @@
+"""The sim bridge's refilled step messages equal what the ``convert`` functions build."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
+from udv_msgs_py import convert
+from udv_sim_bridge.node import STEP_KEYS
+from udv_sim_bridge.step_messages import KEYS, StepMessages
+
+
+def _reading(rng: random.Random, k: int) -> dict:
+    u = lambda: rng.uniform(-3.0, 3.0)  # noqa: E731
+    t = k * 1e-3
+    return {"imu": ImuReading(t, u(), u(), u(), u(), u(), 9.81 + u()),
+            "wheels": WheelReading(t, tuple(u() for _ in range(4)), tuple(50 + u() for _ in range(4))),
+            "steering": SteeringReading(t, u() * 0.1),
+            "slider": SliderReading(t, (u() * 0.1, u() * 0.1), (u(), u())),
+            "applied": (u() * 8, u() * 8),
+            "drive": DriveStatus(t, rng.random() < 0.7, rng.random() < 0.2),
+            # the plant hands arrays (HumanoidObservation) for the legs and the cells
+            "legs_p": np.array([u() for _ in convert.LEG_JOINT_NAMES]),
+            "legs_v": np.array([u() for _ in convert.LEG_JOINT_NAMES]),
+            "cells": np.array([200 + 10 * u() for _ in convert.CELL_NAMES]),
+            "walking": rng.random() < 0.5, "plan_ns": rng.randrange(10**10)}
+
+
+def test_the_keys_are_the_bridge_step():
+    assert KEYS == STEP_KEYS
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_refilled_message_equals_the_one_convert_builds_step_after_step(seed):
+    rng = random.Random(seed)
+    sm = StepMessages()
+    first = None
+    for k in range(40):
+        ns = k * 1_000_000 + (999_999_999 if k == 7 else 0) + (3 * 10**9 if k > 20 else 0)
+        r = _reading(rng, k)
+        got = sm.fill(ns, r["imu"], r["wheels"], r["steering"], r["slider"], r["applied"], r["drive"],
+                      r["legs_p"], r["legs_v"], r["cells"], r["walking"], r["plan_ns"])
+        want = [convert.imu_to_msg(ns, r["imu"]), convert.wheels_to_msg(ns, r["wheels"]),
+                convert.steering_to_msg(ns, r["steering"]), convert.slider_to_msg(ns, r["slider"], r["applied"]),
+                convert.drive_status_to_msg(ns, r["drive"]), convert.legs_to_msg(ns, r["legs_p"], r["legs_v"]),
+                convert.load_cells_to_msg(ns, r["cells"]), convert.gait_clock_to_msg(ns, r["walking"], r["plan_ns"])]
+        for key, g, w in zip(KEYS, got, want):
+            assert g == w, f"step {k}: {key}\n{g}\n!=\n{w}"
+        assert sm.clock_at(ns) == convert.clock_msg(ns)
+        if first is None:
+            first = got
+        assert all(g is f for g, f in zip(got, first)), "the same message objects, refilled"
