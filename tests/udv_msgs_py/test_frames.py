@@ -209,3 +209,21 @@ def test_a_raw_assembler_rejects_bytes_that_do_not_decode(raw_assembler):
     asm._on_raw("load_cells", topic("load_cells").msg_class, b"\x00\x01\x00\x00\x05")
     assert diag.rejected == {"load_cells": 1} and "undecodable message (5 bytes)" in diag.last_reject
     assert done == [] and asm.newest_part_ns is None
+
+
+def test_the_clock_is_read_once_a_step_and_a_future_stamp_is_still_rejected(assembler):
+    """Only a stamp newer than every accepted one is checked against the clock (rclpy's
+    ``Clock.now`` costs a few µs a call): once a step, not once a message."""
+    asm, done, diag = assembler
+    calls = []
+    real = asm._future_ok
+    asm._future_ok = lambda key, stamp: calls.append(stamp) or real(key, stamp)
+    for k in range(1, 4):
+        asm._on_msg("imu", _msg(k * MS))
+        asm._on_msg("legs", _msg(k * MS))
+    assert calls == [1 * MS, 2 * MS, 3 * MS] and [d[0] for d in done] == [1 * MS, 2 * MS, 3 * MS]
+    asm._on_msg("imu", _msg(4_000_000_000 * 10**9))  # beyond the wall clock: rejected, not kept
+    assert diag.rejected == {"imu.future_stamp": 1} and asm.newest_part_ns == 3 * MS
+    asm._on_msg("imu", _msg(4 * MS))
+    asm._on_msg("legs", _msg(4 * MS))
+    assert done[-1][:2] == (4 * MS, ("imu", "legs"))

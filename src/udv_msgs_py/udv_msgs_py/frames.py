@@ -189,7 +189,9 @@ class PartsAssembler:
             return
         if self.ignore_upto_ns is not None and stamp <= self.ignore_upto_ns:
             return
-        if not self._future_ok(key, stamp):
+        # Only a stamp newer than every accepted one can be too far ahead (the clock does not go
+        # back): the first message of each step is checked, the rest of the step need not be.
+        if (self.newest_part_ns is None or stamp > self.newest_part_ns) and not self._future_ok(key, stamp):
             return
         value = self._parse(key, msg)
         if self.last_stamp_ns is not None and stamp < self.last_stamp_ns:
