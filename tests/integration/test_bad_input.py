@@ -118,3 +118,32 @@ def test_steering_ctrl_rejects_bad_frames_and_holds(probe, tmp_path):
         assert probe.spin_until(lambda: diag_values(diags, "udv_steering_ctrl").get("rejected.slider") == "2", 5)
         vals = diag_values(diags, "udv_steering_ctrl")
         assert vals["rejected.imu"] == "1" and vals["rejected.wheels"] == "1"
+
+
+def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path):
+    """Lockstep (sim time): steps come, then none for ``lockstep_lost_s``. The supervisor exits
+    with code 1 and says why, so that ``--respawn`` restarts it (a new DDS participant) or the
+    run ends failed, instead of the graph waiting for its launch timeout (README, "Open defect")."""
+    import time
+
+    out = probe.collect(topic("voltage_cmd"))
+    pubs = _sensors(probe)
+    clock = probe.pub(topic("clock"))
+    log = tmp_path / "sup.log"
+    with node_process("udv_supervisor", {"use_sim_time": "true", "lockstep_lost_s": "1.5"}, log) as proc:
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1
+                                and probe.node.count_subscribers(topic("clock").name) >= 1, 30)
+        probe.spin_for(0.5)
+        ns = 1_000_000
+        for k in range(5):
+            clock.publish(convert.clock_msg(ns * (k + 1)))
+            _publish_frame(pubs, ns * (k + 1))
+            assert probe.spin_until(lambda: len(out) > k, 5)
+        probe.spin_for(0.5)
+        assert proc.poll() is None, "a lockstep pause shorter than lockstep_lost_s is not a loss"
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 20:
+            probe.spin_for(0.1)
+        assert proc.returncode == 1
+    text = log.read_text()
+    assert "lockstep lost: no sensor step for" in text and "lockstep_lost_s 1.5 s" in text and "since step 5" in text

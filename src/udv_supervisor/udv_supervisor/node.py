@@ -53,7 +53,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
 from udv_supervisor.core import Decision, SafeHold, SupervisorCore, SupervisorParams
@@ -80,6 +80,12 @@ class SupervisorNodeParams:
                                   "a killed controller, a rogue publisher", lo=0.005, hi=60.0, unit="s")
     reactivate_after_s: float = param(1.0, "a controller that came back is activated again at most this often "
                                       "(steady clock)", lo=0.01, hi=600.0, unit="s")
+    lockstep_lost_s: float = param(120.0, "lockstep: no sensor step for this long (steady clock) once the run has "
+                                   "started means the lower computer is gone or no longer matched; the node "
+                                   "then exits with an error (--respawn restarts it, else the run ends failed "
+                                   "instead of waiting for its timeout). Above the sim bridge's "
+                                   "voltage_hold_after_s and the launcher's stop of the nodes before this one",
+                                   lo=1.0, hi=86400.0, unit="s")
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
 
 
@@ -347,6 +353,15 @@ class SupervisorNode(Node):
                 self.get_logger().info(f"{node_name} is back")
             self.alive[name] = alive
             self.seen_alive[name] = self.seen_alive[name] or alive
+        if self.sim_time and self.steps > 0 and time.monotonic() - self.last_frame_wall > self.p.lockstep_lost_s:
+            # Seen once in a soak: the DDS match with the sim bridge lost both ways after a controller's
+            # respawn, never found again (README, "Open defect"). Waiting longer cannot help; a new
+            # process (a new DDS participant) can.
+            msg = (f"lockstep lost: no sensor step for {time.monotonic() - self.last_frame_wall:.0f} s "
+                   f"(lockstep_lost_s {self.p.lockstep_lost_s:g} s) since step {self.steps}; the sim bridge is "
+                   f"gone or no longer matched")
+            self.get_logger().error(msg + "; exiting")
+            raise Failed(msg)
         if not self.sim_time and not self.busy and self.steps > 0:
             silent = self.frames.silent()
             # No step completed for longer than the shortest timeout of the silent topics (their
