@@ -16,6 +16,8 @@ from udv_walking_ctrl.adrc import (
     eso_gains,
     euler_eso_error_matrix,
     fhan,
+    sef_closed_loop_matrix,
+    sef_gains,
 )
 
 DT = 1e-3  # the 1 kHz control rate
@@ -36,7 +38,47 @@ def test_parameters_are_the_papers():
     assert (AdrcParamsY().omega_o, AdrcParamsY().omega_c, AdrcParamsY().b0) == (
         paper.ADRC_Y_OMEGA_O, paper.ADRC_Y_OMEGA_C, paper.SLIDER_B0)
     c = Adrc(AdrcParamsY(), DT)
-    assert (c.kp, c.kd) == (paper.ADRC_Y_OMEGA_C ** 2, 2 * paper.ADRC_Y_OMEGA_C)  # Eq. 37
+    assert (c.kp, c.kd) == sef_gains(paper.ADRC_Y_OMEGA_C, DT)  # Eq. 37's poles, sampled
+
+
+@pytest.mark.parametrize("rate_hz", [100.0, 200.0, 500.0, 1000.0, 10000.0])
+@pytest.mark.parametrize("wc", [paper.ADRC_X_OMEGA_C, paper.ADRC_Y_OMEGA_C])
+def test_sef_poles_are_exp_minus_wc_dt_at_any_rate_while_the_continuous_gains_fail_above_wc_dt_1(rate_hz, wc):
+    """The sampled SEF loop's characteristic polynomial is (z - exp(-wc dt))^2. With the
+    continuous gains (wc^2, 2 wc) it is stable only for wc dt < 1: at 200 Hz, the real-time
+    default, the X loop has a pole at -1 and the Y loop one at -1.70 (the soak's chatter)."""
+    dt = 1.0 / rate_hz
+    p = math.exp(-wc * dt)
+    M = sef_closed_loop_matrix(*sef_gains(wc, dt), dt)
+    np.testing.assert_allclose([np.trace(M), np.linalg.det(M)], [2 * p, p * p], rtol=0, atol=1e-12)
+    assert max(abs(np.linalg.eigvals(M))) < 1.0
+    rho = max(abs(np.linalg.eigvals(sef_closed_loop_matrix(wc * wc, 2 * wc, dt))))
+    a = wc * dt
+    if a < 1.0 - 1e-9:
+        assert rho < 1.0
+    else:
+        assert rho >= 1.0 - 1e-9
+    if rate_hz == 200.0:
+        assert rho == pytest.approx(1.0 if wc == paper.ADRC_X_OMEGA_C else 1.7, abs=0.01)
+
+
+def test_sef_gains_tend_to_the_continuous_ones():
+    wc = paper.ADRC_X_OMEGA_C
+    np.testing.assert_allclose(sef_gains(wc, 1e-8), [wc * wc, 2 * wc], rtol=1e-5)  # error ~ wc dt
+    kp, kd = sef_gains(wc, DT)  # 1 kHz: 18 % and 13 % below
+    assert kp / wc ** 2 == pytest.approx(0.822, abs=1e-3) and kd / (2 * wc) == pytest.approx(0.866, abs=1e-3)
+
+
+def test_the_walk_at_200_hz_does_not_chatter():
+    """The library walk at the real-time default rate: the voltage never swings by more than
+    20 V from one step to the next with a sign change (with the continuous SEF gains 84 % of
+    the X steps and 98 % of the Y steps did, at +-24 V)."""
+    from udv_supervisor.walk_loop import run_walking
+
+    tr = run_walking("vufc-adrc-kmeans", duration=3.0, seed=0, dt=1.0 / 200)
+    u = tr.u
+    flips = (np.sign(u[1:]) * np.sign(u[:-1]) < 0) & (np.abs(np.diff(u, axis=0)) > 20.0)
+    assert not flips.any() and np.abs(u).max() < 12.0
 
 
 @pytest.mark.parametrize("p", AXES)

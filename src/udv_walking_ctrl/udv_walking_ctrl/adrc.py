@@ -65,9 +65,26 @@ make the characteristic polynomial of ``(I - Lc C) Ad`` exactly
 ``L = [3 w0, 3 w0^2, w0^3]`` times ``T`` (Eq. 26). Using ``y(k)`` rather than
 ``y(k-1)`` also removes the one-sample delay of the predictor form.
 
-The controller gains keep the paper's continuous bandwidth design
-(Eq. 36-37): ``wc dt = 0.2 / 0.25`` at 1 kHz, well inside the region where
-that is accurate. The paper does not give the TD's ``r`` and ``h0``; the
+The state-error feedback (Eq. 29, 37) acts on the same ZOH double
+integrator that the observer compensates the plant to, ``y'' = b0 u0``. The
+paper's continuous gains ``kp = wc^2, kd = 2 wc`` put the closed loop's poles
+at ``-wc`` (double); sampled, with ``a = wc T``, its characteristic polynomial
+is ``z^2 - (2 - a^2/2 - 2a) z + (1 - 2a + a^2/2)``, which Jury's test gives
+stable only for ``a < 1`` (``1 + trace + det = 4 - 4a``). At 1 kHz
+``a = 0.2 / 0.25``; at 200 Hz, the real-time default, ``a = 1.0`` for X (a
+pole at ``z = -1``) and ``1.25`` for Y (a pole at ``-1.70``): the sliders
+chattered at +-24 V from one step to the next (seen in a soak, 100 Hz
+bang-bang; the ZMP barely showed it). So the SEF gains are placed like the
+observer's, the continuous poles mapped by ``z = e^{sT}``: with
+``p = exp(-wc T)`` the state feedback ``[kp, kd]`` on the ZOH double integrator
+has the characteristic polynomial ``(z - p)^2`` when
+
+    kp = (1 - p)^2 / T^2,   kd = (1 - p)(3 + p) / (2T)      (:func:`sef_gains`)
+
+(trace ``2 - kp T^2/2 - kd T = 2p``, determinant ``1 - kd T + kp T^2/2 = p^2``),
+stable at every rate, and tending to ``wc^2, 2 wc`` as ``T -> 0``. At 1 kHz
+they are 18 % and 13 % below the continuous ones for X (``a = 0.2``); the
+continuous gains' poles there are 0.854 and 0.726 instead of 0.819 twice. The paper does not give the TD's ``r`` and ``h0``; the
 defaults are argued next to ``_TD_R`` and ``_TD_H0`` below. All arithmetic in :meth:`Adrc.step`
 is plain Python on floats (a few microseconds).
 """
@@ -177,6 +194,26 @@ def eso_gains(omega_o: float, dt: float) -> tuple[float, float, float]:
     return (1.0 - beta ** 3, 1.5 * ob * ob * (1.0 + beta) / dt, ob ** 3 / (dt * dt))
 
 
+def sef_gains(omega_c: float, dt: float) -> tuple[float, float]:
+    """State-error feedback gains ``(kp, kd)`` placing the sampled loop's two poles at
+    ``exp(-wc dt)`` (module docstring); ``(wc^2, 2 wc)`` in the limit ``dt -> 0`` (Eq. 37)."""
+    _check_dt(dt)
+    if not (math.isfinite(omega_c) and omega_c > 0.0):
+        raise ValueError(f"omega_c must be positive and finite, got {omega_c!r}")
+    p = math.exp(-omega_c * dt)
+    op = 1.0 - p
+    return (op * op / (dt * dt), op * (3.0 + p) / (2.0 * dt))
+
+
+def sef_closed_loop_matrix(kp: float, kd: float, dt: float) -> np.ndarray:
+    """``Ad - Bd [kp, kd]`` of the ZOH double integrator ``y'' = u`` (the plant the
+    observer leaves the SEF, with ``b0`` divided out): its eigenvalues are the loop's poles."""
+    _check_dt(dt)
+    Ad = np.array([[1.0, dt], [0.0, 1.0]])
+    Bd = np.array([0.5 * dt * dt, dt])
+    return Ad - np.outer(Bd, [kp, kd])
+
+
 def eso_error_matrix(omega_o: float, dt: float) -> np.ndarray:
     """Discrete observer error matrix ``(I - Lc C) Ad``: ``e(k) = M e(k-1)``.
 
@@ -267,9 +304,7 @@ class Adrc:
         self.u_max = float(u_max)
         self.td = TrackingDifferentiator(params.td_r, params.td_h0, dt)
         self._l1, self._l2, self._l3 = eso_gains(params.omega_o, dt)
-        wc = params.omega_c
-        self.kp = wc * wc
-        self.kd = 2.0 * wc
+        self.kp, self.kd = sef_gains(params.omega_c, dt)  # the poles of (s + wc)^2, sampled
         b0 = params.b0
         self._b0 = b0
         self._inv_b0 = 1.0 / b0
