@@ -18,12 +18,12 @@ udv_walking_ctrl:
       ki: 3.0
       kd: 10.0
     vufc_x:
-      k_e: 32.0
-      k_ec: 64.0
+      k_e: 64.0
+      k_ec: 128.0
       k_y: 0.2
     vufc_y:
-      k_e: 64.0
-      k_ec: 72.0
+      k_e: 128.0
+      k_ec: 144.0
       k_y: 0.2
     adrc_x:
       td_r: 1.0
