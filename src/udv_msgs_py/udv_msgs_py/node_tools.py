@@ -305,7 +305,8 @@ def spin(executor) -> None:
     completes, in 0.1 s slices, fires timers, ends on SIGINT and lets a
     callback's exception out, like the ``spin_once`` loop before it, and it
     handles every ready event in one call instead of one per call: a composed
-    lockstep mission ran about 10 % faster with it (``make bench``, section 3)."""
+    lockstep mission ran about 10 % faster with it (interleaved runs; README,
+    *Performance*)."""
     if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
         from rclpy.task import Future
 

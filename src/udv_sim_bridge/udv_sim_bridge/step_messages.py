@@ -1,7 +1,8 @@
 """The sim bridge's sensor messages of one step, built once and refilled each step.
 
-Building a step's nine messages afresh cost about 110 µs in Python (each
-rclpy message constructor builds its headers, stamps and sub-messages), on
+Building a step's nine messages afresh cost about 64 µs in Python (each
+rclpy message constructor builds its headers, stamps and sub-messages; the
+refill takes 11 µs), on
 the lockstep's critical path: between a command's arrival and the next
 step's sensor messages. :class:`StepMessages` makes each message once with
 the :mod:`udv_msgs_py.convert` functions (the topic contract's one
