@@ -131,7 +131,6 @@ class PartsAssembler:
         self.passive = False
         #: Active again: messages stamped at or before this are ignored (seen while passive).
         self.ignore_upto_ns: int | None = None
-        self.raw = raw
         #: Passive messages per topic since the last decoded one (``raw``).
         self._skipped: dict[str, int] = {}
         for key in self.keys:
