@@ -29,6 +29,31 @@ def test_claims_follow_the_numbers():
     assert dict((c, h) for c, h, _ in near.claims())["PID's largest X error is the paper's 0.037 m (within 30 %)"]
 
 
+def test_no_slider_overshoot_is_not_a_reduction():
+    """Two overshoots under the floor: the claim does not hold, whichever is lower."""
+    tiny = {"pid": _metrics(3.0, 5), "vufc-adrc": {**_metrics(2.0, 4), "slider_x_overshoot_pct": 0.0022},
+            "vufc-adrc-kmeans": {**_metrics(1.0, 3), "slider_x_overshoot_pct": 0.0016}}
+    claims = {c: (h, f) for c, h, f in Comparison((0,), 6.0, mean=tiny).claims()}
+    held, figures = next(v for c, v in claims.items() if "X slider overshoot" in c)
+    assert not held and "neither overshoots" in figures and "0.0022" in figures
+    held, _ = next(v for c, v in claims.items() if "Y slider overshoot" in c)
+    assert held  # 1.0 against 2.0 %: above the floor, and lower
+
+
+def test_bias_and_mean_target_are_measured():
+    """The mean signed error and the slider's mean target, against the trace by hand."""
+    from udv_supervisor.walk_loop import run_walking
+
+    tr = run_walking("vufc-adrc", duration=0.6, seed=2)
+    m = walk_compare.extra_metrics(tr)
+    e = tr.zmp[:, 0] - tr.zmp_d[:, 0]
+    assert m["zmp_x_mean_error_m"] == pytest.approx(sum(e) / len(e))
+    assert abs(m["zmp_x_mean_error_m"]) < m["zmp_x_rms_error_m"]
+    assert m["slider_y_mean_target_m"] == pytest.approx(tr.target[:, 1].mean())
+    pid = walk_compare.extra_metrics(run_walking("pid", duration=0.3, seed=2))
+    assert pid["slider_x_mean_target_m"] != pid["slider_x_mean_target_m"]  # NaN: the PID has no target
+
+
 def test_compare_runs_every_controller_and_plots(tmp_path):
     res = walk_compare.compare(seeds=(3,), duration=0.6)
     assert set(res.mean) == {"pid", "vufc-adrc", "vufc-adrc-kmeans"}

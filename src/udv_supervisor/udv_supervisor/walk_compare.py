@@ -26,7 +26,13 @@ AVERAGED = ("zmp_x_max_error_m", "zmp_y_max_error_m", "zmp_x_rms_error_m", "zmp_
             "zmp_x_overshoot_pct", "zmp_y_overshoot_pct",
             "zmp_x_steady_state_error_m", "zmp_y_steady_state_error_m", "level_share_1_2_x",
             "level_share_1_2_y", "level_share_le_3_x", "level_share_le_3_y",
+            "zmp_x_mean_error_m", "zmp_y_mean_error_m", "slider_x_mean_target_m", "slider_y_mean_target_m",
             "slider_x_overshoot_pct", "slider_y_overshoot_pct")
+#: A slider overshoot [% of the target's range] below which neither variant overshoots: the
+#: ADRC follows its tracking differentiator's target to a few thousandths of a per cent, and a
+#: ratio of two such figures says nothing about the paper's 23 % reduction (section 5.2). Not
+#: a paper number: half a per cent of a 10 cm range is 0.5 mm, finer than the slider's use.
+SLIDER_OVERSHOOT_FLOOR_PCT = 0.5
 #: Worst case over seeds.
 WORST = ("level_max_x", "level_max_y")
 
@@ -58,9 +64,14 @@ class Comparison:
                         f"{_reduction(f[key], k[key]):+.1f} %"))
         for ax in "xy":
             key = f"slider_{ax}_overshoot_pct"
-            out.append((f"K-means lowers the {ax.upper()} slider overshoot (paper: by "
-                        f"{paper.WALK_KMEANS_SLIDER_OVERSHOOT_REDUCTION_PCT} %)", k[key] < f[key],
-                        f"{_reduction(f[key], k[key]):+.1f} %"))
+            claim = (f"K-means lowers the {ax.upper()} slider overshoot (paper: by "
+                     f"{paper.WALK_KMEANS_SLIDER_OVERSHOOT_REDUCTION_PCT} %)")
+            if not max(f[key], k[key]) >= SLIDER_OVERSHOOT_FLOOR_PCT:  # NaN too
+                out.append((claim, False, f"neither overshoots: VUFC-ADRC {f[key]:.4f} %, with K-means "
+                                          f"{k[key]:.4f} % of the target's range (under "
+                                          f"{SLIDER_OVERSHOOT_FLOOR_PCT:g} %: nothing to lower)"))
+            else:
+                out.append((claim, k[key] < f[key], f"{_reduction(f[key], k[key]):+.1f} %"))
         for ax in "xy":
             out.append((f"with K-means the {ax.upper()} level is never above 3",
                         k[f"level_max_{ax}"] <= 3,
@@ -82,11 +93,16 @@ def _reduction(before: float, after: float) -> float:
 
 
 def extra_metrics(tr: WalkTrace) -> dict[str, float]:
-    """RMS error and the share of time at level 3 or lower (beside walking_metrics)."""
+    """Beside walking_metrics: the RMS error, the mean (signed) error, i.e. the bias a
+    proportional law leaves against a constant COM offset, the slider's mean target (NaN for
+    the PID, which has none) and the share of time at level 3 or lower."""
     e = tr.zmp - tr.zmp_d
     out = {}
     for i, ax in enumerate("xy"):
         out[f"zmp_{ax}_rms_error_m"] = float(np.sqrt(np.nanmean(e[:, i] ** 2)))
+        out[f"zmp_{ax}_mean_error_m"] = float(np.nanmean(e[:, i]))
+        tgt = tr.target[:, i]
+        out[f"slider_{ax}_mean_target_m"] = float("nan") if np.all(np.isnan(tgt)) else float(np.nanmean(tgt))
         lv = tr.level[:, i]
         lv = lv[lv > 0]
         out[f"level_share_le_3_{ax}"] = float(np.mean(lv <= 3)) if len(lv) else 0.0
