@@ -251,6 +251,10 @@ def test_recorder_frozen_as_the_run_ends_still_gets_the_last_steps(tmp_path):
     finally:
         run.stop()
         probe.close()
+    bridge_log = (tmp_path / "bag.logs" / "udv_sim_bridge.log").read_text()
+    # The recorder's backlog took 4.6 s to acknowledge on an idle 2-core machine: a 5 s drain
+    # timed out under load and the bridge took its last samples along (a CI flake).
+    assert "every reader acknowledged the last messages after" in bridge_log, bridge_log[-2000:]
     custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
     assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
     last = _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"))

@@ -103,6 +103,9 @@ class SimBridgeParams:
     writer_check_s: float = param(0.2, "how often the publishers of /udv/slider/voltage_cmd are checked (steady clock)",
                                   lo=0.01, hi=60.0, unit="s")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
+    drain_timeout_s: float = param(
+        30.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
+        "the last messages before exiting", lo=0.0, hi=3600.0, unit="s")
     plant: PlantParams = field(default_factory=PlantParams)
     walk: WalkDisturbances = field(default_factory=WalkDisturbances)
 
@@ -411,22 +414,35 @@ class SimBridgeNode(Node):
         self.diag.values.update({"step": str(self.steps_done), "finished": "true"})
         self.diag.publish(DiagnosticStatus.OK, "finished")
         self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall")
-        self._drain()
+        self._drain(self.p.drain_timeout_s)
         raise Finished()
 
-    def _drain(self, timeout_s: float = 5.0) -> None:
+    def _drain(self, timeout_s: float) -> None:
         """Before exiting, wait until every reliable reader (the recorder
         above all) has acknowledged what this node published: a writer that
         exits takes its unsent samples with it, and a recorder lagging under
-        load would otherwise miss the run's last steps."""
-        deadline = time.monotonic() + timeout_s
+        load would otherwise miss the run's last steps.
+
+        A healthy recorder acknowledges within milliseconds; one that was
+        frozen or starved has a backlog (two seconds of a 1 kHz run are about
+        24,000 messages, taken at a few thousand per second when the machine
+        is busy), hence the default of 30 s. A reader that is gone does not
+        hold the wait. The time it took is logged."""
+        t0 = time.monotonic()
+        deadline = t0 + timeout_s
         pending = [pub for pub in list(self.pubs.values()) + [self.clock_pub, self.diag.pub]
                    if pub is not None]
+        late = []
         for pub in pending:
             left = deadline - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                self.get_logger().warning(f"{pub.topic_name}: not every reader acknowledged the last "
-                                          f"messages within {timeout_s} s")
+                late.append(pub.topic_name)
+        took = time.monotonic() - t0
+        if late:
+            self.get_logger().warning(f"not every reader acknowledged the last messages within {timeout_s:g} s: "
+                                      f"{', '.join(late)}")
+        else:
+            self.get_logger().info(f"every reader acknowledged the last messages after {took:.3f} s")
 
 
 def main(args: list[str] | None = None) -> None:
