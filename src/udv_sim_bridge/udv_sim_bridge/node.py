@@ -104,7 +104,7 @@ class SimBridgeParams:
                                   lo=0.01, hi=60.0, unit="s")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     drain_timeout_s: float = param(
-        30.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
+        15.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
         "the last messages before exiting", lo=0.0, hi=3600.0, unit="s")
     plant: PlantParams = field(default_factory=PlantParams)
     walk: WalkDisturbances = field(default_factory=WalkDisturbances)
@@ -423,11 +423,15 @@ class SimBridgeNode(Node):
         exits takes its unsent samples with it, and a recorder lagging under
         load would otherwise miss the run's last steps.
 
-        A healthy recorder acknowledges within milliseconds; one that was
-        frozen or starved has a backlog (two seconds of a 1 kHz run are about
-        24,000 messages, taken at a few thousand per second when the machine
-        is busy), hence the default of 30 s. A reader that is gone does not
-        hold the wait. The time it took is logged."""
+        Measured with Fast DDS 2.14 (shared memory, 2 cores): an idle reader
+        acknowledges the last samples at the writer's next periodic heartbeat,
+        up to 3 s later; the recorder frozen for 2 s as the run ends
+        (``test_recorder_crash.py``) acknowledged its backlog after 4.6 s, and
+        7.3 s with one core kept busy, past the earlier fixed 5 s. A reader
+        killed with SIGKILL holds the wait until its participant's lease
+        expires (19-20 s), so the limit (``drain_timeout_s``, 15 s) is a
+        compromise: twice the frozen recorder's wait under load, below a
+        dead reader's lease. The time it took is logged."""
         t0 = time.monotonic()
         deadline = t0 + timeout_s
         pending = [pub for pub in list(self.pubs.values()) + [self.clock_pub, self.diag.pub]
