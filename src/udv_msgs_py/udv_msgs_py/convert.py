@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from array import array
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
@@ -66,8 +67,19 @@ def ns_to_s(ns: int) -> float:
     return ns * 1e-9
 
 
+def set_stamp(stamp: Time, ns: int) -> None:
+    """Set a ``builtin_interfaces/Time`` in place (the ``fill_*`` functions' stamps)."""
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
 def clock_msg(ns: int) -> Clock:
     return Clock(clock=ns_to_time(ns))
+
+
+def _doubles(values: Sequence[float]) -> array:
+    """A float64 array: what a message's ``float64[]`` field stores, so assigning one skips
+    the setter's per-element conversion (numpy arrays, tuples and lists alike)."""
+    return array("d", values.tolist() if hasattr(values, "tolist") else values)
 
 
 def _finite(what: str, values: Sequence[float]) -> None:
@@ -78,14 +90,20 @@ def _finite(what: str, values: Sequence[float]) -> None:
 
 # -- joint states ----------------------------------------------------------------
 
-def _joint_state(ns: int, names: Sequence[str], pos: Sequence[float],
-                 vel: Sequence[float] = (), eff: Sequence[float] = ()) -> JointState:
+def _joint_state(names: Sequence[str]) -> JointState:
+    """A JointState template: the names (fixed per topic); ``fill_*`` sets the rest."""
     msg = JointState()
-    msg.header.stamp = ns_to_time(ns)
     msg.name = list(names)
-    msg.position = [float(x) for x in pos]
-    msg.velocity = [float(x) for x in vel]
-    msg.effort = [float(x) for x in eff]
+    return msg
+
+
+def fill_joint_state(msg: JointState, ns: int, pos: Sequence[float], vel: Sequence[float] = (),
+                     eff: Sequence[float] = ()) -> JointState:
+    """Stamp and readings of a JointState whose names are set, in place (the ``fill_*`` of
+    every joint-state topic; :class:`udv_sim_bridge.step_messages.StepMessages` refills with
+    them, so a built and a refilled message cannot differ)."""
+    set_stamp(msg.header.stamp, ns)
+    msg.position, msg.velocity, msg.effort = _doubles(pos), _doubles(vel), _doubles(eff)
     return msg
 
 
@@ -100,7 +118,11 @@ def _check_joint_state(what: str, msg: JointState, names: Sequence[str], need_ve
 
 
 def wheels_to_msg(ns: int, r: WheelReading) -> JointState:
-    return _joint_state(ns, WHEEL_NAMES, r.position, r.velocity)
+    return fill_wheels(_joint_state(WHEEL_NAMES), ns, r)
+
+
+def fill_wheels(msg: JointState, ns: int, r: WheelReading) -> JointState:
+    return fill_joint_state(msg, ns, r.position, r.velocity)
 
 
 def wheels_from_msg(msg: JointState) -> WheelReading:
@@ -110,7 +132,11 @@ def wheels_from_msg(msg: JointState) -> WheelReading:
 
 
 def steering_to_msg(ns: int, r: SteeringReading) -> JointState:
-    return _joint_state(ns, STEER_NAMES, (r.angle,))
+    return fill_steering(_joint_state(STEER_NAMES), ns, r)
+
+
+def fill_steering(msg: JointState, ns: int, r: SteeringReading) -> JointState:
+    return fill_joint_state(msg, ns, (float(r.angle),))
 
 
 def steering_from_msg(msg: JointState) -> SteeringReading:
@@ -120,7 +146,12 @@ def steering_from_msg(msg: JointState) -> SteeringReading:
 
 
 def slider_to_msg(ns: int, r: SliderReading, applied: Sequence[float] = ()) -> JointState:
-    return _joint_state(ns, SLIDER_NAMES, r.position, r.velocity, applied)
+    return fill_slider(_joint_state(SLIDER_NAMES), ns, r, applied)
+
+
+def fill_slider(msg: JointState, ns: int, r: SliderReading, applied: Sequence[float] = ()) -> JointState:
+    """Position, velocity and the applied voltage (``effort``) of both sliders."""
+    return fill_joint_state(msg, ns, r.position, r.velocity, applied)
 
 
 def slider_from_msg(msg: JointState) -> SliderReading:
@@ -134,15 +165,17 @@ def slider_from_msg(msg: JointState) -> SliderReading:
 
 def imu_to_msg(ns: int, r: ImuReading, frame: str = "base_link") -> Imu:
     msg = Imu()
-    msg.header.stamp = ns_to_time(ns)
     msg.header.frame_id = frame
     msg.orientation_covariance[0] = -1.0  # no orientation estimate (REP-145)
-    msg.angular_velocity.x = float(r.roll_rate)
-    msg.angular_velocity.y = float(r.pitch_rate)
-    msg.angular_velocity.z = float(r.yaw_rate)
-    msg.linear_acceleration.x = float(r.accel_x)
-    msg.linear_acceleration.y = float(r.accel_y)
-    msg.linear_acceleration.z = float(r.accel_z)
+    return fill_imu(msg, ns, r)
+
+
+def fill_imu(msg: Imu, ns: int, r: ImuReading) -> Imu:
+    """Stamp and rates/accelerations of an :func:`imu_to_msg` message, in place."""
+    set_stamp(msg.header.stamp, ns)
+    w, a = msg.angular_velocity, msg.linear_acceleration
+    w.x, w.y, w.z = float(r.roll_rate), float(r.pitch_rate), float(r.yaw_rate)
+    a.x, a.y, a.z = float(r.accel_x), float(r.accel_y), float(r.accel_z)
     return msg
 
 
@@ -163,15 +196,22 @@ def drive_status_level(s: DriveStatus) -> bytes:
 
 def drive_status_to_msg(ns: int, s: DriveStatus) -> DiagnosticArray:
     arr = DiagnosticArray()
-    arr.header.stamp = ns_to_time(ns)
     st = DiagnosticStatus()
     st.name = "slider_drive"
     st.hardware_id = "com_slider"
+    st.values = [KeyValue(key="enabled"), KeyValue(key="fault")]
+    arr.status = [st]
+    return fill_drive_status(arr, ns, s)
+
+
+def fill_drive_status(arr: DiagnosticArray, ns: int, s: DriveStatus) -> DiagnosticArray:
+    """Stamp, level, message and values of a :func:`drive_status_to_msg` message, in place."""
+    set_stamp(arr.header.stamp, ns)
+    st = arr.status[0]
     st.level = drive_status_level(s)
     st.message = "fault" if s.fault else ("enabled" if s.enabled else "disabled")
-    st.values = [KeyValue(key="enabled", value="true" if s.enabled else "false"),
-                 KeyValue(key="fault", value="true" if s.fault else "false")]
-    arr.status = [st]
+    st.values[0].value = "true" if s.enabled else "false"
+    st.values[1].value = "true" if s.fault else "false"
     return arr
 
 
@@ -292,7 +332,11 @@ class GaitClock:
 
 
 def legs_to_msg(ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointState:
-    return _joint_state(ns, LEG_JOINT_NAMES, position, velocity)
+    return fill_legs(_joint_state(LEG_JOINT_NAMES), ns, position, velocity)
+
+
+def fill_legs(msg: JointState, ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointState:
+    return fill_joint_state(msg, ns, position, velocity)
 
 
 def legs_from_msg(msg: JointState) -> LegReading:
@@ -304,7 +348,11 @@ def legs_from_msg(msg: JointState) -> LegReading:
 
 def load_cells_to_msg(ns: int, forces: Sequence[float]) -> JointState:
     """Load cells as a JointState: name = CELL_NAMES, effort = force [N], no position/velocity."""
-    return _joint_state(ns, CELL_NAMES, (), (), forces)
+    return fill_load_cells(_joint_state(CELL_NAMES), ns, forces)
+
+
+def fill_load_cells(msg: JointState, ns: int, forces: Sequence[float]) -> JointState:
+    return fill_joint_state(msg, ns, (), (), forces)
 
 
 def load_cells_from_msg(msg: JointState) -> LoadCellReading:
@@ -322,9 +370,13 @@ def load_cells_from_msg(msg: JointState) -> LoadCellReading:
 
 
 def gait_clock_to_msg(ns: int, walking: bool, plan_time_ns: int = 0) -> TimeReference:
-    msg = TimeReference()
-    msg.header.stamp = ns_to_time(ns)
-    msg.time_ref = ns_to_time(int(plan_time_ns) if walking else 0)
+    return fill_gait_clock(TimeReference(), ns, walking, plan_time_ns)
+
+
+def fill_gait_clock(msg: TimeReference, ns: int, walking: bool, plan_time_ns: int = 0) -> TimeReference:
+    """Stamp, plan time and source of a gait-clock message, in place."""
+    set_stamp(msg.header.stamp, ns)
+    set_stamp(msg.time_ref, int(plan_time_ns) if walking else 0)
     msg.source = GAIT_WALKING if walking else GAIT_IDLE
     return msg
 

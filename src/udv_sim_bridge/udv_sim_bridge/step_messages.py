@@ -6,7 +6,8 @@ refill takes 11 µs), on
 the lockstep's critical path: between a command's arrival and the next
 step's sensor messages. :class:`StepMessages` makes each message once with
 the :mod:`udv_msgs_py.convert` functions (the topic contract's one
-definition) and then sets only what changes: the stamps and the readings.
+definition) and then sets only what changes, the stamps and the readings, with
+the same ``convert.fill_*`` functions that those build with.
 
 Reuse is safe: a publish serializes the message before it returns; a fault
 that alters a message deep-copies it first (:func:`udv_sim_bridge.faults.apply`);
@@ -16,23 +17,15 @@ holds every filled message equal to the one ``convert`` builds.
 
 from __future__ import annotations
 
-from array import array
 from typing import Sequence
 
 from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
 from udv_msgs_py import convert
+from udv_msgs_py.convert import (fill_drive_status, fill_gait_clock, fill_imu, fill_legs, fill_load_cells,
+                                 fill_slider, fill_steering, fill_wheels)
 
 #: The keys of :meth:`StepMessages.fill`, in publish order (``udv_sim_bridge.node.STEP_KEYS``).
 KEYS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
-
-
-def _doubles(values) -> array:
-    """A float64 array (what the message stores; assigning one skips the setter's conversion)."""
-    return array("d", values.tolist() if hasattr(values, "tolist") else values)
-
-
-def _stamp(stamp, ns: int) -> None:
-    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 class StepMessages:
@@ -52,7 +45,7 @@ class StepMessages:
 
     def clock_at(self, ns: int):
         """``/clock`` at ``ns`` (the same object each step)."""
-        _stamp(self.clock.clock, ns)
+        convert.set_stamp(self.clock.clock, ns)
         return self.clock
 
     def fill(self, ns: int, imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
@@ -60,37 +53,11 @@ class StepMessages:
              leg_position: Sequence[float], leg_velocity: Sequence[float], load_cells: Sequence[float],
              walking: bool, plan_time_ns: int) -> list:
         """The step's messages in :data:`KEYS` order, as ``convert.*_to_msg`` would build them."""
-        m = self.imu
-        _stamp(m.header.stamp, ns)
-        w, a = m.angular_velocity, m.linear_acceleration
-        w.x, w.y, w.z = float(imu.roll_rate), float(imu.pitch_rate), float(imu.yaw_rate)
-        a.x, a.y, a.z = float(imu.accel_x), float(imu.accel_y), float(imu.accel_z)
-        m = self.wheels
-        _stamp(m.header.stamp, ns)
-        m.position, m.velocity = _doubles(wheels.position), _doubles(wheels.velocity)
-        m = self.steering
-        _stamp(m.header.stamp, ns)
-        m.position = _doubles((float(steering.angle),))
-        m = self.slider
-        _stamp(m.header.stamp, ns)
-        m.position, m.velocity = _doubles(slider.position), _doubles(slider.velocity)
-        m.effort = _doubles(applied)
-        m = self.drive_status
-        _stamp(m.header.stamp, ns)
-        st = m.status[0]
-        st.level = convert.drive_status_level(drive)
-        st.message = "fault" if drive.fault else ("enabled" if drive.enabled else "disabled")
-        st.values[0].value = "true" if drive.enabled else "false"
-        st.values[1].value = "true" if drive.fault else "false"
-        m = self.legs
-        _stamp(m.header.stamp, ns)
-        m.position, m.velocity = _doubles(leg_position), _doubles(leg_velocity)
-        m = self.load_cells
-        _stamp(m.header.stamp, ns)
-        m.effort = _doubles(load_cells)
-        m = self.gait_clock
-        _stamp(m.header.stamp, ns)
-        _stamp(m.time_ref, int(plan_time_ns) if walking else 0)
-        m.source = convert.GAIT_WALKING if walking else convert.GAIT_IDLE
-        return [self.imu, self.wheels, self.steering, self.slider, self.drive_status, self.legs,
-                self.load_cells, self.gait_clock]
+        return [fill_imu(self.imu, ns, imu),
+                fill_wheels(self.wheels, ns, wheels),
+                fill_steering(self.steering, ns, steering),
+                fill_slider(self.slider, ns, slider, applied),
+                fill_drive_status(self.drive_status, ns, drive),
+                fill_legs(self.legs, ns, leg_position, leg_velocity),
+                fill_load_cells(self.load_cells, ns, load_cells),
+                fill_gait_clock(self.gait_clock, ns, walking, plan_time_ns)]
