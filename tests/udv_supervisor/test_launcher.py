@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from udv_supervisor import cli
-from udv_supervisor.launcher import (LaunchConfig, LaunchError, _node_args, check, dds_env, fastdds_profile,
-                                     node_names, overrides_yaml, processes)
+from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, check, dds_env,
+                                     fastdds_profile, node_names, overrides_yaml, processes)
 
 
 def test_split_starts_each_side_only():
@@ -80,6 +80,23 @@ def test_fastdds_profile_is_valid_xml_with_the_lease():
     assert lease.find("f:sec", ns).text == "2" and lease.find("f:nanosec", ns).text == "500000000"
     ann = part.find(".//f:leaseAnnouncement", ns)
     assert ann.find("f:sec", ns).text == "0" and ann.find("f:nanosec", ns).text == "625000000"
+    for xml in (fastdds_profile(2.5), fastdds_profile(None)):
+        writer = ET.fromstring(xml).find("f:data_writer", ns)
+        assert writer.get("is_default_profile") == "true"
+        hb = writer.find("f:times/f:heartbeatPeriod", ns)
+        assert int(hb.find("f:sec", ns).text) + int(hb.find("f:nanosec", ns).text) * 1e-9 == WRITER_HEARTBEAT_S
+    assert ET.fromstring(fastdds_profile(None)).find("f:participant", ns) is None  # Fast DDS's own lease
+
+
+def test_lockstep_gets_the_heartbeat_but_keeps_the_default_lease(tmp_path):
+    """Lockstep without respawn: the writers' heartbeat (the run's end is not held 2-3 s), no
+    short lease (a process starved for 2 s must not drop out); respawn: both."""
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    for lease, has_participant in ((False, False), (True, True)):
+        env = dds_env(LaunchConfig("mission"), {}, tmp_path, lease=lease)
+        root = ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())
+        assert root.find("f:data_writer", ns) is not None
+        assert (root.find("f:participant", ns) is not None) == has_participant
 
 
 @pytest.mark.parametrize("cfg, match", [

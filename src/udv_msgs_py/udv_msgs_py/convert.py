@@ -9,8 +9,8 @@ catch it, count it and never pass the message on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from array import array
+from dataclasses import dataclass
 from typing import Sequence
 
 from builtin_interfaces.msg import Time

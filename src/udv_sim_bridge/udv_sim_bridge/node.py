@@ -423,15 +423,18 @@ class SimBridgeNode(Node):
         exits takes its unsent samples with it, and a recorder lagging under
         load would otherwise miss the run's last steps.
 
-        Measured with Fast DDS 2.14 (shared memory, 2 cores): an idle reader
-        acknowledges the last samples at the writer's next periodic heartbeat,
-        up to 3 s later; the recorder frozen for 2 s as the run ends
-        (``test_recorder_crash.py``) acknowledged its backlog after 4.6 s, and
-        7.3 s with one core kept busy, past the earlier fixed 5 s. A reader
-        killed with SIGKILL holds the wait until its participant's lease
-        expires (19-20 s), so the limit (``drain_timeout_s``, 15 s) is a
-        compromise: twice the frozen recorder's wait under load, below a
-        dead reader's lease. The time it took is logged."""
+        Measured with Fast DDS 2.14 (shared memory, 2 cores): a reader
+        acknowledges when the writer's heartbeat asks, so with Fast DDS's 3 s
+        heartbeat every run's end waited 2-3 s; ``udv launch`` sets 0.1 s
+        (``udv_supervisor.launcher.WRITER_HEARTBEAT_S``) and the wait is about
+        0.1 s. The recorder frozen for 2 s as the run ends
+        (``test_recorder_crash.py``) acknowledged its backlog after 4.6 s idle
+        and 7.3 s with one core kept busy (3 s heartbeat), past the earlier
+        fixed 5 s. A reader killed with SIGKILL holds the wait until its
+        participant's lease expires: 2 s under ``udv launch --respawn`` and in
+        real time, 19-20 s with Fast DDS's default lease. Hence the limit
+        (``drain_timeout_s``, 15 s): twice the frozen recorder's wait under
+        load, below the default lease. The time it took is logged."""
         t0 = time.monotonic()
         deadline = t0 + timeout_s
         pending = [pub for pub in list(self.pubs.values()) + [self.clock_pub, self.diag.pub]

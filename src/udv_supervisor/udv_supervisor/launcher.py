@@ -33,7 +33,7 @@ Real time (``realtime``) and the split between the two computers:
 Discovery (:func:`dds_env`): localhost only unless ``discovery`` is
 ``subnet`` or ``peers`` names other hosts; ``domain_id`` sets
 ``ROS_DOMAIN_ID`` (default: the environment's, else 0). In real time (or
-with ``respawn``) every node gets a Fast DDS profile (:func:`fastdds_profile`) with a short participant lease
+with ``respawn``) every node's Fast DDS profile (:func:`fastdds_profile`) has a short participant lease
 (``lease_s``, 2 s; Fast DDS's default is 20 s), so that the endpoints of a
 node that died without a goodbye (SIGKILL, power, a cut cable) vanish from
 the graph in seconds: the supervisor sees a killed controller gone, and its
@@ -185,19 +185,27 @@ def check(cfg: LaunchConfig) -> None:
                           "all its nodes along, and restarting it would restart the supervisor too")
 
 
-def fastdds_profile(lease_s: float) -> str:
-    """A Fast DDS XML profile: the default participant with a ``lease_s`` lease.
+#: The reliable writers' heartbeat period [s] (Fast DDS's default: 3 s). A reader acknowledges
+#: what it has only when the writer's heartbeat asks, so with the default an idle, healthy reader
+#: acknowledged a run's last samples 2-3 s late, and every run's end (the sim bridge's drain,
+#: ``drain_timeout_s``) waited that long; at 0.1 s it waited 0.09 s. Each writer with unacknowledged
+#: samples then sends 10 heartbeats a second, against 1000 data samples at the control rate.
+WRITER_HEARTBEAT_S = 0.1
 
-    rmw_fastrtps builds every participant from the default profile and then
-    applies ROS's own discovery settings (domain, range, static peers), so
-    this changes the liveliness timing only. Announced every quarter lease.
+
+def fastdds_profile(lease_s: float | None) -> str:
+    """A Fast DDS XML profile: the default data writer with a :data:`WRITER_HEARTBEAT_S`
+    heartbeat and, where ``lease_s`` is given, the default participant with that lease.
+
+    rmw_fastrtps builds every participant and writer from the default profiles and then
+    applies ROS's own settings (domain, range, static peers; the topic's QoS), so this
+    changes the liveliness and acknowledgement timing only. Announced every quarter lease.
     """
     def dur(x: float) -> str:
         sec = int(x)
         return f"<sec>{sec}</sec><nanosec>{int(round((x - sec) * 1e9))}</nanosec>"
 
-    return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+    participant = "" if lease_s is None else f"""
   <participant profile_name="udv_default_participant" is_default_profile="true">
     <rtps>
       <builtin>
@@ -207,7 +215,14 @@ def fastdds_profile(lease_s: float) -> str:
         </discovery_config>
       </builtin>
     </rtps>
-  </participant>
+  </participant>"""
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">{participant}
+  <data_writer profile_name="udv_default_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod>{dur(WRITER_HEARTBEAT_S)}</heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>
 """
 
@@ -215,8 +230,11 @@ def fastdds_profile(lease_s: float) -> str:
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
-def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: Path | None = None) -> dict[str, str]:
-    """The children's environment: domain ID and discovery, set explicitly.
+def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: Path | None = None,
+            lease: bool = True) -> dict[str, str]:
+    """The children's environment: domain ID and discovery, set explicitly; with
+    ``profile_dir``, the Fast DDS profile (:func:`fastdds_profile`, with ``cfg.lease_s``
+    when ``lease``) written there, unless the environment names the user's own.
 
     ``localhost`` (default): DDS discovery on this machine only, whatever the
     caller's environment says. ``subnet``: multicast discovery on every
@@ -234,7 +252,7 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above rules
     if profile_dir is not None and not any(env.get(v) for v in PROFILE_VARS):  # the user's own profile wins
         path = Path(profile_dir) / "fastdds_profile.xml"
-        path.write_text(fastdds_profile(cfg.lease_s))
+        path.write_text(fastdds_profile(cfg.lease_s if lease else None))
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
     return env
 
@@ -452,7 +470,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     log_dir.mkdir(parents=True, exist_ok=True)
     # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
     # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
-    env = dds_env(cfg, profile_dir=log_dir if cfg.realtime or cfg.respawn else None)
+    env = dds_env(cfg, profile_dir=log_dir, lease=cfg.realtime or cfg.respawn)
     env["PYTHONUNBUFFERED"] = "1"
     if not cfg.realtime and not cfg.respawn:  # see udv_msgs_py.node_tools.make_executor
         env.setdefault("UDV_EXECUTOR", "events")
