@@ -315,9 +315,17 @@ def _realtime_summary(runs: list[dict]) -> tuple[float, float, str]:
 
 def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]:
     """Sections 3-5 (rows and raw data)."""
+    from udv_supervisor.launcher import LaunchConfig, dds_env
+
     env = dict(os.environ)
     work = Path(tempfile.mkdtemp(prefix="udv_bench_"))
     raw: dict = {"work_dir": str(work)}
+    # Each ping-pong runs in the DDS environment `udv launch` gives the graph it bounds: the
+    # same discovery range and Fast DDS profile (writer heartbeat; the short lease in real time).
+    pp_env = {}
+    for kind, rt in (("lockstep", False), ("realtime", True)):
+        (work / kind).mkdir()
+        pp_env[kind] = dds_env(LaunchConfig("mission", realtime=rt), env, work / kind, lease=rt)
     lock_s = 1.0 if quick else 3.0
     # The probe meets a real-time graph about 2 s into the run (the bridge does not wait for
     # discovery in real time): 2 s runs saw no sensor message at all.
@@ -334,8 +342,8 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         # runs the EventsExecutor, the real-time one the SingleThreadedExecutor.
         pps, pps_rt, locks, locks_c = [], [], [], []
         for _ in range(reps):
-            pps.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "events"}))
-            pps_rt.append(pingpong(pp_steps, {**env, "UDV_EXECUTOR": "single"}))
+            pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
+            pps_rt.append(pingpong(pp_steps, {**pp_env["realtime"], "UDV_EXECUTOR": "single"}))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
         rts, rts_c, rts_def, rts_def_c = [], [], [], []
