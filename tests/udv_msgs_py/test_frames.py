@@ -165,7 +165,9 @@ def raw_assembler():
         rclpy.try_shutdown()
 
 
-def _feed(asm, ns: int, broken_cells: bool = False) -> None:
+def _feed(asm, ns: int, broken_cells: bool = False, decoded: list | None = None) -> None:
+    """One step's serialized messages into a raw assembler; ``decoded`` collects the topic of
+    every message it decodes."""
     from rclpy.serialization import serialize_message
 
     from udv_msgs_py import convert
@@ -176,20 +178,17 @@ def _feed(asm, ns: int, broken_cells: bool = False) -> None:
         step["load_cells"] = serialize_message(
             convert.load_cells_to_msg(ns, [float("nan")] + [250.0] * (len(convert.CELL_NAMES) - 1)))
     for k in asm.keys:
-        asm._on_raw(k, topic(k).msg_class, step[k])
+        dec = frames.decoder(topic(k).msg_class)
+        counted = dec if decoded is None else (lambda data, k=k, d=dec: decoded.append(k) or d(data))
+        asm._on_raw(k, counted, step[k])
 
 
 def test_a_passive_raw_assembler_checks_one_message_in_n_and_keeps_every_stamp(raw_assembler):
     asm, done, diag = raw_assembler
     asm.set_passive(True)
     decoded = []
-    real = frames.deserialize_message
-    frames.deserialize_message = lambda data, cls: decoded.append(cls) or real(data, cls)
-    try:
-        for k in range(1, 26):
-            _feed(asm, k * MS, broken_cells=True)  # a broken load cell while the robot drives
-    finally:
-        frames.deserialize_message = real
+    for k in range(1, 26):
+        _feed(asm, k * MS, broken_cells=True, decoded=decoded)  # a broken load cell while the robot drives
     assert done == [] and asm.newest_part_ns == 25 * MS and set(asm.last_rx) == set(asm.keys)
     assert len(decoded) == 3 * 3  # messages 1, 11 and 21 of each of the three topics
     assert diag.rejected == {"load_cells": 3}  # still reported before Q2 comes
@@ -206,7 +205,7 @@ def test_a_raw_assembler_rejects_bytes_that_do_not_decode(raw_assembler):
     from udv_msgs_py.topics import topic
 
     asm, done, diag = raw_assembler
-    asm._on_raw("load_cells", topic("load_cells").msg_class, b"\x00\x01\x00\x00\x05")
+    asm._on_raw("load_cells", frames.decoder(topic("load_cells").msg_class), b"\x00\x01\x00\x00\x05")
     assert diag.rejected == {"load_cells": 1} and "undecodable message (5 bytes)" in diag.last_reject
     assert done == [] and asm.newest_part_ns is None
 

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from udv_model.signals import SensorFrame
-from udv_msgs_py import convert
+from udv_msgs_py import cdr, convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.health import (SensorHealthParams, StepGrouper, TopicAges, future_reason,
                                 silent_topics)
@@ -42,6 +42,33 @@ _PARSERS = {
     "load_cells": convert.load_cells_from_msg,
     "gait_clock": convert.gait_clock_from_msg,
 }
+
+
+def ros_type_name(msg_class) -> str:
+    """``sensor_msgs/msg/Imu`` for rclpy's ``sensor_msgs.msg.Imu``."""
+    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
+
+
+def decoder(msg_class) -> Callable[[bytes], object]:
+    """How a raw subscription of ``msg_class`` reads its messages: with :mod:`udv_msgs_py.cdr`
+    where it has a reader for the type and the bytes are plain CDR (3-4 µs against rclpy's
+    10-17 µs), else with rclpy's ``deserialize_message``. The result raises on bytes that are
+    no valid serialization of the type."""
+    reader = cdr.DECODERS.get(ros_type_name(msg_class))
+
+    def rclpy_decode(data: bytes):
+        return deserialize_message(data, msg_class)
+
+    if reader is None:
+        return rclpy_decode
+
+    def decode(data: bytes):
+        try:
+            return reader(data)
+        except cdr.NotPlainCdr:
+            return rclpy_decode(data)
+
+    return decode
 
 
 _CDR_STAMP = {b"\x00\x01": struct.Struct("<iI"), b"\x00\x00": struct.Struct(">iI")}  # CDR_LE, CDR_BE
@@ -99,15 +126,16 @@ class PartsAssembler:
     (their steps are the activation step or older, which a controller does not
     answer), so a step half received before does not wait for the other half.
 
-    ``raw`` (the controllers): the subscriptions take the serialized message
-    and decode it only when it is used. Active, every message is decoded
-    (:func:`rclpy.serialization.deserialize_message`, the same conversion a
-    typed take does). Passive, the stamp is read from the CDR bytes
+    ``raw`` (every node's inputs): the subscriptions take the serialized
+    message and decode it only when it is used, with :func:`decoder` (the
+    :mod:`udv_msgs_py.cdr` readers; a typed take builds the whole rclpy
+    message, 10-20 µs, on the lockstep's critical path). Active, every message
+    is decoded. Passive, the stamp is read from the CDR bytes
     (:func:`cdr_stamp_ns`) and one message in ``sensor.passive_check_every``
     of each topic is decoded and validated, so a broken sensor is still
-    reported before its mode comes. Decoding costs 10-20 µs a message in
-    Python; an inactive controller takes every message of its topics at the
-    control rate, and in Q3 and Q4 both controllers are inactive.
+    reported before its mode comes: an inactive controller takes every
+    message of its topics at the control rate, and in Q3 and Q4 both
+    controllers are inactive.
     """
 
     def __init__(self, node: Node, diag: Diagnostics, keys: tuple[str, ...], on_parts: PartsCallback,
@@ -136,7 +164,7 @@ class PartsAssembler:
         for key in self.keys:
             t = topic(key)
             if raw:
-                cb = (lambda data, k=key, c=t.msg_class: self._on_raw(k, c, data))
+                cb = (lambda data, k=key, d=decoder(t.msg_class): self._on_raw(k, d, data))
             else:
                 cb = (lambda msg, k=key: self._on_msg(k, msg))
             self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile, raw=raw))
@@ -149,7 +177,7 @@ class PartsAssembler:
             self.ignore_upto_ns = self.newest_part_ns
         self.passive = passive
 
-    def _on_raw(self, key: str, msg_class, data: bytes) -> None:
+    def _on_raw(self, key: str, decode: Callable[[bytes], object], data: bytes) -> None:
         """A serialized message (``raw``): decoded when active, its stamp only when passive."""
         if self.passive:
             stamp = cdr_stamp_ns(data)
@@ -160,7 +188,7 @@ class PartsAssembler:
                 return
             self._skipped[key] = 0  # this one is decoded and checked
         try:
-            msg = deserialize_message(data, msg_class)
+            msg = decode(data)
         except Exception as exc:  # not a valid serialization of the topic's type
             self.diag.reject(key, f"undecodable message ({len(data)} bytes): {exc}")
             return

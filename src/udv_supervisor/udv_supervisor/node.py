@@ -97,7 +97,7 @@ class SupervisorNode(Node):
         self.diag = Diagnostics(self, "udv_supervisor")
         self.timing = self.diag.timing(1.0 / self.p.control_rate_hz, not self.get_parameter("use_sim_time").value)
         self.frames = FrameAssembler(self, self.diag, self._on_frame,
-                                     ("legs",) if self.p.leg_encoders else (), self.p.sensor)
+                                     ("legs",) if self.p.leg_encoders else (), self.p.sensor, raw=True)
         self.safe = SafeHold()
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.last_frame_wall = time.monotonic()

@@ -1,0 +1,226 @@
+"""The sensor topics' messages read straight from their CDR bytes.
+
+A controller subscribes raw (:class:`udv_msgs_py.frames.PartsAssembler`) and
+needs a handful of fields of each message. rclpy's
+:func:`~rclpy.serialization.deserialize_message` builds the whole Python
+message first: every nested message, stamp and array is a Python object with
+checked setters, 10-20 µs a message (an IMU has seven sub-messages and three
+covariance arrays). The readers here walk the same bytes with
+:mod:`struct` and return named tuples (read-only) with the attribute names of
+the ROS messages, so the ``convert.*_from_msg`` checks read either one.
+
+The layout is XCDR1 (plain CDR), what Fast DDS writes for ROS 2: a 4-byte
+encapsulation header (``00 01`` little-endian, ``00 00`` big-endian), then the
+fields in declaration order, each primitive aligned to its size counted from
+the end of that header; a string is a uint32 length that counts its NUL, the
+bytes and the NUL; a sequence is a uint32 count and its elements; a fixed
+array has no count. Every field is read, so a message that is cut short or
+whose counts run past its end raises :class:`CdrError`, as
+``deserialize_message`` refuses it (trailing bytes are ignored by both). Any
+other encapsulation (XCDR2, a parameter list) raises :class:`NotPlainCdr`: the
+caller decodes it with rclpy.
+
+No rclpy import: the readers are tested field by field against rclpy's own
+serialization (``tests/udv_msgs_py/test_cdr.py``).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import namedtuple
+from typing import Callable
+
+__all__ = ["CdrError", "NotPlainCdr", "DECODERS", "imu", "joint_state", "diagnostic_array", "time_reference"]
+
+
+class CdrError(ValueError):
+    """The bytes are not a valid serialization of the message type."""
+
+
+class NotPlainCdr(CdrError):
+    """An encapsulation this reader does not handle (decode with rclpy instead)."""
+
+
+#: A sequence longer than this is not a sensor reading (rclpy would try to allocate it).
+MAX_SEQUENCE = 1 << 16
+
+
+class _Order:
+    """The precompiled formats of one byte order."""
+
+    def __init__(self, e: str) -> None:
+        self.e = e
+        self.u32 = struct.Struct(e + "I").unpack_from
+        self.stamp = struct.Struct(e + "iI").unpack_from
+        self.u8 = struct.Struct(e + "B").unpack_from
+        self.imu_block = struct.Struct(e + "37d").unpack_from  # orientation .. linear_acceleration_covariance
+        self._doubles: dict[int, Callable] = {}
+
+    def doubles(self, n: int) -> Callable:
+        f = self._doubles.get(n)
+        if f is None:
+            f = struct.Struct(f"{self.e}{n}d").unpack_from
+            if n <= 64:
+                self._doubles[n] = f
+        return f
+
+
+_ORDERS = {b"\x00\x01": _Order("<"), b"\x00\x00": _Order(">")}
+
+
+def _order(data: bytes) -> _Order:
+    if len(data) < 12:
+        raise CdrError(f"{len(data)} bytes: shorter than a CDR header and a stamp")
+    o = _ORDERS.get(bytes(data[:2]))
+    if o is None:
+        raise NotPlainCdr(f"encapsulation {bytes(data[:2]).hex()} is not plain CDR")
+    return o
+
+
+def _pad(pos: int, align: int) -> int:
+    """``pos`` moved to the next multiple of ``align`` counted from the end of the 4-byte header."""
+    return pos + (-(pos - 4) % align)
+
+
+def _string(o: _Order, data: bytes, pos: int) -> tuple[str, int]:
+    pos = _pad(pos, 4)
+    end = len(data)
+    if pos + 4 > end:
+        raise CdrError(f"cut short: a string's length at offset {pos} of {end}")
+    n = o.u32(data, pos)[0]
+    pos += 4
+    if n == 0:  # what some writers send for ""
+        return "", pos
+    if pos + n > end:
+        raise CdrError(f"cut short: a string of {n} bytes at offset {pos} of {end}")
+    if data[pos + n - 1] != 0:
+        raise CdrError(f"a string at offset {pos} does not end with NUL")
+    try:
+        return bytes(data[pos:pos + n - 1]).decode("utf-8"), pos + n
+    except UnicodeDecodeError as exc:
+        raise CdrError(f"a string at offset {pos} is not UTF-8: {exc}") from None
+
+
+def _count(o: _Order, data: bytes, pos: int) -> tuple[int, int]:
+    pos = _pad(pos, 4)
+    if pos + 4 > len(data):
+        raise CdrError(f"cut short: a sequence's count at offset {pos} of {len(data)}")
+    n = o.u32(data, pos)[0]
+    if n > MAX_SEQUENCE:
+        raise CdrError(f"a sequence of {n} elements")
+    return n, pos + 4
+
+
+def _doubles(o: _Order, data: bytes, pos: int) -> tuple[tuple, int]:
+    n, pos = _count(o, data, pos)
+    if n == 0:
+        return (), pos
+    pos = _pad(pos, 8)
+    if pos + 8 * n > len(data):
+        raise CdrError(f"cut short: {n} doubles at offset {pos} of {len(data)}")
+    return o.doubles(n)(data, pos), pos + 8 * n
+
+
+#: The last block of names read per (byte order, count): a topic's joint names are the same in
+#: every message, and identical bytes at the same alignment decode to the same names.
+_NAMES: dict[tuple[str, int], tuple[bytes, tuple[str, ...]]] = {}
+
+
+def _names(o: _Order, data: bytes, pos: int, n: int) -> tuple[tuple[str, ...], int]:
+    """``n`` strings from ``pos`` (just after their count, so 4-aligned)."""
+    last = _NAMES.get((o.e, n))
+    if last is not None and data[pos:pos + len(last[0])] == last[0]:
+        return last[1], pos + len(last[0])
+    start, names = pos, []
+    for _ in range(n):
+        name, pos = _string(o, data, pos)
+        names.append(name)
+    out = tuple(names)
+    _NAMES[(o.e, n)] = (bytes(data[start:pos]), out)
+    return out, pos
+
+
+def _header(o: _Order, data: bytes) -> tuple["Header", int]:
+    sec, nanosec = o.stamp(data, 4)
+    frame_id, pos = _string(o, data, 12)
+    return Header(Time(sec, nanosec), frame_id), pos
+
+
+Time = namedtuple("Time", "sec nanosec")
+Header = namedtuple("Header", "stamp frame_id")
+Vector3 = namedtuple("Vector3", "x y z")
+Quaternion = namedtuple("Quaternion", "x y z w")
+Imu = namedtuple("Imu", "header orientation orientation_covariance angular_velocity angular_velocity_covariance "
+                 "linear_acceleration linear_acceleration_covariance")
+JointState = namedtuple("JointState", "header name position velocity effort")
+KeyValue = namedtuple("KeyValue", "key value")
+DiagnosticStatus = namedtuple("DiagnosticStatus", "level name message hardware_id values")
+DiagnosticArray = namedtuple("DiagnosticArray", "header status")
+TimeReference = namedtuple("TimeReference", "header time_ref source")
+
+
+def imu(data: bytes) -> Imu:
+    """``sensor_msgs/msg/Imu``."""
+    o = _order(data)
+    h, pos = _header(o, data)
+    pos = _pad(pos, 8)
+    if pos + 296 > len(data):
+        raise CdrError(f"cut short: an IMU's 37 doubles at offset {pos} of {len(data)}")
+    v = o.imu_block(data, pos)
+    return Imu(h, Quaternion(*v[0:4]), v[4:13], Vector3(*v[13:16]), v[16:25], Vector3(*v[25:28]), v[28:37])
+
+
+def joint_state(data: bytes) -> JointState:
+    """``sensor_msgs/msg/JointState``."""
+    o = _order(data)
+    h, pos = _header(o, data)
+    n, pos = _count(o, data, pos)
+    names, pos = _names(o, data, pos, n)
+    position, pos = _doubles(o, data, pos)
+    velocity, pos = _doubles(o, data, pos)
+    effort, pos = _doubles(o, data, pos)
+    return JointState(h, tuple(names), position, velocity, effort)
+
+
+def diagnostic_array(data: bytes) -> DiagnosticArray:
+    """``diagnostic_msgs/msg/DiagnosticArray``."""
+    o = _order(data)
+    h, pos = _header(o, data)
+    n, pos = _count(o, data, pos)
+    status = []
+    for _ in range(n):
+        if pos >= len(data):
+            raise CdrError(f"cut short: a status's level at offset {pos} of {len(data)}")
+        level = o.u8(data, pos)[0]
+        name, pos = _string(o, data, pos + 1)
+        message, pos = _string(o, data, pos)
+        hardware_id, pos = _string(o, data, pos)
+        m, pos = _count(o, data, pos)
+        values = []
+        for _ in range(m):
+            key, pos = _string(o, data, pos)
+            value, pos = _string(o, data, pos)
+            values.append(KeyValue(key, value))
+        status.append(DiagnosticStatus(bytes((level,)), name, message, hardware_id, tuple(values)))
+    return DiagnosticArray(h, tuple(status))
+
+
+def time_reference(data: bytes) -> TimeReference:
+    """``sensor_msgs/msg/TimeReference``."""
+    o = _order(data)
+    h, pos = _header(o, data)
+    pos = _pad(pos, 4)
+    if pos + 8 > len(data):
+        raise CdrError(f"cut short: time_ref at offset {pos} of {len(data)}")
+    sec, nanosec = o.stamp(data, pos)
+    source, pos = _string(o, data, pos + 8)
+    return TimeReference(h, Time(sec, nanosec), source)
+
+
+#: ROS type name -> reader.
+DECODERS: dict[str, Callable[[bytes], tuple]] = {
+    "sensor_msgs/msg/Imu": imu,
+    "sensor_msgs/msg/JointState": joint_state,
+    "diagnostic_msgs/msg/DiagnosticArray": diagnostic_array,
+    "sensor_msgs/msg/TimeReference": time_reference,
+}

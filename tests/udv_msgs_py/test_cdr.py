@@ -1,0 +1,253 @@
+"""udv_msgs_py.cdr: the CDR readers against rclpy's own serialization, field by field.
+
+Random messages of each type are serialized by rclpy and read back; a small
+encoder written here from the layout rules (checked byte for byte against
+rclpy's little-endian output) gives the big-endian form; cut, garbled and
+foreign-encapsulation bytes raise CdrError, never anything else.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import struct
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, JointState, TimeReference
+
+from udv_msgs_py import cdr, convert, frames
+from udv_msgs_py.topics import topic
+
+ALPHABET = "abcxyz_019 ÄéΩ漢"
+
+
+def _float(rng: random.Random) -> float:
+    return rng.choice([0.0, -0.0, 1e-300, -1e300, math.inf, -math.inf, rng.uniform(-1e6, 1e6), rng.gauss(0, 1)])
+
+
+def _str(rng: random.Random) -> str:
+    return "".join(rng.choice(ALPHABET) for _ in range(rng.randrange(0, 12)))
+
+
+def _header(m, rng):
+    m.header.stamp.sec = rng.randrange(-2**31, 2**31)
+    m.header.stamp.nanosec = rng.randrange(0, 10**9)
+    m.header.frame_id = _str(rng)
+
+
+def _imu(rng):
+    m = Imu()
+    _header(m, rng)
+    for v in (m.orientation, m.angular_velocity, m.linear_acceleration):
+        for f in ("x", "y", "z"):
+            setattr(v, f, _float(rng))
+    m.orientation.w = _float(rng)
+    for c in ("orientation_covariance", "angular_velocity_covariance", "linear_acceleration_covariance"):
+        setattr(m, c, [_float(rng) for _ in range(9)])
+    return m
+
+
+def _joint_state(rng):
+    m = JointState()
+    _header(m, rng)
+    m.name = [_str(rng) for _ in range(rng.randrange(0, 14))]
+    for f in ("position", "velocity", "effort"):
+        setattr(m, f, [_float(rng) for _ in range(rng.randrange(0, 14))])
+    return m
+
+
+def _diagnostic_array(rng):
+    m = DiagnosticArray()
+    _header(m, rng)
+    m.status = [DiagnosticStatus(level=bytes([rng.randrange(4)]), name=_str(rng), message=_str(rng),
+                                 hardware_id=_str(rng),
+                                 values=[KeyValue(key=_str(rng), value=_str(rng)) for _ in range(rng.randrange(4))])
+                for _ in range(rng.randrange(0, 4))]
+    return m
+
+
+def _time_reference(rng):
+    m = TimeReference()
+    _header(m, rng)
+    m.time_ref.sec, m.time_ref.nanosec = rng.randrange(-2**31, 2**31), rng.randrange(0, 10**9)
+    m.source = _str(rng)
+    return m
+
+
+MAKERS = {"sensor_msgs/msg/Imu": (_imu, cdr.imu), "sensor_msgs/msg/JointState": (_joint_state, cdr.joint_state),
+          "diagnostic_msgs/msg/DiagnosticArray": (_diagnostic_array, cdr.diagnostic_array),
+          "sensor_msgs/msg/TimeReference": (_time_reference, cdr.time_reference)}
+
+
+def _same(view, msg, path="msg") -> None:
+    """Every field of the reader's view equals the rclpy message's (NaN-free data, -0.0 kept)."""
+    if hasattr(view, "_fields"):
+        for f in view._fields:
+            _same(getattr(view, f), getattr(msg, f), f"{path}.{f}")
+    elif isinstance(view, tuple):
+        assert len(view) == len(msg), path
+        for i, (a, b) in enumerate(zip(view, msg)):
+            _same(a, b, f"{path}[{i}]")
+    else:
+        # rclpy holds fixed float arrays as numpy arrays (numpy.float64 is a float)
+        assert type(view) is (float if isinstance(msg, float) else type(msg)) and view == msg, (path, view, msg)
+        if isinstance(view, float):
+            assert math.copysign(1, view) == math.copysign(1, msg), path
+
+
+# -- a reference encoder from the layout rules (tests only) -------------------------------------
+
+class _Writer:
+    def __init__(self, e: str) -> None:
+        self.e, self.b = e, bytearray(b"\x00\x01\x00\x00" if e == "<" else b"\x00\x00\x00\x00")
+        self.pads: set[int] = set()  # where alignment padding went (rclpy leaves it unset)
+
+    def _align(self, n: int) -> None:
+        k = -(len(self.b) - 4) % n
+        self.pads.update(range(len(self.b), len(self.b) + k))
+        self.b += b"\x00" * k
+
+    def put(self, fmt: str, *v) -> None:
+        self._align(struct.calcsize(fmt[-1]))  # a primitive aligns to its own size
+        self.b += struct.pack(self.e + fmt, *v)
+
+    def string(self, s: str) -> None:
+        raw = s.encode() + b"\x00"
+        self.put("I", len(raw))
+        self.b += raw
+
+    def doubles(self, v) -> None:
+        self.put("I", len(v))
+        if v:
+            self.put(f"{len(v)}d", *v)
+
+
+def _encode(msg, e: str, pads: set | None = None) -> bytes:
+    w = _Writer(e)
+    w.put("i", msg.header.stamp.sec)
+    w.put("I", msg.header.stamp.nanosec)
+    w.string(msg.header.frame_id)
+    if isinstance(msg, Imu):
+        o = msg.orientation
+        w.put("4d", o.x, o.y, o.z, o.w)
+        w.put("9d", *msg.orientation_covariance)
+        for v, c in ((msg.angular_velocity, msg.angular_velocity_covariance),
+                     (msg.linear_acceleration, msg.linear_acceleration_covariance)):
+            w.put("3d", v.x, v.y, v.z)
+            w.put("9d", *c)
+    elif isinstance(msg, JointState):
+        w.put("I", len(msg.name))
+        for n in msg.name:
+            w.string(n)
+        for f in (msg.position, msg.velocity, msg.effort):
+            w.doubles(list(f))
+    elif isinstance(msg, DiagnosticArray):
+        w.put("I", len(msg.status))
+        for st in msg.status:
+            w.put("B", st.level[0])
+            for s in (st.name, st.message, st.hardware_id):
+                w.string(s)
+            w.put("I", len(st.values))
+            for kv in st.values:
+                w.string(kv.key)
+                w.string(kv.value)
+    else:
+        w.put("i", msg.time_ref.sec)
+        w.put("I", msg.time_ref.nanosec)
+        w.string(msg.source)
+    if pads is not None:
+        pads.update(w.pads)
+    return bytes(w.b)
+
+
+@pytest.mark.parametrize("type_name", sorted(MAKERS))
+def test_every_field_read_back_from_rclpys_serialization(type_name):
+    make, read = MAKERS[type_name]
+    rng = random.Random(type_name)
+    for _ in range(300):
+        msg = make(rng)
+        _same(read(serialize_message(msg)), msg)
+
+
+@pytest.mark.parametrize("type_name", sorted(MAKERS))
+def test_big_endian_reads_the_same(type_name):
+    """The reference encoder's little-endian bytes are rclpy's to the byte (but for the
+    alignment padding, which rclpy leaves unset, and what follows the message), so its big-endian
+    bytes are a faithful big-endian serialization."""
+    make, read = MAKERS[type_name]
+    rng = random.Random(1 + len(type_name))
+    for _ in range(100):
+        msg = make(rng)
+        pads: set[int] = set()
+        ours, theirs = _encode(msg, "<", pads), serialize_message(msg)
+        assert len(ours) <= len(theirs), type_name  # rclpy may hand a few bytes more (its buffer)
+        assert all(a == b for i, (a, b) in enumerate(zip(ours, theirs)) if i not in pads), type_name
+        _same(read(_encode(msg, ">")), msg)
+
+
+@pytest.mark.parametrize("type_name", sorted(MAKERS))
+def test_cut_short_bytes_raise_cdr_error(type_name):
+    make, read = MAKERS[type_name]
+    rng = random.Random(2)
+    for _ in range(20):
+        full = _encode(make(rng), "<")  # no trailing padding: every cut loses a field
+        for n in range(len(full)):
+            with pytest.raises(cdr.CdrError):
+                read(full[:n])
+
+
+@pytest.mark.parametrize("type_name", sorted(MAKERS))
+def test_garbage_raises_only_cdr_error(type_name):
+    _, read = MAKERS[type_name]
+    rng = random.Random(3)
+    for _ in range(2000):
+        data = b"\x00\x01\x00\x00" + bytes(rng.randrange(256) for _ in range(rng.randrange(0, 120)))
+        try:
+            read(data)
+        except cdr.CdrError:
+            pass
+    huge = b"\x00\x01\x00\x00" + struct.pack("<iII", 1, 2, 0xFFFFFFF0)  # a frame_id of 4 GB
+    with pytest.raises(cdr.CdrError, match="cut short"):
+        read(huge)
+
+
+def test_a_sequence_count_beyond_the_limit_is_refused():
+    data = _encode(JointState(), "<")[:-12] + struct.pack("<I", cdr.MAX_SEQUENCE + 1)
+    with pytest.raises(cdr.CdrError, match="sequence of"):
+        cdr.joint_state(data)
+
+
+def test_other_encapsulations_are_left_to_rclpy():
+    b = bytearray(serialize_message(convert.gait_clock_to_msg(5, True, 7)))
+    b[1] = 0x07  # PL_CDR2_LE
+    with pytest.raises(cdr.NotPlainCdr):
+        cdr.time_reference(bytes(b))
+
+
+def test_the_name_cache_never_mixes_up_names():
+    """Same count, other names; same names, other values: each read as serialized."""
+    a, b = JointState(), JointState()
+    a.name, b.name = ["x1", "y22"], ["x1", "y23"]
+    a.position, b.position = [1.0, 2.0], [3.0, 4.0]
+    for m in (a, b, a, a, b):
+        v = cdr.joint_state(serialize_message(m))
+        assert v.name == tuple(m.name) and v.position == tuple(m.position)
+    a.position = [5.0, 6.0]
+    assert cdr.joint_state(serialize_message(a)).position == (5.0, 6.0)
+
+
+@pytest.mark.parametrize("key", ["imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells",
+                                 "gait_clock"])
+def test_every_sensor_topic_has_a_reader_and_parses_as_rclpy_does(key):
+    """The assemblers read each contract topic with a cdr reader, and the topic's parser
+    gives the same reading from the view as from rclpy's message (the bridge's messages)."""
+    from udv_supervisor.bench.pingpong import _messages
+
+    cls = topic(key).msg_class
+    assert frames.ros_type_name(cls) in cdr.DECODERS
+    data = serialize_message(_messages(123_456_789_000)[key])
+    view = frames.decoder(cls)(data)
+    assert type(view).__module__ == cdr.__name__  # the fast path, not rclpy's
+    assert frames._PARSERS[key](view) == frames._PARSERS[key](deserialize_message(data, cls))
