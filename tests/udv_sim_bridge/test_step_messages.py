@@ -53,3 +53,34 @@ def test_every_refilled_message_equals_the_one_convert_builds_step_after_step(se
         if first is None:
             first = got
         assert all(g is f for g, f in zip(got, first)), "the same message objects, refilled"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_patched_serialization_decodes_to_the_filled_message(seed):
+    """StepBytes's bytes, read back by rclpy, are StepMessages's messages, step after step
+    (the drive's and the gait clock's strings change with the readings)."""
+    from rclpy.serialization import deserialize_message
+
+    from udv_msgs_py.topics import topic
+    from udv_sim_bridge.step_messages import StepBytes
+
+    rng = random.Random(seed)
+    sm, sb = StepMessages(), StepBytes()
+    for k in range(60):
+        ns = k * 1_000_000 + (999_999_999 if k == 7 else 0) + (3 * 10**9 if k > 20 else 0)
+        r = _reading(rng, k)
+        args = (ns, r["imu"], r["wheels"], r["steering"], r["slider"], r["applied"], r["drive"],
+                r["legs_p"], r["legs_v"], r["cells"], r["walking"], r["plan_ns"])
+        for key, data, msg in zip(KEYS, sb.fill(*args), sm.fill(*args)):
+            assert isinstance(data, bytes)
+            assert deserialize_message(data, topic(key).msg_class) == msg, f"step {k}: {key}"
+        assert deserialize_message(sb.clock_at(ns), topic("clock").msg_class) == sm.clock_at(ns)
+
+
+def test_a_reading_of_the_wrong_length_is_refused_not_sent():
+    from udv_sim_bridge.step_messages import StepBytes
+
+    r = _reading(random.Random(4), 1)
+    with pytest.raises(ValueError, match="slider: 3 values where the topic has 2"):
+        StepBytes().fill(1, r["imu"], r["wheels"], r["steering"], r["slider"], (1.0, 2.0, 3.0), r["drive"],
+                         r["legs_p"], r["legs_v"], r["cells"], r["walking"], r["plan_ns"])

@@ -224,3 +224,35 @@ DECODERS: dict[str, Callable[[bytes], tuple]] = {
     "diagnostic_msgs/msg/DiagnosticArray": diagnostic_array,
     "sensor_msgs/msg/TimeReference": time_reference,
 }
+
+
+# -- where the fields lie (for writers that patch a serialized template) -----------------------
+
+def imu_block_offset(data: bytes) -> int:
+    """The offset of an IMU's 37 doubles (``orientation`` to ``linear_acceleration_covariance``):
+    ``angular_velocity`` is doubles 13-15 of the block, ``linear_acceleration`` 25-27."""
+    o = _order(data)
+    _, pos = _header(o, data)
+    return _pad(pos, 8)
+
+
+def joint_state_offsets(data: bytes) -> tuple[tuple[int, int], tuple[int, int], tuple[int, int]]:
+    """``(offset, count)`` of a JointState's ``position``, ``velocity`` and ``effort`` doubles."""
+    o = _order(data)
+    _, pos = _header(o, data)
+    n, pos = _count(o, data, pos)
+    _, pos = _names(o, data, pos, n)
+    out = []
+    for _ in range(3):
+        n, pos = _count(o, data, pos)
+        start = _pad(pos, 8) if n else pos
+        out.append((start, n))
+        pos = start + 8 * n
+    return tuple(out)
+
+
+def time_reference_offset(data: bytes) -> int:
+    """The offset of a TimeReference's ``time_ref`` (int32 sec, uint32 nanosec)."""
+    o = _order(data)
+    _, pos = _header(o, data)
+    return _pad(pos, 4)

@@ -63,7 +63,7 @@ from udv_sim_bridge.deformable import DeformablePlant
 from udv_sim_bridge.humanoid_plant import WalkDisturbances
 from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
-from udv_sim_bridge.step_messages import StepMessages
+from udv_sim_bridge.step_messages import StepBytes, StepMessages
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 HUMANOID_KEYS = ("legs", "load_cells", "gait_clock")
@@ -158,7 +158,8 @@ class SimBridgeNode(Node):
         self.resends = 0
         self.resends_this_step = 0
         self.last_step_msgs: list = []
-        self.step_msgs = StepMessages()  # one message per topic, refilled each step
+        self.step_msgs = StepMessages()  # one message per topic, refilled each step (with faults)
+        self.step_bytes = StepBytes()  # the same serialized, patched each step (without)
         if self.p.realtime:
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
@@ -295,15 +296,17 @@ class SimBridgeNode(Node):
         ns = self.plant.time_ns
         self.last_step_msgs = []
         if not self.p.realtime:
-            self.last_step_msgs.append((self.clock_pub, self.step_msgs.clock_at(ns)))
+            self.last_step_msgs.append((self.clock_pub, self.step_bytes.clock_at(ns)))
         self._publish_sensors(ns)
         self.step_wall = self.step_first_wall = time.monotonic()
         self.resends_this_step = 0
 
     def _publish_sensors(self, ns: int) -> None:
         f, h = self.plant.observe()
-        built = self.step_msgs.fill(ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, f.drive,
-                                    h.leg_position, h.leg_velocity, h.load_cells, h.walking, h.plan_time_ns)
+        step = (ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, f.drive,
+                h.leg_position, h.leg_velocity, h.load_cells, h.walking, h.plan_time_ns)
+        # Faults alter messages; without them the step goes out as patched bytes (StepBytes).
+        built = self.step_msgs.fill(*step) if self.faults else self.step_bytes.fill(*step)
         msgs = [(self.pubs[k], m) for k, m in zip(STEP_KEYS, built)]
         if self.faults:
             keyed = [(k, m) for k, (_p, m) in zip(STEP_KEYS, msgs)]

@@ -17,13 +17,16 @@ holds every filled message equal to the one ``convert`` builds.
 
 from __future__ import annotations
 
+import struct
 from typing import Sequence
 
 from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
-from udv_msgs_py import convert
+from udv_msgs_py import cdr, convert
 from udv_msgs_py.convert import (fill_drive_status, fill_gait_clock, fill_imu, fill_legs, fill_load_cells,
                                  fill_slider, fill_steering, fill_wheels)
 
+_STAMP = struct.Struct("<iI").pack_into
+_VEC3 = struct.Struct("<3d").pack_into
 #: The keys of :meth:`StepMessages.fill`, in publish order (``udv_sim_bridge.node.STEP_KEYS``).
 KEYS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
 
@@ -61,3 +64,81 @@ class StepMessages:
                 fill_legs(self.legs, ns, leg_position, leg_velocity),
                 fill_load_cells(self.load_cells, ns, load_cells),
                 fill_gait_clock(self.gait_clock, ns, walking, plan_time_ns)]
+
+
+class StepBytes:
+    """The same step serialized: each topic's CDR bytes, built once from :class:`StepMessages`'s
+    messages and patched in place each step (stamps and readings at the offsets
+    :mod:`udv_msgs_py.cdr` finds), for ``Publisher.publish(bytes)``.
+
+    A typed publish converts the Python message to C and serializes it, about 34 µs a message in
+    a lockstep run against about 20 µs for bytes; the bridge publishes ten a step on the
+    lockstep's critical path. The strings that change with the readings (the drive's status,
+    the gait clock's source) have one template per value. A test holds every step's bytes to
+    decode to the message :class:`StepMessages` fills.
+    """
+
+    def __init__(self) -> None:
+        from rclpy.serialization import serialize_message
+
+        m = StepMessages()
+        self._clock = bytearray(serialize_message(m.clock))
+        self._imu = bytearray(serialize_message(m.imu))
+        self._imu_w = cdr.imu_block_offset(self._imu) + 13 * 8
+        self._imu_a = self._imu_w + 12 * 8
+        self._joints = {}
+        for key in ("wheels", "steering", "slider", "legs", "load_cells"):
+            data = bytearray(serialize_message(getattr(m, key)))
+            self._joints[key] = (data, cdr.joint_state_offsets(data))
+        self._drive = {}
+        for enabled in (False, True):
+            for fault in (False, True):
+                msg = fill_drive_status(m.drive_status, 0, DriveStatus(0.0, enabled, fault))
+                self._drive[(enabled, fault)] = bytearray(serialize_message(msg))
+        self._gait = {}
+        for walking in (False, True):
+            data = bytearray(serialize_message(fill_gait_clock(m.gait_clock, 0, walking, 0)))
+            self._gait[walking] = (data, cdr.time_reference_offset(data))
+        every = [self._clock, self._imu, *(d for d, _ in self._joints.values()), *self._drive.values(),
+                 *(d for d, _ in self._gait.values())]
+        if any(bytes(d[:2]) != b"\x00\x01" for d in every):  # the patches write little-endian
+            raise RuntimeError("rclpy serialized a step message other than little-endian CDR")
+
+    def clock_at(self, ns: int) -> bytes:
+        _STAMP(self._clock, 4, *divmod(ns, 1_000_000_000))
+        return bytes(self._clock)
+
+    def _joint(self, key: str, ns: int, *arrays: Sequence[float]) -> bytes:
+        data, offsets = self._joints[key]
+        _STAMP(data, 4, *divmod(ns, 1_000_000_000))
+        for (off, n), values in zip(offsets, arrays):
+            if len(values) != n:
+                raise ValueError(f"{key}: {len(values)} values where the topic has {n}")
+            if n:
+                struct.pack_into(f"<{n}d", data, off, *values)
+        return bytes(data)
+
+    def fill(self, ns: int, imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
+             slider: SliderReading, applied: Sequence[float], drive: DriveStatus,
+             leg_position: Sequence[float], leg_velocity: Sequence[float], load_cells: Sequence[float],
+             walking: bool, plan_time_ns: int) -> list[bytes]:
+        """The step's serialized messages in :data:`KEYS` order (:meth:`StepMessages.fill`'s)."""
+        sec_ns = divmod(ns, 1_000_000_000)
+        d = self._imu
+        _STAMP(d, 4, *sec_ns)
+        _VEC3(d, self._imu_w, float(imu.roll_rate), float(imu.pitch_rate), float(imu.yaw_rate))
+        _VEC3(d, self._imu_a, float(imu.accel_x), float(imu.accel_y), float(imu.accel_z))
+        out = [bytes(d),
+               self._joint("wheels", ns, wheels.position, wheels.velocity, ()),
+               self._joint("steering", ns, (float(steering.angle),), (), ()),
+               self._joint("slider", ns, slider.position, slider.velocity, applied)]
+        d = self._drive[(bool(drive.enabled), bool(drive.fault))]
+        _STAMP(d, 4, *sec_ns)
+        out.append(bytes(d))
+        out.append(self._joint("legs", ns, leg_position, leg_velocity, ()))
+        out.append(self._joint("load_cells", ns, (), (), load_cells))
+        d, off = self._gait[bool(walking)]
+        _STAMP(d, 4, *sec_ns)
+        _STAMP(d, off, *divmod(int(plan_time_ns) if walking else 0, 1_000_000_000))
+        out.append(bytes(d))
+        return out
