@@ -251,3 +251,20 @@ def test_every_sensor_topic_has_a_reader_and_parses_as_rclpy_does(key):
     view = frames.decoder(cls)(data)
     assert type(view).__module__ == cdr.__name__  # the fast path, not rclpy's
     assert frames._PARSERS[key](view) == frames._PARSERS[key](deserialize_message(data, cls))
+
+
+@pytest.mark.parametrize("type_name", sorted(MAKERS))
+def test_trimmed_is_the_message_as_a_strict_reader_wants_it(type_name):
+    """rclpy's serialize_message can hand bytes beyond the message; ``trimmed`` cuts them to
+    the message and at most its padding to 4, which rosbags (at most 3 bytes after) accepts."""
+    from rosbags.typesys import Stores, get_typestore
+
+    make, read = MAKERS[type_name]
+    store = get_typestore(Stores.ROS2_JAZZY)
+    rng = random.Random(9)
+    for _ in range(100):
+        full = serialize_message(make(rng))
+        cut = cdr.trimmed(type_name, full)
+        assert len(cut) <= len(full)
+        assert read(cut) == read(full)
+        store.deserialize_cdr(cut, type_name)  # raises on a size mismatch

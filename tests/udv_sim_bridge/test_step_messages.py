@@ -74,7 +74,20 @@ def test_every_patched_serialization_decodes_to_the_filled_message(seed):
         for key, data, msg in zip(KEYS, sb.fill(*args), sm.fill(*args)):
             assert isinstance(data, bytes)
             assert deserialize_message(data, topic(key).msg_class) == msg, f"step {k}: {key}"
+            # and by a strict reader: rosbags refuses more than 3 bytes after the message (what
+            # rclpy's serialize_message can hand), and a bag keeps the published bytes
+            st = _rosbags_read(data, topic(key).msg_class).header.stamp
+            assert (st.sec, st.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec), key
         assert deserialize_message(sb.clock_at(ns), topic("clock").msg_class) == sm.clock_at(ns)
+
+
+def _rosbags_read(data: bytes, msg_class):
+    """Decoded by rosbags, as `udv report` and the bag tools read a bag."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from udv_msgs_py.frames import ros_type_name
+
+    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, ros_type_name(msg_class))
 
 
 def test_a_reading_of_the_wrong_length_is_refused_not_sent():

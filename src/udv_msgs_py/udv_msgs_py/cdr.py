@@ -159,19 +159,18 @@ DiagnosticArray = namedtuple("DiagnosticArray", "header status")
 TimeReference = namedtuple("TimeReference", "header time_ref source")
 
 
-def imu(data: bytes) -> Imu:
-    """``sensor_msgs/msg/Imu``."""
+def _imu(data: bytes) -> tuple[Imu, int]:
     o = _order(data)
     h, pos = _header(o, data)
     pos = _pad(pos, 8)
     if pos + 296 > len(data):
         raise CdrError(f"cut short: an IMU's 37 doubles at offset {pos} of {len(data)}")
     v = o.imu_block(data, pos)
-    return Imu(h, Quaternion(*v[0:4]), v[4:13], Vector3(*v[13:16]), v[16:25], Vector3(*v[25:28]), v[28:37])
+    return Imu(h, Quaternion(*v[0:4]), v[4:13], Vector3(*v[13:16]), v[16:25], Vector3(*v[25:28]),
+               v[28:37]), pos + 296
 
 
-def joint_state(data: bytes) -> JointState:
-    """``sensor_msgs/msg/JointState``."""
+def _joint_state(data: bytes) -> tuple[JointState, int]:
     o = _order(data)
     h, pos = _header(o, data)
     n, pos = _count(o, data, pos)
@@ -179,11 +178,10 @@ def joint_state(data: bytes) -> JointState:
     position, pos = _doubles(o, data, pos)
     velocity, pos = _doubles(o, data, pos)
     effort, pos = _doubles(o, data, pos)
-    return JointState(h, tuple(names), position, velocity, effort)
+    return JointState(h, names, position, velocity, effort), pos
 
 
-def diagnostic_array(data: bytes) -> DiagnosticArray:
-    """``diagnostic_msgs/msg/DiagnosticArray``."""
+def _diagnostic_array(data: bytes) -> tuple[DiagnosticArray, int]:
     o = _order(data)
     h, pos = _header(o, data)
     n, pos = _count(o, data, pos)
@@ -202,11 +200,10 @@ def diagnostic_array(data: bytes) -> DiagnosticArray:
             value, pos = _string(o, data, pos)
             values.append(KeyValue(key, value))
         status.append(DiagnosticStatus(bytes((level,)), name, message, hardware_id, tuple(values)))
-    return DiagnosticArray(h, tuple(status))
+    return DiagnosticArray(h, tuple(status)), pos
 
 
-def time_reference(data: bytes) -> TimeReference:
-    """``sensor_msgs/msg/TimeReference``."""
+def _time_reference(data: bytes) -> tuple[TimeReference, int]:
     o = _order(data)
     h, pos = _header(o, data)
     pos = _pad(pos, 4)
@@ -214,7 +211,41 @@ def time_reference(data: bytes) -> TimeReference:
         raise CdrError(f"cut short: time_ref at offset {pos} of {len(data)}")
     sec, nanosec = o.stamp(data, pos)
     source, pos = _string(o, data, pos + 8)
-    return TimeReference(h, Time(sec, nanosec), source)
+    return TimeReference(h, Time(sec, nanosec), source), pos
+
+
+def imu(data: bytes) -> Imu:
+    """``sensor_msgs/msg/Imu``."""
+    return _imu(data)[0]
+
+
+def joint_state(data: bytes) -> JointState:
+    """``sensor_msgs/msg/JointState``."""
+    return _joint_state(data)[0]
+
+
+def diagnostic_array(data: bytes) -> DiagnosticArray:
+    """``diagnostic_msgs/msg/DiagnosticArray``."""
+    return _diagnostic_array(data)[0]
+
+
+def time_reference(data: bytes) -> TimeReference:
+    """``sensor_msgs/msg/TimeReference``."""
+    return _time_reference(data)[0]
+
+
+_READERS = {"sensor_msgs/msg/Imu": _imu, "sensor_msgs/msg/JointState": _joint_state,
+            "diagnostic_msgs/msg/DiagnosticArray": _diagnostic_array,
+            "sensor_msgs/msg/TimeReference": _time_reference}
+
+
+def trimmed(type_name: str, data: bytes) -> bytes:
+    """``data`` cut to its message and at most the padding to a multiple of 4 bytes.
+    rclpy's ``serialize_message`` can hand a few bytes more (its buffer), which strict readers
+    (rosbags: at most 3) refuse in a bag."""
+    end = _READERS[type_name](data)[1]
+    end += -end % 4
+    return bytes(data[:end])
 
 
 #: ROS type name -> reader.

@@ -51,8 +51,9 @@ def ros_type_name(msg_class) -> str:
 
 def decoder(msg_class) -> Callable[[bytes], object]:
     """How a raw subscription of ``msg_class`` reads its messages: with :mod:`udv_msgs_py.cdr`
-    where it has a reader for the type and the bytes are plain CDR (3-4 µs against rclpy's
-    10-17 µs), else with rclpy's ``deserialize_message``. The result raises on bytes that are
+    where it has a reader for the type and the bytes are plain CDR (timed on this machine:
+    IMU 3.4 µs against rclpy's 17 µs, JointState 3.5-3.9 against 10-11, DiagnosticArray 7
+    against 13, TimeReference 2.5 against 9.5), else with rclpy's ``deserialize_message``. The result raises on bytes that are
     no valid serialization of the type."""
     reader = cdr.DECODERS.get(ros_type_name(msg_class))
 

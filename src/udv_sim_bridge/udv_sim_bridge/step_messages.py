@@ -81,23 +81,26 @@ class StepBytes:
     def __init__(self) -> None:
         from rclpy.serialization import serialize_message
 
+        def ser(type_name: str, msg) -> bytearray:
+            return bytearray(cdr.trimmed(type_name, serialize_message(msg)))
+
         m = StepMessages()
-        self._clock = bytearray(serialize_message(m.clock))
-        self._imu = bytearray(serialize_message(m.imu))
+        self._clock = bytearray(serialize_message(m.clock)[:12])  # header, int32 sec, uint32 nanosec
+        self._imu = ser("sensor_msgs/msg/Imu", m.imu)
         self._imu_w = cdr.imu_block_offset(self._imu) + 13 * 8
         self._imu_a = self._imu_w + 12 * 8
         self._joints = {}
         for key in ("wheels", "steering", "slider", "legs", "load_cells"):
-            data = bytearray(serialize_message(getattr(m, key)))
+            data = ser("sensor_msgs/msg/JointState", getattr(m, key))
             self._joints[key] = (data, cdr.joint_state_offsets(data))
         self._drive = {}
         for enabled in (False, True):
             for fault in (False, True):
                 msg = fill_drive_status(m.drive_status, 0, DriveStatus(0.0, enabled, fault))
-                self._drive[(enabled, fault)] = bytearray(serialize_message(msg))
+                self._drive[(enabled, fault)] = ser("diagnostic_msgs/msg/DiagnosticArray", msg)
         self._gait = {}
         for walking in (False, True):
-            data = bytearray(serialize_message(fill_gait_clock(m.gait_clock, 0, walking, 0)))
+            data = ser("sensor_msgs/msg/TimeReference", fill_gait_clock(m.gait_clock, 0, walking, 0))
             self._gait[walking] = (data, cdr.time_reference_offset(data))
         every = [self._clock, self._imu, *(d for d, _ in self._joints.values()), *self._drive.values(),
                  *(d for d, _ in self._gait.values())]
