@@ -82,11 +82,17 @@ def _pad(pos: int, align: int) -> int:
     return pos + (-(pos - 4) % align)
 
 
+def _room(data: bytes, pos: int, align: int, size: int, what: str) -> int:
+    """``pos`` aligned, where ``size`` bytes of ``what`` must fit in ``data``."""
+    pos = _pad(pos, align)
+    if pos + size > len(data):
+        raise CdrError(f"cut short: {what} at offset {pos} of {len(data)}")
+    return pos
+
+
 def _string(o: _Order, data: bytes, pos: int) -> tuple[str, int]:
-    pos = _pad(pos, 4)
+    pos = _room(data, pos, 4, 4, "a string's length")
     end = len(data)
-    if pos + 4 > end:
-        raise CdrError(f"cut short: a string's length at offset {pos} of {end}")
     n = o.u32(data, pos)[0]
     pos += 4
     if n == 0:  # what some writers send for ""
@@ -102,9 +108,7 @@ def _string(o: _Order, data: bytes, pos: int) -> tuple[str, int]:
 
 
 def _count(o: _Order, data: bytes, pos: int) -> tuple[int, int]:
-    pos = _pad(pos, 4)
-    if pos + 4 > len(data):
-        raise CdrError(f"cut short: a sequence's count at offset {pos} of {len(data)}")
+    pos = _room(data, pos, 4, 4, "a sequence's count")
     n = o.u32(data, pos)[0]
     if n > MAX_SEQUENCE:
         raise CdrError(f"a sequence of {n} elements")
@@ -115,9 +119,7 @@ def _doubles(o: _Order, data: bytes, pos: int) -> tuple[tuple, int]:
     n, pos = _count(o, data, pos)
     if n == 0:
         return (), pos
-    pos = _pad(pos, 8)
-    if pos + 8 * n > len(data):
-        raise CdrError(f"cut short: {n} doubles at offset {pos} of {len(data)}")
+    pos = _room(data, pos, 8, 8 * n, f"{n} doubles")
     return o.doubles(n)(data, pos), pos + 8 * n
 
 
@@ -162,9 +164,7 @@ TimeReference = namedtuple("TimeReference", "header time_ref source")
 def _imu(data: bytes) -> tuple[Imu, int]:
     o = _order(data)
     h, pos = _header(o, data)
-    pos = _pad(pos, 8)
-    if pos + 296 > len(data):
-        raise CdrError(f"cut short: an IMU's 37 doubles at offset {pos} of {len(data)}")
+    pos = _room(data, pos, 8, 296, "an IMU's 37 doubles")
     v = o.imu_block(data, pos)
     return Imu(h, Quaternion(*v[0:4]), v[4:13], Vector3(*v[13:16]), v[16:25], Vector3(*v[25:28]),
                v[28:37]), pos + 296
@@ -206,9 +206,7 @@ def _diagnostic_array(data: bytes) -> tuple[DiagnosticArray, int]:
 def _time_reference(data: bytes) -> tuple[TimeReference, int]:
     o = _order(data)
     h, pos = _header(o, data)
-    pos = _pad(pos, 4)
-    if pos + 8 > len(data):
-        raise CdrError(f"cut short: time_ref at offset {pos} of {len(data)}")
+    pos = _room(data, pos, 4, 8, "time_ref")
     sec, nanosec = o.stamp(data, pos)
     source, pos = _string(o, data, pos + 8)
     return TimeReference(h, Time(sec, nanosec), source), pos
