@@ -133,6 +133,13 @@ def _run_until(bag: Path, sig: int):
         nodes = run.find_nodes()
         assert probe.spin_until(lambda: clock and clock[-1] >= KILL_AT_S * 1e9, timeout=90), "run did not start"
         seen = clock[-1]
+        # Lockstep with a recorder: every other node runs at a lower priority, so that the
+        # recorder keeps up when the CPU is short (udv_supervisor.launcher.LOCKSTEP_NODE_NICE).
+        from udv_supervisor.launcher import LOCKSTEP_NODE_NICE
+
+        base = os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, nodes["udv_recorder"]) == base
+        assert os.getpriority(os.PRIO_PROCESS, nodes["udv_sim_bridge"]) == min(19, base + LOCKSTEP_NODE_NICE)
         os.kill(nodes["udv_recorder"], sig)
         published = None
         if sig == signal.SIGKILL:

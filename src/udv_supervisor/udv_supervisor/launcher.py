@@ -438,6 +438,21 @@ def _die_with_parent() -> None:
         _LIBC.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
 
 
+#: Lockstep with a recorder: the other processes' niceness, so that the recorder wins the
+#: CPU when the machine is short of it. The graph does not wait for the recorder; a recorder
+#: that falls behind holds the backlog in its queues, and a SIGKILL loses it. On 2 cores with
+#: one kept busy, the recorder fell up to 0.5 s of sim time behind the lockstep graph, once the
+#: graph got faster (README, *Recording and crash safety*). Real time keeps every process at
+#: the same priority: there the controllers' latency comes first.
+LOCKSTEP_NODE_NICE = 5
+
+
+def _lower_priority() -> None:
+    """In the child before exec: :func:`_die_with_parent`, and a lower priority."""
+    _die_with_parent()
+    os.nice(LOCKSTEP_NODE_NICE)
+
+
 def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SIGINT) -> None:
     """Stop a process started with ``start_new_session=True`` and its whole group:
     ``sig`` (SIGINT: ``udv launch`` then stops its nodes), SIGKILL to the group if
@@ -488,9 +503,10 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
     def start(name: str, mode: str = "w") -> None:
         log = open(log_dir / f"{name}.log", mode)
         logs.append(log)
+        behind = not cfg.realtime and cfg.record is not None and name != "udv_recorder"
         procs[name] = subprocess.Popen(_process_args(name, groups[name], cfg, log_dir), stdout=log,
-                                       stderr=subprocess.STDOUT,
-                                       env=env, start_new_session=True, preexec_fn=_die_with_parent)
+                                       stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                                       preexec_fn=_lower_priority if behind else _die_with_parent)
 
     sim: subprocess.Popen | None = None
     try:
