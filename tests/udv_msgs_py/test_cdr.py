@@ -246,9 +246,9 @@ def test_every_sensor_topic_has_a_reader_and_parses_as_rclpy_does(key):
     from udv_supervisor.bench.pingpong import _messages
 
     cls = topic(key).msg_class
-    assert frames.ros_type_name(cls) in cdr.DECODERS
+    assert topic(key).type_name in cdr.DECODERS
     data = serialize_message(_messages(123_456_789_000)[key])
-    view = frames.decoder(cls)(data)
+    view = frames.decoder(topic(key))(data)
     assert type(view).__module__ == cdr.__name__  # the fast path, not rclpy's
     assert frames._PARSERS[key](view) == frames._PARSERS[key](deserialize_message(data, cls))
 

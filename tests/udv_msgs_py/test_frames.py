@@ -178,7 +178,7 @@ def _feed(asm, ns: int, broken_cells: bool = False, decoded: list | None = None)
         step["load_cells"] = serialize_message(
             convert.load_cells_to_msg(ns, [float("nan")] + [250.0] * (len(convert.CELL_NAMES) - 1)))
     for k in asm.keys:
-        dec = frames.decoder(topic(k).msg_class)
+        dec = frames.decoder(topic(k))
         counted = dec if decoded is None else (lambda data, k=k, d=dec: decoded.append(k) or d(data))
         asm._on_raw(k, counted, step[k])
 
@@ -205,7 +205,7 @@ def test_a_raw_assembler_rejects_bytes_that_do_not_decode(raw_assembler):
     from udv_msgs_py.topics import topic
 
     asm, done, diag = raw_assembler
-    asm._on_raw("load_cells", frames.decoder(topic("load_cells").msg_class), b"\x00\x01\x00\x00\x05")
+    asm._on_raw("load_cells", frames.decoder(topic("load_cells")), b"\x00\x01\x00\x00\x05")
     assert diag.rejected == {"load_cells": 1} and "undecodable message (5 bytes)" in diag.last_reject
     assert done == [] and asm.newest_part_ns is None
 

@@ -76,18 +76,16 @@ def test_every_patched_serialization_decodes_to_the_filled_message(seed):
             assert deserialize_message(data, topic(key).msg_class) == msg, f"step {k}: {key}"
             # and by a strict reader: rosbags refuses more than 3 bytes after the message (what
             # rclpy's serialize_message can hand), and a bag keeps the published bytes
-            st = _rosbags_read(data, topic(key).msg_class).header.stamp
+            st = _rosbags_read(data, topic(key).type_name).header.stamp
             assert (st.sec, st.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec), key
         assert deserialize_message(sb.clock_at(ns), topic("clock").msg_class) == sm.clock_at(ns)
 
 
-def _rosbags_read(data: bytes, msg_class):
+def _rosbags_read(data: bytes, type_name: str):
     """Decoded by rosbags, as `udv report` and the bag tools read a bag."""
     from rosbags.typesys import Stores, get_typestore
 
-    from udv_msgs_py.frames import ros_type_name
-
-    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, ros_type_name(msg_class))
+    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, type_name)
 
 
 def test_a_reading_of_the_wrong_length_is_refused_not_sent():

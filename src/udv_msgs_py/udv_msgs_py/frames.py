@@ -27,7 +27,7 @@ from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.health import (SensorHealthParams, StepGrouper, TopicAges, future_reason,
                                 silent_topics)
 from udv_msgs_py.node_tools import Diagnostics
-from udv_msgs_py.topics import topic
+from udv_msgs_py.topics import Topic, topic
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 #: The humanoid state's sensor topics (legs for the supervisor, the rest for the walking node).
@@ -44,18 +44,15 @@ _PARSERS = {
 }
 
 
-def ros_type_name(msg_class) -> str:
-    """``sensor_msgs/msg/Imu`` for rclpy's ``sensor_msgs.msg.Imu``."""
-    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
-
-
-def decoder(msg_class) -> Callable[[bytes], object]:
-    """How a raw subscription of ``msg_class`` reads its messages: with :mod:`udv_msgs_py.cdr`
-    where it has a reader for the type and the bytes are plain CDR (timed on this machine:
-    IMU 3.4 µs against rclpy's 17 µs, JointState 3.5-3.9 against 10-11, DiagnosticArray 7
-    against 13, TimeReference 2.5 against 9.5), else with rclpy's ``deserialize_message``. The result raises on bytes that are
-    no valid serialization of the type."""
-    reader = cdr.DECODERS.get(ros_type_name(msg_class))
+def decoder(t: Topic) -> Callable[[bytes], object]:
+    """How a raw subscription of topic ``t`` reads its messages: with :mod:`udv_msgs_py.cdr`
+    where it has a reader for the topic's type and the bytes are plain CDR (timed on this
+    machine: IMU 3.4 µs against rclpy's 17 µs, JointState 3.5-3.9 against 10-11,
+    DiagnosticArray 7 against 13, TimeReference 2.5 against 9.5), else with rclpy's
+    ``deserialize_message``. The result raises on bytes that are no valid serialization of
+    the type."""
+    reader = cdr.DECODERS.get(t.type_name)
+    msg_class = t.msg_class
 
     def rclpy_decode(data: bytes):
         return deserialize_message(data, msg_class)
@@ -165,7 +162,7 @@ class PartsAssembler:
         for key in self.keys:
             t = topic(key)
             if raw:
-                cb = (lambda data, k=key, d=decoder(t.msg_class): self._on_raw(k, d, data))
+                cb = (lambda data, k=key, d=decoder(t): self._on_raw(k, d, data))
             else:
                 cb = (lambda msg, k=key: self._on_msg(k, msg))
             self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile, raw=raw))
