@@ -24,6 +24,7 @@ from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringRe
 from udv_msgs_py import cdr, convert
 from udv_msgs_py.convert import (fill_drive_status, fill_gait_clock, fill_imu, fill_legs, fill_load_cells,
                                  fill_slider, fill_steering, fill_wheels)
+from udv_msgs_py.topics import topic
 
 _STAMP = struct.Struct("<iI").pack_into
 _VEC3 = struct.Struct("<3d").pack_into
@@ -81,26 +82,28 @@ class StepBytes:
     def __init__(self) -> None:
         from rclpy.serialization import serialize_message
 
-        def ser(type_name: str, msg) -> bytearray:
-            return bytearray(cdr.trimmed(type_name, serialize_message(msg)))
+        def ser(key: str, msg) -> bytearray:
+            return bytearray(cdr.trimmed(topic(key).type_name, serialize_message(msg)))
 
         m = StepMessages()
         self._clock = bytearray(serialize_message(m.clock)[:12])  # header, int32 sec, uint32 nanosec
-        self._imu = ser("sensor_msgs/msg/Imu", m.imu)
+        self._imu = ser("imu", m.imu)
         self._imu_w = cdr.imu_block_offset(self._imu) + 13 * 8
         self._imu_a = self._imu_w + 12 * 8
         self._joints = {}
         for key in ("wheels", "steering", "slider", "legs", "load_cells"):
-            data = ser("sensor_msgs/msg/JointState", getattr(m, key))
-            self._joints[key] = (data, cdr.joint_state_offsets(data))
+            data = ser(key, getattr(m, key))
+            # (offset, count, packer) of position, velocity and effort
+            self._joints[key] = (data, tuple((off, n, struct.Struct(f"<{n}d").pack_into)
+                                             for off, n in cdr.joint_state_offsets(data)))
         self._drive = {}
         for enabled in (False, True):
             for fault in (False, True):
                 msg = fill_drive_status(m.drive_status, 0, DriveStatus(0.0, enabled, fault))
-                self._drive[(enabled, fault)] = ser("diagnostic_msgs/msg/DiagnosticArray", msg)
+                self._drive[(enabled, fault)] = ser("drive_status", msg)
         self._gait = {}
         for walking in (False, True):
-            data = ser("sensor_msgs/msg/TimeReference", fill_gait_clock(m.gait_clock, 0, walking, 0))
+            data = ser("gait_clock", fill_gait_clock(m.gait_clock, 0, walking, 0))
             self._gait[walking] = (data, cdr.time_reference_offset(data))
         every = [self._clock, self._imu, *(d for d, _ in self._joints.values()), *self._drive.values(),
                  *(d for d, _ in self._gait.values())]
@@ -114,11 +117,11 @@ class StepBytes:
     def _joint(self, key: str, ns: int, *arrays: Sequence[float]) -> bytes:
         data, offsets = self._joints[key]
         _STAMP(data, 4, *divmod(ns, 1_000_000_000))
-        for (off, n), values in zip(offsets, arrays):
+        for (off, n, pack), values in zip(offsets, arrays):
             if len(values) != n:
                 raise ValueError(f"{key}: {len(values)} values where the topic has {n}")
             if n:
-                struct.pack_into(f"<{n}d", data, off, *values)
+                pack(data, off, *values)
         return bytes(data)
 
     def fill(self, ns: int, imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
