@@ -305,10 +305,12 @@ class SimBridgeNode(Node):
         f, h = self.plant.observe()
         step = (ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, f.drive,
                 h.leg_position, h.leg_velocity, h.load_cells, h.walking, h.plan_time_ns)
-        # Faults alter messages; without them the step goes out as patched bytes (StepBytes).
-        built = self.step_msgs.fill(*step) if self.faults else self.step_bytes.fill(*step)
+        # A fault alters messages; a step without an active one goes out as patched bytes
+        # (StepBytes), the same content.
+        faulty = any(f.active(ns * 1e-9) for f in self.faults)
+        built = self.step_msgs.fill(*step) if faulty else self.step_bytes.fill(*step)
         msgs = [(self.pubs[k], m) for k, m in zip(STEP_KEYS, built)]
-        if self.faults:
+        if faulty:
             keyed = [(k, m) for k, (_p, m) in zip(STEP_KEYS, msgs)]
             keyed = faultlib.apply(self.faults, ns * 1e-9, ns, keyed, self.injected)
             msgs = [(self.pubs[k], m) for k, m in keyed]
