@@ -84,8 +84,10 @@ has the characteristic polynomial ``(z - p)^2`` when
 (trace ``2 - kp T^2/2 - kd T = 2p``, determinant ``1 - kd T + kp T^2/2 = p^2``),
 stable at every rate, and tending to ``wc^2, 2 wc`` as ``T -> 0``. At 1 kHz
 they are 18 % and 13 % below the continuous ones for X (``a = 0.2``); the
-continuous gains' poles there are 0.854 and 0.726 instead of 0.819 twice. The paper does not give the TD's ``r`` and ``h0``; the
-defaults are argued next to ``_TD_R`` and ``_TD_H0`` below. All arithmetic in :meth:`Adrc.step`
+continuous gains' poles there are 0.854 and 0.726 instead of 0.819 twice.
+
+The paper does not give the TD's ``r`` and ``h0``; the defaults are argued
+next to ``_TD_R`` and ``_TD_H0`` below. All arithmetic in :meth:`Adrc.step`
 is plain Python on floats (a few microseconds).
 """
 
