@@ -125,6 +125,8 @@ def test_process_names_for_the_memory_table() -> None:
     assert _process_name([b"/v/bin/python", b"/v/bin/udv_supervisor", b"--ros-args", b""]) == "udv_supervisor"
     assert _process_name([b"/v/bin/python", b"/v/bin/udv_compose", b"udv_driver", b"udv_sim_bridge",
                           b"--ros-args", b"--params-file", b"x"]) == "udv_compose(udv_driver+udv_sim_bridge)"
+    assert _process_name([b"/v/bin/python", b"/v/bin/udv_compose", b"--hub", b"udv_lower", b"udv_driver",
+                          b"udv_sim_bridge", b"--ros-args"]) == "udv_compose(udv_driver+udv_sim_bridge)"
     assert _process_name([b"python", b"-m", b"udv_supervisor.bench.pingpong", b"echo"]) == \
         "udv_supervisor.bench.pingpong"
 

@@ -35,6 +35,8 @@ def test_composed_factory_is_the_one_the_nodes_own_main_runs(name, monkeypatch):
     ([], "name the nodes"),
     (["udv_supervisor", "udv_supervisor"], "named twice"),
     (["udv_recorder", "--ros-args"], "cannot compose 'udv_recorder'"),
+    (["--hub"], "--hub needs a node name"),
+    (["--hub", "udv_onboard", "--ros-args"], "name the nodes"),
 ])
 def test_bad_command_lines_are_clear_errors(argv, why, capsys):
     with pytest.raises(SystemExit) as exc:

@@ -9,8 +9,9 @@ import pytest
 import yaml
 
 from udv_supervisor import cli
-from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, check, dds_env,
-                                     fastdds_profile, node_names, overrides_yaml, processes)
+from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, _overrides,
+                                     _process_args, check, dds_env, expected_readers, fastdds_profile, node_names,
+                                     overrides_yaml, processes)
 
 
 def test_split_starts_each_side_only():
@@ -220,3 +221,24 @@ def test_integer_rates_and_durations_become_floats():
     cfg = LaunchConfig("mission", control_rate_hz=200, duration_s=3)
     assert isinstance(cfg.control_rate_hz, float) and isinstance(cfg.duration_s, float)
     assert "plant.control_rate_hz:=200.0" in _overrides("udv_sim_bridge", cfg)
+
+
+@pytest.mark.parametrize("compose, record, want", [
+    (False, None, {"vehicular": 2, "legs": 1, "feet": 1, "clock": 5}),
+    (False, Path("/tmp/x"), {"vehicular": 3, "legs": 2, "feet": 2, "clock": 7}),
+    # Composed: the onboard process has one shared reader per topic, the lower one /clock reader.
+    (True, None, {"vehicular": 1, "legs": 1, "feet": 1, "clock": 2}),
+    (True, Path("/tmp/x"), {"vehicular": 2, "legs": 2, "feet": 2, "clock": 4}),
+])
+def test_the_sim_bridge_expects_one_reader_per_composed_process(compose, record, want):
+    cfg = LaunchConfig("mission", record=record, compose=compose)
+    assert {w: expected_readers(cfg, w) for w in want} == want
+    bridge = dict(a.partition(":=")[::2] for a in _overrides("udv_sim_bridge", cfg))
+    assert (bridge["expect_subscribers"], bridge["expect_humanoid_subscribers"], bridge["expect_clock_subscribers"]) \
+        == (str(want["vehicular"]), str(min(want["legs"], want["feet"])), str(want["clock"]))
+
+
+def test_a_composed_process_names_its_shared_readers_node_after_itself(tmp_path):
+    cfg = LaunchConfig("mission", compose=True)
+    args = _process_args("udv_onboard", processes(cfg)["udv_onboard"], cfg, tmp_path)
+    assert args[1:6] == ["--hub", "udv_onboard", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"]

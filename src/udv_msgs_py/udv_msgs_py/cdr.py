@@ -285,3 +285,25 @@ def time_reference_offset(data: bytes) -> int:
     o = _order(data)
     _, pos = _header(o, data)
     return _pad(pos, 4)
+
+
+_CDR_STAMP = {b"\x00\x01": struct.Struct("<iI"), b"\x00\x00": struct.Struct(">iI")}  # CDR_LE, CDR_BE
+
+
+def cdr_stamp_ns(data: bytes) -> int | None:
+    """The ``header.stamp`` of a serialized message whose first field is a
+    ``std_msgs/Header`` (every sensor topic of the contract), in ns, or the
+    time of a ``rosgraph_msgs/Clock`` (whose one field is a
+    ``builtin_interfaces/Time``, at the same place); None when the
+    encapsulation is not plain CDR (the caller decodes it instead).
+
+    CDR (XCDR1, what Fast DDS writes for ROS 2): a 4-byte encapsulation
+    header (representation id, options), then the fields in order, each
+    aligned to its size from the end of that header: ``stamp.sec`` (int32)
+    at offset 4 and ``stamp.nanosec`` (uint32) at 8.
+    """
+    st = _CDR_STAMP.get(bytes(data[:2]))
+    if st is None or len(data) < 12:
+        return None
+    sec, nsec = st.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec

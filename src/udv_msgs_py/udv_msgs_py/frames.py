@@ -13,7 +13,6 @@ sliders for that step instead of stalling the lockstep graph.
 
 from __future__ import annotations
 
-import struct
 import time
 from typing import Callable
 
@@ -22,7 +21,8 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from udv_model.signals import SensorFrame
-from udv_msgs_py import cdr, convert
+from udv_msgs_py import cdr, convert, shared_readers
+from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.health import (SensorHealthParams, StepGrouper, TopicAges, future_reason,
                                 silent_topics)
@@ -67,26 +67,6 @@ def decoder(t: Topic) -> Callable[[bytes], object]:
             return rclpy_decode(data)
 
     return decode
-
-
-_CDR_STAMP = {b"\x00\x01": struct.Struct("<iI"), b"\x00\x00": struct.Struct(">iI")}  # CDR_LE, CDR_BE
-
-
-def cdr_stamp_ns(data: bytes) -> int | None:
-    """The ``header.stamp`` of a serialized message whose first field is a
-    ``std_msgs/Header`` (every sensor topic of the contract), in ns; None
-    when the encapsulation is not plain CDR (the caller decodes it instead).
-
-    CDR (XCDR1, what Fast DDS writes for ROS 2): a 4-byte encapsulation
-    header (representation id, options), then the fields in order, each
-    aligned to its size from the end of that header: ``stamp.sec`` (int32)
-    at offset 4 and ``stamp.nanosec`` (uint32) at 8.
-    """
-    st = _CDR_STAMP.get(bytes(data[:2]))
-    if st is None or len(data) < 12:
-        return None
-    sec, nsec = st.unpack_from(data, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 class _Bad:
@@ -161,11 +141,12 @@ class PartsAssembler:
         self._skipped: dict[str, int] = {}
         for key in self.keys:
             t = topic(key)
-            if raw:
+            if raw:  # the process's shared reader where udv_compose installed one
                 cb = (lambda data, k=key, d=decoder(t): self._on_raw(k, d, data))
+                self.subs.append(shared_readers.subscribe(node, t, cb))
             else:
                 cb = (lambda msg, k=key: self._on_msg(k, msg))
-            self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile, raw=raw))
+                self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile))
         period = min(0.05, max(0.001, self.health.grace_s / 4))
         self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 

@@ -322,19 +322,31 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     return run_nodes((factory,), args)
 
 
-def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | None = None,
+              hub_name: str | None = None) -> int:
     """Several nodes in one process and one executor (a composed process, as a
     ROS 2 component container runs them): init, build each, spin, shut all
-    down cleanly; exit code. A node's :class:`Finished` ends them all."""
+    down cleanly; exit code. A node's :class:`Finished` ends them all.
+
+    ``hub_name``: the nodes share one reader per sensor topic and one
+    ``/clock`` reader (:mod:`udv_msgs_py.shared_readers`), on a node of that name."""
+    from udv_msgs_py import shared_readers
+
     rclpy.init(args=args)
     nodes: list[Node] = []
     code = 0
     executor = None
+    hub = None
     try:
+        if hub_name is not None:
+            hub = shared_readers.ReaderHub(Node(hub_name))
+            shared_readers.install(hub)
         for factory in factories:
             nodes.append(factory())
+        if hub is not None:
+            hub.share_clock(nodes)
         executor = make_executor()
-        for node in nodes:
+        for node in ([hub.node] if hub is not None else []) + nodes:
             executor.add_node(node)
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each process, stats written at exit
@@ -376,5 +388,8 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             if callable(close):
                 close()
             node.destroy_node()
+        if hub is not None:
+            shared_readers.install(None)
+            hub.node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -14,10 +14,12 @@ import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
-from udv_msgs_py import convert
+from udv_msgs_py import convert, shared_readers
+from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.health import AWAIT_READERS_DESC
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
@@ -51,15 +53,21 @@ class DriverNode(Node):
             self.create_subscription(sl.msg_class, sl.name, self._on_first_step, sl.qos_profile)
             self.create_timer(1.0 / self.p.rate_hz, self._tick)
         else:
-            c = topic("clock")
-            self.create_subscription(c.msg_class, c.name, self._on_clock, c.qos_profile)
+            # Raw: in a composed process, the one /clock reader it shares with the time sources.
+            shared_readers.subscribe(self, topic("clock"), self._on_clock)
 
     def _publish(self, t: float) -> None:
         self.pub.publish(convert.drive_cmd_to_msg(self.scenario.drive(t)))
         self.count += 1
 
-    def _on_clock(self, msg) -> None:
-        ns = convert.time_to_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        ns = cdr_stamp_ns(data)
+        if ns is None:  # not plain CDR: rclpy decodes it
+            try:
+                ns = convert.time_to_ns(deserialize_message(data, topic("clock").msg_class).clock)
+            except Exception as exc:  # no valid serialization of a Clock
+                self.diag.reject("clock", f"undecodable message ({len(data)} bytes): {exc}")
+                return
         if self.last_clock_ns is not None and ns <= self.last_clock_ns:
             return  # a re-published step: answered already (one command per step)
         self.last_clock_ns = ns

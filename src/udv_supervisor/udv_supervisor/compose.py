@@ -10,10 +10,15 @@ lockstep step crosses a process boundary twice, as the bare ping-pong of
 on two cores. The topic contract is unchanged: in-process messages still
 go through the middleware.
 
-Usage: ``udv_compose udv_supervisor udv_steering_ctrl [...] --ros-args
---params-file F``. Per-node parameters come in the params files (sections
-named after the nodes), since a ``-p`` on the command line would reach
-every node of the process.
+The nodes of the process share one reader per sensor topic and one
+``/clock`` reader (:mod:`udv_msgs_py.shared_readers`), on a node named
+after the process (``--hub NAME``, default ``udv_compose``): a message
+that several nodes read is delivered to the process once.
+
+Usage: ``udv_compose [--hub NAME] udv_supervisor udv_steering_ctrl [...]
+--ros-args --params-file F``. Per-node parameters come in the params
+files (sections named after the nodes), since a ``-p`` on the command
+line would reach every node of the process.
 """
 
 from __future__ import annotations
@@ -51,8 +56,14 @@ def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     names, ros_args = argv[:cut], argv[cut:]
+    hub = "udv_compose"
+    if names[:1] == ["--hub"]:
+        if len(names) < 2:
+            print("udv_compose: --hub needs a node name", file=sys.stderr)
+            sys.exit(2)
+        hub, names = names[1], names[2:]
     if not names:
-        print("udv_compose: name the nodes to run, e.g. udv_compose udv_supervisor udv_steering_ctrl "
+        print("udv_compose: name the nodes to run, e.g. udv_compose --hub udv_onboard udv_supervisor udv_steering_ctrl "
               "--ros-args ...", file=sys.stderr)
         sys.exit(2)
     if len(set(names)) != len(names):
@@ -63,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as exc:
         print(f"udv_compose: {exc}", file=sys.stderr)
         sys.exit(2)
-    sys.exit(run_nodes(factories, ["udv_compose", *ros_args]))
+    sys.exit(run_nodes(factories, ["udv_compose", *ros_args], hub_name=hub))
 
 
 if __name__ == "__main__":

@@ -287,19 +287,38 @@ def process_of(procs: dict[str, tuple[str, ...]], node: str) -> str | None:
     return next((p for p, members in procs.items() if node in members), None)
 
 
+#: Who reads what, for the sim bridge's lockstep start rule: the DDS readers each node has of
+#: the vehicular sensor topics, of the leg encoders, of the load cells and gait clock, and of
+#: /clock (a use_sim_time node's time source has one; the driver and the recorder one more).
+READERS = {"vehicular": {"udv_supervisor": 1, "udv_steering_ctrl": 1, "udv_recorder": 1},
+           "legs": {"udv_supervisor": 1, "udv_recorder": 1},
+           "feet": {"udv_walking_ctrl": 1, "udv_recorder": 1},
+           "clock": {"udv_supervisor": 1, "udv_steering_ctrl": 1, "udv_walking_ctrl": 1, "udv_driver": 2,
+                     "udv_recorder": 2}}
+
+
+def expected_readers(cfg: LaunchConfig, what: str) -> int:
+    """The DDS readers the graph of ``cfg`` has of the topics ``what`` (a key of :data:`READERS`).
+
+    A node in its own process has its own readers; the nodes of a composed process share one
+    reader per topic (``udv_msgs_py.shared_readers``), so such a process counts once. The live
+    view is not counted (the sim bridge adds the observers' readers it finds)."""
+    per_node = READERS[what]
+    n = 0
+    for members in processes(cfg).values():
+        own = sum(per_node.get(m, 0) for m in members)
+        n += min(own, 1) if len(members) > 1 else own
+    return n
+
+
 def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
     """The ``key:=value`` parameter overrides the launcher gives node ``name``."""
     p: list[str] = []
     sim_time = "false" if cfg.realtime else "true"
     if name == "udv_sim_bridge":
-        n_sub = 3 if cfg.record is not None else 2
-        # Legs: supervisor; load cells and gait clock: walking node; each + recorder.
-        n_hum = 2 if cfg.record is not None else 1
-        # /clock readers: the time source of every use_sim_time node (supervisor,
-        # steering, walking, driver), plus the driver's and the recorder's own subscriptions.
-        n_clock = 7 if cfg.record is not None else 5
-        # The live view (an observer) reads every topic too; it is not counted here: the sim
-        # bridge adds the readers of the observer_nodes the graph lists (see its start rule).
+        n_sub = expected_readers(cfg, "vehicular")
+        n_hum = min(expected_readers(cfg, "legs"), expected_readers(cfg, "feet"))
+        n_clock = expected_readers(cfg, "clock")
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
               f"observer_nodes:={','.join(OBSERVERS)}", f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
               f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
@@ -378,7 +397,7 @@ def _process_args(proc: str, nodes: tuple[str, ...], cfg: LaunchConfig, work: Pa
         return _node_args(proc, cfg)
     path = work / f"{proc}.params.yaml"
     path.write_text(overrides_yaml(nodes, cfg))
-    args = [executable("udv_compose"), *nodes, "--ros-args"]
+    args = [executable("udv_compose"), "--hub", proc, *nodes, "--ros-args"]
     if cfg.params_file is not None:
         args += ["--params-file", str(cfg.params_file)]
     return args + ["--params-file", str(path)]

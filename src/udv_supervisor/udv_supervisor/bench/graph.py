@@ -97,6 +97,8 @@ def _process_name(cmd: list[bytes]) -> str:
         base = os.path.basename(a)
         if base == "udv_compose":  # named for its nodes: udv_compose(udv_supervisor+...)
             nodes = args[i + 1:args.index("--ros-args")] if "--ros-args" in args else args[i + 1:]
+            if nodes[:1] == ["--hub"]:
+                nodes = nodes[2:]
             return f"udv_compose({'+'.join(nodes)})"
         if base.startswith("udv_"):
             return base
