@@ -16,6 +16,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu, JointState, TimeReference
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from udv_msgs_py import cdr, convert, frames
 from udv_msgs_py.topics import topic
@@ -76,9 +77,19 @@ def _time_reference(rng):
     return m
 
 
+def _float64_multi_array(rng):
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label=_str(rng), size=rng.randrange(2**32), stride=rng.randrange(2**32))
+                    for _ in range(rng.randrange(0, 4))]
+    m.layout.data_offset = rng.randrange(2**32)
+    m.data = [_float(rng) for _ in range(rng.randrange(0, 14))]
+    return m
+
+
 MAKERS = {"sensor_msgs/msg/Imu": (_imu, cdr.imu), "sensor_msgs/msg/JointState": (_joint_state, cdr.joint_state),
           "diagnostic_msgs/msg/DiagnosticArray": (_diagnostic_array, cdr.diagnostic_array),
-          "sensor_msgs/msg/TimeReference": (_time_reference, cdr.time_reference)}
+          "sensor_msgs/msg/TimeReference": (_time_reference, cdr.time_reference),
+          "std_msgs/msg/Float64MultiArray": (_float64_multi_array, cdr.float64_multi_array)}
 
 
 def _same(view, msg, path="msg") -> None:
@@ -126,6 +137,17 @@ class _Writer:
 
 def _encode(msg, e: str, pads: set | None = None) -> bytes:
     w = _Writer(e)
+    if isinstance(msg, Float64MultiArray):  # no header
+        w.put("I", len(msg.layout.dim))
+        for d in msg.layout.dim:
+            w.string(d.label)
+            w.put("I", d.size)
+            w.put("I", d.stride)
+        w.put("I", msg.layout.data_offset)
+        w.doubles(list(msg.data))
+        if pads is not None:
+            pads.update(w.pads)
+        return bytes(w.b)
     w.put("i", msg.header.stamp.sec)
     w.put("I", msg.header.stamp.nanosec)
     w.string(msg.header.frame_id)
@@ -209,6 +231,8 @@ def test_garbage_raises_only_cdr_error(type_name):
         except cdr.CdrError:
             pass
     huge = b"\x00\x01\x00\x00" + struct.pack("<iII", 1, 2, 0xFFFFFFF0)  # a frame_id of 4 GB
+    if type_name == "std_msgs/msg/Float64MultiArray":  # no header: a dimension's label of 4 GB
+        huge = b"\x00\x01\x00\x00" + struct.pack("<III", 1, 0xFFFFFFF0, 0)
     with pytest.raises(cdr.CdrError, match="cut short"):
         read(huge)
 
@@ -268,3 +292,31 @@ def test_trimmed_is_the_message_as_a_strict_reader_wants_it(type_name):
         assert len(cut) <= len(full)
         assert read(cut) == read(full)
         store.deserialize_cdr(cut, type_name)  # raises on a size mismatch
+
+
+def test_the_bridges_commands_read_from_bytes_parse_as_rclpy_does():
+    """The sim bridge reads voltage_cmd and cmd_drive raw with the cdr reader: the same
+    command, and the same refusal of a bad one, as from rclpy's message."""
+    from udv_model.signals import DriveCommand, SliderCommand
+
+    cases = [("voltage_cmd", convert.slider_cmd_to_msg(SliderCommand((1.5, -0.25))),
+              lambda m: convert.slider_cmd_from_msg(m, 12.0)),
+             ("voltage_cmd", convert.slider_cmd_to_msg(SliderCommand((99.0, 0.0))),
+              lambda m: convert.slider_cmd_from_msg(m, 12.0)),
+             ("cmd_drive", convert.drive_cmd_to_msg(DriveCommand(8.0, 0.05, True)),
+              lambda m: convert.drive_cmd_from_msg(m, 20.0, 0.6))]
+    results = []
+    for key, msg, parse in cases:
+        data = serialize_message(msg)
+        view = frames.decoder(topic(key))(data)
+        assert type(view).__module__ == cdr.__name__
+        outcomes = []
+        for m in (view, deserialize_message(data, topic(key).msg_class)):
+            try:
+                outcomes.append(parse(m))
+            except convert.BadMessage as exc:
+                outcomes.append(str(exc))
+        assert outcomes[0] == outcomes[1], key
+        results.append(outcomes[0])
+    assert results[0] == SliderCommand((1.5, -0.25)) and results[2] == DriveCommand(8.0, 0.05, True)
+    assert "beyond the 12 V limit" in results[1]

@@ -1,7 +1,8 @@
-"""The sensor topics' messages read straight from their CDR bytes.
+"""The sensor topics' and the commands' messages read straight from their CDR bytes.
 
 A controller subscribes raw (:class:`udv_msgs_py.frames.PartsAssembler`) and
-needs a handful of fields of each message. rclpy's
+needs a handful of fields of each message; so does the sim bridge of the two
+commands (``Float64MultiArray``) that start each lockstep step. rclpy's
 :func:`~rclpy.serialization.deserialize_message` builds the whole Python
 message first: every nested message, stamp and array is a Python object with
 checked setters, 10-20 µs a message (an IMU has seven sub-messages and three
@@ -30,7 +31,8 @@ import struct
 from collections import namedtuple
 from typing import Callable
 
-__all__ = ["CdrError", "NotPlainCdr", "DECODERS", "imu", "joint_state", "diagnostic_array", "time_reference"]
+__all__ = ["CdrError", "NotPlainCdr", "DECODERS", "imu", "joint_state", "diagnostic_array", "time_reference",
+           "float64_multi_array"]
 
 
 class CdrError(ValueError):
@@ -52,6 +54,7 @@ class _Order:
         self.e = e
         self.u32 = struct.Struct(e + "I").unpack_from
         self.stamp = struct.Struct(e + "iI").unpack_from
+        self.u32x2 = struct.Struct(e + "II").unpack_from
         self.u8 = struct.Struct(e + "B").unpack_from
         self.imu_block = struct.Struct(e + "37d").unpack_from  # orientation .. linear_acceleration_covariance
         self._doubles: dict[int, Callable] = {}
@@ -70,7 +73,7 @@ _ORDERS = {b"\x00\x01": _Order("<"), b"\x00\x00": _Order(">")}
 
 def _order(data: bytes) -> _Order:
     if len(data) < 12:
-        raise CdrError(f"{len(data)} bytes: shorter than a CDR header and a stamp")
+        raise CdrError(f"{len(data)} bytes: shorter than any message here")
     o = _ORDERS.get(bytes(data[:2]))
     if o is None:
         raise NotPlainCdr(f"encapsulation {bytes(data[:2]).hex()} is not plain CDR")
@@ -159,6 +162,9 @@ KeyValue = namedtuple("KeyValue", "key value")
 DiagnosticStatus = namedtuple("DiagnosticStatus", "level name message hardware_id values")
 DiagnosticArray = namedtuple("DiagnosticArray", "header status")
 TimeReference = namedtuple("TimeReference", "header time_ref source")
+MultiArrayDimension = namedtuple("MultiArrayDimension", "label size stride")
+MultiArrayLayout = namedtuple("MultiArrayLayout", "dim data_offset")
+Float64MultiArray = namedtuple("Float64MultiArray", "layout data")
 
 
 def _imu(data: bytes) -> tuple[Imu, int]:
@@ -212,6 +218,22 @@ def _time_reference(data: bytes) -> tuple[TimeReference, int]:
     return TimeReference(h, Time(sec, nanosec), source), pos
 
 
+def _float64_multi_array(data: bytes) -> tuple[Float64MultiArray, int]:
+    o = _order(data)
+    n, pos = _count(o, data, 4)  # no header: the layout's dimensions come first
+    dims = []
+    for _ in range(n):
+        label, pos = _string(o, data, pos)
+        pos = _room(data, pos, 4, 8, "a dimension's size and stride")
+        size, stride = o.u32x2(data, pos)
+        dims.append(MultiArrayDimension(label, size, stride))
+        pos += 8
+    pos = _room(data, pos, 4, 4, "data_offset")
+    offset = o.u32(data, pos)[0]
+    values, pos = _doubles(o, data, pos + 4)
+    return Float64MultiArray(MultiArrayLayout(tuple(dims), offset), values), pos
+
+
 def imu(data: bytes) -> Imu:
     """``sensor_msgs/msg/Imu``."""
     return _imu(data)[0]
@@ -234,7 +256,13 @@ def time_reference(data: bytes) -> TimeReference:
 
 _READERS = {"sensor_msgs/msg/Imu": _imu, "sensor_msgs/msg/JointState": _joint_state,
             "diagnostic_msgs/msg/DiagnosticArray": _diagnostic_array,
-            "sensor_msgs/msg/TimeReference": _time_reference}
+            "sensor_msgs/msg/TimeReference": _time_reference,
+            "std_msgs/msg/Float64MultiArray": _float64_multi_array}
+
+
+def float64_multi_array(data: bytes) -> Float64MultiArray:
+    """``std_msgs/msg/Float64MultiArray`` (the slider and drive commands)."""
+    return _float64_multi_array(data)[0]
 
 
 def trimmed(type_name: str, data: bytes) -> bytes:
@@ -252,6 +280,7 @@ DECODERS: dict[str, Callable[[bytes], tuple]] = {
     "sensor_msgs/msg/JointState": joint_state,
     "diagnostic_msgs/msg/DiagnosticArray": diagnostic_array,
     "sensor_msgs/msg/TimeReference": time_reference,
+    "std_msgs/msg/Float64MultiArray": float64_multi_array,
 }
 
 
