@@ -18,7 +18,9 @@ from udv_msgs_py.topics import topic
 
 pytestmark = pytest.mark.integration
 U_MAX = DEFAULT_SLIDER.x.u_max
-BAD_VOLTAGES = ([math.nan, 0.0], [0.0, math.inf], [1.0], [1.0, 2.0, 3.0], [U_MAX + 1.0, 0.0], [-1e9, 0.0])
+BAD_VOLTAGES = ([math.nan, 0.0], [0.0, math.inf], [1.0], [1.0, 2.0, 3.0], [U_MAX + 1.0, 0.0], [-1e9, 0.0],
+                # bytes that are no Float64MultiArray: plain CDR claiming five dimensions, cut short
+                b"\x00\x01\x00\x00\x05\x00\x00\x00" + bytes(8))
 
 
 def _sensors(probe):
@@ -59,7 +61,7 @@ def test_sim_bridge_rejects_bad_slider_commands(probe, tmp_path):
         for i, bad in enumerate(BAD_VOLTAGES + ([3.0, 0.0],)):
             n = len(states)
             dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
-            vpub.publish(Float64MultiArray(data=bad))
+            vpub.publish(bad if isinstance(bad, bytes) else Float64MultiArray(data=bad))
             assert probe.spin_until(lambda: len(states) > n, 10), f"no step after command {i}"
         # The bad ones were held at 0 V; the last, good one was applied.
         applied = [list(m.effort) for m in states[1:]]

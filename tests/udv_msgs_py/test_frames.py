@@ -226,3 +226,20 @@ def test_the_clock_is_read_once_a_step_and_a_future_stamp_is_still_rejected(asse
     asm._on_msg("imu", _msg(4 * MS))
     asm._on_msg("legs", _msg(4 * MS))
     assert done[-1][:2] == (4 * MS, ("imu", "legs"))
+
+
+def test_a_command_that_is_no_serialization_is_a_bad_message():
+    """The sim bridge and the supervisor read commands raw: undecodable bytes, plain CDR or
+    not, are a BadMessage (held and counted as a bad command), valid ones decode."""
+    from rclpy.serialization import serialize_message
+
+    from udv_model.signals import SliderCommand
+    from udv_msgs_py.convert import BadMessage, slider_cmd_to_msg
+    from udv_msgs_py.topics import topic
+
+    for key in ("voltage_cmd", "steering_cmd", "walking_cmd", "cmd_drive"):
+        read = frames.command_decoder(topic(key))
+        for junk in (b"\x00\x01\x00\x00\x05\x00\x00\x00" + bytes(8), b"\x00\x07\x00\x00" + b"\xff" * 8, b"", b"\x00\x01"):
+            with pytest.raises(BadMessage, match="undecodable"):
+                read(junk)
+        assert tuple(read(serialize_message(slider_cmd_to_msg(SliderCommand((1.0, -2.0))))).data) == (1.0, -2.0)

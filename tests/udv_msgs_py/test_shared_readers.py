@@ -123,3 +123,22 @@ def test_a_bad_clock_message_is_ignored_and_the_clocks_keep_their_time():
         for data in (negative, b"\x00\x07garbage!", b"\x00\x01\x00\x00"):
             hub._on_clock(data)  # what the reader's callback gets: no exception
         assert a.get_clock().now().nanoseconds == b.get_clock().now().nanoseconds == 3_000_000_000
+
+
+def test_the_nodes_of_a_process_decode_a_shared_message_once(monkeypatch):
+    """The second reader of the same bytes object gets the first one's message; new bytes,
+    even equal ones, are read again."""
+    from udv_msgs_py import cdr
+
+    calls = []
+    real = cdr.DECODERS["sensor_msgs/msg/Imu"]
+    monkeypatch.setitem(cdr.DECODERS, "sensor_msgs/msg/Imu", lambda d: calls.append(d) or real(d))
+    monkeypatch.setattr(frames, "_DECODERS", {})
+    t = topic("imu")
+    first, second = frames.decoder(t), frames.decoder(t)
+    assert first is second
+    data = serialize_message(convert.imu_to_msg(7, ImuReading(7e-9, 0.5, 0.0, 0.0)))
+    a, b = first(data), second(data)
+    assert a is b and len(calls) == 1 and a.angular_velocity.z == 0.5
+    again = first(bytes(bytearray(data)))  # equal bytes, another object: another message
+    assert again == a and again is not a and len(calls) == 2

@@ -316,6 +316,13 @@ def time_reference_offset(data: bytes) -> int:
     return _pad(pos, 4)
 
 
+def float64_multi_array_data(data: bytes) -> tuple[int, int]:
+    """``(offset, count)`` of a Float64MultiArray's ``data`` doubles."""
+    msg, end = _float64_multi_array(data)
+    n = len(msg.data)
+    return end - 8 * n, n
+
+
 _CDR_STAMP = {b"\x00\x01": struct.Struct("<iI"), b"\x00\x00": struct.Struct(">iI")}  # CDR_LE, CDR_BE
 
 

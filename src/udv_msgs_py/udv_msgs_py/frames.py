@@ -44,29 +44,63 @@ _PARSERS = {
 }
 
 
+#: One decoder per topic and process (:func:`decoder`).
+_DECODERS: dict[tuple[str, str], Callable[[bytes], object]] = {}
+
+
 def decoder(t: Topic) -> Callable[[bytes], object]:
     """How a raw subscription of topic ``t`` reads its messages: with :mod:`udv_msgs_py.cdr`
     where it has a reader for the topic's type and the bytes are plain CDR (timed on this
     machine: IMU 3.4 µs against rclpy's 17 µs, JointState 3.5-3.9 against 10-11,
     DiagnosticArray 7 against 13, TimeReference 2.5 against 9.5), else with rclpy's
     ``deserialize_message``. The result raises on bytes that are no valid serialization of
-    the type."""
+    the type.
+
+    One decoder per topic and process, which keeps the last message it read: the nodes of a
+    composed process get the same bytes object from their shared reader
+    (:mod:`udv_msgs_py.shared_readers`), and the second node gets the first one's message
+    instead of decoding again (in Q1 the supervisor and the steering controller read the same
+    five). The messages are read-only named tuples (rclpy's, on the fallback, are not
+    modified by any reader either)."""
+    key = (t.name, t.type_name)
+    d = _DECODERS.get(key)
+    if d is None:
+        d = _DECODERS[key] = _decoder(t)
+    return d
+
+
+def _decoder(t: Topic) -> Callable[[bytes], object]:
     reader = cdr.DECODERS.get(t.type_name)
     msg_class = t.msg_class
-
-    def rclpy_decode(data: bytes):
-        return deserialize_message(data, msg_class)
-
-    if reader is None:
-        return rclpy_decode
+    last: list = [None, None]  # the last bytes object read and its message
 
     def decode(data: bytes):
+        if data is last[0]:
+            return last[1]
         try:
-            return reader(data)
+            if reader is None:
+                raise cdr.NotPlainCdr(t.type_name)
+            msg = reader(data)
         except cdr.NotPlainCdr:
-            return rclpy_decode(data)
+            msg = deserialize_message(data, msg_class)
+        last[0], last[1] = data, msg
+        return msg
 
     return decode
+
+
+def command_decoder(t: Topic) -> Callable[[bytes], object]:
+    """:func:`decoder` for a command topic read raw: bytes that are no valid serialization
+    raise :class:`BadMessage`, so the caller handles them as it handles a bad command."""
+    decode = decoder(t)
+
+    def read(data: bytes):
+        try:
+            return decode(data)
+        except Exception as exc:  # cdr's CdrError, or whatever rclpy raises
+            raise BadMessage(f"undecodable message ({len(data)} bytes): {exc}") from None
+
+    return read
 
 
 class _Bad:

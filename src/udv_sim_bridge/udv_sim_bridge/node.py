@@ -55,7 +55,7 @@ from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.frames import decoder
+from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
 from udv_msgs_py.topics import topic
 from udv_model.config import ParameterError
@@ -142,7 +142,7 @@ class SimBridgeNode(Node):
                                                topic("clock").pub_qos)
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         # Raw, read with udv_msgs_py.cdr: the voltage command starts each lockstep step.
-        self._decode = {"voltage_cmd": decoder(tv), "cmd_drive": decoder(td)}
+        self._decode = {"voltage_cmd": command_decoder(tv), "cmd_drive": command_decoder(td)}
         self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile, raw=True)
         self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile, raw=True)
         self.recorder_ready = False
@@ -203,16 +203,9 @@ class SimBridgeNode(Node):
                 self.get_logger().error(f"voltage_cmd has {len(infos)} writers {names}: holding the sliders")
         self.writers, self.writers_ok = names, ok
 
-    def _command(self, key: str, data: bytes):
-        """Command ``key``'s message from its bytes; BadMessage for bytes that are none."""
-        try:
-            return self._decode[key](data)
-        except Exception as exc:  # no valid serialization of the type (cdr or rclpy)
-            raise BadMessage(f"undecodable message ({len(data)} bytes): {exc}") from None
-
     def _on_voltage(self, data: bytes) -> None:
         try:
-            cmd = convert.slider_cmd_from_msg(self._command("voltage_cmd", data), DEFAULT_SLIDER.x.u_max)
+            cmd = convert.slider_cmd_from_msg(self._decode["voltage_cmd"](data), DEFAULT_SLIDER.x.u_max)
         except BadMessage as exc:
             self.diag.reject("voltage_cmd", str(exc))
             cmd = HOLD
@@ -231,7 +224,7 @@ class SimBridgeNode(Node):
 
     def _on_drive(self, data: bytes) -> None:
         try:
-            cmd = convert.drive_cmd_from_msg(self._command("cmd_drive", data), self.p.plant.max_speed,
+            cmd = convert.drive_cmd_from_msg(self._decode["cmd_drive"](data), self.p.plant.max_speed,
                                              self.p.plant.max_front_wheel_angle)
         except BadMessage as exc:
             self.diag.reject("cmd_drive", str(exc))

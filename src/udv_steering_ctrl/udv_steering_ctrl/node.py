@@ -27,6 +27,7 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
+from udv_msgs_py.command_bytes import SliderCmdBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
@@ -59,6 +60,7 @@ class SteeringCtrlNode(ControllerNode):
         tc, ts = topic("steering_cmd"), topic("steering_state")
         # Plain publishers (not lifecycle-managed): the node gates them itself.
         self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
+        self.cmd_bytes = SliderCmdBytes()  # the request, published serialized
         self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in (self.cmd_pub, self.state_pub):
@@ -88,7 +90,7 @@ class SteeringCtrlNode(ControllerNode):
                 self.diag.reject("control_step", str(exc))
                 self.ctrl.reset()
                 cmd = HOLD
-        self.cmd_pub.publish(convert.slider_cmd_to_msg(cmd))
+        self.cmd_pub.publish(self.cmd_bytes(cmd))
         self.timing.step(stamp_ns)
         self.state_pub.publish(convert.float_array(self.ctrl.state_vector(t, cmd.voltage[0]), STATE_LABELS))
 

@@ -40,6 +40,7 @@ import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from lifecycle_msgs.msg import Transition as LcTransition
@@ -51,7 +52,8 @@ from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.frames import FrameAssembler
+from udv_msgs_py.command_bytes import SliderCmdBytes
+from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
@@ -113,6 +115,7 @@ class SupervisorNode(Node):
         self.untrusted_steps = 0
         self.last_activation_try = 0.0
         self.cmd_pub = self._pub("voltage_cmd")
+        self.cmd_bytes = SliderCmdBytes()  # the arbitrated command, published serialized
         self.mode_pub = self._pub("mode")
         self.tr_pub = self._pub("transitions")
         if self.sim_time:  # lockstep: the recorder gets the first step too (mode, transitions: latched)
@@ -122,7 +125,10 @@ class SupervisorNode(Node):
         for name, (node_name, key) in CONTROLLERS.items():
             t = topic(key)
             self.queues[name] = deque()
-            self.create_subscription(t.msg_class, t.name, lambda m, n=name: self._on_cmd(n, m), t.qos_profile)
+            # Raw, read with udv_msgs_py.cdr: in Q1 and Q2 the request is on the step's critical path.
+            self.create_subscription(t.msg_class, t.name,
+                                     lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d),
+                                     t.qos_profile, raw=True)
             self.lc_clients[name] = self.create_client(ChangeState, f"/{node_name}/change_state")
         self.pending: deque = deque()
         self.active: str | None = None  # the controller actually activated
@@ -168,9 +174,9 @@ class SupervisorNode(Node):
             self.get_logger().info(f"sensor data back: leaving the safe state in Q{int(self.core.mode)}")
             self.diag.publish(DiagnosticStatus.OK, f"recovered in Q{int(self.core.mode)}")
 
-    def _on_cmd(self, name: str, msg) -> None:
+    def _on_cmd(self, name: str, read: Callable[[bytes], object], data: bytes) -> None:
         try:
-            cmd = convert.slider_cmd_from_msg(msg, self.p.core.voltage_limit)
+            cmd = convert.slider_cmd_from_msg(read(data), self.p.core.voltage_limit)
         except BadMessage as exc:
             self.diag.reject(f"{name}_cmd", str(exc))
             cmd = HOLD
@@ -221,7 +227,7 @@ class SupervisorNode(Node):
         self.timing.step(stamp_ns)  # just before the step's command goes out
         if decision is None:
             self.held_steps += 1
-            self.cmd_pub.publish(convert.slider_cmd_to_msg(HOLD))
+            self.cmd_pub.publish(self.cmd_bytes(HOLD))
             return
         u = self.core.arbitrate(decision, cmds)
         if decision.transition is None:
@@ -235,7 +241,7 @@ class SupervisorNode(Node):
                 self.busy = True
                 self._lifecycle([(want, LcTransition.TRANSITION_ACTIVATE)], want, HOLD)
                 return
-            self.cmd_pub.publish(convert.slider_cmd_to_msg(u))
+            self.cmd_pub.publish(self.cmd_bytes(u))
             return
         tr = decision.transition
         self.mode_pub.publish(convert.mode_msg(int(decision.mode)))
@@ -252,7 +258,7 @@ class SupervisorNode(Node):
     def _lifecycle(self, steps: list, target: str | None, u: SliderCommand) -> None:
         if not steps:
             self.busy = False
-            self.cmd_pub.publish(convert.slider_cmd_to_msg(u))
+            self.cmd_pub.publish(self.cmd_bytes(u))
             self._process()
             return
         name, transition = steps[0]
@@ -370,7 +376,7 @@ class SupervisorNode(Node):
                 # Real time, no sensor step at all (e.g. the link is down): hold on the steady clock.
                 self._safe_update(silent)
                 self.held_steps += 1
-                self.cmd_pub.publish(convert.slider_cmd_to_msg(HOLD))
+                self.cmd_pub.publish(self.cmd_bytes(HOLD))
         self._process()
 
     # -- timers -------------------------------------------------------------

@@ -31,6 +31,7 @@ from rclpy.node import Node
 from udv_model.config import ParameterError
 from udv_model.signals import SliderCommand
 from udv_msgs_py import convert
+from udv_msgs_py.command_bytes import SliderCmdBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
@@ -67,6 +68,7 @@ class WalkingCtrlNode(ControllerNode):
 
     # -- lifecycle (udv_msgs_py.controller_node) ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
+        self.cmd_bytes = SliderCmdBytes()  # the request, published serialized
         self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
@@ -96,7 +98,7 @@ class WalkingCtrlNode(ControllerNode):
             if res.error is not None:
                 self.diag.reject("control_step", res.error)
         self._count(res)
-        self.pubs["walking_cmd"].publish(convert.slider_cmd_to_msg(SliderCommand(res.u)))
+        self.pubs["walking_cmd"].publish(self.cmd_bytes(SliderCommand(res.u)))
         self.timing.step(stamp_ns)
         self.pubs["walking_state"].publish(convert.float_array(res.state_vector(), STATE_LABELS))
         if res.zmp_desired is not None:
