@@ -146,3 +146,19 @@ def test_the_ping_pong_carries_the_bridge_step() -> None:
 
     for k, m in msgs.items():
         assert isinstance(m, topic(k).msg_class), k
+
+
+def test_the_serialized_ping_pong_sends_the_typed_one_s_messages() -> None:
+    """``--serialized``: each patched buffer decodes (rclpy) to the typed ping-pong's message of
+    the same step, so the tighter bound carries the same bytes, not fewer."""
+    from rclpy.serialization import deserialize_message
+
+    from udv_msgs_py.topics import topic
+    from udv_supervisor.bench import pingpong
+
+    typed, raw = pingpong._messages(0), pingpong._serialized(pingpong._messages(0))
+    for ns in (1_000_000, 2_345_000_000):
+        for k, m in typed.items():
+            pingpong._set_stamp(k, m, ns)
+            data = pingpong._patch_stamp(k, raw[k], ns)
+            assert deserialize_message(data, topic(k).msg_class) == m, (k, ns)

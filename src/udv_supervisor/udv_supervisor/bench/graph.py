@@ -122,13 +122,14 @@ def _bridge_times(log: Path) -> tuple[float | None, float | None]:
 
 
 # ---------------------------------------------------------------- ping-pong
-def pingpong(steps: int, env: dict[str, str]) -> dict:
-    """One ping-pong run; ``{"steps_per_s", "rtt_s": [...]}``."""
+def pingpong(steps: int, env: dict[str, str], serialized: bool = False) -> dict:
+    """One ping-pong run (``serialized``: bytes both ways); ``{"steps_per_s", "rtt_s": [...]}``."""
     py = sys.executable
-    echo = subprocess.Popen([py, "-m", "udv_supervisor.bench.pingpong", "echo"], env=env,
+    flag = ["--serialized"] if serialized else []
+    echo = subprocess.Popen([py, "-m", "udv_supervisor.bench.pingpong", "echo", *flag], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps)],
+        out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps), *flag],
                              env=env, capture_output=True, text=True, timeout=120)
     finally:
         stop_group(echo)
@@ -342,9 +343,10 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         # the same load (a shared machine's load drifts within minutes).
         # Each under the executor of the graph it bounds: the lockstep graph
         # runs the EventsExecutor, the real-time one the SingleThreadedExecutor.
-        pps, pps_rt, locks, locks_c = [], [], [], []
+        pps, pps_ser, pps_rt, locks, locks_c = [], [], [], [], []
         for _ in range(reps):
             pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
+            pps_ser.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}, serialized=True))
             pps_rt.append(pingpong(pp_steps, {**pp_env["realtime"], "UDV_EXECUTOR": "single"}))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
@@ -365,26 +367,30 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             if tr["lost"]:
                 break
     raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps],
+               pingpong_serialized=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_ser],
                pingpong_single=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_rt], lockstep=locks,
                lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
                realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
                peak_rss_kib=mem.peak_kib)
-    # 3. lockstep
+    # 3. lockstep: two bounds, typed messages and serialized ones; the target is judged on the
+    # tighter (serialized: what the middleware allows without rclpy's message conversion).
+    def share_of(runs: list[dict], bounds: list[dict]) -> float:
+        return median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(runs, bounds)])[0]
+
     bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
-    rate, rate_sp = median_spread([r["sim_per_wall"] for r in locks])
-    share = median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(locks, pps)])[0]
-    rows.append(Row(3, f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", rate, "x",
-                    rate_sp, [Peer("bare rclpy ping-pong, 2 processes, same messages, QoS and executor (steps/s / 1000)",
-                                   bound, "x", bound_sp, share,
-                                   "ratio = share of the bound, median over the interleaved pairs")],
-                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share >= LOCKSTEP_SHARE))
-    rate_c, rate_c_sp = median_spread([r["sim_per_wall"] for r in locks_c])
-    share_c = median_spread([r["sim_per_wall"] / (p["steps_per_s"] / 1000.0) for r, p in zip(locks_c, pps)])[0]
-    rows.append(Row(3, "the same, --compose (onboard nodes in one process, driver and sim bridge in another)",
-                    rate_c, "x", rate_c_sp,
-                    [Peer("bare rclpy ping-pong (as above)", bound, "x", bound_sp, share_c,
-                          "ratio = share of the bound, median over the interleaved pairs")],
-                    target=f">= {LOCKSTEP_SHARE:.0%} of the bound", met=share_c >= LOCKSTEP_SHARE))
+    bound_ser, bound_ser_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps_ser])
+    how = "ratio = share of the bound, median over the interleaved pairs"
+    for title, runs in ((f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", locks),
+                        ("the same, --compose (onboard nodes in one process, driver and sim bridge in another)",
+                         locks_c)):
+        r, r_sp = median_spread([x["sim_per_wall"] for x in runs])
+        tight = share_of(runs, pps_ser)
+        rows.append(Row(3, title, r, "x", r_sp, [
+            Peer("bare rclpy ping-pong, 2 processes, same messages, QoS and executor, serialized (bytes published "
+                 "and taken raw, as the nodes do; steps/s / 1000)", bound_ser, "x", bound_ser_sp, tight, how),
+            Peer("the same ping-pong with typed messages (rclpy converts each one)", bound, "x", bound_sp,
+                 share_of(runs, pps), how)],
+            target=f">= {LOCKSTEP_SHARE:.0%} of the serialized bound", met=tight >= LOCKSTEP_SHARE))
     # 4. real time
     rtt = [x for p in pps_rt for x in p["rtt_s"]]
     rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)

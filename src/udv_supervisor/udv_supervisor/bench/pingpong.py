@@ -11,6 +11,12 @@ a lockstep graph on this machine, and its per-step round trip bounds the
 sensor-to-command latency. Topics live under ``/bench`` so that nothing else
 answers. ``ping`` prints one JSON line: steps/s and round-trip percentiles.
 
+``--serialized`` (both sides): the same messages, serialized once and published
+as bytes with their stamps patched, and taken raw (the stamp read from the
+bytes), as the graph's nodes do (``udv_sim_bridge.step_messages.StepBytes``,
+``udv_msgs_py.cdr``, ``udv_msgs_py.command_bytes``): what the middleware allows
+without rclpy's message conversion, a tighter bound than typed messages.
+
 ``... blast --rate R --seconds S`` publishes the five sensor topics on their
 contract names round-robin at ``R`` messages/s in total (1 ms batches), after
 each has a matched reader; it prints one JSON line with the count sent per
@@ -24,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 import time
 
@@ -76,6 +83,31 @@ def _set_stamp(key: str, msg, ns: int) -> None:
     st.sec, st.nanosec = sec, nsec
 
 
+def _serialized(msgs: dict) -> dict:
+    """Each message serialized (cut to the message, as the bridge's templates are), as a bytearray."""
+    from rclpy.serialization import serialize_message
+
+    from udv_msgs_py import cdr
+    from udv_msgs_py.topics import topic
+
+    out = {}
+    for k, m in msgs.items():
+        data = serialize_message(m)
+        assert data[:2] == b"\x00\x01", "little-endian CDR expected"  # what _patch_stamp writes
+        t = topic(k).type_name
+        out[k] = bytearray(cdr.trimmed(t, data) if t in cdr.DECODERS else data)
+    return out
+
+
+_STAMP_LE = struct.Struct("<iI")
+
+
+def _patch_stamp(_key: str, buf: bytearray, ns: int) -> bytes:
+    """The serialized message with its stamp (``header.stamp`` or ``/clock``'s time, both at offset 4) set."""
+    _STAMP_LE.pack_into(buf, 4, *divmod(ns, 1_000_000_000))
+    return bytes(buf)
+
+
 def _wait(executor, cond, timeout: float) -> bool:
     t0 = time.monotonic()
     while not cond():
@@ -85,12 +117,14 @@ def _wait(executor, cond, timeout: float) -> bool:
     return True
 
 
-def echo() -> int:
-    """Answer each complete step (``/clock`` and the sensor messages, one stamp) with both commands."""
+def echo(serialized: bool = False) -> int:
+    """Answer each complete step (``/clock`` and the sensor messages, one stamp) with both commands
+    (``serialized``: taken raw, answered with bytes)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     from udv_model.signals import DriveCommand, SliderCommand
+    from udv_msgs_py.cdr import cdr_stamp_ns
     from udv_msgs_py.node_tools import make_executor, spin
     from udv_msgs_py import convert
     from udv_msgs_py.topics import topic
@@ -101,12 +135,19 @@ def echo() -> int:
             for k in COMMAND_KEYS}
     volt = convert.slider_cmd_to_msg(SliderCommand((1.0, -0.5)))
     drive = convert.drive_cmd_to_msg(DriveCommand(1.0, 0.05, True))
+    if serialized:
+        from rclpy.serialization import serialize_message
+
+        volt, drive = serialize_message(volt), serialize_message(drive)
     pending: dict[int, int] = {}
 
     def cb(key: str):
         def f(msg) -> None:
-            st = msg.clock if key == "clock" else msg.header.stamp
-            ns = st.sec * 1_000_000_000 + st.nanosec
+            if serialized:
+                ns = cdr_stamp_ns(msg)
+            else:
+                st = msg.clock if key == "clock" else msg.header.stamp
+                ns = st.sec * 1_000_000_000 + st.nanosec
             c = pending.get(ns, 0) + 1
             if c == 1 + len(SENSOR_KEYS):
                 pending.pop(ns, None)
@@ -118,7 +159,7 @@ def echo() -> int:
 
     for k in ("clock",) + SENSOR_KEYS:
         t = topic(k)
-        node.create_subscription(t.msg_class, PREFIX + t.name, cb(k), t.qos_profile)
+        node.create_subscription(t.msg_class, PREFIX + t.name, cb(k), t.qos_profile, raw=serialized)
     ex = make_executor()
     ex.add_node(node)
     try:
@@ -131,8 +172,9 @@ def echo() -> int:
     return 0
 
 
-def ping(steps: int, warmup: int, timeout: float) -> int:
-    """Play the bridge for ``warmup + steps`` steps; print the JSON result."""
+def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> int:
+    """Play the bridge for ``warmup + steps`` steps; print the JSON result (``serialized``:
+    publish bytes, take the commands raw)."""
     import rclpy
 
     from udv_msgs_py.node_tools import make_executor
@@ -151,7 +193,7 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
 
     for k in COMMAND_KEYS:
         t = topic(k)
-        node.create_subscription(t.msg_class, PREFIX + t.name, cb, t.qos_profile)
+        node.create_subscription(t.msg_class, PREFIX + t.name, cb, t.qos_profile, raw=serialized)
     ex = make_executor()
     ex.add_node(node)
     out: dict = {}
@@ -161,7 +203,8 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
         if not matched:
             print(json.dumps({"error": "echo not matched"}), flush=True)
             return 1
-        msgs = _messages(0)
+        msgs = _serialized(_messages(0)) if serialized else _messages(0)
+        stamp = _patch_stamp if serialized else _set_stamp
         rtts = []
         t_start = 0.0
         for i in range(warmup + steps):
@@ -172,8 +215,8 @@ def ping(steps: int, warmup: int, timeout: float) -> int:
             t0 = time.perf_counter()
             step_keys = keys + ("ground_truth",) if i % GROUND_TRUTH_DECIMATION == 0 else keys
             for k in step_keys:
-                _set_stamp(k, msgs[k], ns)
-                pubs[k].publish(msgs[k])
+                out_k = stamp(k, msgs[k], ns)
+                pubs[k].publish(msgs[k] if out_k is None else out_k)
             while got["n"] < want:
                 ex.spin_once(timeout_sec=timeout)
                 if got["n"] < want and time.perf_counter() - t0 > timeout:
@@ -237,8 +280,10 @@ def blast(rate: float, seconds: float, timeout: float) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.pingpong", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="role", required=True)
-    sub.add_parser("echo")
+    ec = sub.add_parser("echo")
+    ec.add_argument("--serialized", action="store_true", help="take raw, answer with bytes")
     pi = sub.add_parser("ping")
+    pi.add_argument("--serialized", action="store_true", help="publish bytes, take raw")
     pi.add_argument("--steps", type=int, default=2000)
     pi.add_argument("--warmup", type=int, default=200)
     pi.add_argument("--timeout", type=float, default=10.0)
@@ -248,9 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     bl.add_argument("--timeout", type=float, default=20.0)
     a = ap.parse_args(argv)
     if a.role == "echo":
-        return echo()
+        return echo(a.serialized)
     if a.role == "ping":
-        return ping(a.steps, a.warmup, a.timeout)
+        return ping(a.steps, a.warmup, a.timeout, a.serialized)
     return blast(a.rate, a.seconds, a.timeout)
 
 
