@@ -162,3 +162,33 @@ def test_the_serialized_ping_pong_sends_the_typed_one_s_messages() -> None:
             pingpong._set_stamp(k, m, ns)
             data = pingpong._patch_stamp(k, raw[k], ns)
             assert deserialize_message(data, topic(k).msg_class) == m, (k, ns)
+
+
+def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_right_figures() -> None:
+    """Synthetic measurements through ``graph_rows``: each share is the median of the
+    interleaved pairs' ratios, the target follows the serialized bound, and the recorded run
+    is compared with the unrecorded lockstep median (a loop variable once took its place)."""
+    from udv_supervisor.bench.graph import graph_rows
+
+    def pp(rate):
+        return {"steps_per_s": rate * 1000.0, "rtt_s": [1e-3, 2e-3, 3e-3]}
+
+    rt = {"latency_p99_s": 5e-3, "latency_p50_s": 1e-3, "overrun_share": 0.02, "jitter_p99_s": 2e-3,
+          "overruns": 2, "periods": 100}
+    m = {"pingpong": [pp(1.0), pp(1.2), pp(1.1)], "pingpong_serialized": [pp(2.0), pp(2.4), pp(2.2)],
+         "pingpong_single": [pp(1.0)] * 3,
+         "lockstep": [{"sim_per_wall": v} for v in (0.5, 0.6, 0.55)],
+         "lockstep_composed": [{"sim_per_wall": v} for v in (1.5, 1.8, 1.7)],
+         "realtime": [rt] * 3, "realtime_composed": [rt] * 3, "realtime_default_rate": [rt] * 3,
+         "realtime_default_rate_composed": [rt] * 3,
+         "recorded_lockstep": {"sim_per_wall": 0.5, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
+         "recorder_trials": [{"send_rate": 2000.0, "lost": 0, "sent": 4000}], "peak_rss_kib": {"udv_supervisor": 2048}}
+    rows = graph_rows(m, 3.0)
+    sep, comp = [r for r in rows if r.section == 3]
+    assert [p.value for p in sep.peers] == [pytest.approx(2.2), pytest.approx(1.1)]
+    assert sep.peers[0].ratio == pytest.approx(0.25) and sep.peers[1].ratio == pytest.approx(0.5)
+    assert comp.peers[0].ratio == pytest.approx(0.75) and comp.peers[1].ratio == pytest.approx(1.5)  # per pair
+    assert (sep.met, comp.met) == (False, True)  # 0.25 and 0.75 of the serialized bound
+    rec = next(r for r in rows if r.item.startswith("recorded lockstep"))
+    assert rec.peers[0].value == pytest.approx(0.55)
+    assert any(r.item == "peak memory (VmHWM) udv_supervisor" and r.value == 2.0 for r in rows)

@@ -337,7 +337,6 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     settle = 1.0
     pp_steps = 500 if quick else 2000
     reps = 1 if quick else repeats
-    rows: list[Row] = []
     with MemorySampler() as mem:
         # Interleaved, so that each lockstep run has a bound measured under
         # the same load (a shared machine's load drifts within minutes).
@@ -366,12 +365,23 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             trials.append(tr)
             if tr["lost"]:
                 break
-    raw.update(pingpong=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps],
-               pingpong_serialized=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_ser],
-               pingpong_single=[{k: v for k, v in p.items() if k != "rtt_s"} for p in pps_rt], lockstep=locks,
-               lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
-               realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts, recorder_trials=trials,
-               peak_rss_kib=mem.peak_kib)
+    m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_single=pps_rt, lockstep=locks,
+             lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
+             realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts,
+             recorder_trials=trials, peak_rss_kib=mem.peak_kib)
+    for k, v in m.items():  # the round trips of every ping-pong step stay out of results.json
+        raw[k] = [{f: x for f, x in p.items() if f != "rtt_s"} for p in v] if k.startswith("pingpong") else v
+    return graph_rows(m, lock_s), raw
+
+
+def graph_rows(m: dict, lock_s: float) -> list[Row]:
+    """Sections 3-5's rows from the measurements ``m`` (``bench_graph``'s keys)."""
+    pps, pps_ser, pps_rt = m["pingpong"], m["pingpong_serialized"], m["pingpong_single"]
+    locks, locks_c = m["lockstep"], m["lockstep_composed"]
+    rts, rts_c, rts_def, rts_def_c = (m["realtime"], m["realtime_composed"], m["realtime_default_rate"],
+                                      m["realtime_default_rate_composed"])
+    rec_lock, rec_counts, trials = m["recorded_lockstep"], m["recorded_counts"], m["recorder_trials"]
+    rows: list[Row] = []
     # 3. lockstep: two bounds, typed messages and serialized ones; the target is judged on the
     # tighter (serialized: what the middleware allows without rclpy's message conversion).
     def share_of(runs: list[dict], bounds: list[dict]) -> float:
@@ -429,15 +439,17 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     lost_demo = sum(max(0, steps - rec_counts.get(topic(k).name, 0)) for k in SENSOR_KEYS)
     total = sum(rec_counts.values())
     rows.append(Row(5, "recorded lockstep mission: messages/s recorded", total / rec_lock["stepping_wall_s"],
-                    "msg/s", None, [Peer("same mission without recording (sim s per wall s)", rate, "x")],
+                    "msg/s", None, [Peer("same mission without recording (sim s per wall s)",
+                                         median_spread([r["sim_per_wall"] for r in locks])[0], "x")],
                     note=f"{total} messages; sensor messages missing from the bag: {lost_demo} of "
                          f"{steps * len(SENSOR_KEYS)}; "
                          f"sim s per wall s with recording {rec_lock['sim_per_wall']:.3f}"))
-    for name in sorted(mem.peak_kib):
+    peak = m["peak_rss_kib"]
+    for name in sorted(peak):
         if name.startswith("udv_") and " " not in name and "." not in name:
-            rows.append(Row(5, f"peak memory (VmHWM) {name}", mem.peak_kib[name] / 1024.0, "MiB"))
-    bare = mem.peak_kib.get("udv_supervisor.bench.pingpong")
+            rows.append(Row(5, f"peak memory (VmHWM) {name}", peak[name] / 1024.0, "MiB"))
+    bare = peak.get("udv_supervisor.bench.pingpong")
     if bare is not None:
         rows.append(Row(5, "peak memory (VmHWM) of a bare rclpy process (the ping-pong, for scale)",
                         bare / 1024.0, "MiB"))
-    return rows, raw
+    return rows
