@@ -25,7 +25,7 @@ from udv_msgs_py.topics import topic
 def _graph(with_hub: bool, sim_time=(True, True)):
     """Members ``a`` and ``b`` (``use_sim_time`` each as given), a publisher node, maybe a hub."""
     rclpy.init()
-    hub = shared_readers.ReaderHub(rclpy.create_node("udv_test_hub")) if with_hub else None
+    hub = shared_readers.ReaderHub(shared_readers.hub_node("udv_test_hub")) if with_hub else None
     shared_readers.install(hub)
     members = [rclpy.create_node(f"udv_test_member_{n}",
                                  parameter_overrides=[Parameter("use_sim_time", value=st)])
@@ -142,3 +142,25 @@ def test_the_nodes_of_a_process_decode_a_shared_message_once(monkeypatch):
     assert a is b and len(calls) == 1 and a.angular_velocity.z == 0.5
     again = first(bytes(bytearray(data)))  # equal bytes, another object: another message
     assert again == a and again is not a and len(calls) == 2
+
+
+def test_each_node_s_remaps_decide_which_reader_it_shares():
+    """A remap for the process moves every member's reader; one for a node moves that node's
+    only. The hub takes no arguments itself, so nothing is remapped twice."""
+    rclpy.init(args=["x", "--ros-args", "-r", "udv_test_member_a:/udv/imu:=/udv/imu_a",
+                     "-r", "/udv/wheels/joint_states:=/udv/w"])
+    hub = shared_readers.ReaderHub(shared_readers.hub_node("udv_test_hub"))
+    shared_readers.install(hub)
+    try:
+        a, b = rclpy.create_node("udv_test_member_a"), rclpy.create_node("udv_test_member_b")
+        for n in (a, b):
+            for key in ("imu", "wheels"):
+                shared_readers.subscribe(n, topic(key), lambda d: None)
+        assert {k: len(v[1]) for k, v in hub.readers.items()} == {"/udv/imu_a": 1, "/udv/imu": 1, "/udv/w": 2}
+        assert sorted(s.topic_name for s in hub.node.subscriptions) == ["/udv/imu", "/udv/imu_a", "/udv/w"]
+        a.destroy_node()
+        b.destroy_node()
+    finally:
+        shared_readers.install(None)
+        hub.node.destroy_node()
+        rclpy.try_shutdown()

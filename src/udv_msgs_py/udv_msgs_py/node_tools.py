@@ -339,7 +339,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     hub = None
     try:
         if hub_name is not None:
-            hub = shared_readers.ReaderHub(Node(hub_name))
+            hub = shared_readers.ReaderHub(shared_readers.hub_node(hub_name))
             shared_readers.install(hub)
         for factory in factories:
             nodes.append(factory())

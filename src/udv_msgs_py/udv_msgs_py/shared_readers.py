@@ -28,7 +28,11 @@ has no effect in a composed process.
 What the graph shows: ``ros2 topic info -v`` lists the hub node as the
 topic's one reader in the process, and the member nodes without it. The
 launcher counts the sim bridge's expected readers the same way
-(``udv_supervisor.launcher.expected_readers``).
+(``udv_supervisor.launcher.expected_readers``). Remapping: a reader is shared
+by the nodes that resolve a topic to the same name, each with its own remaps
+(``-r /udv/imu:=/x`` for the process, ``-r udv_supervisor:/udv/imu:=/x`` for
+one node); the hub node itself takes no command-line arguments, so no remap
+applies twice.
 """
 
 from __future__ import annotations
@@ -49,18 +53,20 @@ _HUB: "ReaderHub | None" = None
 
 
 class ReaderHub:
-    """The shared readers of one process, on ``node`` (module docstring)."""
+    """The shared readers of one process, on ``node`` (module docstring; :func:`hub_node` makes one)."""
 
     def __init__(self, node: Node) -> None:
         self.node = node
-        #: Topic name -> (the subscription, the callbacks in subscription order, the contract topic).
+        #: Resolved topic name -> (the subscription, the callbacks in subscription order, the contract topic).
         self.readers: dict[str, tuple[object, list[RawCallback], Topic]] = {}
         #: The clocks the hub's /clock reader sets (:meth:`share_clock`).
         self.clocks: list[ROSClock] = []
 
-    def subscribe(self, t: Topic, callback: RawCallback) -> object:
-        """Deliver every serialized message of ``t`` to ``callback``; the shared subscription."""
-        entry = self.readers.get(t.name)
+    def subscribe(self, t: Topic, callback: RawCallback, name: str | None = None) -> object:
+        """Deliver every serialized message of ``t`` (under the resolved topic ``name``, default
+        the contract's) to ``callback``; the shared subscription."""
+        name = t.name if name is None else name
+        entry = self.readers.get(name)
         if entry is None:
             callbacks: list[RawCallback] = []
 
@@ -68,10 +74,10 @@ class ReaderHub:
                 for cb in cbs:
                     cb(data)
 
-            sub = self.node.create_subscription(t.msg_class, t.name, fan_out, t.qos_profile, raw=True)
-            entry = self.readers[t.name] = (sub, callbacks, t)
+            sub = self.node.create_subscription(t.msg_class, name, fan_out, t.qos_profile, raw=True)
+            entry = self.readers[name] = (sub, callbacks, t)
         elif entry[2] != t:
-            raise ValueError(f"{t.name}: subscribed as {t} and as {entry[2]}")
+            raise ValueError(f"{name}: subscribed as {t} and as {entry[2]}")
         entry[1].append(callback)
         return entry[0]
 
@@ -106,6 +112,13 @@ class ReaderHub:
             clock.set_ros_time_override(now)
 
 
+def hub_node(name: str) -> Node:
+    """The hub's node: no command-line arguments (the members' remaps are already in the names it
+    subscribes to, and it has no parameters of its own; without ``use_sim_time`` its own time
+    source reads no ``/clock``)."""
+    return Node(name, use_global_arguments=False)
+
+
 def install(hub: ReaderHub | None) -> None:
     """Make ``hub`` the process's shared readers (None: every node subscribes on its own)."""
     global _HUB
@@ -120,5 +133,5 @@ def subscribe(node: Node, t: Topic, callback: RawCallback) -> object:
     """A raw subscription of ``t`` for ``node``: the process's shared reader where a hub is
     installed, else the node's own."""
     if _HUB is not None:
-        return _HUB.subscribe(t, callback)
+        return _HUB.subscribe(t, callback, node.resolve_topic_name(t.name))
     return node.create_subscription(t.msg_class, t.name, callback, t.qos_profile, raw=True)
