@@ -164,3 +164,12 @@ def test_each_node_s_remaps_decide_which_reader_it_shares():
         shared_readers.install(None)
         hub.node.destroy_node()
         rclpy.try_shutdown()
+
+
+def test_clock_ns_reads_the_bytes_and_leaves_other_encapsulations_to_rclpy():
+    msg = Clock()
+    msg.clock.sec, msg.clock.nanosec = 7, 8
+    data = serialize_message(msg)
+    assert shared_readers.clock_ns(data) == 7_000_000_008
+    with pytest.raises(Exception):
+        shared_readers.clock_ns(b"\x00\x07garbage!")  # XCDR2 and too short: rclpy refuses it

@@ -44,6 +44,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 
+from udv_msgs_py import convert
 from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.topics import Topic, topic
 
@@ -96,20 +97,28 @@ class ReaderHub:
         return len(shared)
 
     def _on_clock(self, data: bytes) -> None:
-        ns = cdr_stamp_ns(data)  # rosgraph_msgs/Clock: builtin_interfaces/Time first, as a header stamp
-        if ns is None:  # not plain CDR: rclpy decodes it
-            try:
-                ns = Time.from_msg(deserialize_message(data, topic("clock").msg_class).clock).nanoseconds
-            except Exception as exc:  # no valid serialization of a Clock: the clocks keep their time
-                self.node.get_logger().warning(f"/clock: undecodable message ({len(data)} bytes): {exc}",
-                                               throttle_duration_sec=10.0)
-                return
+        try:
+            ns = clock_ns(data)
+        except Exception as exc:  # no valid serialization of a Clock: the clocks keep their time
+            self.node.get_logger().warning(f"/clock: undecodable message ({len(data)} bytes): {exc}",
+                                           throttle_duration_sec=10.0)
+            return
         if ns < 0:  # rclpy's Time holds no time before the epoch
             self.node.get_logger().warning(f"/clock: negative time {ns} ns ignored", throttle_duration_sec=10.0)
             return
         now = Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME)
         for clock in self.clocks:
             clock.set_ros_time_override(now)
+
+
+def clock_ns(data: bytes) -> int:
+    """The time of a serialized ``rosgraph_msgs/Clock`` in ns: read from the CDR bytes, or by
+    rclpy for another encapsulation. Raises (ValueError, or what rclpy raises) on bytes that
+    are no Clock."""
+    ns = cdr_stamp_ns(data)  # its one field, builtin_interfaces/Time, lies where a header's stamp does
+    if ns is None:
+        ns = convert.time_to_ns(deserialize_message(data, topic("clock").msg_class).clock)
+    return ns
 
 
 def hub_node(name: str) -> Node:
@@ -123,10 +132,6 @@ def install(hub: ReaderHub | None) -> None:
     """Make ``hub`` the process's shared readers (None: every node subscribes on its own)."""
     global _HUB
     _HUB = hub
-
-
-def hub() -> ReaderHub | None:
-    return _HUB
 
 
 def subscribe(node: Node, t: Topic, callback: RawCallback) -> object:

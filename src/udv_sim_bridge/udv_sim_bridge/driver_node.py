@@ -14,12 +14,10 @@ import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 
 from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert, shared_readers
-from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.health import AWAIT_READERS_DESC
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.topics import topic
@@ -61,13 +59,11 @@ class DriverNode(Node):
         self.count += 1
 
     def _on_clock(self, data: bytes) -> None:
-        ns = cdr_stamp_ns(data)
-        if ns is None:  # not plain CDR: rclpy decodes it
-            try:
-                ns = convert.time_to_ns(deserialize_message(data, topic("clock").msg_class).clock)
-            except Exception as exc:  # no valid serialization of a Clock
-                self.diag.reject("clock", f"undecodable message ({len(data)} bytes): {exc}")
-                return
+        try:
+            ns = shared_readers.clock_ns(data)
+        except Exception as exc:  # no valid serialization of a Clock
+            self.diag.reject("clock", f"undecodable message ({len(data)} bytes): {exc}")
+            return
         if self.last_clock_ns is not None and ns <= self.last_clock_ns:
             return  # a re-published step: answered already (one command per step)
         self.last_clock_ns = ns

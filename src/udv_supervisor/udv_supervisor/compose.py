@@ -63,8 +63,8 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(2)
         hub, names = names[1], names[2:]
     if not names:
-        print("udv_compose: name the nodes to run, e.g. udv_compose --hub udv_onboard udv_supervisor udv_steering_ctrl "
-              "--ros-args ...", file=sys.stderr)
+        print("udv_compose: name the nodes to run, e.g. udv_compose --hub udv_onboard udv_supervisor "
+              "udv_steering_ctrl --ros-args ...", file=sys.stderr)
         sys.exit(2)
     if len(set(names)) != len(names):
         print(f"udv_compose: a node is named twice in {' '.join(names)}", file=sys.stderr)
