@@ -176,7 +176,7 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     rt = {"latency_p99_s": 5e-3, "latency_p50_s": 1e-3, "overrun_share": 0.02, "jitter_p99_s": 2e-3,
           "overruns": 2, "periods": 100}
     m = {"pingpong": [pp(1.0), pp(1.2), pp(1.1)], "pingpong_serialized": [pp(2.0), pp(2.4), pp(2.2)],
-         "pingpong_single": [pp(1.0)] * 3,
+         "pingpong_realtime": [pp(1.0)] * 3,
          "lockstep": [{"sim_per_wall": v} for v in (0.5, 0.6, 0.55)],
          "lockstep_composed": [{"sim_per_wall": v} for v in (1.5, 1.8, 1.7)],
          "realtime": [rt] * 3, "realtime_composed": [rt] * 3, "realtime_default_rate": [rt] * 3,

@@ -11,7 +11,7 @@ import yaml
 from udv_supervisor import cli
 from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, _overrides,
                                      _process_args, check, dds_env, expected_readers, fastdds_profile, node_names,
-                                     overrides_yaml, processes)
+                                     overrides_yaml, processes, run_env)
 
 
 def test_split_starts_each_side_only():
@@ -242,3 +242,15 @@ def test_a_composed_process_names_its_shared_readers_node_after_itself(tmp_path)
     cfg = LaunchConfig("mission", compose=True)
     args = _process_args("udv_onboard", processes(cfg)["udv_onboard"], cfg, tmp_path)
     assert args[1:6] == ["--hub", "udv_onboard", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"]
+
+
+@pytest.mark.parametrize("cfg, executor", [
+    (LaunchConfig("mission"), "events"),
+    (LaunchConfig("mission", realtime=True), "events"),
+    (LaunchConfig("mission", realtime=True, compose=True), "events"),
+    (LaunchConfig("mission", realtime=True, respawn=True), None),  # the SingleThreadedExecutor
+    (LaunchConfig("mission", respawn=True), None),
+])
+def test_every_run_without_respawn_gets_the_events_executor(cfg, executor, tmp_path):
+    assert run_env(cfg, tmp_path, {}).get("UDV_EXECUTOR") == executor
+    assert run_env(cfg, tmp_path, {"UDV_EXECUTOR": "single"})["UDV_EXECUTOR"] == "single"  # the user's choice

@@ -282,12 +282,14 @@ def make_executor():
     The EventsExecutor is faster: in lockstep (steady turn, 1 kHz, 2 cores)
     182 steps/s against 114, because half of a node's CPU under the
     SingleThreadedExecutor is the executor rebuilding and scanning its wait
-    set in Python (py-spy). But on Jazzy 7.1.6 it failed in two of our
-    fault tests: a respawned controller was never activated again, and in
-    real time after an overload the supervisor's safe state never cleared.
-    So the launcher picks it only for lockstep runs without respawn, where
-    one step is in flight and nothing restarts (README, "Real time").
-    Run either with :func:`spin`."""
+    set in Python (py-spy). On Jazzy 7.1.6, spun with ``spin_once``, it
+    failed in two of our fault tests (a respawned controller was never
+    activated again; in real time after an overload the supervisor's safe
+    state never cleared); spun with :func:`spin` every integration test
+    passes under it. The launcher picks it for every run without respawn,
+    lockstep and real time (README, "Executors"); runs with respawn keep the
+    SingleThreadedExecutor until a soak has run under it. Run either with
+    :func:`spin`."""
     kind = os.environ.get("UDV_EXECUTOR", "single")
     if kind == "events":
         from rclpy.experimental import EventsExecutor

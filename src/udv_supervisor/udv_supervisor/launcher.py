@@ -403,6 +403,19 @@ def _process_args(proc: str, nodes: tuple[str, ...], cfg: LaunchConfig, work: Pa
     return args + ["--params-file", str(path)]
 
 
+def run_env(cfg: LaunchConfig, log_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of every process of a run: the DDS settings (:func:`dds_env`), unbuffered
+    output, and the executor (``UDV_EXECUTOR``, unless ``base`` names one): the EventsExecutor for
+    every run without respawn (``udv_msgs_py.node_tools.make_executor``)."""
+    # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
+    # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
+    env = dds_env(cfg, base, profile_dir=log_dir, lease=cfg.realtime or cfg.respawn)
+    env["PYTHONUNBUFFERED"] = "1"
+    if not cfg.respawn:
+        env.setdefault("UDV_EXECUTOR", "events")
+    return env
+
+
 def _stop(procs: dict[str, subprocess.Popen], order: list[str], grace: float = 35.0) -> None:
     """SIGINT each node in ``order`` and wait up to ``grace`` for it (then SIGKILL).
 
@@ -502,12 +515,7 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
 
         log_dir = Path(tempfile.mkdtemp(prefix=f"udv_{cfg.scenario}_"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
-    # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
-    env = dds_env(cfg, profile_dir=log_dir, lease=cfg.realtime or cfg.respawn)
-    env["PYTHONUNBUFFERED"] = "1"
-    if not cfg.realtime and not cfg.respawn:  # see udv_msgs_py.node_tools.make_executor
-        env.setdefault("UDV_EXECUTOR", "events")
+    env = run_env(cfg, log_dir)
     procs: dict[str, subprocess.Popen] = {}
     restarts: dict[str, int] = {}
     logs = []

@@ -340,13 +340,13 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     with MemorySampler() as mem:
         # Interleaved, so that each lockstep run has a bound measured under
         # the same load (a shared machine's load drifts within minutes).
-        # Each under the executor of the graph it bounds: the lockstep graph
-        # runs the EventsExecutor, the real-time one the SingleThreadedExecutor.
+        # Each under the executor of the graph it bounds: the EventsExecutor, which
+        # `udv launch` gives every run without respawn, lockstep and real time.
         pps, pps_ser, pps_rt, locks, locks_c = [], [], [], [], []
         for _ in range(reps):
             pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
             pps_ser.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}, serialized=True))
-            pps_rt.append(pingpong(pp_steps, {**pp_env["realtime"], "UDV_EXECUTOR": "single"}))
+            pps_rt.append(pingpong(pp_steps, {**pp_env["realtime"], "UDV_EXECUTOR": "events"}))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
         rts, rts_c, rts_def, rts_def_c = [], [], [], []
@@ -365,7 +365,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             trials.append(tr)
             if tr["lost"]:
                 break
-    m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_single=pps_rt, lockstep=locks,
+    m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_realtime=pps_rt, lockstep=locks,
              lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
              realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts,
              recorder_trials=trials, peak_rss_kib=mem.peak_kib)
@@ -376,7 +376,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
 
 def graph_rows(m: dict, lock_s: float) -> list[Row]:
     """Sections 3-5's rows from the measurements ``m`` (``bench_graph``'s keys)."""
-    pps, pps_ser, pps_rt = m["pingpong"], m["pingpong_serialized"], m["pingpong_single"]
+    pps, pps_ser, pps_rt = m["pingpong"], m["pingpong_serialized"], m["pingpong_realtime"]
     locks, locks_c = m["lockstep"], m["lockstep_composed"]
     rts, rts_c, rts_def, rts_def_c = (m["realtime"], m["realtime_composed"], m["realtime_default_rate"],
                                       m["realtime_default_rate_composed"])
