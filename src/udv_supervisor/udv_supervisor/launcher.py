@@ -68,8 +68,8 @@ COMPOSED = {"udv_onboard": ("udv_supervisor", "udv_steering_ctrl", "udv_walking_
             "udv_lower": ("udv_driver", "udv_sim_bridge")}
 DISCOVERY = ("localhost", "subnet")
 #: ``udv launch``'s default control rates. Lockstep: the paper's 1 kHz (the rate does not bound
-#: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: a step
-#: costs the graph about 8-10 ms of CPU in rclpy, so 1 kHz is beyond two cores (README, real time).
+#: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: at 1 kHz
+#: on two cores 12-26 % of the periods go without a command (README, real time).
 LOCKSTEP_RATE_HZ = 1000.0
 REALTIME_RATE_HZ = 200.0
 
