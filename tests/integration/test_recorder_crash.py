@@ -9,10 +9,10 @@ tests use). A signal goes to the recorder once the run's ``/clock`` passes
   received is in it, no publisher sequence has a gap, and every control step
   from the first to the last ``/clock`` the test saw before the signal is
   there.
-* SIGKILL: right after the kill the sim bridge (the clock owner) is frozen
-  with SIGSTOP, so the newest ``/clock`` it published is known; ``udv bag
-  repair`` must turn what is left into a valid bag whose steps run without
-  a gap up to at most 0.2 s of sim time before that.
+* SIGKILL: just before the kill the sim bridge (the clock owner) is frozen
+  with SIGSTOP, so the newest ``/clock`` it published before the recorder
+  died is known; ``udv bag repair`` must turn what is left into a valid bag
+  whose steps run without a gap up to at most 0.2 s of sim time before that.
 """
 
 from __future__ import annotations
@@ -140,16 +140,21 @@ def _run_until(bag: Path, sig: int):
         base = os.getpriority(os.PRIO_PROCESS, 0)
         assert os.getpriority(os.PRIO_PROCESS, nodes["udv_recorder"]) == base
         assert os.getpriority(os.PRIO_PROCESS, nodes["udv_sim_bridge"]) == min(19, base + LOCKSTEP_NODE_NICE)
-        os.kill(nodes["udv_recorder"], sig)
         published = None
         if sig == signal.SIGKILL:
+            # Freeze the clock owner first, then kill: what the bridge published after the recorder
+            # died is not a loss of the recorder's (the test's reaction time, tens of ms on a busy
+            # machine, counted as lost once the graph ran 3-4 sim s per wall s).
             os.kill(nodes["udv_sim_bridge"], signal.SIGSTOP)  # nothing new is published from here on
+            os.kill(nodes["udv_recorder"], sig)
             n = -1
             while n != len(clock):  # take every /clock still in flight
                 n = len(clock)
                 probe.spin_for(0.5)
             published = max(clock)
             os.kill(nodes["udv_sim_bridge"], signal.SIGCONT)
+        else:
+            os.kill(nodes["udv_recorder"], sig)
         run.wait(timeout=90)
         return run, seen, published
     finally:
