@@ -160,7 +160,7 @@ def test_the_serialized_ping_pong_sends_the_typed_one_s_messages() -> None:
     for ns in (1_000_000, 2_345_000_000):
         for k, m in typed.items():
             pingpong._set_stamp(k, m, ns)
-            data = pingpong._patch_stamp(k, raw[k], ns)
+            data = pingpong._patch_stamp(raw[k], ns)
             assert deserialize_message(data, topic(k).msg_class) == m, (k, ns)
 
 

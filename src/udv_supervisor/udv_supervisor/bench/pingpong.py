@@ -102,7 +102,7 @@ def _serialized(msgs: dict) -> dict:
 _STAMP_LE = struct.Struct("<iI")
 
 
-def _patch_stamp(_key: str, buf: bytearray, ns: int) -> bytes:
+def _patch_stamp(buf: bytearray, ns: int) -> bytes:
     """The serialized message with its stamp (``header.stamp`` or ``/clock``'s time, both at offset 4) set."""
     _STAMP_LE.pack_into(buf, 4, *divmod(ns, 1_000_000_000))
     return bytes(buf)
@@ -204,7 +204,14 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> i
             print(json.dumps({"error": "echo not matched"}), flush=True)
             return 1
         msgs = _serialized(_messages(0)) if serialized else _messages(0)
-        stamp = _patch_stamp if serialized else _set_stamp
+
+        def stamped(k: str, ns: int):
+            """Step ``ns``'s message of ``k``: patched bytes, or the message with its stamp set."""
+            if serialized:
+                return _patch_stamp(msgs[k], ns)
+            _set_stamp(k, msgs[k], ns)
+            return msgs[k]
+
         rtts = []
         t_start = 0.0
         for i in range(warmup + steps):
@@ -215,8 +222,7 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> i
             t0 = time.perf_counter()
             step_keys = keys + ("ground_truth",) if i % GROUND_TRUTH_DECIMATION == 0 else keys
             for k in step_keys:
-                out_k = stamp(k, msgs[k], ns)
-                pubs[k].publish(msgs[k] if out_k is None else out_k)
+                pubs[k].publish(stamped(k, ns))
             while got["n"] < want:
                 ex.spin_once(timeout_sec=timeout)
                 if got["n"] < want and time.perf_counter() - t0 > timeout:
