@@ -177,18 +177,56 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
           "overruns": 2, "periods": 100}
     m = {"pingpong": [pp(1.0), pp(1.2), pp(1.1)], "pingpong_serialized": [pp(2.0), pp(2.4), pp(2.2)],
          "pingpong_realtime": [pp(1.0)] * 3,
-         "lockstep": [{"sim_per_wall": v} for v in (0.5, 0.6, 0.55)],
-         "lockstep_composed": [{"sim_per_wall": v} for v in (1.5, 1.8, 1.7)],
+         "lockstep": [{"sim_per_wall": v, "sim_s": 3.0} for v in (0.5, 0.6, 0.55)],
+         "lockstep_composed": [{"sim_per_wall": v, "sim_s": 3.0, "modes": {
+             "Q1 (steering controller)": {"sim_s": 1.0, "wall_s": w}, "Q3/Q4 (no controller)": {"sim_s": 2.0, "wall_s": 1.0}}}
+             for v, w in ((1.5, 1.0), (1.8, 2.0), (1.7, 4.0))],
          "realtime": [rt] * 3, "realtime_composed": [rt] * 3, "realtime_default_rate": [rt] * 3,
          "realtime_default_rate_composed": [rt] * 3,
-         "recorded_lockstep": {"sim_per_wall": 0.5, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
+         "recorded_lockstep": {"sim_per_wall": 0.5, "sim_s": 3.0, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
          "recorder_trials": [{"send_rate": 2000.0, "lost": 0, "sent": 4000}], "peak_rss_kib": {"udv_supervisor": 2048}}
-    rows = graph_rows(m, 3.0)
+    rows = graph_rows(m)
     sep, comp = [r for r in rows if r.section == 3]
+    assert "3 s sim" in sep.item
+    # Q1 rates 1.0, 0.5, 0.25 against bounds 2.0, 2.4, 2.2: median rate 0.5, median share 0.5/2.4
+    assert comp.note == ("per mode: Q1 (steering controller) 0.500 (0.21 of the bound); "
+                         "Q3/Q4 (no controller) 2.000 (0.91 of the bound)")
+    assert sep.note is None  # no mode figures
     assert [p.value for p in sep.peers] == [pytest.approx(2.2), pytest.approx(1.1)]
     assert sep.peers[0].ratio == pytest.approx(0.25) and sep.peers[1].ratio == pytest.approx(0.5)
     assert comp.peers[0].ratio == pytest.approx(0.75) and comp.peers[1].ratio == pytest.approx(1.5)  # per pair
     assert (sep.met, comp.met) == (False, True)  # 0.25 and 0.75 of the serialized bound
     rec = next(r for r in rows if r.item.startswith("recorded lockstep"))
     assert rec.peers[0].value == pytest.approx(0.55)
+    assert "missing from the bag: 12000 of 15000" in rec.note  # 3000 steps, 5 topics, one holds 3000
     assert any(r.item == "peak memory (VmHWM) udv_supervisor" and r.value == 2.0 for r in rows)
+
+
+def test_mode_rates_cut_the_run_at_the_logged_transitions() -> None:
+    """Sim and wall time per mode group between the bridge's start and finish: the lines as
+    the supervisor logs them (other lines and other nodes' lines are not cuts)."""
+    from udv_supervisor.bench.graph import mode_rates
+
+    log = "\n".join([
+        "[INFO] [100.000000000] [udv_supervisor]: configured",
+        "[INFO] [101.000000000] [udv_supervisor]: S43: Q4 -> Q3 at t=1.000 s",
+        "[INFO] [103.000000000] [udv_steering_ctrl]: S31: Q3 -> Q1 at t=9.000 s",  # not the supervisor's
+        "[INFO] [104.000000000] [udv_supervisor]: S31: Q3 -> Q1 at t=4.000 s",
+        "[WARN] [105.500000000] [udv_supervisor]: activating udv_steering_ctrl again (Q1)",
+        "[INFO] [108.000000000] [udv_supervisor]: S13: Q1 -> Q3 at t=6.000 s",
+    ])
+    got = mode_rates(log, 100.5, 109.0, 7.0)
+    assert got == {"Q3/Q4 (no controller)": {"sim_s": pytest.approx(1.0 + 3.0 + 1.0), "wall_s": pytest.approx(0.5 + 3.0 + 1.0)},
+                   "Q1 (steering controller)": {"sim_s": pytest.approx(2.0), "wall_s": pytest.approx(4.0)}}
+
+
+def test_bridge_times_read_the_start_the_finish_and_the_sim_seconds(tmp_path) -> None:
+    from udv_supervisor.bench.graph import _bridge_times
+
+    log = tmp_path / "udv_sim_bridge.log"
+    log.write_text("[INFO] [10.5] [udv_sim_bridge]: graph matched: lockstep run of 'mission', 29800 steps\n"
+                   "[INFO] [12.0] [udv_supervisor]: finished 1 steps (1.00 s sim) in 1 s wall\n"
+                   "[INFO] [40.25] [udv_sim_bridge]: finished 29800 steps (29.80 s sim) in 29.75 s wall\n")
+    assert _bridge_times(log) == (10.5, 40.25, 29.8)
+    log.write_text("[INFO] [10.5] [udv_sim_bridge]: graph matched: lockstep run of 'mission', 29800 steps\n")
+    assert _bridge_times(log) == (10.5, None, None)

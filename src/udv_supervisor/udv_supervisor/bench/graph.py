@@ -1,11 +1,14 @@
 """Sections 3-5: the node graph beside the middleware's bound, and the recorder.
 
-3. **Lockstep**: ``udv launch mission`` at 1 kHz (through
-   :func:`udv_supervisor.launcher.launch`, ``--no-record``, a shortened
-   ``--duration``): simulated seconds per wall second from the sim bridge's
-   log lines "graph matched" and "finished" (ROS log stamps, wall clock), so
-   process start-up and discovery are not counted. The bound: steps per
-   second of the bare ping-pong (:mod:`.pingpong`) in the same run.
+3. **Lockstep**: the whole ``udv launch mission`` at 1 kHz (through
+   :func:`udv_supervisor.launcher.launch`, ``--no-record``; every mode, 29.8 s
+   simulated): simulated seconds per wall second from the sim bridge's log
+   lines "graph matched" and "finished" (ROS log stamps, wall clock), so
+   process start-up and discovery are not counted; and the same per mode,
+   between the supervisor's logged transitions (:func:`mode_rates`). The
+   bound: steps per second of the bare ping-pong (:mod:`.pingpong`) in the
+   same run. (Until session 11 the runs were the first 3 s, park and
+   straight driving only: no controller was ever active.)
 4. **Real time**: ``udv launch mission --realtime`` at 1 kHz (the issue's
    rate) and at 200 Hz (the launcher's real-time default); a probe node in this
    process subscribes to the slider's sensor message and to the arbitrated
@@ -47,6 +50,12 @@ LATENCY_P99_S = 1e-3
 OVERRUN_SHARE = 1e-3
 
 _LOG_STAMP = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[udv_sim_bridge\]: (.*)$")
+_TRANSITION = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[udv_supervisor\]: S\d+: Q(\d) -> Q(\d) at t=(\d+\.?\d*) s$")
+_FINISHED = re.compile(r"^finished \d+ steps \((\d+\.?\d*) s sim\)")
+
+#: How section 3 groups the modes: what runs on the onboard side in each.
+MODE_GROUPS = {"Q1": "Q1 (steering controller)", "Q2": "Q2 (walking controller)",
+               "Q3": "Q3/Q4 (no controller)", "Q4": "Q3/Q4 (no controller)"}
 
 
 class MemorySampler:
@@ -108,17 +117,36 @@ def _process_name(cmd: list[bytes]) -> str:
     return os.path.basename(args[0]) if args else "?"
 
 
-def _bridge_times(log: Path) -> tuple[float | None, float | None]:
-    t_start = t_end = None
+def _bridge_times(log: Path) -> tuple[float | None, float | None, float | None]:
+    """Wall stamps of the bridge's "graph matched" and "finished" lines, and the sim s it ran."""
+    t_start = t_end = sim = None
     for line in log.read_text(errors="replace").splitlines():
         m = _LOG_STAMP.match(line)
         if not m:
             continue
         if m.group(2).startswith("graph matched"):
             t_start = float(m.group(1))
-        elif m.group(2).startswith("finished"):
-            t_end = float(m.group(1))
-    return t_start, t_end
+        elif (f := _FINISHED.match(m.group(2))) is not None:
+            t_end, sim = float(m.group(1)), float(f.group(1))
+    return t_start, t_end, sim
+
+
+def mode_rates(supervisor_log: str, t_start: float, t_end: float, sim_s: float, first: str = "Q4") -> dict:
+    """Sim s and wall s spent in each :data:`MODE_GROUPS` group: the run cut at the supervisor's
+    logged transitions (wall stamp of the line, sim time it names), from the bridge's start
+    (sim 0, mode ``first``) to its finish (``sim_s``)."""
+    cuts = [(t_start, 0.0, first)]
+    for line in supervisor_log.splitlines():
+        m = _TRANSITION.match(line)
+        if m:
+            cuts.append((float(m.group(1)), float(m.group(4)), f"Q{m.group(3)}"))
+    cuts.append((t_end, sim_s, ""))
+    out: dict[str, dict[str, float]] = {}
+    for (w0, s0, mode), (w1, s1, _next) in zip(cuts, cuts[1:]):
+        g = out.setdefault(MODE_GROUPS[mode], {"sim_s": 0.0, "wall_s": 0.0})
+        g["sim_s"] += s1 - s0
+        g["wall_s"] += w1 - w0
+    return out
 
 
 # ---------------------------------------------------------------- ping-pong
@@ -143,19 +171,22 @@ def pingpong(steps: int, env: dict[str, str], serialized: bool = False) -> dict:
 
 
 def lockstep_run(duration: float, record: Path | None = None, compose: bool = False) -> dict:
-    """One ``udv launch mission`` in lockstep (``compose``: ``--compose``); sim s per wall s and the log dir."""
+    """One ``udv launch mission`` in lockstep (``duration`` sim s, 0: the whole mission;
+    ``compose``: ``--compose``); sim s per wall s, the same per mode group, and the log dir."""
     from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
     cfg = LaunchConfig("mission", record=record, duration_s=duration, timeout_s=600.0, compose=compose)
     res = launch(cfg)
     if not res.ok:
         raise RuntimeError(f"lockstep mission failed: {res.returncodes} (logs {res.log_dir})")
-    log = res.log_dir / f"{process_of(processes(cfg), 'udv_sim_bridge')}.log"
-    t0, t1 = _bridge_times(log)
-    if t0 is None or t1 is None or t1 <= t0:
+    procs = processes(cfg)
+    log = res.log_dir / f"{process_of(procs, 'udv_sim_bridge')}.log"
+    t0, t1, sim = _bridge_times(log)
+    if t0 is None or t1 is None or sim is None or t1 <= t0:
         raise RuntimeError(f"no start/finish lines in {log}")
-    return {"sim_per_wall": duration / (t1 - t0), "stepping_wall_s": t1 - t0, "launch_wall_s": res.wall_s,
-            "log_dir": str(res.log_dir)}
+    sup = (res.log_dir / f"{process_of(procs, 'udv_supervisor')}.log").read_text(errors="replace")
+    return {"sim_per_wall": sim / (t1 - t0), "sim_s": sim, "stepping_wall_s": t1 - t0, "launch_wall_s": res.wall_s,
+            "modes": mode_rates(sup, t0, t1, sim), "log_dir": str(res.log_dir)}
 
 
 # ---------------------------------------------------------------- real time
@@ -329,7 +360,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
     for kind, rt in (("lockstep", False), ("realtime", True)):
         (work / kind).mkdir()
         pp_env[kind] = dds_env(LaunchConfig("mission", realtime=rt), env, work / kind, lease=rt)
-    lock_s = 1.0 if quick else 3.0
+    lock_s = 1.0 if quick else 0.0  # 0: the whole mission
     # The probe meets a real-time graph about 2 s into the run (the bridge does not wait for
     # discovery in real time): 2 s runs saw no sensor message at all.
     rt_s = 4.0
@@ -371,10 +402,23 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
              recorder_trials=trials, peak_rss_kib=mem.peak_kib)
     for k, v in m.items():  # the round trips of every ping-pong step stay out of results.json
         raw[k] = [{f: x for f, x in p.items() if f != "rtt_s"} for p in v] if k.startswith("pingpong") else v
-    return graph_rows(m, lock_s), raw
+    return graph_rows(m), raw
 
 
-def graph_rows(m: dict, lock_s: float) -> list[Row]:
+def _per_mode(runs: list[dict], bounds: list[dict]) -> str | None:
+    """Each mode group's sim s per wall s (median over the runs) and its share of the bound."""
+    parts = []
+    for g in dict.fromkeys(MODE_GROUPS.values()):
+        rates = [(r["modes"][g]["sim_s"] / r["modes"][g]["wall_s"], p["steps_per_s"] / 1000.0)
+                 for r, p in zip(runs, bounds) if g in r.get("modes", {}) and r["modes"][g]["wall_s"] > 0]
+        if rates:
+            v = median_spread([x for x, _b in rates])[0]
+            share = median_spread([x / b for x, b in rates])[0]
+            parts.append(f"{g} {v:.3f} ({share:.2f} of the bound)")
+    return "per mode: " + "; ".join(parts) if parts else None
+
+
+def graph_rows(m: dict) -> list[Row]:
     """Sections 3-5's rows from the measurements ``m`` (``bench_graph``'s keys)."""
     pps, pps_ser, pps_rt = m["pingpong"], m["pingpong_serialized"], m["pingpong_realtime"]
     locks, locks_c = m["lockstep"], m["lockstep_composed"]
@@ -390,7 +434,8 @@ def graph_rows(m: dict, lock_s: float) -> list[Row]:
     bound, bound_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps])
     bound_ser, bound_ser_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps_ser])
     how = "ratio = share of the bound, median over the interleaved pairs"
-    for title, runs in ((f"lockstep mission at 1 kHz ({lock_s:g} s sim, no recording): sim s per wall s", locks),
+    sim_s = median_spread([x.get("sim_s", 0.0) for x in locks])[0]
+    for title, runs in ((f"lockstep mission at 1 kHz ({sim_s:g} s sim, no recording): sim s per wall s", locks),
                         ("the same, --compose (onboard nodes in one process, driver and sim bridge in another)",
                          locks_c)):
         r, r_sp = median_spread([x["sim_per_wall"] for x in runs])
@@ -400,7 +445,8 @@ def graph_rows(m: dict, lock_s: float) -> list[Row]:
                  "and taken raw, as the nodes do; steps/s / 1000)", bound_ser, "x", bound_ser_sp, tight, how),
             Peer("the same ping-pong with typed messages (rclpy converts each one)", bound, "x", bound_sp,
                  share_of(runs, pps), how)],
-            target=f">= {LOCKSTEP_SHARE:.0%} of the serialized bound", met=tight >= LOCKSTEP_SHARE))
+            target=f">= {LOCKSTEP_SHARE:.0%} of the serialized bound", met=tight >= LOCKSTEP_SHARE,
+            note=_per_mode(runs, pps_ser)))
     # 4. real time
     rtt = [x for p in pps_rt for x in p["rtt_s"]]
     rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)
@@ -435,7 +481,7 @@ def graph_rows(m: dict, lock_s: float) -> list[Row]:
     from udv_sim_bridge.node import SENSOR_KEYS
     from udv_msgs_py.topics import topic
 
-    steps = int(round(lock_s * 1000))
+    steps = int(round(rec_lock.get("sim_s", 0.0) * 1000))
     lost_demo = sum(max(0, steps - rec_counts.get(topic(k).name, 0)) for k in SENSOR_KEYS)
     total = sum(rec_counts.values())
     rows.append(Row(5, "recorded lockstep mission: messages/s recorded", total / rec_lock["stepping_wall_s"],
