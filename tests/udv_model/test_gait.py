@@ -299,6 +299,21 @@ def test_plan_is_fast():
     assert time.perf_counter() - t0 < 1.0
 
 
+def test_derived_arrays_are_computed_once_and_read_only(walk):
+    """The controller reads one sample of the sole centres every step: the arrays are kept,
+    and a caller cannot change the plan through them."""
+    for name in ("sole_left", "sole_right", "hip_pitch", "knee", "ankle_pitch"):
+        a = getattr(walk, name)
+        assert getattr(walk, name) is a, name
+        with pytest.raises(ValueError):
+            a[0, 0] = 1.0
+    off = DEFAULT_HUMANOID.sole_offset_x
+    assert walk.sole_left == pytest.approx(walk.ankle_left[:, :2] + [off, 0.0])
+    assert walk.sole_right == pytest.approx(walk.ankle_right[:, :2] + [off, 0.0])
+    assert walk.knee[:, 0] == pytest.approx(walk.joints_right[:, 3])
+    assert walk.knee[:, 1] == pytest.approx(walk.joints_left[:, 3])
+
+
 def test_plot_joint_trajectories(walk, tmp_path):
     out = tmp_path / "fig5.png"
     gait.plot_joint_trajectories(walk, out, cycles=2)

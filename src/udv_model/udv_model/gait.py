@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
@@ -411,30 +412,37 @@ class GaitPlan:
     gait: GaitParams
     params: HumanoidParams
 
-    @property
+    # Derived arrays: computed on first use and kept (read-only), since a controller reads one
+    # sample of them every step and the whole array is the plan's length (30 s: 30,000 rows).
+    @cached_property
     def hip_pitch(self) -> np.ndarray:
         """(N, 2) hip pitch [rad], columns right, left."""
-        return np.stack([self.joints_right[:, 2], self.joints_left[:, 2]], -1)
+        return _frozen(np.stack([self.joints_right[:, 2], self.joints_left[:, 2]], -1))
 
-    @property
+    @cached_property
     def knee(self) -> np.ndarray:
         """(N, 2) knee [rad], columns right, left."""
-        return np.stack([self.joints_right[:, 3], self.joints_left[:, 3]], -1)
+        return _frozen(np.stack([self.joints_right[:, 3], self.joints_left[:, 3]], -1))
 
-    @property
+    @cached_property
     def ankle_pitch(self) -> np.ndarray:
         """(N, 2) ankle pitch [rad], columns right, left."""
-        return np.stack([self.joints_right[:, 4], self.joints_left[:, 4]], -1)
+        return _frozen(np.stack([self.joints_right[:, 4], self.joints_left[:, 4]], -1))
 
-    @property
+    @cached_property
     def sole_right(self) -> np.ndarray:
         """(N, 2) right sole centre on the ground [m]."""
-        return self.ankle_right[:, :2] + [self.params.sole_offset_x, 0.0]
+        return _frozen(self.ankle_right[:, :2] + [self.params.sole_offset_x, 0.0])
 
-    @property
+    @cached_property
     def sole_left(self) -> np.ndarray:
         """(N, 2) left sole centre on the ground [m]."""
-        return self.ankle_left[:, :2] + [self.params.sole_offset_x, 0.0]
+        return _frozen(self.ankle_left[:, :2] + [self.params.sole_offset_x, 0.0])
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 def _joints_for_hip(hip, ankles, params):
