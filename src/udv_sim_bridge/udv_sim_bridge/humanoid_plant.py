@@ -130,7 +130,7 @@ class HumanoidPlant:
         self._base = humanoid.link_com_positions(self.plan.hip, self._q_all[:, :6], self._q_all[:, 6:], self.hp)
         self._sign = np.array([self.hp.slider_x_sign, self.hp.slider_y_sign])
         self._zoh = slider.ZohStepper(sliders, dt)
-        self._sole_l = self.plan.sole_left  # properties that build the array on every access
+        self._sole_l = self.plan.sole_left  # read every step
         self._sole_r = self.plan.sole_right
         self.s = np.zeros((2, 2))
         # Start at plan sample k0 with the two samples before it in the
