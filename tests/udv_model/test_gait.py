@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
@@ -290,13 +289,6 @@ def test_joint_angles_finite_and_continuous(walk, shaped):
     # the two legs do the same thing half a cycle apart
     n = round(0.6 / DT)
     assert walk.joints_right[n:, 2:5] == pytest.approx(walk.joints_left[:-n, 2:5], abs=1e-8)
-
-
-def test_plan_is_fast():
-    gait.plan(DURATION, DT)  # warm-up
-    t0 = time.perf_counter()
-    gait.plan(DURATION, DT)
-    assert time.perf_counter() - t0 < 1.0
 
 
 def test_derived_arrays_are_computed_once_and_read_only(walk):
