@@ -165,6 +165,8 @@ TimeReference = namedtuple("TimeReference", "header time_ref source")
 MultiArrayDimension = namedtuple("MultiArrayDimension", "label size stride")
 MultiArrayLayout = namedtuple("MultiArrayLayout", "dim data_offset")
 Float64MultiArray = namedtuple("Float64MultiArray", "layout data")
+Point = namedtuple("Point", "x y z")
+PointStamped = namedtuple("PointStamped", "header point")
 
 
 def _imu(data: bytes) -> tuple[Imu, int]:
@@ -234,6 +236,13 @@ def _float64_multi_array(data: bytes) -> tuple[Float64MultiArray, int]:
     return Float64MultiArray(MultiArrayLayout(tuple(dims), offset), values), pos
 
 
+def _point_stamped(data: bytes) -> tuple[PointStamped, int]:
+    o = _order(data)
+    h, pos = _header(o, data)
+    pos = _room(data, pos, 8, 24, "point")
+    return PointStamped(h, Point(*o.doubles(3)(data, pos))), pos + 24
+
+
 def imu(data: bytes) -> Imu:
     """``sensor_msgs/msg/Imu``."""
     return _imu(data)[0]
@@ -257,7 +266,8 @@ def time_reference(data: bytes) -> TimeReference:
 _READERS = {"sensor_msgs/msg/Imu": _imu, "sensor_msgs/msg/JointState": _joint_state,
             "diagnostic_msgs/msg/DiagnosticArray": _diagnostic_array,
             "sensor_msgs/msg/TimeReference": _time_reference,
-            "std_msgs/msg/Float64MultiArray": _float64_multi_array}
+            "std_msgs/msg/Float64MultiArray": _float64_multi_array,
+            "geometry_msgs/msg/PointStamped": _point_stamped}
 
 
 def float64_multi_array(data: bytes) -> Float64MultiArray:
@@ -314,6 +324,13 @@ def time_reference_offset(data: bytes) -> int:
     o = _order(data)
     _, pos = _header(o, data)
     return _pad(pos, 4)
+
+
+def point_stamped_offset(data: bytes) -> int:
+    """The offset of a PointStamped's ``point`` (three doubles)."""
+    o = _order(data)
+    _, pos = _header(o, data)
+    return _pad(pos, 8)
 
 
 def float64_multi_array_data(data: bytes) -> tuple[int, int]:

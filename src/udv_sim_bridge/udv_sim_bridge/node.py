@@ -54,6 +54,7 @@ from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
+from udv_msgs_py.patched_bytes import PointBytes
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
@@ -163,6 +164,7 @@ class SimBridgeNode(Node):
         self.last_step_msgs: list = []
         self.step_msgs = StepMessages()  # one message per topic, refilled each step (with faults)
         self.step_bytes = StepBytes()  # the same serialized, patched each step (without)
+        self.zmp_bytes = PointBytes()  # the humanoid plant's true ZMP, patched each step
         if self.p.realtime:
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
@@ -322,7 +324,7 @@ class SimBridgeNode(Node):
         if self.steps_done % self.p.ground_truth_decimation == 0:
             msgs.append((self.pubs["ground_truth"], self._odometry(ns)))
         if h.walk_frame is not None:
-            msgs.append((self.pubs["sim_zmp"], convert.zmp_to_msg(ns, h.walk_frame.zmp_true)))
+            msgs.append((self.pubs["sim_zmp"], self.zmp_bytes(ns, h.walk_frame.zmp_true)))
         if not self.p.realtime:
             self.last_step_msgs.extend(msgs[:n_step])
             msgs = self.last_step_msgs + msgs[n_step:]

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
-from udv_msgs_py.command_bytes import SliderCmdBytes
+from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
@@ -62,6 +62,7 @@ class SteeringCtrlNode(ControllerNode):
         self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
         self.cmd_bytes = SliderCmdBytes()  # the request, published serialized
         self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
+        self.state_bytes = TelemetryBytes(STATE_LABELS)
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in (self.cmd_pub, self.state_pub):
                 hold_first_publish(self, pub, readers=self.np.await_readers)
@@ -92,7 +93,7 @@ class SteeringCtrlNode(ControllerNode):
                 cmd = HOLD
         self.cmd_pub.publish(self.cmd_bytes(cmd))
         self.timing.step(stamp_ns)
-        self.state_pub.publish(convert.float_array(self.ctrl.state_vector(t, cmd.voltage[0]), STATE_LABELS))
+        self.state_pub.publish(self.state_bytes(self.ctrl.state_vector(t, cmd.voltage[0])))
 
     def _publish_diag(self) -> None:
         self.diag.values.update({"active": str(self.active), "steps": str(self.steps),

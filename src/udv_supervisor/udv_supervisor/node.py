@@ -52,7 +52,7 @@ from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.command_bytes import SliderCmdBytes
+from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, hold_first_publish, run_node

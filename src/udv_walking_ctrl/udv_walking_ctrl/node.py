@@ -30,8 +30,7 @@ from rclpy.node import Node
 
 from udv_model.config import ParameterError
 from udv_model.signals import SliderCommand
-from udv_msgs_py import convert
-from udv_msgs_py.command_bytes import SliderCmdBytes
+from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
@@ -68,7 +67,8 @@ class WalkingCtrlNode(ControllerNode):
 
     # -- lifecycle (udv_msgs_py.controller_node) ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
-        self.cmd_bytes = SliderCmdBytes()  # the request, published serialized
+        # The request and the telemetry, published serialized (udv_msgs_py.patched_bytes).
+        self.cmd_bytes, self.state_bytes, self.zmp_bytes = SliderCmdBytes(), TelemetryBytes(STATE_LABELS), PointBytes()
         self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
@@ -100,11 +100,11 @@ class WalkingCtrlNode(ControllerNode):
         self._count(res)
         self.pubs["walking_cmd"].publish(self.cmd_bytes(SliderCommand(res.u)))
         self.timing.step(stamp_ns)
-        self.pubs["walking_state"].publish(convert.float_array(res.state_vector(), STATE_LABELS))
+        self.pubs["walking_state"].publish(self.state_bytes(res.state_vector()))
         if res.zmp_desired is not None:
-            self.pubs["zmp_desired"].publish(convert.zmp_to_msg(stamp_ns, res.zmp_desired))
+            self.pubs["zmp_desired"].publish(self.zmp_bytes(stamp_ns, res.zmp_desired))
         if res.zmp is not None:
-            self.pubs["zmp_measured"].publish(convert.zmp_to_msg(stamp_ns, res.zmp))
+            self.pubs["zmp_measured"].publish(self.zmp_bytes(stamp_ns, res.zmp))
 
     def _count(self, res: StepResult) -> None:
         if res.ok:

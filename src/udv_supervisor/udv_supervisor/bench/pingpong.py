@@ -14,7 +14,7 @@ answers. ``ping`` prints one JSON line: steps/s and round-trip percentiles.
 ``--serialized`` (both sides): the same messages, serialized once and published
 as bytes with their stamps patched, and taken raw (the stamp read from the
 bytes), as the graph's nodes do (``udv_sim_bridge.step_messages.StepBytes``,
-``udv_msgs_py.cdr``, ``udv_msgs_py.command_bytes``): what the middleware allows
+``udv_msgs_py.cdr``, ``udv_msgs_py.patched_bytes``): what the middleware allows
 without rclpy's message conversion, a tighter bound than typed messages.
 
 ``... blast --rate R --seconds S`` publishes the five sensor topics on their
