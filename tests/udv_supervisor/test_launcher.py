@@ -248,9 +248,9 @@ def test_a_composed_process_names_its_shared_readers_node_after_itself(tmp_path)
     (LaunchConfig("mission"), "events"),
     (LaunchConfig("mission", realtime=True), "events"),
     (LaunchConfig("mission", realtime=True, compose=True), "events"),
-    (LaunchConfig("mission", realtime=True, respawn=True), None),  # the SingleThreadedExecutor
-    (LaunchConfig("mission", respawn=True), None),
+    (LaunchConfig("mission", realtime=True, respawn=True), "events"),
+    (LaunchConfig("mission", respawn=True), "events"),
 ])
-def test_every_run_without_respawn_gets_the_events_executor(cfg, executor, tmp_path):
+def test_every_run_gets_the_events_executor_unless_the_user_names_one(cfg, executor, tmp_path):
     assert run_env(cfg, tmp_path, {}).get("UDV_EXECUTOR") == executor
     assert run_env(cfg, tmp_path, {"UDV_EXECUTOR": "single"})["UDV_EXECUTOR"] == "single"  # the user's choice

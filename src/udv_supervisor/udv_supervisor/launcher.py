@@ -406,13 +406,13 @@ def _process_args(proc: str, nodes: tuple[str, ...], cfg: LaunchConfig, work: Pa
 def run_env(cfg: LaunchConfig, log_dir: Path, base: dict[str, str] | None = None) -> dict[str, str]:
     """The environment of every process of a run: the DDS settings (:func:`dds_env`), unbuffered
     output, and the executor (``UDV_EXECUTOR``, unless ``base`` names one): the EventsExecutor for
-    every run without respawn (``udv_msgs_py.node_tools.make_executor``)."""
+    every run, respawn included since a 12-minute soak under it (README, *Executors*;
+    ``udv_msgs_py.node_tools.make_executor``)."""
     # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
     # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
     env = dds_env(cfg, base, profile_dir=log_dir, lease=cfg.realtime or cfg.respawn)
     env["PYTHONUNBUFFERED"] = "1"
-    if not cfg.respawn:
-        env.setdefault("UDV_EXECUTOR", "events")
+    env.setdefault("UDV_EXECUTOR", "events")
     return env
 
 
