@@ -54,10 +54,10 @@ from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
-from udv_msgs_py.patched_bytes import PointBytes
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
+from udv_msgs_py.patched_bytes import PointBytes
 from udv_msgs_py.topics import topic
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib

@@ -27,11 +27,11 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert
-from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
 

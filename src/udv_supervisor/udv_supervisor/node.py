@@ -52,10 +52,10 @@ from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
-from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
 from udv_supervisor.core import Decision, SafeHold, SupervisorCore, SupervisorParams

@@ -30,10 +30,10 @@ from rclpy.node import Node
 
 from udv_model.config import ParameterError
 from udv_model.signals import SliderCommand
-from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
 from udv_walking_ctrl.node_params import WalkingNodeParams
