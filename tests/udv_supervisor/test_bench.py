@@ -230,3 +230,22 @@ def test_bridge_times_read_the_start_the_finish_and_the_sim_seconds(tmp_path) ->
     assert _bridge_times(log) == (10.5, 40.25, 29.8)
     log.write_text("[INFO] [10.5] [udv_sim_bridge]: graph matched: lockstep run of 'mission', 29800 steps\n")
     assert _bridge_times(log) == (10.5, None, None)
+
+
+@pytest.mark.parametrize("reader", ["remote", "local"])
+def test_publish_cost_times_every_publish_and_every_reader_gets_them(reader) -> None:
+    """``pingpong publish-cost``: the figures come with the readers' acknowledgement (and, in
+    the process, the count delivered), and the remote reader it starts is gone afterwards."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "udv_supervisor.bench.pingpong", "publish-cost", "--reader", reader,
+                          "--count", "200"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    assert d["reader"] == reader and d["count"] == 200 and d["acked"] is True
+    assert 0 < d["p50_us"] <= d["p90_us"] <= d["p99_us"]
+    if reader == "local":
+        assert d["delivered"] == 200
+    left = subprocess.run(["pgrep", "-f", "udv_supervisor.bench.pingpong sink"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", f"sink left running: {left.stdout}"

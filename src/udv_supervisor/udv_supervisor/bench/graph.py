@@ -170,12 +170,13 @@ def pingpong(steps: int, env: dict[str, str], serialized: bool = False) -> dict:
     return d
 
 
-def lockstep_run(duration: float, record: Path | None = None, compose: bool = False) -> dict:
-    """One ``udv launch mission`` in lockstep (``duration`` sim s, 0: the whole mission;
+def lockstep_run(duration: float, record: Path | None = None, compose: bool = False,
+                 scenario: str = "mission") -> dict:
+    """One ``udv launch SCENARIO`` in lockstep (``duration`` sim s, 0: the whole scenario;
     ``compose``: ``--compose``); sim s per wall s, the same per mode group, and the log dir."""
     from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
-    cfg = LaunchConfig("mission", record=record, duration_s=duration, timeout_s=600.0, compose=compose)
+    cfg = LaunchConfig(scenario, record=record, duration_s=duration, timeout_s=600.0, compose=compose)
     res = launch(cfg)
     if not res.ok:
         raise RuntimeError(f"lockstep mission failed: {res.returncodes} (logs {res.log_dir})")

@@ -22,6 +22,12 @@ contract names round-robin at ``R`` messages/s in total (1 ms batches), after
 each has a matched reader; it prints one JSON line with the count sent per
 topic, for the recorder's loss test (:mod:`udv_supervisor.bench.graph`).
 
+``... publish-cost --reader remote|local|none --count N`` times one raw publish of the
+slider command (``patched_bytes.SliderCmdBytes``, the contract's publisher QoS) to a reader
+in another process (``sink``, started by it), to one in the same process, or to none:
+what the supervisor's command costs the publishing thread. One publish every 0.5 ms; prints
+one JSON line with the percentiles in µs and whether every reader acknowledged the last.
+
 Each runs under the nodes' executor (``node_tools.make_executor``, ``UDV_EXECUTOR``):
 the benchmark runs the ping-pong with the one the lockstep graph uses.
 """
@@ -283,6 +289,96 @@ def blast(rate: float, seconds: float, timeout: float) -> int:
     return 0
 
 
+def _cost_topic():
+    from udv_msgs_py.topics import topic
+
+    t = topic("voltage_cmd")
+    return t, PREFIX + "/publish_cost"
+
+
+def sink() -> int:
+    """A raw reader of the publish-cost topic, spinning until SIGINT / SIGTERM."""
+    import signal
+
+    import rclpy
+
+    from udv_msgs_py.node_tools import make_executor, spin
+
+    t, name = _cost_topic()
+    rclpy.init()
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = rclpy.create_node("udv_bench_sink")
+    node.create_subscription(t.msg_class, name, lambda _d: None, t.qos_profile, raw=True)
+    ex = make_executor()
+    ex.add_node(node)
+    try:
+        spin(ex)
+    except (KeyboardInterrupt, Exception):
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+def publish_cost(reader: str, count: int, timeout: float) -> int:
+    """Time ``count`` raw publishes of the slider command (module docstring)."""
+    import subprocess
+
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_model.signals import SliderCommand
+    from udv_msgs_py.patched_bytes import SliderCmdBytes
+    from udv_supervisor.bench import percentile
+
+    t, name = _cost_topic()
+    proc = None
+    if reader == "remote":
+        proc = subprocess.Popen([sys.executable, "-m", "udv_supervisor.bench.pingpong", "sink"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    rclpy.init()
+    node = rclpy.create_node("udv_bench_publish_cost")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    got = [0]
+    if reader == "local":
+        local = rclpy.create_node("udv_bench_local_sink")
+        local.create_subscription(t.msg_class, name, lambda _d: got.__setitem__(0, got[0] + 1), t.qos_profile,
+                                  raw=True)
+        ex.add_node(local)
+    try:
+        pub = node.create_publisher(t.msg_class, name, t.pub_qos)
+        want = 0 if reader == "none" else 1
+        if not _wait(ex, lambda: pub.get_subscription_count() >= want, timeout):
+            print(json.dumps({"error": f"no reader matched within {timeout:g} s"}), flush=True)
+            return 1
+        time.sleep(0.5)  # the reader's side of the match
+        write = SliderCmdBytes()
+        durs = []
+        for k in range(count):
+            data = write(SliderCommand((1e-3 * (k % 1000), 0.0)))
+            a = time.perf_counter()
+            pub.publish(data)
+            durs.append(time.perf_counter() - a)
+            ex.spin_once(timeout_sec=0.0005)
+        acked = pub.wait_for_all_acked(Duration(seconds=timeout))
+        out = {"reader": reader, "count": count, "acked": bool(acked),
+               **{f"p{q}_us": percentile(durs, q) * 1e6 for q in (50, 90, 99)}}
+        if reader == "local":
+            _wait(ex, lambda: got[0] >= count, timeout)
+            out["delivered"] = got[0]
+        print(json.dumps(out), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        if proc is not None:
+            from udv_supervisor.launcher import stop_group
+
+            stop_group(proc, grace=5.0)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.pingpong", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="role", required=True)
@@ -297,7 +393,16 @@ def main(argv: list[str] | None = None) -> int:
     bl.add_argument("--rate", type=float, required=True)
     bl.add_argument("--seconds", type=float, default=2.0)
     bl.add_argument("--timeout", type=float, default=20.0)
+    pc = sub.add_parser("publish-cost")
+    pc.add_argument("--reader", choices=("remote", "local", "none"), default="remote")
+    pc.add_argument("--count", type=int, default=3000)
+    pc.add_argument("--timeout", type=float, default=10.0)
+    sub.add_parser("sink")
     a = ap.parse_args(argv)
+    if a.role == "publish-cost":
+        return publish_cost(a.reader, a.count, a.timeout)
+    if a.role == "sink":
+        return sink()
     if a.role == "echo":
         return echo(a.serialized)
     if a.role == "ping":
