@@ -11,7 +11,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from udv_model.signals import SliderCommand
 from udv_msgs_py import cdr, convert
-from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
+from udv_msgs_py.patched_bytes import DriveCmdBytes, PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 
 
@@ -70,3 +70,16 @@ def test_zmp_points_decode_to_the_message_convert_builds():
             got = store.deserialize_cdr(data, t.type_name)
             assert (got.point.x, got.point.y, got.point.z) == (*xy, 0.0)
             assert cdr.cdr_stamp_ns(data) == ns
+
+
+def test_drive_commands_decode_to_the_message_convert_builds():
+    from udv_model.signals import DriveCommand
+
+    t = topic("cmd_drive")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    write = DriveCmdBytes()
+    for c in (DriveCommand(0.0, 0.0, False), DriveCommand(8.33, 0.0612, True), DriveCommand(-1.5, -0.3, False)):
+        data = write(c)
+        assert deserialize_message(data, t.msg_class) == convert.drive_cmd_to_msg(c), c
+        assert tuple(store.deserialize_cdr(data, t.type_name).data) == (c.speed, c.front_wheel_angle,
+                                                                        1.0 if c.slider_enable else 0.0)

@@ -1,5 +1,6 @@
 """Messages serialized once and patched each step: the slider commands that the supervisor
-and both controllers publish, and the controllers' telemetry (state arrays, ZMP points).
+and both controllers publish, the scenario driver's command, and the controllers' telemetry
+(state arrays, ZMP points).
 
 Building a message (``convert.slider_cmd_to_msg`` 4.5 µs, a labelled ``convert.float_array``
 more) and rclpy's typed publish, which converts and serializes it (8 µs and up), lie on the
@@ -18,7 +19,7 @@ from typing import Sequence
 
 from rclpy.serialization import serialize_message
 
-from udv_model.signals import HOLD, SliderCommand
+from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import cdr, convert
 
 _NS = 1_000_000_000
@@ -59,6 +60,16 @@ class SliderCmdBytes(FloatArrayBytes):
 
     def __call__(self, command: SliderCommand) -> bytes:  # type: ignore[override]
         return super().__call__(command.voltage)
+
+
+class DriveCmdBytes(FloatArrayBytes):
+    """``DriveCmdBytes()(command)``: the serialized ``convert.drive_cmd_to_msg(command)``."""
+
+    def __init__(self) -> None:
+        super().__init__(convert.drive_cmd_to_msg(DriveCommand(0.0, 0.0, False)))
+
+    def __call__(self, c: DriveCommand) -> bytes:  # type: ignore[override]
+        return super().__call__((c.speed, c.front_wheel_angle, 1.0 if c.slider_enable else 0.0))
 
 
 class TelemetryBytes(FloatArrayBytes):

@@ -20,6 +20,7 @@ from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.health import AWAIT_READERS_DESC
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.patched_bytes import DriveCmdBytes
 from udv_msgs_py.topics import topic
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
@@ -40,6 +41,7 @@ class DriverNode(Node):
         self.diag = Diagnostics(self, "udv_driver")
         t = topic("cmd_drive")
         self.pub = self.create_publisher(t.msg_class, t.name, t.pub_qos)
+        self.cmd_bytes = DriveCmdBytes()  # published serialized (udv_msgs_py.patched_bytes)
         if not self.p.realtime:
             hold_first_publish(self, self.pub, readers=self.p.await_readers)  # the recorder gets step 0 too
         self.count = 0
@@ -55,7 +57,7 @@ class DriverNode(Node):
             shared_readers.subscribe(self, topic("clock"), self._on_clock)
 
     def _publish(self, t: float) -> None:
-        self.pub.publish(convert.drive_cmd_to_msg(self.scenario.drive(t)))
+        self.pub.publish(self.cmd_bytes(self.scenario.drive(t)))
         self.count += 1
 
     def _on_clock(self, data: bytes) -> None:
