@@ -276,7 +276,8 @@ class HumanoidPlant:
                 self._count(why)
             out.append(v)
         self.applied = (out[0], out[1])
-        self.s = self._zoh.step(self.s, np.array(out))
+        # ZohStepper.step's arithmetic in plain floats, one axis at a time (the same numbers).
+        self.s = np.array([self._zoh.step_one(float(self.s[i, 0]), float(self.s[i, 1]), out[i], i) for i in (0, 1)])
         # Joint servo: lag toward the plan plus a slowly varying tracking error.
         self.k += 1
         k = min(self.k, self.n - 1)
