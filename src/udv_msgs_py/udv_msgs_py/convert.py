@@ -255,8 +255,13 @@ def slider_cmd_from_msg(msg: Float64MultiArray, limit: float) -> SliderCommand:
     return SliderCommand((data[0], data[1]))
 
 
+def drive_cmd_values(c: DriveCommand) -> tuple[float, float, float]:
+    """The drive command's ``data``: [speed m/s, front-wheel angle rad, switch 0/1]."""
+    return (c.speed, c.front_wheel_angle, 1.0 if c.slider_enable else 0.0)
+
+
 def drive_cmd_to_msg(c: DriveCommand) -> Float64MultiArray:
-    return _array((c.speed, c.front_wheel_angle, 1.0 if c.slider_enable else 0.0), DRIVE_CMD_LABEL)
+    return _array(drive_cmd_values(c), DRIVE_CMD_LABEL)
 
 
 def drive_cmd_from_msg(msg: Float64MultiArray, max_speed: float, max_angle: float) -> DriveCommand:

@@ -69,7 +69,7 @@ class DriveCmdBytes(FloatArrayBytes):
         super().__init__(convert.drive_cmd_to_msg(DriveCommand(0.0, 0.0, False)))
 
     def __call__(self, c: DriveCommand) -> bytes:  # type: ignore[override]
-        return super().__call__((c.speed, c.front_wheel_angle, 1.0 if c.slider_enable else 0.0))
+        return super().__call__(convert.drive_cmd_values(c))
 
 
 class TelemetryBytes(FloatArrayBytes):
