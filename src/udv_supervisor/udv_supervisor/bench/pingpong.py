@@ -298,22 +298,20 @@ def _cost_topic():
 
 def sink() -> int:
     """A raw reader of the publish-cost topic, spinning until SIGINT / SIGTERM."""
-    import signal
-
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from udv_msgs_py.node_tools import make_executor, spin
 
     t, name = _cost_topic()
-    rclpy.init()
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    rclpy.init()  # rclpy's own handlers end the spin on SIGINT and SIGTERM
     node = rclpy.create_node("udv_bench_sink")
     node.create_subscription(t.msg_class, name, lambda _d: None, t.qos_profile, raw=True)
     ex = make_executor()
     ex.add_node(node)
     try:
         spin(ex)
-    except (KeyboardInterrupt, Exception):
+    except (KeyboardInterrupt, ExternalShutdownException):  # SIGINT, or SIGTERM's shutdown
         pass
     finally:
         rclpy.try_shutdown()
