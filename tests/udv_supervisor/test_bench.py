@@ -246,6 +246,8 @@ def test_publish_cost_times_every_publish_and_every_reader_gets_them(reader) -> 
     assert d["reader"] == reader and d["count"] == 200 and d["acked"] is True
     assert 0 < d["p50_us"] <= d["p90_us"] <= d["p99_us"]
     if reader == "local":
-        assert d["delivered"] == 200
-    left = subprocess.run(["pgrep", "-f", "udv_supervisor.bench.pingpong sink"], capture_output=True, text=True)
-    assert left.stdout.strip() == "", f"sink left running: {left.stdout}"
+        assert d["delivered"] == 200 and "sink_pid" not in d
+    else:
+        from pathlib import Path
+
+        assert not Path(f"/proc/{d['sink_pid']}").exists(), "the sink process was left running"

@@ -366,6 +366,8 @@ def publish_cost(reader: str, count: int, timeout: float) -> int:
         if reader == "local":
             _wait(ex, lambda: got[0] >= count, timeout)
             out["delivered"] = got[0]
+        if proc is not None:
+            out["sink_pid"] = proc.pid
         print(json.dumps(out), flush=True)
     finally:
         node.destroy_node()
