@@ -8,15 +8,16 @@ from std_msgs.msg import String
 from udv_supervisor import cli
 
 
-def _tiny_bag(path):
+def _tiny_bag(path, transitions: bool = True):
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        c = w.add_connection("/udv/mode_transitions", "std_msgs/msg/String", typestore=store)
         m = w.add_connection("/clock", "rosgraph_msgs/msg/Clock", typestore=store)
-        w.write(c, 2_000_000_000, serialize_message(String(data="S43 Q4->Q3 t=2.000")))
+        if transitions:
+            c = w.add_connection("/udv/mode_transitions", "std_msgs/msg/String", typestore=store)
+            w.write(c, 2_000_000_000, serialize_message(String(data="S43 Q4->Q3 t=2.000")))
         from rosgraph_msgs.msg import Clock
 
         for k in range(11):
@@ -32,6 +33,20 @@ def test_info_of_a_bag(tmp_path, capsys):
     assert counts == {"/clock": 11, "/udv/mode_transitions": 1}
     assert abs(d["duration_s"] - 5.0) < 1e-6
     assert d["mode_timeline"] == [{"t_s": 2.0, "transition": "S43 Q4->Q3 t=2.000"}]
+
+
+def test_info_of_a_bag_without_transitions(tmp_path, capsys):
+    """No /udv/mode_transitions at all (a recorder killed before the first one): an empty
+    timeline. rosbags reads an empty connection list as every connection; asked for none,
+    read_topics once took the /clock messages and failed on them (KeyError)."""
+    from udv_supervisor import bagtools
+
+    bag = tmp_path / "bag"
+    _tiny_bag(bag, transitions=False)
+    assert bagtools.read_topics(bag, ["/udv/mode_transitions"]) == {"/udv/mode_transitions": []}
+    assert cli.main(["bag", "info", str(bag), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["mode_timeline"] == [] and d["topics"][0]["count"] == 11
 
 
 def test_bad_bag_directories_get_a_clear_error_and_stay_untouched(tmp_path, capsys):

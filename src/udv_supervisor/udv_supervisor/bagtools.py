@@ -64,6 +64,8 @@ def read_topics(path: Path, topics: Iterable[str]) -> dict[str, list[tuple[int, 
     out: dict[str, list] = {t: [] for t in want}
     with _reader(path) as reader:
         conns = [c for c in reader.connections if c.topic in want]
+        if not conns:  # rosbags reads an empty list as "every connection"
+            return out
         for conn, ns, raw in reader.messages(connections=conns):
             out[conn.topic].append((ns, store.deserialize_cdr(raw, conn.msgtype)))
     return out
