@@ -340,6 +340,7 @@ def publish_cost(reader: str, count: int, timeout: float) -> int:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     got = [0]
+    local = None
     if reader == "local":
         local = rclpy.create_node("udv_bench_local_sink")
         local.create_subscription(t.msg_class, name, lambda _d: got.__setitem__(0, got[0] + 1), t.qos_profile,
@@ -370,7 +371,9 @@ def publish_cost(reader: str, count: int, timeout: float) -> int:
             out["sink_pid"] = proc.pid
         print(json.dumps(out), flush=True)
     finally:
-        node.destroy_node()
+        for n in (node, local):
+            if n is not None:
+                n.destroy_node()
         rclpy.try_shutdown()
         if proc is not None:
             from udv_supervisor.launcher import stop_group
