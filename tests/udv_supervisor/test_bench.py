@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from udv_supervisor.bench import Row, percentile
+from udv_supervisor.bench import Row, cpu_times, percentile, steal_share
 from udv_supervisor.bench.__main__ import main, markdown, run
 from udv_supervisor.bench.graph import _realtime_summary, realtime_stats
 
@@ -102,6 +102,61 @@ def test_realtime_stats_at_200_hz_and_a_run_too_short_to_settle() -> None:
         realtime_stats(sensors, commands, 5e-3, settle_s=1.97)
 
 
+def test_realtime_stats_split_by_mode_and_the_rate_the_loop_held() -> None:
+    """Each period goes to the mode in force at its first message's stamp (the supervisor's
+    transition times); the loop that skipped every other period after t = 1 s held about 75 % of it."""
+    ms = 1_000_000
+    stamps = list(range(0, 1000)) + list(range(1000, 2000, 2))  # ms: 1 kHz, then 500 Hz
+    sensors = [(k * ms, k * ms + 50_000) for k in stamps]
+    # an answer 0.3 ms after every message, but none in Q1 from 1.2 s on
+    commands = [k * ms + 300_000 for k in stamps if not 1200 <= k < 1400]
+    modes = [(0.5, "Q3"), (1.1, "Q1"), (1.5, "Q3")]
+    st = realtime_stats(sensors, commands, 1e-3, settle_s=0.0, modes=modes)
+    assert st["rate_share"] == pytest.approx(1499 / 1998)  # 1499 periods x 1 ms over 1998 ms of stamps
+    assert st["overruns"] == 100 and st["periods"] == 1499
+    g = st["modes"]
+    assert set(g) == {"Q3/Q4 (no controller)", "Q1 (steering controller)"}
+    q1 = g["Q1 (steering controller)"]
+    assert q1["periods"] == 200 and q1["overruns"] == 100  # stamps 1100..1498, every other ms
+    assert q1["latency_p50_s"] == pytest.approx(0.3e-3)
+    assert g["Q3/Q4 (no controller)"]["overruns"] == 0
+    assert g["Q3/Q4 (no controller)"]["periods"] == 1299
+
+
+def test_cpu_steal_is_the_share_of_busy_time_the_host_took() -> None:
+    a = cpu_times("cpu  100 0 50 1000 10 0 5 20 7 0")
+    b = cpu_times("cpu  160 0 60 1900 20 0 5 50 9 0")  # +60 user, +10 system, +30 steal; idle and iowait out
+    assert a == (100, 0, 50, 1000, 10, 0, 5, 20)  # guest time (inside user) is not counted twice
+    assert steal_share(a, b) == pytest.approx(30 / 100)
+    assert steal_share(a, a) is None and steal_share(None, b) is None
+    with pytest.raises(ValueError, match="not a /proc/stat cpu line"):
+        cpu_times("intr 1 2 3")
+    now = cpu_times()
+    assert now is None or len(now) == 8
+
+
+def test_the_paced_ping_skips_the_slots_it_was_late_for_as_an_rcl_timer() -> None:
+    from udv_supervisor.bench.pingpong import next_slot
+
+    assert next_slot(10.0, 1e-3, 0, 10.0002) == 1  # on time: the next period
+    assert next_slot(10.0, 1e-3, 4, 10.0049) == 5  # started late, within its period
+    assert next_slot(10.0, 1e-3, 4, 10.0071) == 8  # started 3.1 periods late: 5, 6 and 7 are skipped
+
+
+def test_a_paced_ping_pong_keeps_its_period() -> None:
+    """Paced at 5 ms, 100 steps cannot take less than 99 periods, whatever the machine; every
+    round trip is counted, and a round trip longer than the period is late."""
+    import os
+
+    from udv_supervisor.bench.graph import pingpong
+
+    d = pingpong(100, {**os.environ, "UDV_EXECUTOR": "events"}, serialized=True, period=5e-3)
+    assert d["period_s"] == 5e-3 and len(d["rtt_s"]) == 100
+    assert d["wall_s"] >= 99 * 5e-3
+    assert d["late"] == sum(x > 5e-3 for x in d["rtt_s"])
+    assert d["missed_slots"] >= 0
+
+
 def test_realtime_summary_takes_medians_and_sums_the_periods() -> None:
     runs = [{"latency_p99_s": p99, "latency_p50_s": 1e-3, "overrun_share": ov, "jitter_p99_s": 2e-3,
              "overruns": n, "periods": 100} for p99, ov, n in ((4e-3, 0.02, 2), (9e-3, 0.05, 5), (5e-3, 0.03, 3))]
@@ -171,13 +226,15 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     from udv_supervisor.bench.graph import graph_rows
 
     def pp(rate):
-        return {"steps_per_s": rate * 1000.0, "rtt_s": [1e-3, 2e-3, 3e-3]}
+        return {"steps_per_s": rate * 1000.0, "rtt_s": [1e-3, 2e-3, 3e-3], "late": 2}
 
     rt = {"latency_p99_s": 5e-3, "latency_p50_s": 1e-3, "overrun_share": 0.02, "jitter_p99_s": 2e-3,
-          "overruns": 2, "periods": 100}
+          "overruns": 2, "periods": 100, "rate_share": 0.9, "steal": 0.25,
+          "modes": {"Q2 (walking controller)": {"periods": 50, "latency_p99_s": 8e-3, "overrun_share": 0.04},
+                    "Q1 (steering controller)": {"periods": 0, "latency_p99_s": None, "overrun_share": None}}}
     m = {"pingpong": [pp(1.0), pp(1.2), pp(1.1)], "pingpong_serialized": [pp(2.0), pp(2.4), pp(2.2)],
-         "pingpong_realtime": [pp(1.0)] * 3,
-         "lockstep": [{"sim_per_wall": v, "sim_s": 3.0} for v in (0.5, 0.6, 0.55)],
+         "pingpong_realtime": [pp(1.0)] * 3, "pingpong_realtime_default_rate": [pp(0.2)] * 3,
+         "lockstep": [{"sim_per_wall": v, "sim_s": 3.0, "steal": st} for v, st in ((0.5, 0.1), (0.6, 0.3), (0.55, 0.2))],
          "lockstep_composed": [{"sim_per_wall": v, "sim_s": 3.0, "modes": {
              "Q1 (steering controller)": {"sim_s": 1.0, "wall_s": w}, "Q3/Q4 (no controller)": {"sim_s": 2.0, "wall_s": 1.0}}}
              for v, w in ((1.5, 1.0), (1.8, 2.0), (1.7, 4.0))],
@@ -190,8 +247,8 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     assert "3 s sim" in sep.item
     # Q1 rates 1.0, 0.5, 0.25 against bounds 2.0, 2.4, 2.2: median rate 0.5, median share 0.5/2.4
     assert comp.note == ("per mode: Q1 (steering controller) 0.500 (0.21 of the bound); "
-                         "Q3/Q4 (no controller) 2.000 (0.91 of the bound)")
-    assert sep.note is None  # no mode figures
+                         "Q3/Q4 (no controller) 2.000 (0.91 of the bound); CPU steal not known")
+    assert sep.note == "CPU steal during the runs 20% (median)"  # no mode figures
     assert [p.value for p in sep.peers] == [pytest.approx(2.2), pytest.approx(1.1)]
     assert sep.peers[0].ratio == pytest.approx(0.25) and sep.peers[1].ratio == pytest.approx(0.5)
     assert comp.peers[0].ratio == pytest.approx(0.75) and comp.peers[1].ratio == pytest.approx(1.5)  # per pair
@@ -200,6 +257,16 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     assert rec.peers[0].value == pytest.approx(0.55)
     assert "missing from the bag: 12000 of 15000" in rec.note  # 3000 steps, 5 topics, one holds 3000
     assert any(r.item == "peak memory (VmHWM) udv_supervisor" and r.value == 2.0 for r in rows)
+    # 4: the paced ping-pong beside each rate; the 1 kHz rows judged, the 200 Hz ones not
+    p99_1k = next(r for r in rows if r.item == "real time 1 kHz: sensor-to-command latency p99")
+    assert p99_1k.met is False and p99_1k.peers[0].value == pytest.approx(3e-3)
+    assert p99_1k.note == "per mode: Q2 (walking controller) p99 8.00 ms, overruns 4.0%"  # Q1 had no period
+    ov = next(r for r in rows if r.item == "real time 1 kHz: overruns (periods without a command)")
+    assert ov.peers[0].value == pytest.approx(2 / 3) and ov.note == "6 of 300 periods"
+    assert next(r for r in rows if r.item.endswith("latency p50")).note == "CPU steal during the runs 25% (median)"
+    p99_200 = next(r for r in rows if r.item == "real time 200 Hz (the --realtime default): sensor-to-command "
+                   "latency p99")
+    assert p99_200.met is None and "paced at 200 Hz" in p99_200.peers[0].name
 
 
 def test_mode_rates_cut_the_run_at_the_logged_transitions() -> None:

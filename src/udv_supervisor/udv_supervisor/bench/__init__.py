@@ -33,7 +33,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["Peer", "Row", "Timing", "iqr", "median_spread", "percentile", "time_per_call"]
+__all__ = ["Peer", "Row", "Timing", "cpu_times", "iqr", "median_spread", "percentile", "steal_share",
+           "time_per_call"]
 
 
 @dataclass
@@ -132,3 +133,36 @@ def iqr(values: Sequence[float]) -> float:
         return 0.0
     q = statistics.quantiles(values, n=4)
     return q[2] - q[0]
+
+
+#: The fields of ``/proc/stat``'s ``cpu`` line that add up to the machine's time (guest time
+#: is inside user already): user, nice, system, idle, iowait, irq, softirq, steal.
+_CPU_FIELDS = 8
+
+
+def cpu_times(stat: str | None = None) -> tuple[int, ...] | None:
+    """The machine's CPU time counters, in clock ticks (the first :data:`_CPU_FIELDS` of
+    ``/proc/stat``'s ``cpu`` line, or of ``stat``'s); None where there is no ``/proc/stat``."""
+    if stat is None:
+        try:
+            with open("/proc/stat") as f:
+                stat = f.readline()
+        except OSError:
+            return None
+    fields = stat.split()
+    if not fields or fields[0] != "cpu" or len(fields) < 1 + _CPU_FIELDS:
+        raise ValueError(f"not a /proc/stat cpu line: {stat[:80]!r}")
+    return tuple(int(x) for x in fields[1:1 + _CPU_FIELDS])
+
+
+def steal_share(before: tuple[int, ...] | None, after: tuple[int, ...] | None) -> float | None:
+    """Share of the busy time between two :func:`cpu_times` readings that the hypervisor took
+    ("steal": a virtual core that wanted to run while the host ran something else):
+    steal / (every field but idle and iowait). On a shared virtual machine this is how much
+    slower than its own speed the machine ran; 0 on bare metal; None without readings or
+    without busy time."""
+    if before is None or after is None:
+        return None
+    d = [b - a for a, b in zip(before, after)]
+    busy = sum(d) - d[3] - d[4]
+    return d[7] / busy if busy > 0 else None

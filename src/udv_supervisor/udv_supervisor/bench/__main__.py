@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from udv_supervisor.bench import Row
+from udv_supervisor.bench import Row, cpu_times, steal_share
 
 SECTIONS = {1: "fuzzy inference", 2: "control steps", 3: "lockstep graph", 4: "real time", 5: "recording",
             6: "offline"}
@@ -119,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"udv bench: --sections must be a subset of 1-6, got {a.sections!r}", file=sys.stderr)
         return 2
     load = os.getloadavg()
+    cpu0 = cpu_times()
     header = (f"udv bench{' --quick' if a.quick else ''} on {os.cpu_count()} cores "
               f"({platform.processor() or platform.machine()}, Python {platform.python_version()}), load average at start {load[0]:.2f}, "
               f"{_dt.datetime.now().isoformat(timespec='seconds')}. Medians; sections 1-2: thread CPU time per call, "
@@ -127,12 +128,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"udv bench: sections {', '.join(SECTIONS[s] for s in sections)} ...", flush=True)
     rows, raw = run(sections, a.quick)
     end = os.getloadavg()
+    steal = steal_share(cpu0, cpu_times())
+    stolen = (f" The host took {steal:.0%} of the busy CPU time of the whole run (steal, /proc/stat): the "
+              f"time figures of a shared virtual machine are not the software's alone."
+              if steal is not None else "")
     table = markdown(rows, header) + (f"\nLoad average at the end: {end[0]:.2f} (on few cores, figures shift "
-                                      f"with other work on the machine).")
+                                      f"with other work on the machine).{stolen}")
     print("\n" + table)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": end,
+    doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": end, "cpu_steal": steal,
            "quick": a.quick, "sections": sections, "table_markdown": table, "rows": [r.to_dict() for r in rows],
            "raw": raw}
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=str))

@@ -9,16 +9,24 @@
    bound: steps per second of the bare ping-pong (:mod:`.pingpong`) in the
    same run. (Until session 11 the runs were the first 3 s, park and
    straight driving only: no controller was ever active.)
-4. **Real time**: ``udv launch mission --realtime`` at 1 kHz (the issue's
-   rate) and at 200 Hz (the launcher's real-time default); a probe node in this
-   process subscribes to the slider's sensor message and to the arbitrated
-   voltage command. Latency = arrival of the first command after a sensor
-   message minus that message's stamp (the bridge stamps at publish, wall
-   clock); a period with no command before the next sensor message is an
-   overrun (the lower computer holds the old command); jitter = |period -
-   nominal period| of consecutive sensor stamps. The first ``settle_s`` are dropped
-   (the nodes are still discovering each other: the bridge does not wait in
-   real time). Beside it: the ping-pong's per-step round trip.
+4. **Real time**: the whole ``udv launch mission --realtime`` at 1 kHz (the
+   issue's rate) and at 200 Hz (the launcher's real-time default); a probe node
+   in this process subscribes to the slider's sensor message and to the
+   arbitrated voltage command, and keeps the time the middleware received each
+   (``MessageInfo``'s ``received_timestamp``). Latency = reception of the first
+   command after a sensor message minus that message's stamp (the bridge stamps
+   at publish, wall clock); a period with no command before the next sensor
+   message is an overrun (the lower computer holds the old command); jitter =
+   |period - nominal period| of consecutive sensor stamps; and the share of its
+   nominal rate the sim bridge's loop held (an rclpy timer skips the periods it
+   is late for). The same per mode, between the supervisor's logged
+   transitions. The first ``settle_s`` are dropped (the nodes are still
+   discovering each other: the bridge does not wait in real time). Beside it:
+   the serialized ping-pong paced at the same rate (``ping --period``): its
+   round trip and its share of round trips longer than a period, what the
+   middleware alone gives at that rate. (Until session 12 the runs were 4 s and
+   8 s long, park and straight driving only; the probe timed messages when its
+   own executor took them, and beside them was the back-to-back ping-pong.)
 5. **Recording**: the recorder (``udv_recorder``, as the launcher starts it)
    alone with the ping-pong blaster publishing the five sensor topics at
    rising rates; a rate is sustained when the bag holds every message sent
@@ -27,11 +35,17 @@
    Also one recorded lockstep mission (the ``make demo`` configuration):
    lost messages and the rate it ran at. Peak memory (``VmHWM``) of every
    process is sampled from ``/proc`` during all runs.
+
+Every lockstep and real-time run also records the machine's CPU steal over the
+run (:func:`udv_supervisor.bench.steal_share`): on a shared virtual machine
+the host can take a large share of the time the guest wanted to run, and the
+figures of such a run are not the software's alone.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -41,7 +55,8 @@ import threading
 import time
 from pathlib import Path
 
-from udv_supervisor.bench import Peer, Row, median_spread, percentile
+from udv_msgs_py.cdr import cdr_stamp_ns
+from udv_supervisor.bench import Peer, Row, cpu_times, median_spread, percentile, steal_share
 from udv_supervisor.launcher import REALTIME_RATE_HZ, stop_group
 
 #: Targets of issue 6.
@@ -131,16 +146,22 @@ def _bridge_times(log: Path) -> tuple[float | None, float | None, float | None]:
     return t_start, t_end, sim
 
 
+def transitions(supervisor_log: str) -> list[tuple[float, float, str]]:
+    """The supervisor's logged transitions: (wall stamp of the line, the time it names, the new
+    mode). The time is the step's stamp: sim time in lockstep, wall time in real time."""
+    out = []
+    for line in supervisor_log.splitlines():
+        m = _TRANSITION.match(line)
+        if m:
+            out.append((float(m.group(1)), float(m.group(4)), f"Q{m.group(3)}"))
+    return out
+
+
 def mode_rates(supervisor_log: str, t_start: float, t_end: float, sim_s: float, first: str = "Q4") -> dict:
     """Sim s and wall s spent in each :data:`MODE_GROUPS` group: the run cut at the supervisor's
     logged transitions (wall stamp of the line, sim time it names), from the bridge's start
     (sim 0, mode ``first``) to its finish (``sim_s``)."""
-    cuts = [(t_start, 0.0, first)]
-    for line in supervisor_log.splitlines():
-        m = _TRANSITION.match(line)
-        if m:
-            cuts.append((float(m.group(1)), float(m.group(4)), f"Q{m.group(3)}"))
-    cuts.append((t_end, sim_s, ""))
+    cuts = [(t_start, 0.0, first)] + transitions(supervisor_log) + [(t_end, sim_s, "")]
     out: dict[str, dict[str, float]] = {}
     for (w0, s0, mode), (w1, s1, _next) in zip(cuts, cuts[1:]):
         g = out.setdefault(MODE_GROUPS[mode], {"sim_s": 0.0, "wall_s": 0.0})
@@ -150,14 +171,16 @@ def mode_rates(supervisor_log: str, t_start: float, t_end: float, sim_s: float, 
 
 
 # ---------------------------------------------------------------- ping-pong
-def pingpong(steps: int, env: dict[str, str], serialized: bool = False) -> dict:
-    """One ping-pong run (``serialized``: bytes both ways); ``{"steps_per_s", "rtt_s": [...]}``."""
+def pingpong(steps: int, env: dict[str, str], serialized: bool = False, period: float = 0.0) -> dict:
+    """One ping-pong run (``serialized``: bytes both ways; ``period`` > 0: paced, one step per
+    ``period`` s); ``{"steps_per_s", "rtt_s": [...], "late", ...}``."""
     py = sys.executable
     flag = ["--serialized"] if serialized else []
+    pace = ["--period", repr(period)] if period > 0.0 else []
     echo = subprocess.Popen([py, "-m", "udv_supervisor.bench.pingpong", "echo", *flag], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps), *flag],
+        out = subprocess.run([py, "-m", "udv_supervisor.bench.pingpong", "ping", "--steps", str(steps), *flag, *pace],
                              env=env, capture_output=True, text=True, timeout=120)
     finally:
         stop_group(echo)
@@ -173,11 +196,14 @@ def pingpong(steps: int, env: dict[str, str], serialized: bool = False) -> dict:
 def lockstep_run(duration: float, record: Path | None = None, compose: bool = False,
                  scenario: str = "mission") -> dict:
     """One ``udv launch SCENARIO`` in lockstep (``duration`` sim s, 0: the whole scenario;
-    ``compose``: ``--compose``); sim s per wall s, the same per mode group, and the log dir."""
+    ``compose``: ``--compose``); sim s per wall s, the same per mode group, the machine's CPU
+    steal over the run, and the log dir."""
     from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
     cfg = LaunchConfig(scenario, record=record, duration_s=duration, timeout_s=600.0, compose=compose)
+    c0 = cpu_times()
     res = launch(cfg)
+    c1 = cpu_times()
     if not res.ok:
         raise RuntimeError(f"lockstep mission failed: {res.returncodes} (logs {res.log_dir})")
     procs = processes(cfg)
@@ -187,14 +213,25 @@ def lockstep_run(duration: float, record: Path | None = None, compose: bool = Fa
         raise RuntimeError(f"no start/finish lines in {log}")
     sup = (res.log_dir / f"{process_of(procs, 'udv_supervisor')}.log").read_text(errors="replace")
     return {"sim_per_wall": sim / (t1 - t0), "sim_s": sim, "stepping_wall_s": t1 - t0, "launch_wall_s": res.wall_s,
-            "modes": mode_rates(sup, t0, t1, sim), "log_dir": str(res.log_dir)}
+            "modes": mode_rates(sup, t0, t1, sim), "steal": steal_share(c0, c1), "log_dir": str(res.log_dir)}
 
 
 # ---------------------------------------------------------------- real time
+#: The probe's reader history: 10 s at 1 kHz. With the topics' own depth, a probe that fell
+#: behind on a loaded machine lost a third of the messages of a run from its history (samples
+#: overwritten before it took them), and every lost command counted as an overrun.
+PROBE_DEPTH = 10_000
+
+
 class _Probe:
-    """Timestamps the slider sensor message and the arbitrated command."""
+    """Timestamps the slider sensor message and the arbitrated command, as the middleware
+    received them (``MessageInfo``'s ``received_timestamp``, taken by Fast DDS's receive thread
+    when the sample arrives, not when this process's executor gets to it: the probe's own
+    executor once added a p50 of 9 ms), taken raw from a reader :data:`PROBE_DEPTH` deep."""
 
     def __init__(self) -> None:
+        from copy import copy
+
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
@@ -203,23 +240,30 @@ class _Probe:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("udv_bench_probe", context=self.ctx)
-        self.sensors: list[tuple[int, int]] = []  # (stamp ns, arrival ns)
-        self.commands: list[int] = []  # arrival ns
-        ts, tc = topic("slider"), topic("voltage_cmd")
-        self.node.create_subscription(ts.msg_class, ts.name, self._on_sensor, ts.qos_profile)
-        self.node.create_subscription(tc.msg_class, tc.name, self._on_cmd, tc.qos_profile)
+        self.sensors: list[tuple[int, int]] = []  # (stamp ns, reception ns)
+        self.commands: list[int] = []  # reception ns
+        for t, cb in ((topic("slider"), self._on_sensor), (topic("voltage_cmd"), self._on_cmd)):
+            q = copy(t.qos_profile)
+            q.depth = PROBE_DEPTH
+            self.node.create_subscription(t.msg_class, t.name, cb, q, raw=True)
+        self.slider_class = topic("slider").msg_class
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
 
-    def _on_sensor(self, msg) -> None:
-        now = time.time_ns()
-        st = msg.header.stamp
-        self.sensors.append((st.sec * 1_000_000_000 + st.nanosec, now))
+    def _on_sensor(self, data: bytes, info) -> None:
+        ns = cdr_stamp_ns(data)
+        if ns is None:  # not plain CDR: decode it
+            from rclpy.serialization import deserialize_message
 
-    def _on_cmd(self, _msg) -> None:
-        self.commands.append(time.time_ns())
+            from udv_msgs_py import convert
+
+            ns = convert.time_to_ns(deserialize_message(data, self.slider_class).header.stamp)
+        self.sensors.append((ns, info["received_timestamp"]))
+
+    def _on_cmd(self, _data: bytes, info) -> None:
+        self.commands.append(info["received_timestamp"])
 
     def _spin(self) -> None:
         while not self._stop:
@@ -251,9 +295,35 @@ class _Probe:
                   "waiting for it", file=sys.stderr)
 
 
+def _latencies(s: list[tuple[int, int]], cmds: list[int]) -> list[float | None]:
+    """Per sensor period ``k`` (message ``k`` to ``k + 1``, as received): the latency of the first
+    command received in it, from message ``k``'s stamp, or None (an overrun). ``cmds`` sorted."""
+    out: list[float | None] = []
+    j = 0
+    for k in range(len(s) - 1):
+        stamp, arrive = s[k]
+        nxt = s[k + 1][1]
+        while j < len(cmds) and cmds[j] < arrive:
+            j += 1
+        out.append((cmds[j] - stamp) * 1e-9 if j < len(cmds) and cmds[j] < nxt else None)
+    return out
+
+
+def _summary(lat: list[float | None]) -> dict:
+    ok = [x for x in lat if x is not None]
+    n = len(lat)
+    return {"periods": n, "latency_p50_s": percentile(ok, 50) if ok else None,
+            "latency_p99_s": percentile(ok, 99) if ok else None, "overruns": n - len(ok),
+            "overrun_share": (n - len(ok)) / n if n else None}
+
+
 def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: float,
-                   settle_s: float) -> dict:
-    """Latency, overruns and jitter from the probe's timestamps (module docstring)."""
+                   settle_s: float, modes: list[tuple[float, str]] | None = None, first: str = "Q4") -> dict:
+    """Latency, overruns and jitter from the probe's timestamps (module docstring), and the
+    share of the nominal rate the lower computer's loop held (``rate_share``: periods times
+    ``dt`` over the stamps' span; an rclpy timer skips the periods it is late for). With
+    ``modes`` (the transitions: step stamp in s, new mode; from mode ``first``), the same
+    per :data:`MODE_GROUPS` group, each period in the mode of its first message's stamp."""
     if len(sensors) < 10:
         raise RuntimeError(f"real-time run: only {len(sensors)} sensor messages seen")
     t_first = sensors[0][0]
@@ -261,38 +331,44 @@ def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: floa
     if len(s) < 10:
         raise RuntimeError(f"real-time run: only {len(s)} sensor messages after the first {settle_s:g} s "
                            f"({len(sensors)} in all); run it longer")
-    cmds = sorted(commands)
-    lat, overruns = [], 0
-    j = 0
-    for k in range(len(s) - 1):
-        stamp, arrive = s[k]
-        nxt = s[k + 1][1]
-        while j < len(cmds) and cmds[j] < arrive:
-            j += 1
-        if j < len(cmds) and cmds[j] < nxt:
-            lat.append((cmds[j] - stamp) * 1e-9)
-        else:
-            overruns += 1
+    lat = _latencies(s, sorted(commands))
     periods = [(s[k + 1][0] - s[k][0]) * 1e-9 for k in range(len(s) - 1)]
-    jit = [abs(p - dt) for p in periods]
-    n = len(s) - 1
-    return {"periods": n, "latency_p50_s": percentile(lat, 50) if lat else None,
-            "latency_p99_s": percentile(lat, 99) if lat else None, "overruns": overruns,
-            "overrun_share": overruns / n if n else None, "jitter_p99_s": percentile(jit, 99),
-            "period_max_s": max(periods)}
+    out = _summary(lat)
+    out.update({"jitter_p99_s": percentile([abs(p - dt) for p in periods], 99), "period_max_s": max(periods),
+                "rate_share": len(periods) * dt / sum(periods) if sum(periods) > 0 else None})
+    if modes is not None:
+        cuts = [(-math.inf, first)] + sorted(modes)
+        groups: dict[str, list[float | None]] = {}
+        c = 0
+        for k, x in enumerate(lat):
+            t = s[k][0] * 1e-9
+            while c + 1 < len(cuts) and cuts[c + 1][0] <= t:
+                c += 1
+            groups.setdefault(MODE_GROUPS[cuts[c][1]], []).append(x)
+        out["modes"] = {g: _summary(v) for g, v in groups.items()}
+    return out
 
 
 def realtime_run(duration: float, settle_s: float, compose: bool = False, rate_hz: float = 1000.0) -> dict:
-    """One ``udv launch mission --realtime --rate rate_hz`` (``--compose``) with the probe listening."""
-    from udv_supervisor.launcher import LaunchConfig, launch
+    """One ``udv launch mission --realtime --rate rate_hz`` (``--compose``; ``duration`` 0: the
+    whole mission) with the probe listening; its figures, per mode group too, and the machine's
+    CPU steal over the run."""
+    from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
+    cfg = LaunchConfig("mission", realtime=True, record=None, control_rate_hz=rate_hz,
+                       duration_s=duration, timeout_s=300.0, compose=compose)
     with _Probe() as probe:
-        res = launch(LaunchConfig("mission", realtime=True, record=None, control_rate_hz=rate_hz,
-                                  duration_s=duration, timeout_s=300.0, compose=compose))
+        c0 = cpu_times()
+        res = launch(cfg)
+        c1 = cpu_times()
         time.sleep(0.2)
     if not res.ok:
         raise RuntimeError(f"real-time mission failed: {res.returncodes} (logs {res.log_dir})")
-    return realtime_stats(probe.sensors, probe.commands, 1.0 / rate_hz, settle_s)
+    sup = (res.log_dir / f"{process_of(processes(cfg), 'udv_supervisor')}.log").read_text(errors="replace")
+    out = realtime_stats(probe.sensors, probe.commands, 1.0 / rate_hz, settle_s,
+                         modes=[(t, q) for _wall, t, q in transitions(sup)])
+    out.update({"steal": steal_share(c0, c1), "log_dir": str(res.log_dir)})
+    return out
 
 
 # ---------------------------------------------------------------- recorder
@@ -362,30 +438,37 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         (work / kind).mkdir()
         pp_env[kind] = dds_env(LaunchConfig("mission", realtime=rt), env, work / kind, lease=rt)
     lock_s = 1.0 if quick else 0.0  # 0: the whole mission
-    # The probe meets a real-time graph about 2 s into the run (the bridge does not wait for
-    # discovery in real time): 2 s runs saw no sensor message at all.
-    rt_s = 4.0
-    rt_def_s = 6.0 if quick else 8.0
+    # Real time: the whole mission too (until session 12, 4 s and 8 s: park and straight driving
+    # only, no controller active). --quick: the probe meets a real-time graph about 2 s into the
+    # run (the bridge does not wait for discovery in real time): 2 s runs saw no sensor message.
+    rt_s = 4.0 if quick else 0.0
+    rt_def_s = 6.0 if quick else 0.0
     settle = 1.0
     pp_steps = 500 if quick else 2000
+    # The paced ping-pongs: 3 s at 1 kHz, 5 s at 200 Hz.
+    paced = {1000.0: 500 if quick else 3000, REALTIME_RATE_HZ: 200 if quick else 1000}
     reps = 1 if quick else repeats
     with MemorySampler() as mem:
         # Interleaved, so that each lockstep run has a bound measured under
         # the same load (a shared machine's load drifts within minutes).
         # Each under the executor of the graph it bounds: the EventsExecutor, which
         # `udv launch` gives every run without respawn, lockstep and real time.
-        pps, pps_ser, pps_rt, locks, locks_c = [], [], [], [], []
+        pps, pps_ser, locks, locks_c = [], [], [], []
         for _ in range(reps):
             pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
             pps_ser.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}, serialized=True))
-            pps_rt.append(pingpong(pp_steps, {**pp_env["realtime"], "UDV_EXECUTOR": "events"}))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
-        rts, rts_c, rts_def, rts_def_c = [], [], [], []
+        # Each real-time run beside the serialized ping-pong paced at its rate, as a real-time
+        # lower computer's timer would pace it: what the middleware alone gives at that rate.
+        pps_rt, pps_rt_def, rts, rts_c, rts_def, rts_def_c = [], [], [], [], [], []
+        rt_env = {**pp_env["realtime"], "UDV_EXECUTOR": "events"}
         for _ in range(reps):
+            pps_rt.append(pingpong(paced[1000.0], rt_env, serialized=True, period=1e-3))
             rts.append(realtime_run(rt_s, settle))
             rts_c.append(realtime_run(rt_s, settle, compose=True))
-            # Longer at 200 Hz, so that the settled part has a few hundred periods too.
+            pps_rt_def.append(pingpong(paced[REALTIME_RATE_HZ], rt_env, serialized=True,
+                                       period=1.0 / REALTIME_RATE_HZ))
             rts_def.append(realtime_run(rt_def_s, settle, rate_hz=REALTIME_RATE_HZ))
             rts_def_c.append(realtime_run(rt_def_s, settle, compose=True, rate_hz=REALTIME_RATE_HZ))
         rec_bag = work / "mission_bag"
@@ -397,7 +480,8 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             trials.append(tr)
             if tr["lost"]:
                 break
-    m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_realtime=pps_rt, lockstep=locks,
+    m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_realtime=pps_rt,
+             pingpong_realtime_default_rate=pps_rt_def, lockstep=locks,
              lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
              realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts,
              recorder_trials=trials, peak_rss_kib=mem.peak_kib)
@@ -419,9 +503,73 @@ def _per_mode(runs: list[dict], bounds: list[dict]) -> str | None:
     return "per mode: " + "; ".join(parts) if parts else None
 
 
+def _hz(rate: float) -> str:
+    return f"{rate / 1000.0:g} kHz" if rate >= 1000.0 else f"{rate:g} Hz"
+
+
+def _paced_peers(paced: list[dict], rate: float) -> tuple[Peer, Peer, Peer]:
+    """The paced ping-pong's round trip p50 and p99 (over all its runs' steps) and its share of
+    round trips longer than a period (median over the runs)."""
+    rtt = [x for p in paced for x in p["rtt_s"]]
+    late = median_spread([p["late"] / len(p["rtt_s"]) for p in paced])
+    what = f"bare ping-pong paced at {_hz(rate)} (serialized, nothing else running)"
+    return (Peer(f"{what}: round trip p50", percentile(rtt, 50), "s"),
+            Peer(f"{what}: round trip p99", percentile(rtt, 99), "s"),
+            Peer(f"{what}: round trips longer than a period", late[0], "share", late[1]))
+
+
+def _modes_note(runs: list[dict]) -> str | None:
+    """Each mode group's latency p99 and overrun share (medians over the runs)."""
+    parts = []
+    for g in dict.fromkeys(MODE_GROUPS.values()):
+        per = [r["modes"][g] for r in runs if g in r.get("modes", {}) and r["modes"][g]["periods"]]
+        if per:
+            p99 = [x["latency_p99_s"] for x in per if x["latency_p99_s"] is not None]
+            ov = median_spread([x["overrun_share"] for x in per])[0]
+            lat = f"p99 {median_spread(p99)[0] * 1e3:.2f} ms, " if p99 else ""
+            parts.append(f"{g} {lat}overruns {ov:.1%}")
+    return "per mode: " + "; ".join(parts) if parts else None
+
+
+def _steal_note(runs: list[dict]) -> str:
+    st = [r["steal"] for r in runs if r.get("steal") is not None]
+    return f"CPU steal during the runs {median_spread(st)[0]:.0%} (median)" if st else "CPU steal not known"
+
+
+def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: list[dict]) -> list[Row]:
+    """Section 4's rows at one control rate: the separate processes in full, the composed
+    ones in a row with notes; the paced ping-pong beside each."""
+    pp50, pp99, pplate = _paced_peers(paced, rate)
+    r = f"real time {_hz(rate)}" + (" (the --realtime default)" if rate == REALTIME_RATE_HZ else "")
+    nominal = f"{1e3 / rate:g} ms"
+    p50, p50_sp = median_spread([x["latency_p50_s"] for x in runs])
+    p99, p99_sp = median_spread([x["latency_p99_s"] for x in runs])
+    ov, ov_sp = median_spread([x["overrun_share"] for x in runs])
+    jit, jit_sp = median_spread([x["jitter_p99_s"] for x in runs])
+    held, held_sp = median_spread([x["rate_share"] for x in runs])
+    target = rate == 1000.0
+    rows = [
+        Row(4, f"{r}: sensor-to-command latency p50", p50, "s", p50_sp, [pp50], note=_steal_note(runs)),
+        Row(4, f"{r}: sensor-to-command latency p99", p99, "s", p99_sp, [pp99],
+            target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "", met=p99 < LATENCY_P99_S if target else None,
+            note=_modes_note(runs)),
+        Row(4, f"{r}: overruns (periods without a command)", ov, "share", ov_sp, [pplate],
+            target=f"< {OVERRUN_SHARE:.1%}" if target else "", met=ov < OVERRUN_SHARE if target else None,
+            note=f"{sum(x['overruns'] for x in runs)} of {sum(x['periods'] for x in runs)} periods"),
+        Row(4, f"{r}: loop-period jitter p99 (|period - {nominal}|)", jit, "s", jit_sp),
+        Row(4, f"{r}: the sim bridge's loop, share of its nominal rate held", held, "share", held_sp)]
+    c99, c99_sp, cnote = _realtime_summary(runs_c)
+    held_c = median_spread([x["rate_share"] for x in runs_c])[0]
+    rows.append(Row(4, f"{r}, --compose: sensor-to-command latency p99", c99, "s", c99_sp, [pp99],
+                    target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "",
+                    met=c99 < LATENCY_P99_S if target else None,
+                    note=f"{cnote}; rate held {held_c:.1%}; {_modes_note(runs_c) or 'no mode figures'}"))
+    return rows
+
+
 def graph_rows(m: dict) -> list[Row]:
     """Sections 3-5's rows from the measurements ``m`` (``bench_graph``'s keys)."""
-    pps, pps_ser, pps_rt = m["pingpong"], m["pingpong_serialized"], m["pingpong_realtime"]
+    pps, pps_ser = m["pingpong"], m["pingpong_serialized"]
     locks, locks_c = m["lockstep"], m["lockstep_composed"]
     rts, rts_c, rts_def, rts_def_c = (m["realtime"], m["realtime_composed"], m["realtime_default_rate"],
                                       m["realtime_default_rate_composed"])
@@ -447,30 +595,11 @@ def graph_rows(m: dict) -> list[Row]:
             Peer("the same ping-pong with typed messages (rclpy converts each one)", bound, "x", bound_sp,
                  share_of(runs, pps), how)],
             target=f">= {LOCKSTEP_SHARE:.0%} of the serialized bound", met=tight >= LOCKSTEP_SHARE,
-            note=_per_mode(runs, pps_ser)))
-    # 4. real time
-    rtt = [x for p in pps_rt for x in p["rtt_s"]]
-    rtt50, rtt99 = percentile(rtt, 50), percentile(rtt, 99)
-    p50, p50_sp = median_spread([r["latency_p50_s"] for r in rts])
-    p99, p99_sp = median_spread([r["latency_p99_s"] for r in rts])
-    ov, ov_sp = median_spread([r["overrun_share"] for r in rts])
-    jit, jit_sp = median_spread([r["jitter_p99_s"] for r in rts])
-    pp_peer50 = Peer("ping-pong round trip p50", rtt50, "s")
-    pp_peer99 = Peer("ping-pong round trip p99", rtt99, "s")
-    rows.append(Row(4, "real time 1 kHz: sensor-to-command latency p50", p50, "s", p50_sp, [pp_peer50]))
-    rows.append(Row(4, "real time 1 kHz: sensor-to-command latency p99", p99, "s", p99_sp, [pp_peer99],
-                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=p99 < LATENCY_P99_S))
-    rows.append(Row(4, "real time 1 kHz: overruns (periods without a command)", ov, "share", ov_sp,
-                    target=f"< {OVERRUN_SHARE:.1%}", met=ov < OVERRUN_SHARE,
-                    note=f"{sum(r['overruns'] for r in rts)} of {sum(r['periods'] for r in rts)} periods"))
-    rows.append(Row(4, "real time 1 kHz: loop-period jitter p99 (|period - 1 ms|)", jit, "s", jit_sp))
-    c99, c99_sp, cnote = _realtime_summary(rts_c)
-    rows.append(Row(4, "real time 1 kHz, --compose: sensor-to-command latency p99", c99, "s", c99_sp, [pp_peer99],
-                    target=f"< {LATENCY_P99_S * 1e3:g} ms", met=c99 < LATENCY_P99_S, note=cnote))
-    for runs, how in ((rts_def, ""), (rts_def_c, ", --compose")):
-        d99, d99_sp, dnote = _realtime_summary(runs)
-        rows.append(Row(4, f"real time {REALTIME_RATE_HZ:g} Hz (the --realtime default){how}: sensor-to-command "
-                           f"latency p99", d99, "s", d99_sp, note=dnote))
+            note="; ".join(x for x in (_per_mode(runs, pps_ser), _steal_note(runs)) if x)))
+    # 4. real time, each rate beside the serialized ping-pong paced at it
+    for rate, runs, runs_c, paced in ((1000.0, rts, rts_c, m["pingpong_realtime"]),
+                                      (REALTIME_RATE_HZ, rts_def, rts_def_c, m["pingpong_realtime_default_rate"])):
+        rows += _realtime_rows(rate, runs, runs_c, paced)
     # 5. recording
     ok = [t for t in trials if not t["lost"]]
     best = max((t["send_rate"] for t in ok), default=0.0)

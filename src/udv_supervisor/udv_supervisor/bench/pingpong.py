@@ -9,7 +9,10 @@ pre-built, only the stamps change), waits for the two commands
 (``voltage_cmd``, ``cmd_drive``, same types and QoS) and goes on. Nothing else runs, so its steps per second bound
 a lockstep graph on this machine, and its per-step round trip bounds the
 sensor-to-command latency. Topics live under ``/bench`` so that nothing else
-answers. ``ping`` prints one JSON line: steps/s and round-trip percentiles.
+answers. ``ping`` prints one JSON line: steps/s and the round trips. ``--period P``:
+paced like a real-time lower computer's loop (:func:`next_slot`), one step every ``P``
+s, with the round trips longer than ``P`` counted: what the middleware alone gives at
+a real-time control rate.
 
 ``--serialized`` (both sides): the same messages, serialized once and published
 as bytes with their stamps patched, and taken raw (the stamp read from the
@@ -36,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import struct
 import sys
 import time
@@ -178,9 +182,20 @@ def echo(serialized: bool = False) -> int:
     return 0
 
 
-def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> int:
+def next_slot(t_start: float, period: float, slot: int, t_call: float) -> int:
+    """The paced ping's next slot (index on the grid ``t_start + k * period``) after slot ``slot``'s
+    step started at ``t_call``, as an rcl timer sets it: one period on, or where the call started
+    more than a period late, the first slot after the call (the periods between are skipped, never
+    run twice to catch up). A step whose slot is already past starts at once."""
+    return max(slot + 1, math.floor((t_call - t_start) / period) + 1)
+
+
+def ping(steps: int, warmup: int, timeout: float, serialized: bool = False, period: float = 0.0) -> int:
     """Play the bridge for ``warmup + steps`` steps; print the JSON result (``serialized``:
-    publish bytes, take the commands raw)."""
+    publish bytes, take the commands raw). ``period`` > 0: paced like a real-time lower
+    computer's timer (:func:`next_slot`), the steps after the warm-up on a grid of ``period``;
+    ``late`` counts the round trips longer than a period (the answer came after the next
+    step was due: an overrun), ``missed_slots`` the slots skipped."""
     import rclpy
 
     from udv_msgs_py.node_tools import make_executor
@@ -219,10 +234,14 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> i
             return msgs[k]
 
         rtts = []
+        late = missed = slot = 0
         t_start = 0.0
         for i in range(warmup + steps):
             if i == warmup:
                 t_start = time.perf_counter()
+            if period > 0.0 and i >= warmup:
+                while (wait := t_start + slot * period - time.perf_counter()) > 0.0:
+                    ex.spin_once(timeout_sec=wait)
             ns = (i + 1) * 1_000_000
             want = got["n"] + len(COMMAND_KEYS)
             t0 = time.perf_counter()
@@ -236,8 +255,14 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False) -> i
                     return 1
             if i >= warmup:
                 rtts.append(time.perf_counter() - t0)
+                if period > 0.0:
+                    late += rtts[-1] > period
+                    nxt = next_slot(t_start, period, slot, t0)
+                    missed += nxt - slot - 1
+                    slot = nxt
         wall = time.perf_counter() - t_start
-        out = {"steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "rtt_s": rtts}
+        out = {"steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "rtt_s": rtts, "period_s": period,
+               "late": late, "missed_slots": missed}
         print(json.dumps(out), flush=True)
     finally:
         node.destroy_node()
@@ -392,6 +417,7 @@ def main(argv: list[str] | None = None) -> int:
     pi.add_argument("--steps", type=int, default=2000)
     pi.add_argument("--warmup", type=int, default=200)
     pi.add_argument("--timeout", type=float, default=10.0)
+    pi.add_argument("--period", type=float, default=0.0, help="paced: one step every PERIOD s (0: back to back)")
     bl = sub.add_parser("blast")
     bl.add_argument("--rate", type=float, required=True)
     bl.add_argument("--seconds", type=float, default=2.0)
@@ -409,7 +435,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.role == "echo":
         return echo(a.serialized)
     if a.role == "ping":
-        return ping(a.steps, a.warmup, a.timeout, a.serialized)
+        return ping(a.steps, a.warmup, a.timeout, a.serialized, a.period)
     return blast(a.rate, a.seconds, a.timeout)
 
 
