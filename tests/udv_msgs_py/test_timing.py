@@ -1,11 +1,11 @@
-"""LoopStats and LatencyStats: window statistics, overruns, bad arguments."""
+"""LoopStats, LatencyStats and RealTimeFactor: window statistics, overruns, bad arguments."""
 
 import math
 
 import numpy as np
 import pytest
 
-from udv_msgs_py.timing import LatencyStats, LoopStats
+from udv_msgs_py.timing import LatencyStats, LoopStats, RealTimeFactor
 
 
 def test_loop_stats_periods_and_overruns():
@@ -81,3 +81,11 @@ def test_bad_window_and_factor_are_clear_errors():
         LatencyStats(window=0)
     with pytest.raises(ValueError, match="overrun_factor"):
         LoopStats(0.001, overrun_factor=1.0)
+
+
+def test_real_time_factor_is_sim_time_over_wall_time_between_updates():
+    f = RealTimeFactor()
+    assert f.update(0.0, 100.0) is None  # nothing to compare with yet
+    assert f.update(0.42, 101.0) == pytest.approx(0.42)  # a loop that held 42 % of its rate
+    assert f.update(1.42, 102.0) == pytest.approx(1.0)  # since the last update only
+    assert f.update(1.42, 102.0) is None  # no wall time passed

@@ -133,3 +133,20 @@ class LatencyStats:
 
     def as_values(self, prefix: str = "latency") -> dict[str, str]:
         return self.summary().as_ms(prefix)
+
+
+class RealTimeFactor:
+    """Simulated seconds per wall second between successive :meth:`update` calls: how much of
+    the wall clock's speed a real-time simulation held (1.0: on time). An rclpy timer that
+    fires late skips the periods it missed, so a loop that cannot keep its rate runs slower
+    than the wall clock instead of catching up; this is how far."""
+
+    def __init__(self) -> None:
+        self.last: tuple[float, float] | None = None
+
+    def update(self, sim_s: float, wall_s: float) -> float | None:
+        """The factor since the last call (None on the first call, or when no wall time passed)."""
+        last, self.last = self.last, (sim_s, wall_s)
+        if last is None or not wall_s > last[1]:
+            return None
+        return (sim_s - last[0]) / (wall_s - last[1])

@@ -58,6 +58,7 @@ from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
 from udv_msgs_py.patched_bytes import PointBytes
+from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import topic
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib
@@ -70,6 +71,9 @@ from udv_sim_bridge.step_messages import StepBytes, StepMessages
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 HUMANOID_KEYS = ("legs", "load_cells", "gait_clock")
 STEP_KEYS = SENSOR_KEYS + HUMANOID_KEYS
+#: Real time: below this share of the wall clock's speed (over one diagnostics second) the
+#: bridge reports WARN and logs a warning (every 10 s at most): its timer cannot keep the rate.
+RTF_WARN = 0.9
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,7 @@ class SimBridgeNode(Node):
         self.last_voltage_wall = 0.0
         self.started = False
         self.wall_start = time.monotonic()
+        self.rtf = RealTimeFactor()
         self.step_wall = time.monotonic()
         self.steps_done = 0
         self.resends = 0
@@ -404,6 +409,14 @@ class SimBridgeNode(Node):
             missing = [n for n, v in (("voltage_cmd", self.voltage), ("cmd_drive", self.drive)) if v is None]
             level, msg = DiagnosticStatus.ERROR, f"lockstep stalled at step {self.steps_done}: waiting for {missing}"
             self.get_logger().warning(msg)
+        rtf = self.rtf.update(self.plant.time_ns * 1e-9, time.monotonic())
+        if rtf is not None:
+            self.diag.values["real_time_factor"] = f"{rtf:.3f}"
+            if self.p.realtime and self.started and rtf < RTF_WARN and level == DiagnosticStatus.OK:
+                level, msg = DiagnosticStatus.WARN, (f"real time: the loop ran at {rtf:.0%} of the wall clock's "
+                                                     f"speed (it skips the periods it is late for)")
+                self.get_logger().warning(f"{msg}; {1.0 / self.plant.dt:g} Hz is more than this machine keeps "
+                                          f"up with", throttle_duration_sec=10.0)
         self.diag.values.update({"step": str(self.steps_done), "sim_time_s": f"{self.plant.time_ns * 1e-9:.3f}",
                                  "resent_steps": str(self.resends),
                                  "mode": "realtime" if self.p.realtime else "lockstep",
@@ -424,7 +437,8 @@ class SimBridgeNode(Node):
         wall = time.monotonic() - self.wall_start
         self.diag.values.update({"step": str(self.steps_done), "finished": "true"})
         self.diag.publish(DiagnosticStatus.OK, "finished")
-        self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall")
+        rtf = f"; real-time factor {self.duration / wall:.2f}" if self.p.realtime and wall > 0 else ""
+        self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall{rtf}")
         self._drain(self.p.drain_timeout_s)
         raise Finished()
 
