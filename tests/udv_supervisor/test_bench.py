@@ -69,6 +69,8 @@ def test_main_writes_results(tmp_path) -> None:
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["cores"] and doc["quick"] is True and len(doc["rows"]) == 6
     assert "| 2 |" in doc["table_markdown"]
+    assert doc["reference_loop_s"] > 0 and "reference loop" in doc["table_markdown"]
+    assert "cpu_steal" in doc  # None where the machine has no /proc/stat
     assert [p.name for p in tmp_path.iterdir()] == ["results.json"]
 
 

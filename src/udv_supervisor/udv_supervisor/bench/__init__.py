@@ -33,8 +33,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
-__all__ = ["Peer", "Row", "Timing", "cpu_times", "iqr", "median_spread", "percentile", "steal_share",
-           "time_per_call"]
+__all__ = ["Peer", "Row", "Timing", "cpu_times", "iqr", "median_spread", "percentile", "reference_loop_s",
+           "steal_share", "time_per_call"]
 
 
 @dataclass
@@ -166,3 +166,22 @@ def steal_share(before: tuple[int, ...] | None, after: tuple[int, ...] | None) -
     d = [b - a for a, b in zip(before, after)]
     busy = sum(d) - d[3] - d[4]
     return d[7] / busy if busy > 0 else None
+
+
+def reference_loop_s(n: int = 2_000_000, repeats: int = 5) -> float:
+    """Thread CPU time of a fixed pure-Python loop (``n`` integer additions), median of
+    ``repeats``: the machine's own speed, printed with every table so that tables of different
+    machines can be told apart (the per-call figures of sections 1-2 and the offline commands
+    scale with it; the graph's figures with the cores and the middleware too)."""
+    def loop() -> int:
+        x = 0
+        for i in range(n):
+            x += i
+        return x
+
+    times = []
+    for _ in range(repeats):
+        t0 = time.thread_time()
+        loop()
+        times.append(time.thread_time() - t0)
+    return statistics.median(times)

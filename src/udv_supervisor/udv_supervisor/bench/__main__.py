@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from udv_supervisor.bench import Row, cpu_times, steal_share
+from udv_supervisor.bench import Row, cpu_times, reference_loop_s, steal_share
 
 SECTIONS = {1: "fuzzy inference", 2: "control steps", 3: "lockstep graph", 4: "real time", 5: "recording",
             6: "offline"}
@@ -120,8 +120,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     load = os.getloadavg()
     cpu0 = cpu_times()
+    ref = reference_loop_s()
     header = (f"udv bench{' --quick' if a.quick else ''} on {os.cpu_count()} cores "
               f"({platform.processor() or platform.machine()}, Python {platform.python_version()}), load average at start {load[0]:.2f}, "
+              f"reference loop {ref * 1e3:.0f} ms (2,000,000 integer additions in pure Python, thread CPU time: "
+              f"the machine's own speed), "
               f"{_dt.datetime.now().isoformat(timespec='seconds')}. Medians; sections 1-2: thread CPU time per call, "
               f"spread = interquartile range of the timed passes; sections 3-6: wall clock, spread = max - min "
               f"of the runs")
@@ -138,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     doc = {"cores": os.cpu_count(), "load_average_start": load, "load_average_end": end, "cpu_steal": steal,
+           "reference_loop_s": ref,
            "quick": a.quick, "sections": sections, "table_markdown": table, "rows": [r.to_dict() for r in rows],
            "raw": raw}
     (out / "results.json").write_text(json.dumps(doc, indent=2, default=str))
