@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
-from udv_supervisor.bagtools import BagError
+from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
 
 CLOCK_TOPIC = "/clock"
 #: At the end, the longest wait for the readers' acknowledgements.

@@ -60,7 +60,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from udv_supervisor.bagtools import BagError
+from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
 from udv_supervisor.replay import BagSource
 
 
