@@ -1,5 +1,7 @@
 """StepSync groups a step's messages whatever order they arrive in."""
 
+import pytest
+
 from udv_msgs_py.node_tools import StepSync
 
 
@@ -170,6 +172,48 @@ def test_spin_under_the_events_executor_fires_timers_raises_and_ends_at_shutdown
         except ExternalShutdownException:
             pass
         assert time.monotonic() - t0 < 2.0
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("kind", ["events", "single"])
+def test_finish_ends_the_spin_with_nothing_raised(kind):
+    """A node's run ends by :func:`finish` from a callback: ``spin`` returns normally under
+    either executor, so no exception passes through the executor (the EventsExecutor logs
+    one at FATAL with its traceback: every run's end read as a crash). Callbacks due in the
+    same pass may still run; the spin then ends."""
+    import time
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.node_tools import finish, spin
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("udv_test_finish", context=ctx)
+        if kind == "events":
+            from rclpy.experimental import EventsExecutor
+
+            ex = EventsExecutor(context=ctx)
+        else:
+            ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        ticks = []
+
+        def tick() -> None:
+            ticks.append(time.monotonic())
+            if len(ticks) == 5:
+                finish()
+
+        node.create_timer(0.01, tick)
+        t0 = time.monotonic()
+        spin(ex)  # returns: nothing raised
+        assert 5 <= len(ticks) <= 6
+        assert time.monotonic() - t0 < 5.0
+        assert rclpy.ok(context=ctx)  # the context is left to run_nodes' clean shutdown
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)

@@ -28,6 +28,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from udv_model import config
 from udv_model.config import ParameterError
@@ -267,7 +268,24 @@ def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "
 
 
 class Finished(Exception):
-    """Raised from a callback when a node's run is complete (clean exit 0)."""
+    """Raised where a node's run is complete (clean exit 0). From a callback, call
+    :func:`finish` instead: an exception raised through the EventsExecutor is logged first."""
+
+
+#: The future :func:`spin` waits on; :func:`finish` completes it.
+_FINISH: "Future | None" = None
+
+
+def finish() -> None:
+    """End this process's spin from inside a callback, cleanly (exit 0): the run is complete.
+
+    A callback used to raise :class:`Finished`. The EventsExecutor logs every exception that
+    a callback raises, at FATAL with its traceback ("Exception in 'timers' callback", "Error
+    occurred at"), before it passes it on: every run's normal end read as a crash in the sim
+    bridge's log. Completing the future that :func:`spin` waits on ends the spin instead,
+    with nothing raised. The callback returns as usual (guard what must not run after it)."""
+    if _FINISH is not None and not _FINISH.done():
+        _FINISH.set_result(True)
 
 
 class Failed(Exception):
@@ -300,22 +318,22 @@ def make_executor():
 
 
 def spin(executor) -> None:
-    """Spin until shutdown. The EventsExecutor's own ``spin()`` on Jazzy
-    7.1.6 never fires timers and ignores SIGINT (on 7.1.5 it also ignores
-    ``shutdown()``). ``spin_until_future_complete`` on a future that never
-    completes, in 0.1 s slices, fires timers, ends on SIGINT and lets a
-    callback's exception out, like the ``spin_once`` loop before it, and it
-    handles every ready event in one call instead of one per call: a composed
-    lockstep mission ran about 10 % faster with it (interleaved runs; README,
-    *Performance*)."""
+    """Spin until shutdown, or until a callback calls :func:`finish`. The
+    EventsExecutor's own ``spin()`` on Jazzy 7.1.6 never fires timers and
+    ignores SIGINT (on 7.1.5 it also ignores ``shutdown()``).
+    ``spin_until_future_complete`` on :func:`finish`'s future, in 0.1 s
+    slices, fires timers, ends on SIGINT and lets a callback's exception out,
+    like the ``spin_once`` loop before it, and it handles every ready event in
+    one call instead of one per call: a composed lockstep mission ran about
+    10 % faster with it (interleaved runs; README, *Performance*). The
+    SingleThreadedExecutor waits on the same future."""
+    global _FINISH
+    _FINISH = done = Future()
     if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
-        from rclpy.task import Future
-
-        never = Future()
-        while rclpy.ok(context=executor.context):
-            executor.spin_until_future_complete(never, timeout_sec=0.1)
+        while rclpy.ok(context=executor.context) and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
     else:
-        executor.spin()
+        executor.spin_until_future_complete(done)
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -56,7 +56,7 @@ from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
-from udv_msgs_py.node_tools import Diagnostics, Failed, Finished, declare_and_load, run_node
+from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, finish, run_node
 from udv_msgs_py.patched_bytes import PointBytes
 from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import topic
@@ -162,6 +162,8 @@ class SimBridgeNode(Node):
         self.started = False
         self.wall_start = time.monotonic()
         self.rtf = RealTimeFactor()
+        #: The run is over (:meth:`_finish`): the spin ends once the current callbacks return.
+        self.finished = False
         self.step_wall = time.monotonic()
         self.steps_done = 0
         self.resends = 0
@@ -293,7 +295,7 @@ class SimBridgeNode(Node):
             raise Failed(msg)
 
     def _maybe_advance(self) -> None:
-        if self.p.realtime or not self.started or self.voltage is None or self.drive is None:
+        if self.p.realtime or not self.started or self.finished or self.voltage is None or self.drive is None:
             return
         self.plant.step(self.voltage, self.drive)
         self.voltage = None
@@ -301,6 +303,7 @@ class SimBridgeNode(Node):
         self.steps_done += 1
         if self.steps_done >= self.n_steps:
             self._finish()
+            return
         self._publish_step()
 
     def _publish_step(self) -> None:
@@ -371,7 +374,7 @@ class SimBridgeNode(Node):
         return od
 
     def _check_stall(self) -> None:
-        if not (self.started and self.last_step_msgs):
+        if not (self.started and self.last_step_msgs) or self.finished:
             return
         now = time.monotonic()
         if self.voltage is None and now - self.step_first_wall > self.p.voltage_hold_after_s:
@@ -388,6 +391,8 @@ class SimBridgeNode(Node):
 
     # -- real time ---------------------------------------------------------
     def _realtime_tick(self) -> None:
+        if self.finished:
+            return
         now = time.monotonic()
         self.timing.step()
         cmd = self.voltage if (self.voltage is not None and now - self.last_voltage_wall
@@ -440,7 +445,8 @@ class SimBridgeNode(Node):
         rtf = f"; real-time factor {self.duration / wall:.2f}" if self.p.realtime and wall > 0 else ""
         self.get_logger().info(f"finished {self.steps_done} steps ({self.duration:.2f} s sim) in {wall:.2f} s wall{rtf}")
         self._drain(self.p.drain_timeout_s)
-        raise Finished()
+        self.finished = True
+        finish()
 
     def _drain(self, timeout_s: float) -> None:
         """Before exiting, wait until every reliable reader (the recorder
