@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import random
 
 import numpy as np
@@ -81,11 +82,18 @@ def test_every_patched_serialization_decodes_to_the_filled_message(seed):
         assert deserialize_message(sb.clock_at(ns), topic("clock").msg_class) == sm.clock_at(ns)
 
 
-def _rosbags_read(data: bytes, type_name: str):
-    """Decoded by rosbags, as `udv report` and the bag tools read a bag."""
+@functools.cache
+def _typestore():
+    """rosbags' Jazzy types, built once (building them for each of the 480 messages was 9 s
+    a test on a slow machine)."""
     from rosbags.typesys import Stores, get_typestore
 
-    return get_typestore(Stores.ROS2_JAZZY).deserialize_cdr(data, type_name)
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _rosbags_read(data: bytes, type_name: str):
+    """Decoded by rosbags, as `udv report` and the bag tools read a bag."""
+    return _typestore().deserialize_cdr(data, type_name)
 
 
 def test_a_reading_of_the_wrong_length_is_refused_not_sent():
