@@ -28,17 +28,18 @@ def test_bad_arguments_are_refused():
 
 
 def test_short_soak_mission(tmp_path):
-    """Q4 -> Q3 -> Q1 (8.0 s of the mission, 200 Hz): every sensor fault kind, two rogue writers, and the
+    """Q4 -> Q3 -> Q1 (9.0 s of the mission, 200 Hz): every sensor fault kind, two rogue writers, and the
     steering controller killed in Q1 (respawned by the launcher)."""
     f = faultlib.parse("silence:imu:7.2:0.3;nan:slider:3.0:0.05;range:legs:3.5:0.05;length:drive_status:4.0:0.05;"
                        "backwards:steering:4.5:0.05;future:wheels:5.0:0.05;silence:load_cells:2.0:0.4")
-    # The kill comes last; the mission goes on 0.65 s after it, so the respawned controller must be
+    # The kill comes last; the mission goes on 1.65 s after it, so the respawned controller must be
     # activated again and drive the slider. (It once was not: its new instance showed as an unknown
     # node just as the old one expired, and the supervisor took it for the one in charge and waited
-    # command_wait_s for every step.)
+    # command_wait_s for every step.) With 0.65 s after the kill, a loaded machine once ended the
+    # mission before the new process had started: respawned, but never activated.
     rogues = (soak.RogueEvent("second_controller", 6.8, 0.3), soak.RogueEvent("rogue_request", 7.15, 0.15),
               soak.RogueEvent("kill_controller", 7.35, 0.01))
-    plan = soak.MissionPlan(0, 7, 8.0, f, rogues, {"walk.push_rate_hz": "1.0"})
+    plan = soak.MissionPlan(0, 7, 9.0, f, rogues, {"walk.push_rate_hz": "1.0"})
     st, bag = soak.run_mission(plan, tmp_path, 200.0)
     text = soak.table([st], st.wall_s)
     print(text)
