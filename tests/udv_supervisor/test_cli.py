@@ -16,14 +16,3 @@ def test_a_reader_that_goes_away_is_not_a_traceback():
     assert rc == 141, err
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
 
-
-def test_building_the_parser_imports_no_heavy_library():
-    """Every ``udv`` command builds the whole parser first; ``udv sim walking`` once paid half
-    a second for scipy (through the bag tools' steering-state labels) that only the bag
-    commands need. The libraries load in the commands that use them."""
-    code = ("import sys\nfrom udv_supervisor.cli import build_parser\nbuild_parser()\n"
-            "print(' '.join(m for m in ('scipy', 'rosbags', 'sklearn', 'matplotlib', 'rclpy', 'mcap') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == ""

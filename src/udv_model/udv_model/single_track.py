@@ -29,7 +29,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import root
 
 from udv_model import tyre, vehicle
 from udv_model.params import DEFAULT_VEHICLE, VehicleParams
@@ -242,6 +241,8 @@ def steady_state(speed: float, delta: float, slider_x: float = 0.0,
     def resid(x):
         d = derivatives(initial_state(speed, x[0], x[1]), inputs, params)
         return [d[VY], d[R]]
+
+    from scipy.optimize import root  # here, not at the top: 0.5 s of every node's start-up
 
     sol = root(resid, x0, method="hybr", options={"xtol": 1e-12})
     if np.max(np.abs(resid(sol.x))) > 1e-8:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from udv_model.params import DEFAULT_VEHICLE, VehicleParams
 
@@ -162,6 +161,8 @@ def discretize(A, B, dt: float):
     M = np.zeros((n + k, n + k))
     M[:n, :n] = A
     M[:n, n:] = B
+    from scipy.linalg import expm  # here, not at the top: 0.3 s of every node's start-up
+
     E = expm(M * dt)
     return E[:n, :n], E[:n, n:]
 
