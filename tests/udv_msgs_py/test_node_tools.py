@@ -217,3 +217,12 @@ def test_finish_ends_the_spin_with_nothing_raised(kind):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_finish_outside_a_spin_raises_finished():
+    """Before a spin has started (a node built with nothing left to run), there is no spin to
+    end: ``finish`` raises :class:`Finished`, which ``run_nodes`` takes as a clean exit."""
+    from udv_msgs_py.node_tools import Finished, finish
+
+    with pytest.raises(Finished):
+        finish()

@@ -283,8 +283,11 @@ def finish() -> None:
     a callback raises, at FATAL with its traceback ("Exception in 'timers' callback", "Error
     occurred at"), before it passes it on: every run's normal end read as a crash in the sim
     bridge's log. Completing the future that :func:`spin` waits on ends the spin instead,
-    with nothing raised. The callback returns as usual (guard what must not run after it)."""
-    if _FINISH is not None and not _FINISH.done():
+    with nothing raised. The callback returns as usual (guard what must not run after it).
+    Outside :func:`spin` (no future to complete) it raises :class:`Finished`, as before."""
+    if _FINISH is None:
+        raise Finished()
+    if not _FINISH.done():
         _FINISH.set_result(True)
 
 
@@ -329,11 +332,14 @@ def spin(executor) -> None:
     SingleThreadedExecutor waits on the same future."""
     global _FINISH
     _FINISH = done = Future()
-    if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
-        while rclpy.ok(context=executor.context) and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=0.1)
-    else:
-        executor.spin_until_future_complete(done)
+    try:
+        if not isinstance(executor, SingleThreadedExecutor):  # the EventsExecutor
+            while rclpy.ok(context=executor.context) and not done.done():
+                executor.spin_until_future_complete(done, timeout_sec=0.1)
+        else:
+            executor.spin_until_future_complete(done)
+    finally:
+        _FINISH = None
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
