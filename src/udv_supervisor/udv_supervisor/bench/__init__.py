@@ -158,9 +158,10 @@ def cpu_times(stat: str | None = None) -> tuple[int, ...] | None:
 def steal_share(before: tuple[int, ...] | None, after: tuple[int, ...] | None) -> float | None:
     """Share of the busy time between two :func:`cpu_times` readings that the hypervisor took
     ("steal": a virtual core that wanted to run while the host ran something else):
-    steal / (every field but idle and iowait). On a shared virtual machine this is how much
-    slower than its own speed the machine ran; 0 on bare metal; None without readings or
-    without busy time."""
+    steal / (every field but idle and iowait). On a shared virtual machine the time figures
+    measured meanwhile are not the software's alone (it does not say by how much they moved:
+    a stolen slice can delay a whole chain of waiting processes); 0 on bare metal; None
+    without readings or without busy time."""
     if before is None or after is None:
         return None
     d = [b - a for a, b in zip(before, after)]
