@@ -226,3 +226,81 @@ def test_finish_outside_a_spin_raises_finished():
 
     with pytest.raises(Finished):
         finish()
+
+
+def _busy_node(kind: str, build_s: float = 0.0):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = {**os.environ, "UDV_EXECUTOR": kind, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, str(Path(__file__).with_name("busy_node.py")), str(build_s)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def _wait_for_line(proc, text: str, timeout_s: float = 30.0) -> list[str]:
+    import select
+    import time
+
+    lines: list[str] = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if ready:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if text in line:
+                return lines
+    raise AssertionError(f"no {text!r} from the node: {''.join(lines)}")
+
+
+@pytest.mark.parametrize("kind, sig", [("events", "SIGINT"), ("single", "SIGINT"), ("events", "SIGTERM")])
+def test_a_stop_signal_in_the_middle_of_a_callback_ends_the_process_cleanly(kind, sig):
+    """SIGINT or SIGTERM while a callback runs: the callback completes, the spin ends, the
+    node is closed while the context is still valid, and the process exits with 0, with no
+    FATAL and no traceback. Under rclpy's own handler the context was shut down at once:
+    the running callback's publish failed ("publisher's context is invalid") and the
+    EventsExecutor logged it at FATAL with a traceback, and ``close()`` found the context gone."""
+    import signal
+
+    proc = _busy_node(kind)
+    try:
+        out = _wait_for_line(proc, "spinning")
+        import time
+
+        time.sleep(0.3)
+        proc.send_signal(getattr(signal, sig))
+        rest, _ = proc.communicate(timeout=20)
+        out = "".join(out) + rest
+        assert proc.returncode == 0, out
+        assert "FATAL" not in out and "Traceback" not in out and "Error occurred" not in out, out
+        assert "context valid: True" in out, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def test_a_stop_signal_while_the_nodes_are_built_stops_the_process_at_once():
+    """A signal before the spin (a node still in its constructor) has no spin to end: it
+    stops the process there, as before, instead of waiting for the nodes to be built."""
+    import signal
+    import time
+
+    proc = _busy_node("events", build_s=20.0)
+    try:
+        _wait_for_line(proc, "building")
+        time.sleep(0.3)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=15)
+        assert time.monotonic() - t0 < 10.0, out
+        assert proc.returncode == 0 and "spinning" not in out and "Traceback" not in out, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 import typing
@@ -28,6 +29,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from udv_model import config
@@ -320,6 +322,28 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+def _on_stop_signal(signum: int, _frame) -> None:
+    """SIGINT/SIGTERM in a node process (installed by :func:`run_nodes`).
+
+    While the executor spins, the stop ends the spin as :func:`finish` does: between two
+    callbacks, with the context still valid. rclpy's own handler shut the context down at
+    once and then raised ``KeyboardInterrupt`` wherever the main thread was; a callback that
+    was running then failed to publish ("publisher's context is invalid") or took the
+    ``KeyboardInterrupt``, and the EventsExecutor logged either at FATAL with its traceback,
+    at the end of every run a node was stopped in the middle of a callback (the supervisor's
+    1 kHz watchdog made that most runs in real time). While the nodes are being built there
+    is no spin to end: it raises ``KeyboardInterrupt`` as before, and ``run_nodes`` stops."""
+    if _FINISH is not None:
+        if not _FINISH.done():
+            _FINISH.set_result(True)
+    elif not _CLEANING_UP:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+
+#: True while :func:`run_nodes` destroys its nodes: a second stop signal then changes nothing.
+_CLEANING_UP = False
+
+
 def spin(executor) -> None:
     """Spin until shutdown, or until a callback calls :func:`finish`. The
     EventsExecutor's own ``spin()`` on Jazzy 7.1.6 never fires timers and
@@ -329,7 +353,9 @@ def spin(executor) -> None:
     like the ``spin_once`` loop before it, and it handles every ready event in
     one call instead of one per call: a composed lockstep mission ran about
     10 % faster with it (interleaved runs; README, *Performance*). The
-    SingleThreadedExecutor waits on the same future."""
+    SingleThreadedExecutor spins once at a time, for at most 0.1 s each, until the same future
+    is done: a stop signal's Python handler (:func:`_on_stop_signal`) runs only once the main
+    thread is back from the middleware's wait, so the wait must end even with nothing to do."""
     global _FINISH
     _FINISH = done = Future()
     try:
@@ -337,7 +363,8 @@ def spin(executor) -> None:
             while rclpy.ok(context=executor.context) and not done.done():
                 executor.spin_until_future_complete(done, timeout_sec=0.1)
         else:
-            executor.spin_until_future_complete(done)
+            while rclpy.ok(context=executor.context) and not done.done():
+                executor.spin_once(timeout_sec=0.1)
     finally:
         _FINISH = None
 
@@ -354,10 +381,17 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     down cleanly; exit code. A node's :class:`Finished` ends them all.
 
     ``hub_name``: the nodes share one reader per sensor topic and one
-    ``/clock`` reader (:mod:`udv_msgs_py.shared_readers`), on a node of that name."""
+    ``/clock`` reader (:mod:`udv_msgs_py.shared_readers`), on a node of that name.
+
+    SIGINT and SIGTERM stop the process cleanly (exit 0) with the nodes' own handler
+    (:func:`_on_stop_signal`), not rclpy's: the callback that is running completes, the spin
+    ends, and the nodes are closed and destroyed before the context is shut down. The
+    previous handlers are back when it returns."""
     from udv_msgs_py import shared_readers
 
-    rclpy.init(args=args)
+    global _CLEANING_UP
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
     code = 0
     executor = None
@@ -396,12 +430,14 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         print(f"[{'+'.join(n.get_name() for n in nodes) or 'udv'}] failed: {exc}", file=sys.stderr)
         code = 1
     except RCLError as exc:
-        # SIGINT while the executor builds its wait set: rclpy's handler has shut the context
-        # down first and spin() raises this instead of ExternalShutdownException. A clean stop.
+        # The context shut down from elsewhere while the executor builds its wait set (until
+        # session 13 rclpy's SIGINT handler did that): spin() raises this instead of
+        # ExternalShutdownException. A clean stop.
         if rclpy.ok():
             raise
         del exc
     finally:
+        _CLEANING_UP = True
         if executor is not None:
             # rclpy's order: the executor first (it drops its half-run wait generator and its
             # nodes), then the nodes. A hang in destroy_node was seen once in the bench's probe,
@@ -417,4 +453,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             shared_readers.install(None)
             hub.node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _CLEANING_UP = False
     return code
