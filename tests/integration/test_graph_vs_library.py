@@ -26,9 +26,8 @@ def _library(scenario: str, seed: int):
                steering=SteeringParams(control_rate_hz=RATE), plant=PlantParams(control_rate_hz=RATE, seed=seed))
 
 
-def _graph(scenario: str, seed: int, bag, compose: bool = False):
-    res = launch(LaunchConfig(scenario, seed=seed, record=bag, control_rate_hz=RATE, timeout_s=240,
-                              compose=compose))
+def _graph(scenario: str, seed: int, bag, **layout):
+    res = launch(LaunchConfig(scenario, seed=seed, record=bag, control_rate_hz=RATE, timeout_s=240, **layout))
     assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
     return bagtools.summarize(bag)
 
@@ -50,9 +49,11 @@ def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
 
 @pytest.fixture(scope="module")
 def mission_bags(tmp_path_factory):
-    """The mission on seed 3, once with a process per node and once composed (``--compose``)."""
+    """The mission on seed 3: with a process per node, composed (``--compose``) and in one
+    process (``--single-process``)."""
     root = tmp_path_factory.mktemp("mission")
-    return {c: (root / c, _graph("mission", 3, root / c, c == "composed")) for c in ("separate", "composed")}
+    layouts = {"separate": {}, "composed": {"compose": True}, "single": {"single_process": True}}
+    return {c: (root / c, _graph("mission", 3, root / c, **kw)) for c, kw in layouts.items()}
 
 
 def test_mission_mode_sequence_and_recording(mission_bags):
@@ -73,10 +74,12 @@ def test_mission_mode_sequence_and_recording(mission_bags):
     assert_sliders_on_rail([list(m.position) for _ns, m in sl], "mission graph")
 
 
-def test_composed_processes_run_the_same_mission(mission_bags):
-    """Composed, the onboard nodes share one process and the supervisor switches the
-    controllers through the same lifecycle services in it: the run is the same, message for
-    message, on the topics that carry the control (the process layout changes only the speed).
+@pytest.mark.parametrize("layout", ["composed", "single"])
+def test_composed_processes_run_the_same_mission(mission_bags, layout):
+    """Composed, the onboard nodes share one process (with ``--single-process``, the sim bridge
+    and the driver too) and the supervisor switches the controllers through the same lifecycle
+    services in it: the run is the same, message for message, on the topics that carry the
+    control (the process layout changes only the speed).
 
     The walk included: an activated controller answers only the steps after its activation
     step (``ControllerNode.answers``), so the step at which it is activated, whose sensors
@@ -84,14 +87,14 @@ def test_composed_processes_run_the_same_mission(mission_bags):
     topics = ["/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd",
               "/udv/slider/joint_states"]
     a = bagtools.read_topics(mission_bags["separate"][0], topics)
-    b = bagtools.read_topics(mission_bags["composed"][0], topics)
+    b = bagtools.read_topics(mission_bags[layout][0], topics)
     steps = int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))
     assert len(a["/udv/slider/voltage_cmd"]) == len(b["/udv/slider/voltage_cmd"]) == steps
     for t in topics:
         da = [list(m.position if t.endswith("joint_states") else m.data) for _ns, m in a[t]]
         db = [list(m.position if t.endswith("joint_states") else m.data) for _ns, m in b[t]]
         assert da and da == db, t
-    for s in (mission_bags["separate"][1], mission_bags["composed"][1]):
+    for s in (mission_bags["separate"][1], mission_bags[layout][1]):
         assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
         assert s.transitions[4] == "S42 Q4->Q2 t=22.715"
 

@@ -240,12 +240,15 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
          "lockstep_composed": [{"sim_per_wall": v, "sim_s": 3.0, "modes": {
              "Q1 (steering controller)": {"sim_s": 1.0, "wall_s": w}, "Q3/Q4 (no controller)": {"sim_s": 2.0, "wall_s": 1.0}}}
              for v, w in ((1.5, 1.0), (1.8, 2.0), (1.7, 4.0))],
+         "lockstep_single": [{"sim_per_wall": v, "sim_s": 3.0} for v in (1.4, 2.4, 2.6)],
          "realtime": [rt] * 3, "realtime_composed": [rt] * 3, "realtime_default_rate": [rt] * 3,
+         "realtime_single": [{**rt, "latency_p99_s": 0.5e-3}] * 3,
          "realtime_default_rate_composed": [rt] * 3,
          "recorded_lockstep": {"sim_per_wall": 0.5, "sim_s": 3.0, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
          "recorder_trials": [{"send_rate": 2000.0, "lost": 0, "sent": 4000}], "peak_rss_kib": {"udv_supervisor": 2048}}
     rows = graph_rows(m)
-    sep, comp = [r for r in rows if r.section == 3]
+    sep, comp, one = [r for r in rows if r.section == 3]
+    assert "--single-process" in one.item and one.peers[0].ratio == pytest.approx(1.0)  # 1.4/2.0, 2.4/2.4, 2.6/2.2
     assert "3 s sim" in sep.item
     # Q1 rates 1.0, 0.5, 0.25 against bounds 2.0, 2.4, 2.2: median rate 0.5, median share 0.5/2.4
     assert comp.note == ("per mode: Q1 (steering controller) 0.500 (0.21 of the bound); "
@@ -269,6 +272,9 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     p99_200 = next(r for r in rows if r.item == "real time 200 Hz (the --realtime default): sensor-to-command "
                    "latency p99")
     assert p99_200.met is None and "paced at 200 Hz" in p99_200.peers[0].name
+    one_rt = next(r for r in rows if r.item == "real time 1 kHz, --single-process: sensor-to-command latency p99")
+    assert one_rt.met is True and one_rt.value == pytest.approx(0.5e-3)  # the one process's own runs
+    assert not any("200 Hz" in r.item and "--single-process" in r.item for r in rows)  # 1 kHz only
 
 
 def test_mode_rates_cut_the_run_at_the_logged_transitions() -> None:

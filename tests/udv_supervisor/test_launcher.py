@@ -11,7 +11,7 @@ import yaml
 from udv_supervisor import cli
 from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, _overrides,
                                      _process_args, check, dds_env, expected_readers, fastdds_profile, node_names,
-                                     overrides_yaml, processes, run_env)
+                                     overrides_yaml, process_of, processes, run_env)
 
 
 def test_split_starts_each_side_only():
@@ -31,6 +31,15 @@ def test_compose_groups_each_side_in_one_process():
     assert list(processes(LaunchConfig("mission"))) == node_names(LaunchConfig("mission"))  # one each
     onboard = processes(LaunchConfig("mission", realtime=True, sim=False, compose=True))
     assert list(onboard) == ["udv_onboard"]
+
+
+def test_single_process_runs_every_composable_node_together_and_the_recorder_alone():
+    cfg = LaunchConfig("mission", record=Path("/tmp/x"), foxglove_port=8765, single_process=True)
+    assert processes(cfg) == {"udv_recorder": ("udv_recorder",), "udv_foxglove": ("udv_foxglove",),
+                              "udv_graph": ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl",
+                                            "udv_driver", "udv_sim_bridge")}
+    assert process_of(processes(cfg), "udv_sim_bridge") == process_of(processes(cfg), "udv_supervisor") == "udv_graph"
+    assert cli.build_parser().parse_args(["launch", "mission", "--single-process"]).single_process
 
 
 def test_composed_overrides_are_per_node_and_equal_the_command_line():
@@ -109,6 +118,8 @@ def test_lockstep_gets_the_heartbeat_but_keeps_the_default_lease(tmp_path):
     (LaunchConfig("mission", control_rate_hz=0.0), "control rate"),
     (LaunchConfig("mission", lease_s=0.0), "lease"),
     (LaunchConfig("mission", compose=True, respawn=True), "--compose and --respawn"),
+    (LaunchConfig("mission", single_process=True, respawn=True), "--single-process and --respawn"),
+    (LaunchConfig("mission", compose=True, single_process=True), "two process layouts"),
 ])
 def test_bad_configurations_are_clear_errors(cfg, match):
     with pytest.raises(LaunchError, match=match):
@@ -223,15 +234,18 @@ def test_integer_rates_and_durations_become_floats():
     assert "plant.control_rate_hz:=200.0" in _overrides("udv_sim_bridge", cfg)
 
 
-@pytest.mark.parametrize("compose, record, want", [
-    (False, None, {"vehicular": 2, "legs": 1, "feet": 1, "clock": 5}),
-    (False, Path("/tmp/x"), {"vehicular": 3, "legs": 2, "feet": 2, "clock": 7}),
+@pytest.mark.parametrize("layout, record, want", [
+    ({}, None, {"vehicular": 2, "legs": 1, "feet": 1, "clock": 5}),
+    ({}, Path("/tmp/x"), {"vehicular": 3, "legs": 2, "feet": 2, "clock": 7}),
     # Composed: the onboard process has one shared reader per topic, the lower one /clock reader.
-    (True, None, {"vehicular": 1, "legs": 1, "feet": 1, "clock": 2}),
-    (True, Path("/tmp/x"), {"vehicular": 2, "legs": 2, "feet": 2, "clock": 4}),
+    ({"compose": True}, None, {"vehicular": 1, "legs": 1, "feet": 1, "clock": 2}),
+    ({"compose": True}, Path("/tmp/x"), {"vehicular": 2, "legs": 2, "feet": 2, "clock": 4}),
+    # One process: one reader per topic for the whole graph (the sim bridge reads no sensor topic).
+    ({"single_process": True}, None, {"vehicular": 1, "legs": 1, "feet": 1, "clock": 1}),
+    ({"single_process": True}, Path("/tmp/x"), {"vehicular": 2, "legs": 2, "feet": 2, "clock": 3}),
 ])
-def test_the_sim_bridge_expects_one_reader_per_composed_process(compose, record, want):
-    cfg = LaunchConfig("mission", record=record, compose=compose)
+def test_the_sim_bridge_expects_one_reader_per_composed_process(layout, record, want):
+    cfg = LaunchConfig("mission", record=record, **layout)
     assert {w: expected_readers(cfg, w) for w in want} == want
     bridge = dict(a.partition(":=")[::2] for a in _overrides("udv_sim_bridge", cfg))
     assert (bridge["expect_subscribers"], bridge["expect_humanoid_subscribers"], bridge["expect_clock_subscribers"]) \

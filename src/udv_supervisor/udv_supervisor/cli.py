@@ -2,7 +2,7 @@
 
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
              [--foxglove [--foxglove-port 8765]]   live view on a Foxglove WebSocket
-             [--no-sim] [--respawn] [--compose] [--domain-id N] [--discovery {localhost,subnet}] [--peers H1,H2]
+             [--no-sim] [--respawn] [--compose | --single-process] [--domain-id N] [--discovery {localhost,subnet}] [--peers H1,H2]
   udv sim-bridge --realtime [--scenario S] [--rate HZ] [--duration S] [--domain-id N] [--peers H]   the lower computer
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
@@ -67,7 +67,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
             print(f"udv launch: --foxglove-port: {why}", file=sys.stderr)
             return 2
         cfg.foxglove_port = a.foxglove_port
-    cfg.sim, cfg.respawn, cfg.compose = not a.no_sim, a.respawn, a.compose
+    cfg.sim, cfg.respawn, cfg.compose, cfg.single_process = not a.no_sim, a.respawn, a.compose, a.single_process
     apply_dds_args(a, cfg)
     try:
         check(cfg)
@@ -77,7 +77,8 @@ def cmd_launch(a: argparse.Namespace) -> int:
     print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
           f"{a.rate:g} Hz" + (f", recording to {record}" if record else "")
           + (", onboard nodes only" if a.no_sim else "") + (", respawn" if a.respawn else "")
-          + (", composed processes" if a.compose else ""), flush=True)
+          + (", composed processes" if a.compose else "")
+          + (", one process" if a.single_process else ""), flush=True)
     res = launch(cfg)
     for n, k in res.restarts.items():
         print(f"respawned {n} {k} time(s)")

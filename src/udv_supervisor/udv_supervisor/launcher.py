@@ -25,6 +25,10 @@ Real time (``realtime``) and the split between the two computers:
   the driver and the sim bridge in ``udv_lower``, one log each. Fewer
   processes on few cores, and a lockstep step crosses two process
   boundaries instead of three (README, "Composed processes").
+* ``single_process`` (``--single-process``): every node but the recorder and the
+  live view in one process (:data:`SINGLE_PROCESS`), as one component
+  container would run them: no step crosses a process boundary. The fastest
+  lockstep simulation; not the two-computer split (README, "Composed processes").
 * ``respawn``: a node that exits before the run is over is started again
   (same arguments, its log appended) after ``respawn_delay_s``; not the
   recorder (a new process cannot append to its bag) nor the sim bridge
@@ -66,6 +70,8 @@ OBSERVERS = ("udv_foxglove",)
 #: ``--compose``: the process that runs each side's nodes together (``udv_compose``).
 COMPOSED = {"udv_onboard": ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl"),
             "udv_lower": ("udv_driver", "udv_sim_bridge")}
+#: ``--single-process``: the process that runs all of :data:`COMPOSED`'s nodes together.
+SINGLE_PROCESS = "udv_graph"
 DISCOVERY = ("localhost", "subnet")
 #: ``udv launch``'s default control rates. Lockstep: the paper's 1 kHz (the rate does not bound
 #: the speed, the graph just runs slower than real time). Real time: 200 Hz, measured: at 1 kHz
@@ -134,6 +140,7 @@ class LaunchConfig:
     peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
     lease_s: float = 2.0  # DDS participant lease: a dead node's endpoints vanish after this (Fast DDS: 20 s)
     compose: bool = False  # each side's nodes in one process (COMPOSED) instead of one process per node
+    single_process: bool = False  # every composable node in one process (SINGLE_PROCESS)
 
     def __post_init__(self) -> None:
         # The nodes declare these as doubles: an int (rate 200) would stop them with a type error.
@@ -180,8 +187,11 @@ def check(cfg: LaunchConfig) -> None:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
         raise LaunchError(f"duration must not be negative, got {cfg.duration_s:g}")
-    if cfg.compose and cfg.respawn:
-        raise LaunchError("--compose and --respawn do not go together: a composed process that dies takes "
+    if cfg.compose and cfg.single_process:
+        raise LaunchError("--compose and --single-process are two process layouts: give one")
+    if (cfg.compose or cfg.single_process) and cfg.respawn:
+        flag = "--compose" if cfg.compose else "--single-process"
+        raise LaunchError(f"{flag} and --respawn do not go together: a composed process that dies takes "
                           "all its nodes along, and restarting it would restart the supervisor too")
 
 
@@ -271,10 +281,16 @@ def node_names(cfg: LaunchConfig) -> list[str]:
 
 def processes(cfg: LaunchConfig) -> dict[str, tuple[str, ...]]:
     """Process name -> the nodes it runs, in start order: one process per node,
-    or with ``cfg.compose`` each side's nodes in one (:data:`COMPOSED`)."""
+    with ``cfg.compose`` each side's nodes in one (:data:`COMPOSED`), with
+    ``cfg.single_process`` all of those in one (:data:`SINGLE_PROCESS`). The recorder and
+    the live view always run on their own."""
     out: dict[str, tuple[str, ...]] = {}
     for n in node_names(cfg):
-        group = next((g for g, members in COMPOSED.items() if n in members), None) if cfg.compose else None
+        group = next((g for g, members in COMPOSED.items() if n in members), None)
+        if cfg.single_process and group is not None:
+            group = SINGLE_PROCESS
+        elif not cfg.compose:
+            group = None
         if group is None:
             out[n] = (n,)
         else:
@@ -656,6 +672,10 @@ def add_split_args(la) -> None:
     la.add_argument("--compose", action="store_true",
                     help="run each side's nodes in one process (udv_compose): the onboard nodes together, the "
                          "driver and the sim bridge together; fewer processes, faster on few cores")
+    la.add_argument("--single-process", action="store_true",
+                    help="run every node but the recorder and the live view in one process (udv_compose): no "
+                         "message crosses a process boundary; the fastest lockstep simulation, not the "
+                         "two-computer split")
     add_dds_args(la)
 
 

@@ -194,13 +194,14 @@ def pingpong(steps: int, env: dict[str, str], serialized: bool = False, period: 
 
 
 def lockstep_run(duration: float, record: Path | None = None, compose: bool = False,
-                 scenario: str = "mission") -> dict:
+                 scenario: str = "mission", single_process: bool = False) -> dict:
     """One ``udv launch SCENARIO`` in lockstep (``duration`` sim s, 0: the whole scenario;
-    ``compose``: ``--compose``); sim s per wall s, the same per mode group, the machine's CPU
-    steal over the run, and the log dir."""
+    ``compose``: ``--compose``; ``single_process``: ``--single-process``); sim s per wall s, the
+    same per mode group, the machine's CPU steal over the run, and the log dir."""
     from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
-    cfg = LaunchConfig(scenario, record=record, duration_s=duration, timeout_s=600.0, compose=compose)
+    cfg = LaunchConfig(scenario, record=record, duration_s=duration, timeout_s=600.0, compose=compose,
+                       single_process=single_process)
     c0 = cpu_times()
     res = launch(cfg)
     c1 = cpu_times()
@@ -349,14 +350,15 @@ def realtime_stats(sensors: list[tuple[int, int]], commands: list[int], dt: floa
     return out
 
 
-def realtime_run(duration: float, settle_s: float, compose: bool = False, rate_hz: float = 1000.0) -> dict:
-    """One ``udv launch mission --realtime --rate rate_hz`` (``--compose``; ``duration`` 0: the
-    whole mission) with the probe listening; its figures, per mode group too, and the machine's
-    CPU steal over the run."""
+def realtime_run(duration: float, settle_s: float, compose: bool = False, rate_hz: float = 1000.0,
+                 single_process: bool = False) -> dict:
+    """One ``udv launch mission --realtime --rate rate_hz`` (``--compose``, ``--single-process``;
+    ``duration`` 0: the whole mission) with the probe listening; its figures, per mode group
+    too, and the machine's CPU steal over the run."""
     from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
 
     cfg = LaunchConfig("mission", realtime=True, record=None, control_rate_hz=rate_hz,
-                       duration_s=duration, timeout_s=300.0, compose=compose)
+                       duration_s=duration, timeout_s=300.0, compose=compose, single_process=single_process)
     with _Probe() as probe:
         c0 = cpu_times()
         res = launch(cfg)
@@ -453,20 +455,22 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         # the same load (a shared machine's load drifts within minutes).
         # Each under the executor of the graph it bounds: the EventsExecutor, which
         # `udv launch` gives every run without respawn, lockstep and real time.
-        pps, pps_ser, locks, locks_c = [], [], [], []
+        pps, pps_ser, locks, locks_c, locks_1 = [], [], [], [], []
         for _ in range(reps):
             pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
             pps_ser.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}, serialized=True))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
+            locks_1.append(lockstep_run(lock_s, single_process=True))
         # Each real-time run beside the serialized ping-pong paced at its rate, as a real-time
         # lower computer's timer would pace it: what the middleware alone gives at that rate.
-        pps_rt, pps_rt_def, rts, rts_c, rts_def, rts_def_c = [], [], [], [], [], []
+        pps_rt, pps_rt_def, rts, rts_c, rts_1, rts_def, rts_def_c = [], [], [], [], [], [], []
         rt_env = {**pp_env["realtime"], "UDV_EXECUTOR": "events"}
         for _ in range(reps):
             pps_rt.append(pingpong(paced[1000.0], rt_env, serialized=True, period=1e-3))
             rts.append(realtime_run(rt_s, settle))
             rts_c.append(realtime_run(rt_s, settle, compose=True))
+            rts_1.append(realtime_run(rt_s, settle, single_process=True))
             pps_rt_def.append(pingpong(paced[REALTIME_RATE_HZ], rt_env, serialized=True,
                                        period=1.0 / REALTIME_RATE_HZ))
             rts_def.append(realtime_run(rt_def_s, settle, rate_hz=REALTIME_RATE_HZ))
@@ -481,8 +485,9 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
             if tr["lost"]:
                 break
     m = dict(pingpong=pps, pingpong_serialized=pps_ser, pingpong_realtime=pps_rt,
-             pingpong_realtime_default_rate=pps_rt_def, lockstep=locks,
-             lockstep_composed=locks_c, realtime=rts, realtime_composed=rts_c, realtime_default_rate=rts_def,
+             pingpong_realtime_default_rate=pps_rt_def, lockstep=locks, lockstep_composed=locks_c,
+             lockstep_single=locks_1, realtime=rts, realtime_composed=rts_c, realtime_single=rts_1,
+             realtime_default_rate=rts_def,
              realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts,
              recorder_trials=trials, peak_rss_kib=mem.peak_kib)
     for k, v in m.items():  # the round trips of every ping-pong step stay out of results.json
@@ -536,9 +541,10 @@ def _steal_note(runs: list[dict]) -> str:
     return f"CPU steal during the runs {median_spread(st)[0]:.0%} (median)" if st else "CPU steal not known"
 
 
-def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: list[dict]) -> list[Row]:
+def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: list[dict],
+                   runs_1: list[dict] | None = None) -> list[Row]:
     """Section 4's rows at one control rate: the separate processes in full, the composed
-    ones in a row with notes; the paced ping-pong beside each."""
+    ones (and ``runs_1``, in one process) in a row each with notes; the paced ping-pong beside each."""
     pp50, pp99, pplate = _paced_peers(paced, rate)
     r = f"real time {_hz(rate)}" + (" (the --realtime default)" if rate == REALTIME_RATE_HZ else "")
     nominal = f"{1e3 / rate:g} ms"
@@ -558,12 +564,15 @@ def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: lis
             note=f"{sum(x['overruns'] for x in runs)} of {sum(x['periods'] for x in runs)} periods"),
         Row(4, f"{r}: loop-period jitter p99 (|period - {nominal}|)", jit, "s", jit_sp),
         Row(4, f"{r}: the sim bridge's loop, share of its nominal rate held", held, "share", held_sp)]
-    c99, c99_sp, cnote = _realtime_summary(runs_c)
-    held_c = median_spread([x["rate_share"] for x in runs_c])[0]
-    rows.append(Row(4, f"{r}, --compose: sensor-to-command latency p99", c99, "s", c99_sp, [pp99],
-                    target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "",
-                    met=c99 < LATENCY_P99_S if target else None,
-                    note=f"{cnote}; rate held {held_c:.1%}; {_modes_note(runs_c) or 'no mode figures'}"))
+    for flag, more in (("--compose", runs_c), ("--single-process", runs_1 or [])):
+        if not more:
+            continue
+        c99, c99_sp, cnote = _realtime_summary(more)
+        held_c = median_spread([x["rate_share"] for x in more])[0]
+        rows.append(Row(4, f"{r}, {flag}: sensor-to-command latency p99", c99, "s", c99_sp, [pp99],
+                        target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "",
+                        met=c99 < LATENCY_P99_S if target else None,
+                        note=f"{cnote}; rate held {held_c:.1%}; {_modes_note(more) or 'no mode figures'}"))
     return rows
 
 
@@ -584,9 +593,12 @@ def graph_rows(m: dict) -> list[Row]:
     bound_ser, bound_ser_sp = median_spread([p["steps_per_s"] / 1000.0 for p in pps_ser])
     how = "ratio = share of the bound, median over the interleaved pairs"
     sim_s = median_spread([x.get("sim_s", 0.0) for x in locks])[0]
-    for title, runs in ((f"lockstep mission at 1 kHz ({sim_s:g} s sim, no recording): sim s per wall s", locks),
-                        ("the same, --compose (onboard nodes in one process, driver and sim bridge in another)",
-                         locks_c)):
+    layouts = [(f"lockstep mission at 1 kHz ({sim_s:g} s sim, no recording): sim s per wall s", locks),
+               ("the same, --compose (onboard nodes in one process, driver and sim bridge in another)", locks_c)]
+    if m.get("lockstep_single"):
+        layouts.append(("the same, --single-process (every node but the recorder in one process: no step "
+                        "crosses a process boundary; not the two-computer split)", m["lockstep_single"]))
+    for title, runs in layouts:
         r, r_sp = median_spread([x["sim_per_wall"] for x in runs])
         tight = share_of(runs, pps_ser)
         rows.append(Row(3, title, r, "x", r_sp, [
@@ -597,9 +609,10 @@ def graph_rows(m: dict) -> list[Row]:
             target=f">= {LOCKSTEP_SHARE:.0%} of the serialized bound", met=tight >= LOCKSTEP_SHARE,
             note="; ".join(x for x in (_per_mode(runs, pps_ser), _steal_note(runs)) if x)))
     # 4. real time, each rate beside the serialized ping-pong paced at it
-    for rate, runs, runs_c, paced in ((1000.0, rts, rts_c, m["pingpong_realtime"]),
-                                      (REALTIME_RATE_HZ, rts_def, rts_def_c, m["pingpong_realtime_default_rate"])):
-        rows += _realtime_rows(rate, runs, runs_c, paced)
+    for rate, runs, runs_c, paced, runs_1 in (
+            (1000.0, rts, rts_c, m["pingpong_realtime"], m.get("realtime_single")),
+            (REALTIME_RATE_HZ, rts_def, rts_def_c, m["pingpong_realtime_default_rate"], None)):
+        rows += _realtime_rows(rate, runs, runs_c, paced, runs_1)
     # 5. recording
     ok = [t for t in trials if not t["lost"]]
     best = max((t["send_rate"] for t in ok), default=0.0)
