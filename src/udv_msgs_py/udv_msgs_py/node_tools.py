@@ -330,8 +330,9 @@ def _on_stop_signal(signum: int, _frame) -> None:
     once and then raised ``KeyboardInterrupt`` wherever the main thread was; a callback that
     was running then failed to publish ("publisher's context is invalid") or took the
     ``KeyboardInterrupt``, and the EventsExecutor logged either at FATAL with its traceback,
-    at the end of every run a node was stopped in the middle of a callback (the supervisor's
-    1 kHz watchdog made that most runs in real time). While the nodes are being built there
+    at the end of every run a node was stopped in the middle of a callback (4 of 10 real-time
+    runs at 1 kHz, where the supervisor's 1 kHz watchdog keeps it in callbacks often). While
+    the nodes are being built there
     is no spin to end: it raises ``KeyboardInterrupt`` as before, and ``run_nodes`` stops."""
     if _FINISH is not None:
         if not _FINISH.done():
