@@ -49,8 +49,10 @@ class DriverNode(Node):
         if self.p.realtime:
             # The scenario's time starts with the plant: at the first sensor step.
             self.t0: float | None = None
-            sl = topic("slider")
-            self.create_subscription(sl.msg_class, sl.name, self._on_first_step, sl.qos_profile)
+            # Raw, and in a composed process the reader it shares: only the first message matters,
+            # and a typed reader converted every sensor message of the run into a JointState
+            # (the driver used 19 % of a core at 1 kHz).
+            self.first_step_sub = shared_readers.subscribe(self, topic("slider"), self._on_first_step)
             self.create_timer(1.0 / self.p.rate_hz, self._tick)
         else:
             # Raw: in a composed process, the one /clock reader it shares with the time sources.
@@ -71,7 +73,7 @@ class DriverNode(Node):
         self.last_clock_ns = ns
         self._publish(convert.ns_to_s(ns))
 
-    def _on_first_step(self, _msg) -> None:
+    def _on_first_step(self, _data: bytes) -> None:
         if self.t0 is None:
             self.t0 = time.monotonic()
 
