@@ -242,7 +242,8 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
              for v, w in ((1.5, 1.0), (1.8, 2.0), (1.7, 4.0))],
          "lockstep_single": [{"sim_per_wall": v, "sim_s": 3.0} for v in (1.4, 2.4, 2.6)],
          "realtime": [rt] * 3, "realtime_composed": [rt] * 3, "realtime_default_rate": [rt] * 3,
-         "realtime_single": [{**rt, "latency_p99_s": 0.5e-3}] * 3,
+         "realtime_single": [{**rt, "latency_p99_s": 0.5e-3, "overrun_share": v, "overruns": n}
+                             for v, n in ((0.0002, 1), (0.05, 5), (0.0001, 1))],
          "realtime_default_rate_composed": [rt] * 3,
          "recorded_lockstep": {"sim_per_wall": 0.5, "sim_s": 3.0, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
          "recorder_trials": [{"send_rate": 2000.0, "lost": 0, "sent": 4000}], "peak_rss_kib": {"udv_supervisor": 2048}}
@@ -275,6 +276,11 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     one_rt = next(r for r in rows if r.item == "real time 1 kHz, --single-process: sensor-to-command latency p99")
     assert one_rt.met is True and one_rt.value == pytest.approx(0.5e-3)  # the one process's own runs
     assert not any("200 Hz" in r.item and "--single-process" in r.item for r in rows)  # 1 kHz only
+    one_ov = next(r for r in rows if r.item == "real time 1 kHz, --single-process: overruns (periods without a command)")
+    assert one_ov.met is True and one_ov.value == pytest.approx(0.0002) and one_ov.note == "7 of 300 periods"
+    comp_ov = next(r for r in rows if r.item == "real time 1 kHz, --compose: overruns (periods without a command)")
+    assert comp_ov.met is False and comp_ov.value == pytest.approx(0.02)  # judged for every layout at 1 kHz
+    assert not any("200 Hz" in r.item and "--compose: overruns" in r.item for r in rows)
 
 
 def test_mode_rates_cut_the_run_at_the_logged_transitions() -> None:

@@ -573,6 +573,11 @@ def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: lis
                         target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "",
                         met=c99 < LATENCY_P99_S if target else None,
                         note=f"{cnote}; rate held {held_c:.1%}; {_modes_note(more) or 'no mode figures'}"))
+        if target:  # the overrun target is judged for every layout, as the p99 is
+            ov_c, ov_c_sp = median_spread([x["overrun_share"] for x in more])
+            rows.append(Row(4, f"{r}, {flag}: overruns (periods without a command)", ov_c, "share", ov_c_sp,
+                            [pplate], target=f"< {OVERRUN_SHARE:.1%}", met=ov_c < OVERRUN_SHARE,
+                            note=f"{sum(x['overruns'] for x in more)} of {sum(x['periods'] for x in more)} periods"))
     return rows
 
 
