@@ -332,8 +332,8 @@ def _on_stop_signal(signum: int, _frame) -> None:
     ``KeyboardInterrupt``, and the EventsExecutor logged either at FATAL with its traceback,
     at the end of every run a node was stopped in the middle of a callback (4 of 10 real-time
     runs at 1 kHz, where the supervisor's 1 kHz watchdog keeps it in callbacks often). While
-    the nodes are being built there
-    is no spin to end: it raises ``KeyboardInterrupt`` as before, and ``run_nodes`` stops."""
+    the nodes are being built there is no spin to end: it raises ``KeyboardInterrupt`` as
+    before, and ``run_nodes`` stops."""
     if _FINISH is not None:
         if not _FINISH.done():
             _FINISH.set_result(True)

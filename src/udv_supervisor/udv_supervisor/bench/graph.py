@@ -541,6 +541,15 @@ def _steal_note(runs: list[dict]) -> str:
     return f"CPU steal during the runs {median_spread(st)[0]:.0%} (median)" if st else "CPU steal not known"
 
 
+def _overrun_row(title: str, runs: list[dict], late: Peer, judged: bool) -> Row:
+    """The periods without a command (median share over ``runs``, the sum in the note), beside
+    the paced ping-pong's late round trips; judged against :data:`OVERRUN_SHARE` if ``judged``."""
+    ov, ov_sp = median_spread([x["overrun_share"] for x in runs])
+    return Row(4, f"{title}: overruns (periods without a command)", ov, "share", ov_sp, [late],
+               target=f"< {OVERRUN_SHARE:.1%}" if judged else "", met=ov < OVERRUN_SHARE if judged else None,
+               note=f"{sum(x['overruns'] for x in runs)} of {sum(x['periods'] for x in runs)} periods")
+
+
 def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: list[dict],
                    runs_1: list[dict] | None = None) -> list[Row]:
     """Section 4's rows at one control rate: the separate processes in full, the composed
@@ -550,7 +559,6 @@ def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: lis
     nominal = f"{1e3 / rate:g} ms"
     p50, p50_sp = median_spread([x["latency_p50_s"] for x in runs])
     p99, p99_sp = median_spread([x["latency_p99_s"] for x in runs])
-    ov, ov_sp = median_spread([x["overrun_share"] for x in runs])
     jit, jit_sp = median_spread([x["jitter_p99_s"] for x in runs])
     held, held_sp = median_spread([x["rate_share"] for x in runs])
     target = rate == 1000.0
@@ -559,9 +567,7 @@ def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: lis
         Row(4, f"{r}: sensor-to-command latency p99", p99, "s", p99_sp, [pp99],
             target=f"< {LATENCY_P99_S * 1e3:g} ms" if target else "", met=p99 < LATENCY_P99_S if target else None,
             note=_modes_note(runs)),
-        Row(4, f"{r}: overruns (periods without a command)", ov, "share", ov_sp, [pplate],
-            target=f"< {OVERRUN_SHARE:.1%}" if target else "", met=ov < OVERRUN_SHARE if target else None,
-            note=f"{sum(x['overruns'] for x in runs)} of {sum(x['periods'] for x in runs)} periods"),
+        _overrun_row(r, runs, pplate, target),
         Row(4, f"{r}: loop-period jitter p99 (|period - {nominal}|)", jit, "s", jit_sp),
         Row(4, f"{r}: the sim bridge's loop, share of its nominal rate held", held, "share", held_sp)]
     for flag, more in (("--compose", runs_c), ("--single-process", runs_1 or [])):
@@ -574,10 +580,7 @@ def _realtime_rows(rate: float, runs: list[dict], runs_c: list[dict], paced: lis
                         met=c99 < LATENCY_P99_S if target else None,
                         note=f"{cnote}; rate held {held_c:.1%}; {_modes_note(more) or 'no mode figures'}"))
         if target:  # the overrun target is judged for every layout, as the p99 is
-            ov_c, ov_c_sp = median_spread([x["overrun_share"] for x in more])
-            rows.append(Row(4, f"{r}, {flag}: overruns (periods without a command)", ov_c, "share", ov_c_sp,
-                            [pplate], target=f"< {OVERRUN_SHARE:.1%}", met=ov_c < OVERRUN_SHARE,
-                            note=f"{sum(x['overruns'] for x in more)} of {sum(x['periods'] for x in more)} periods"))
+            rows.append(_overrun_row(f"{r}, {flag}", more, pplate, True))
     return rows
 
 
