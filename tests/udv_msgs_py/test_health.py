@@ -53,3 +53,84 @@ def test_future_and_silence():
     t = SensorTimeouts()
     assert silent_topics({"imu": 0.0}, ("imu", "wheels"), t, now=0.05, since=0.0) == {}
     assert set(silent_topics({"imu": 0.0}, ("imu", "wheels"), t, now=0.2, since=0.15)) == {"imu"}
+
+
+class _ReferenceGrouper:
+    """The grouping rule in its plainest form (StepGrouper until session 14): after every
+    part, complete the oldest pending step that holds every key not known to be silent."""
+
+    def __init__(self, keys, on_complete, grace_s, max_pending=64):
+        self.keys, self.on_complete, self.grace_s, self.max_pending = tuple(keys), on_complete, grace_s, max_pending
+        self.pending, self.first_seen, self.silent, self.last_done = {}, {}, set(), None
+
+    def add(self, key, stamp_ns, value, now):
+        self.silent.discard(key)
+        if self.last_done is not None and stamp_ns <= self.last_done:
+            return False
+        self.pending.setdefault(stamp_ns, {})[key] = value
+        self.first_seen.setdefault(stamp_ns, now)
+        self._complete_ready()
+        if len(self.pending) > self.max_pending:
+            oldest = min(self.pending)
+            del self.pending[oldest]
+            self.first_seen.pop(oldest, None)
+        return True
+
+    def _complete_ready(self):
+        need = tuple(k for k in self.keys if k not in self.silent)
+        for stamp in sorted(self.pending):
+            if need and all(k in self.pending[stamp] for k in need):
+                self._finish(stamp)
+                return
+
+    def _finish(self, stamp_ns):
+        parts = self.pending.pop(stamp_ns)
+        self.first_seen.pop(stamp_ns, None)
+        for s in [s for s in self.pending if s < stamp_ns]:
+            del self.pending[s]
+            self.first_seen.pop(s, None)
+        self.last_done = stamp_ns
+        missing = tuple(k for k in self.keys if k not in parts)
+        self.silent.update(missing)
+        self.on_complete(stamp_ns, parts, missing)
+
+    def flush_overdue(self, now):
+        if not self.pending:
+            return False
+        oldest = min(self.pending)
+        if now - self.first_seen.get(oldest, now) < self.grace_s:
+            return False
+        self._finish(oldest)
+        self._complete_ready()
+        return True
+
+
+def test_grouper_matches_the_plain_rule_on_random_traffic():
+    """StepGrouper checks only the step a part completes (class docstring): on random
+    traffic (topics dropping out and coming back, out-of-order and duplicate stamps,
+    flushes, a small pending limit) it completes the same steps with the same parts and
+    missing keys as the plain rule, and answers every add the same."""
+    import random
+
+    keys = ("a", "b", "c", "d")
+    for seed in range(200):
+        rng = random.Random(seed)
+        got, want = [], []
+        g = StepGrouper(keys, lambda s, p, m: got.append((s, dict(p), m)), 0.01, max_pending=6)
+        ref = _ReferenceGrouper(keys, lambda s, p, m: want.append((s, dict(p), m)), 0.01, max_pending=6)
+        now, step = 0.0, 1
+        alive = set(keys)
+        for _ in range(300):
+            now += rng.choice((0.0, 0.001, 0.004, 0.02))
+            r = rng.random()
+            if r < 0.05:
+                alive.symmetric_difference_update({rng.choice(keys)})
+            if r < 0.15:
+                assert g.flush_overdue(now) == ref.flush_overdue(now)
+                continue
+            step += rng.choice((0, 0, 1, 1, 1, 2, -1))
+            k = rng.choice(sorted(alive) or keys)
+            v = rng.random()
+            assert g.add(k, step * MS, v, now) == ref.add(k, step * MS, v, now)
+        assert got == want, seed
+        assert len(got) > 20

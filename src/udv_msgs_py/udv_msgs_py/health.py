@@ -85,6 +85,14 @@ class StepGrouper:
     ``on_complete(stamp_ns, parts, missing)`` gets the parts that came and the
     keys that did not. ``add`` returns False for a stamp not newer than the
     last completed step (late or backwards; the caller counts it).
+
+    Which step completes: the oldest pending step that holds every key not known to be
+    silent. After :meth:`add` no pending step is complete, so the next part can only
+    complete its own step, and ``add`` checks that one alone (it is called for every
+    message of every node's sensor topics). Other steps can become complete only when a
+    topic turns silent (:meth:`_finish`), or when one speaks again while every topic was
+    silent (no step could complete); the next ``add`` then looks at every pending step,
+    oldest first, as ``flush_overdue`` does.
     """
 
     def __init__(self, keys: tuple[str, ...], on_complete: Callable[[int, dict, tuple[str, ...]], None],
@@ -100,17 +108,33 @@ class StepGrouper:
         self.last_done: int | None = None
         self.dropped = 0
         self.duplicates = 0
+        #: The keys a step needs (``keys`` less ``silent``), kept with ``silent``.
+        self._need: tuple[str, ...] = self.keys
+        #: True when a pending step other than the one a part is added to may be complete.
+        self._rescan = False
 
     def add(self, key: str, stamp_ns: int, value: Any, now: float) -> bool:
-        self.silent.discard(key)  # it speaks again (even late): wait for it from the next step on
+        if key in self.silent:  # it speaks again (even late): wait for it from the next step on
+            self.silent.discard(key)
+            # A step needs more keys now; but with every key silent none could complete, and
+            # now those holding this one can.
+            self._rescan = self._rescan or not self._need
+            self._need = self._required()
         if self.last_done is not None and stamp_ns <= self.last_done:
             return False
-        parts = self.pending.setdefault(stamp_ns, {})
-        self.first_seen.setdefault(stamp_ns, now)
-        if key in parts:
+        parts = self.pending.get(stamp_ns)
+        if parts is None:
+            parts = self.pending[stamp_ns] = {}
+            self.first_seen[stamp_ns] = now
+        elif key in parts:
             self.duplicates += 1
         parts[key] = value
-        self._complete_ready()
+        if self._rescan:
+            self._complete_ready()
+        else:
+            need = self._need
+            if need and all(k in parts for k in need):
+                self._finish(stamp_ns)
         if len(self.pending) > self.max_pending:
             oldest = min(self.pending)
             del self.pending[oldest]
@@ -122,12 +146,15 @@ class StepGrouper:
         return tuple(k for k in self.keys if k not in self.silent)
 
     def _complete_ready(self) -> None:
-        need = self._required()
+        """Complete the oldest complete pending step, if any; with none left, only an added
+        part can complete a step again."""
+        need = self._need
         for stamp in sorted(self.pending):
             parts = self.pending[stamp]
             if need and all(k in parts for k in need):
                 self._finish(stamp)
                 return
+        self._rescan = False
 
     def _finish(self, stamp_ns: int) -> None:
         parts = self.pending.pop(stamp_ns)
@@ -138,7 +165,10 @@ class StepGrouper:
             self.dropped += 1
         self.last_done = stamp_ns
         missing = tuple(k for k in self.keys if k not in parts)
-        self.silent.update(missing)
+        if missing:
+            self.silent.update(missing)
+            self._need = self._required()
+            self._rescan = bool(self.pending)  # fewer keys needed: a newer step may be complete now
         self.on_complete(stamp_ns, parts, missing)
 
     def flush_overdue(self, now: float) -> bool:
