@@ -50,7 +50,7 @@ def test_composed_overrides_are_per_node_and_equal_the_command_line():
     bridge = doc["udv_sim_bridge"]["ros__parameters"]
     assert bridge["plant"]["seed"] == 7 and bridge["plant"]["control_rate_hz"] == 1000.0
     assert bridge["scenario"] == "mission" and bridge["realtime"] is False
-    assert doc["udv_driver"]["ros__parameters"]["rate_hz"] == 1000.0
+    assert doc["udv_driver"]["ros__parameters"]["rate_hz"] == 100.0  # the driver's rate (lockstep: unused)
     assert "plant" not in doc["udv_driver"]["ros__parameters"]
     for node in ("udv_supervisor", "udv_steering_ctrl"):
         flat = {}
@@ -117,6 +117,7 @@ def test_lockstep_gets_the_heartbeat_but_keeps_the_default_lease(tmp_path):
     (LaunchConfig("mission", peers=("a;b",)), "bad peer"),
     (LaunchConfig("mission", control_rate_hz=0.0), "control rate"),
     (LaunchConfig("mission", lease_s=0.0), "lease"),
+    (LaunchConfig("mission", realtime=True, driver_rate_hz=0.5), "driver rate"),
     (LaunchConfig("mission", compose=True, respawn=True), "--compose and --respawn"),
     (LaunchConfig("mission", single_process=True, respawn=True), "--single-process and --respawn"),
     (LaunchConfig("mission", compose=True, single_process=True), "two process layouts"),
@@ -135,6 +136,22 @@ def test_cli_rejects_the_split_in_lockstep_and_bad_options(capsys):
     assert "unknown scenario" in capsys.readouterr().err
     assert cli.main(["launch", "mission", "--realtime", "--no-record", "--domain-id", "999"]) == 2
     assert "domain ID" in capsys.readouterr().err
+
+
+def test_the_driver_sends_at_an_operators_rate_in_real_time_at_most_the_control_rate():
+    """Real time: the scenario driver's timer runs at --driver-rate (default 100 Hz), not at the
+    control rate, and never faster than it; ``udv launch`` and ``udv sim-bridge`` take the flag."""
+    def rate(cfg):
+        return [a for a in _node_args("udv_driver", cfg) if a.startswith("rate_hz:=")]
+
+    assert rate(LaunchConfig("mission", realtime=True, control_rate_hz=1000.0)) == ["rate_hz:=100.0"]
+    assert rate(LaunchConfig("mission", realtime=True, control_rate_hz=50.0)) == ["rate_hz:=50.0"]
+    assert rate(LaunchConfig("mission", realtime=True, control_rate_hz=1000.0, driver_rate_hz=1000)) == \
+        ["rate_hz:=1000.0"]
+    a = cli.build_parser().parse_args(["launch", "mission", "--realtime", "--driver-rate", "250"])
+    assert a.driver_rate == 250.0
+    assert cli.build_parser().parse_args(["sim-bridge", "--realtime", "--driver-rate", "20"]).driver_rate == 20.0
+    assert cli.build_parser().parse_args(["launch", "mission"]).driver_rate == 100.0
 
 
 def test_a_second_interrupt_while_stopping_kills_every_node_left():

@@ -29,7 +29,8 @@ from udv_sim_bridge.scenarios import SCENARIOS, by_name
 class DriverParams:
     scenario: str = param("mission", "scenario to drive", choices=SCENARIOS)
     realtime: bool = param(False, "publish on the wall clock instead of answering /clock")
-    rate_hz: float = param(1000.0, "real time: publish rate", lo=1.0, hi=10000.0, unit="Hz")
+    rate_hz: float = param(100.0, "real time: publish rate (an operator's link sends 50-100 Hz; udv launch gives "
+                           "--driver-rate, at most the control rate)", lo=1.0, hi=10000.0, unit="Hz")
     await_readers: str = param("", AWAIT_READERS_DESC)
 
 

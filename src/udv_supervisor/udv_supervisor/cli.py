@@ -3,7 +3,9 @@
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
              [--foxglove [--foxglove-port 8765]]   live view on a Foxglove WebSocket
              [--no-sim] [--respawn] [--compose | --single-process] [--domain-id N] [--discovery {localhost,subnet}] [--peers H1,H2]
-  udv sim-bridge --realtime [--scenario S] [--rate HZ] [--duration S] [--domain-id N] [--peers H]   the lower computer
+             [--driver-rate HZ]   real time: the scenario driver's command rate (100 Hz, at most the control rate)
+  udv sim-bridge --realtime [--scenario S] [--rate HZ] [--driver-rate HZ] [--duration S] [--domain-id N] [--peers H]
+                 the lower computer
   udv sim steering --controller {pid,fuzzy-pid} [--json] [--plot FILE] [--seed N] [--params FILE]
   udv sim walking --controller {pid,vufc-adrc,vufc-adrc-kmeans} [--duration 6] [--seed N] [--json] [--plot FILE]
                   [--params FILE]
@@ -59,7 +61,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
     if a.rate is None:
         a.rate = REALTIME_RATE_HZ if a.realtime else LOCKSTEP_RATE_HZ
     cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, a.realtime, record,
-                       a.rate, a.duration)
+                       a.rate, a.duration, driver_rate_hz=a.driver_rate)
     if a.foxglove:
         from udv_supervisor.foxglove_node import port_problem
 

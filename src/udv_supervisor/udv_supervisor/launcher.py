@@ -78,6 +78,14 @@ DISCOVERY = ("localhost", "subnet")
 #: on two cores 12-26 % of the periods go without a command (README, real time).
 LOCKSTEP_RATE_HZ = 1000.0
 REALTIME_RATE_HZ = 200.0
+#: Real time: the scenario driver's command rate, at most the control rate (``--driver-rate``).
+#: The driver stands for an operator, whose radio link or joystick sends 50-100 commands a
+#: second; the scenarios' speed and steering change over 0.8-4 s, 10 ms at most between two
+#: commands. At the control rate (1 kHz) it was a callback, a publish and a take more in every
+#: period: in one process at 1 kHz the latency's p50 went from 0.85 to 0.78 ms and the periods
+#: over 1 ms from 25 to 13-14 % at 100 Hz (two pairs of 12 s runs). In lockstep the driver
+#: answers every step, whatever this says.
+DRIVER_RATE_HZ = 100.0
 
 
 #: The topics the recorder's readers must have matched before it says it is ready (lockstep).
@@ -127,6 +135,7 @@ class LaunchConfig:
     record: Path | None = None  # None: do not record
     control_rate_hz: float = 1000.0
     duration_s: float = 0.0
+    driver_rate_hz: float = DRIVER_RATE_HZ  # real time: the driver's command rate (at most the control rate)
     timeout_s: float = 3600.0
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p overrides
     quiet: bool = True
@@ -144,7 +153,7 @@ class LaunchConfig:
 
     def __post_init__(self) -> None:
         # The nodes declare these as doubles: an int (rate 200) would stop them with a type error.
-        for name in ("control_rate_hz", "duration_s", "timeout_s", "respawn_delay_s", "lease_s"):
+        for name in ("control_rate_hz", "duration_s", "driver_rate_hz", "timeout_s", "respawn_delay_s", "lease_s"):
             v = getattr(self, name)
             if isinstance(v, int) and not isinstance(v, bool):
                 setattr(self, name, float(v))
@@ -183,6 +192,8 @@ def check(cfg: LaunchConfig) -> None:
             raise LaunchError(f"bad peer {peer!r}: give host names or IP addresses, comma-separated")
     if not 0 < cfg.control_rate_hz <= 10000:
         raise LaunchError(f"control rate must be in (0, 10000] Hz, got {cfg.control_rate_hz:g}")
+    if not 1 <= cfg.driver_rate_hz <= 10000:
+        raise LaunchError(f"driver rate must be in [1, 10000] Hz, got {cfg.driver_rate_hz:g}")
     if not 0.2 <= cfg.lease_s <= 3600:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
@@ -267,6 +278,12 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
     return env
 
 
+def driver_rate(cfg: LaunchConfig) -> float:
+    """The scenario driver's command rate in real time: ``cfg.driver_rate_hz``, at most the
+    control rate (:data:`DRIVER_RATE_HZ`)."""
+    return min(cfg.driver_rate_hz, cfg.control_rate_hz)
+
+
 def node_names(cfg: LaunchConfig) -> list[str]:
     """The nodes this configuration starts, in start order."""
     names = []
@@ -343,7 +360,7 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
         p += [f"use_sim_time:={sim_time}"]
     if name == "udv_driver":
         p += [f"scenario:={cfg.scenario}", f"realtime:={str(cfg.realtime).lower()}",
-              f"rate_hz:={cfg.control_rate_hz}"]
+              f"rate_hz:={driver_rate(cfg)}"]
     if name in ("udv_steering_ctrl", "udv_walking_ctrl"):
         p += [f"control_rate_hz:={cfg.control_rate_hz}"]
     if name == "udv_supervisor":
@@ -676,7 +693,14 @@ def add_split_args(la) -> None:
                     help="run every node but the recorder and the live view in one process (udv_compose): no "
                          "message crosses a process boundary; the fastest lockstep simulation, not the "
                          "two-computer split")
+    add_driver_rate_arg(la)
     add_dds_args(la)
+
+
+def add_driver_rate_arg(parser) -> None:
+    parser.add_argument("--driver-rate", type=float, default=DRIVER_RATE_HZ,
+                        help=f"real time: the scenario driver's command rate [Hz], at most the control rate "
+                             f"(default {DRIVER_RATE_HZ:g}, an operator's link); lockstep answers every step")
 
 
 def cmd_sim_bridge(a) -> int:
@@ -695,7 +719,7 @@ def cmd_sim_bridge(a) -> int:
         print(f"udv sim-bridge: parameter file {a.params} does not exist", file=sys.stderr)
         return 2
     cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, True, None, a.rate, a.duration,
-                       onboard=False)
+                       onboard=False, driver_rate_hz=a.driver_rate)
     apply_dds_args(a, cfg)
     try:
         check(cfg)
@@ -720,5 +744,6 @@ def add_sim_bridge_parser(sub) -> None:
     sb.add_argument("--rate", type=float, default=REALTIME_RATE_HZ,
                     help=f"step rate [Hz] (default {REALTIME_RATE_HZ:g}; the onboard side must use the same)")
     sb.add_argument("--duration", type=float, default=0.0, help="run length [s]; 0 = the scenario's")
+    add_driver_rate_arg(sb)
     add_dds_args(sb)
     sb.set_defaults(func=cmd_sim_bridge)
