@@ -304,3 +304,51 @@ def test_a_stop_signal_while_the_nodes_are_built_stops_the_process_at_once():
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
+
+
+class _GraphNode:
+    """The graph calls PublisherWatch makes, on a list of (node name, gid) writers."""
+
+    def __init__(self) -> None:
+        self.writers: list[tuple[str, int]] = [("udv_steering_ctrl", 1)]
+        self.lists = 0
+        self.resolved: list[str] = []
+
+    def resolve_topic_name(self, name):
+        return "/remapped" + name
+
+    def count_publishers(self, name):
+        self.resolved.append(name)
+        return len(self.writers)
+
+    def get_publishers_info_by_topic(self, name):
+        from types import SimpleNamespace
+
+        self.lists += 1
+        return [SimpleNamespace(node_name=n, gid=g) for n, g in self.writers]
+
+
+def test_publisher_watch_lists_again_only_when_the_writers_may_have_changed():
+    from udv_msgs_py.node_tools import UNKNOWN_NODE, PublisherWatch
+
+    node = _GraphNode()
+    w = PublisherWatch(node, "/udv/steering_cmd", full_every_s=1.0)
+    first = w.get(0.0)
+    assert [i.gid for i in first] == [1] and node.lists == 1
+    for t in (0.1, 0.2, 0.9):  # nothing changed: the same list, no graph query
+        assert w.get(t) is first
+    assert node.lists == 1 and node.resolved[-1] == "/remapped/udv/steering_cmd"
+    node.writers.append(("rogue", 2))  # a second writer: the count tells
+    assert [i.node_name for i in w.get(0.95)] == ["udv_steering_ctrl", "rogue"] and node.lists == 2
+    node.writers = [("udv_steering_ctrl", 3)]  # one replaced by another of the same number...
+    node.writers.append(("rogue", 2))
+    assert [i.gid for i in w.get(1.5)] == [1, 2]  # ...is not seen before full_every_s
+    assert [i.gid for i in w.get(1.96)] == [3, 2] and node.lists == 3
+    node.writers = [(UNKNOWN_NODE, 4)]  # not known yet: listed at every look until it is
+    w.get(2.0)
+    w.get(2.1)
+    assert node.lists == 5
+    node.writers = [("udv_steering_ctrl", 4)]
+    w.get(2.2)
+    w.get(2.3)
+    assert node.lists == 6 and w.queries == 6

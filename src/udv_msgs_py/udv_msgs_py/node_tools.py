@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sys
@@ -213,6 +214,47 @@ class Diagnostics:
             arr.header.stamp = self.node.get_clock().now().to_msg()
         arr.status = [st]
         self.pub.publish(arr)
+
+
+#: The node name the ROS graph gives an endpoint whose node it does not know yet.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
+
+class PublisherWatch:
+    """The publishers of one topic, as ``Node.get_publishers_info_by_topic`` lists them, listed
+    again only when they may have changed: when their number (``Node.count_publishers``) is not
+    that of the last list, while the last list holds an endpoint whose node is not known yet,
+    and at least every ``full_every_s`` (one writer that replaced another between two looks
+    leaves the number as it was).
+
+    The list is a graph query that builds a Python object per endpoint, and the executor's
+    thread stands still meanwhile: in the one-process graph at 1 kHz (real time) 170 µs median,
+    390 µs at most, two at each of the supervisor's ten checks a second and one at each of the
+    sim bridge's five, each a period answered late. The count is a few µs. A watcher that
+    changes nothing in what it reports gets the same list, so the callers' logic is that of
+    a fresh query at every look (their decisions depend on the list alone)."""
+
+    def __init__(self, node: Node, topic_name: str, full_every_s: float = 1.0) -> None:
+        self.node = node
+        self.topic_name = topic_name
+        #: The name the list is taken on (expanded and remapped, as the list's own query does).
+        self.resolved = node.resolve_topic_name(topic_name)
+        self.full_every_s = full_every_s
+        self.infos: list | None = None
+        self.listed_at = -math.inf
+        #: Graph queries made (the looks are more).
+        self.queries = 0
+
+    def get(self, now: float) -> list:
+        """The publishers at steady time ``now`` [s]."""
+        infos = self.infos
+        if (infos is None or now - self.listed_at >= self.full_every_s
+                or self.node.count_publishers(self.resolved) != len(infos)
+                or any(i.node_name == UNKNOWN_NODE for i in infos)):
+            infos = self.infos = self.node.get_publishers_info_by_topic(self.topic_name)
+            self.listed_at = now
+            self.queries += 1
+        return infos
 
 
 def readers_unmatched(node: Node, pub, infos: list | None = None) -> int:

@@ -56,7 +56,7 @@ from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
-from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, finish, run_node
+from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
 from udv_msgs_py.patched_bytes import PointBytes
 from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import topic
@@ -183,16 +183,17 @@ class SimBridgeNode(Node):
         self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
         from rclpy.clock import Clock, ClockType
 
+        self.writer_watch = PublisherWatch(self, topic("voltage_cmd").name)  # listed again only on a change
         self.writer_timer = self.create_timer(self.p.writer_check_s, self._check_writers,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages in -----------------------------------------------------
     def _check_writers(self) -> None:
         """One writer on the command topic, or every command is a hold."""
-        infos = self.get_publishers_info_by_topic(topic("voltage_cmd").name)
+        now = time.monotonic()
+        infos = self.writer_watch.get(now)
         names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
         ok = len(infos) <= 1
-        now = time.monotonic()
         if self.quiet_until and now >= self.quiet_until:
             self.quiet_until = 0.0
             if self.quiet_dropped and self.voltage is None:

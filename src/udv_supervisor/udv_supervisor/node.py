@@ -54,7 +54,8 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
-from udv_msgs_py.node_tools import Diagnostics, Failed, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import (UNKNOWN_NODE, Diagnostics, Failed, PublisherWatch, declare_and_load,
+                                   hold_first_publish, run_node)
 from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
@@ -142,6 +143,8 @@ class SupervisorNode(Node):
         self.create_timer(0.001 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
+        # Each request topic's publishers, listed again only when they may have changed.
+        self.writer_watch = {name: PublisherWatch(self, topic(key).name) for name, (_n, key) in CONTROLLERS.items()}
         self.create_timer(self.p.writer_check_s, self._check_writers,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -324,11 +327,12 @@ class SupervisorNode(Node):
 
     def _check_writers(self) -> None:
         """Who publishes each request topic: the controller itself, nobody (killed), or more (rogue)."""
+        now = time.monotonic()
         for name, (node_name, key) in CONTROLLERS.items():
-            infos = self.get_publishers_info_by_topic(topic(key).name)
+            infos = self.writer_watch[name].get(now)
             # Just discovered, an endpoint's node may not be known yet: judge it at the next check.
-            unknown = [i for i in infos if i.node_name == "_NODE_NAME_UNKNOWN_"]
-            infos = [i for i in infos if i.node_name != "_NODE_NAME_UNKNOWN_"]
+            unknown = [i for i in infos if i.node_name == UNKNOWN_NODE]
+            infos = [i for i in infos if i.node_name != UNKNOWN_NODE]
             own = [i for i in infos if i.node_name == node_name]
             alive = bool(own) or (bool(unknown) and self.alive[name])
             extra = [f"{i.node_namespace.rstrip('/')}/{i.node_name} gid={bytes(i.endpoint_gid[:16]).hex()}"
