@@ -228,6 +228,49 @@ def test_the_clock_is_read_once_a_step_and_a_future_stamp_is_still_rejected(asse
     assert done[-1][:2] == (4 * MS, ("imu", "legs"))
 
 
+def test_the_future_check_reads_the_clock_only_beyond_its_last_reading(assembler, monkeypatch):
+    """A stamp within the tolerance of an earlier reading of the clock is within it of the
+    clock now: the clock is read for the first step, for a stamp beyond the tolerance of the
+    last reading, and again after FUTURE_RECHECK_S of steady time, which sees a clock set back."""
+    asm, done, diag = assembler
+    reads = []
+    clock_ns = [10 * 10**9]
+
+    class _Clock:
+        def now(self):
+            import sys
+
+            from rclpy.time import Time as RosTime
+
+            if sys._getframe(1).f_code.co_name == "_future_ok":  # not the diagnostics' stamp
+                reads.append(clock_ns[0])
+            return RosTime(nanoseconds=clock_ns[0])
+
+    steady = [100.0]
+    monkeypatch.setattr(asm.node, "get_clock", lambda: _Clock())
+    monkeypatch.setattr(frames.time, "monotonic", lambda: steady[0])
+    tol = asm.health.future_tolerance_s  # 1 s
+    for k in range(1, 51):  # 50 steps, 1 ms apart, around the clock's 10 s
+        steady[0] += 0.001
+        asm._on_msg("imu", _msg(10 * 10**9 + k * MS))
+        asm._on_msg("legs", _msg(10 * 10**9 + k * MS))
+    assert len(done) == 50 and len(reads) == 1
+    far = 10 * 10**9 + int((tol + 0.01) * 1e9)  # beyond the last reading's tolerance: read again
+    asm._on_msg("imu", _msg(far))
+    assert len(reads) == 2 and diag.rejected == {"imu.future_stamp": 1}
+    clock_ns[0] = 12 * 10**9  # the clock moved on: the same stamp is now fine (read again)
+    asm._on_msg("imu", _msg(far))
+    assert len(reads) == 3 and diag.rejected == {"imu.future_stamp": 1}
+    asm._on_msg("legs", _msg(far))
+    clock_ns[0] = 5 * 10**9  # set back: seen once the reading is FUTURE_RECHECK_S old
+    nxt = far + MS
+    asm._on_msg("imu", _msg(nxt))
+    assert len(reads) == 3 and asm.newest_part_ns == nxt  # within 0.1 s: the earlier reading stands
+    steady[0] += frames.FUTURE_RECHECK_S
+    asm._on_msg("imu", _msg(nxt + MS))
+    assert len(reads) == 4 and diag.rejected == {"imu.future_stamp": 2}
+
+
 def test_a_command_that_is_no_serialization_is_a_bad_message():
     """The sim bridge and the supervisor read commands raw: undecodable bytes, plain CDR or
     not, are a BadMessage (held and counted as a bad command), valid ones decode."""

@@ -13,6 +13,7 @@ sliders for that step instead of stalling the lockstep graph.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -43,6 +44,10 @@ _PARSERS = {
     "gait_clock": convert.gait_clock_from_msg,
 }
 
+
+#: The future check's reading of the node's clock is taken again after this long at most
+#: [s, steady clock] (:meth:`PartsAssembler._future_ok`): a clock set back is seen within it.
+FUTURE_RECHECK_S = 0.1
 
 #: One decoder per topic and process (:func:`decoder`).
 _DECODERS: dict[tuple[str, str], Callable[[bytes], object]] = {}
@@ -173,6 +178,10 @@ class PartsAssembler:
         self.ignore_upto_ns: int | None = None
         #: Passive messages per topic since the last decoded one (``raw``).
         self._skipped: dict[str, int] = {}
+        #: The last reading of the node's clock [ns] that the future check took, and until when
+        #: (steady clock) it stands in for a new one (:meth:`_future_ok`).
+        self._clock_read_ns = 0
+        self._clock_read_until = -math.inf
         for key in self.keys:
             t = topic(key)
             if raw:  # the process's shared reader where udv_compose installed one
@@ -257,6 +266,14 @@ class PartsAssembler:
             return _Bad(str(exc))
 
     def _future_ok(self, key: str, stamp: int) -> bool:
+        # A stamp no further ahead of an earlier reading of the clock than the tolerance is no
+        # further ahead of the clock now, which does not go back: the clock (rclpy's Clock.now,
+        # a few µs) is read again only for a stamp beyond that, and at least every
+        # FUTURE_RECHECK_S of steady time (a clock that was set back).
+        mono = time.monotonic()
+        if (mono < self._clock_read_until
+                and (stamp - self._clock_read_ns) * 1e-9 <= self.health.future_tolerance_s):
+            return True
         now_ns = self.node.get_clock().now().nanoseconds
         # Sim time before the first /clock reads 0: judge against the last step instead.
         ref = now_ns if now_ns > 0 else (self.last_stamp_ns or 0)
@@ -264,6 +281,8 @@ class PartsAssembler:
         if why is not None:
             self.diag.reject(f"{key}.future_stamp", why)
             return False
+        if now_ns > 0:
+            self._clock_read_ns, self._clock_read_until = now_ns, mono + FUTURE_RECHECK_S
         return True
 
     def _flush(self) -> None:
