@@ -113,7 +113,7 @@ class SimulatedPlant(PlantBackend):
         self.x = single_track.initial_state(speed=initial_speed)
         self.s = np.zeros((2, 2))  # rows X, Y: [position, velocity]
         self.delta = 0.0
-        self.wheel_angle = np.zeros(4)
+        self.wheel_angle = (0.0, 0.0, 0.0, 0.0)  # FL, FR, RL, RR [rad]
         self.enabled = False
         self.applied = (0.0, 0.0)
         self._last_inputs = single_track.Inputs(initial_speed, 0.0, 0.0)
@@ -130,33 +130,40 @@ class SimulatedPlant(PlantBackend):
     def x(self, state) -> None:
         self._x = tuple(float(v) for v in np.asarray(state, float).reshape(single_track.N_STATES))
 
-    def _wheel_speeds(self, x=None) -> np.ndarray:
+    def _wheel_speeds(self, x=None) -> tuple[float, float, float, float]:
+        """FL, FR, RL, RR [rad/s] (plain floats: the step calls it at every substep)."""
         x = self._x if x is None else x
         u, r = x[single_track.UX], x[single_track.R]
         half = 0.5 * self.vehicle.track_width * r
-        return np.array([u - half, u + half, u - half, u + half]) / self.vehicle.wheel_radius
+        rw = self.vehicle.wheel_radius
+        left, right = (u - half) / rw, (u + half) / rw
+        return left, right, left, right
 
     def observe(self) -> SensorFrame:
         t = self.time_ns * 1e-9
         n = self.p.noise
-        z = self.rng.standard_normal(15)
+        # One draw of the noise stream per step, as plain floats (the same values, in the same
+        # order of operations, as the arrays it was worked out in until session 14).
+        z = self.rng.standard_normal(15).tolist()
         ax, ay = single_track.imu_accelerations_one(self._x, self._last_inputs, self.vehicle)
         r = self._x[single_track.R]
         imu = ImuReading(t, r + n.yaw_rate * z[0], float(ax) + n.accel * z[1], float(ay) + n.accel * z[2],
                          n.yaw_rate * z[3], n.yaw_rate * z[4], self.vehicle.g + n.accel * z[5])
-        w = self._wheel_speeds() + n.wheel_speed * z[6:10]
-        wheels = WheelReading(t, tuple(float(v) for v in self.wheel_angle), tuple(float(v) for v in w))
+        sw = n.wheel_speed
+        w = tuple(v + sw * e for v, e in zip(self._wheel_speeds(), z[6:10]))
+        wheels = WheelReading(t, self.wheel_angle, w)
         steering = SteeringReading(t, self.delta + n.steering * z[10])
         # One noise sample per encoder (X, Y): two encoders, two independent errors.
-        pos = self.s[:, 0] + n.slider_position * z[11:13]
-        vel = self.s[:, 1] + n.slider_velocity * z[13:15]
-        sl = SliderReading(t, (float(pos[0]), float(pos[1])), (float(vel[0]), float(vel[1])))
+        (px, vx), (py, vy) = self.s.tolist()
+        sp, sv = n.slider_position, n.slider_velocity
+        sl = SliderReading(t, (px + sp * z[11], py + sp * z[12]), (vx + sv * z[13], vy + sv * z[14]))
         drive = DriveStatus(t, self.enabled, False, self.applied)
         return SensorFrame(t, imu, wheels, steering, sl, drive)
 
     def limit(self, command: SliderCommand) -> tuple[float, float]:
         """The lower computer's last line of defence on a slider command."""
         out = []
+        state = self.s.tolist()
         for i, (u, ax) in enumerate(zip(command.voltage, self.sliders.axes)):
             if not math.isfinite(u):
                 self._count("non_finite_voltage")
@@ -166,7 +173,7 @@ class SimulatedPlant(PlantBackend):
                 u = math.copysign(ax.u_max, u)
             if not self.enabled:
                 u = 0.0  # switch off: no control voltage, but the rail guard still brakes
-            u, why = slider.rail_guard(float(self.s[i, 0]), float(self.s[i, 1]), u, ax)
+            u, why = slider.rail_guard(state[i][0], state[i][1], u, ax)
             if why is not None:
                 self._count(why)
             out.append(u)
@@ -180,10 +187,10 @@ class SimulatedPlant(PlantBackend):
         h = self.dt / self.p.substeps
         tau = self.p.steering_time_constant
         blend = 1.0 if tau == 0 else 1.0 - math.exp(-h / tau)
-        (ux, vx), (uy, vy) = (float(v) for v in self.s[0]), (float(v) for v in self.s[1])
+        (ux, vx), (uy, vy) = self.s.tolist()
         x = self._x
         for _ in range(self.p.substeps):
-            self.wheel_angle = self.wheel_angle + h * self._wheel_speeds(x)
+            self.wheel_angle = tuple(a + h * w for a, w in zip(self.wheel_angle, self._wheel_speeds(x)))
             # slider.step and single_track.step at h, in plain floats (the same arithmetic)
             ux, vx = self._zoh.step_one(ux, vx, self.applied[0], 0)
             uy, vy = self._zoh.step_one(uy, vy, self.applied[1], 1)
