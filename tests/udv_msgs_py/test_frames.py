@@ -69,6 +69,28 @@ def test_a_topic_that_speaks_again_late_is_waited_for_again(assembler):
     assert asm.stale == {} and asm.missing == ()
 
 
+def test_the_next_message_completes_a_step_that_has_waited_its_grace(assembler, monkeypatch):
+    """A step missing a topic completes once it has waited ``grace_s``, at the next message
+    that comes (the flush timer is for when none comes, every FLUSH_PERIOD_MIN_S at least):
+    before that message's own part is added, as the timer would have done."""
+    asm, done, diag = assembler
+    steady = [50.0]
+    monkeypatch.setattr(frames.time, "monotonic", lambda: steady[0])
+    grace = asm.health.grace_s  # 0.5 s
+    assert asm.timer.timer_period_ns == int(min(0.05, max(frames.FLUSH_PERIOD_MIN_S, grace / 4)) * 1e9)
+    asm._on_msg("imu", _msg(1 * MS))  # legs never comes for this step
+    steady[0] += grace * 0.9
+    asm._on_msg("imu", _msg(2 * MS))
+    assert done == []  # not yet overdue
+    steady[0] += grace * 0.2
+    # Step 1 is overdue now: completed without legs; legs is then known silent, so step 2
+    # and this message's step 3 complete at once too, in order.
+    asm._on_msg("imu", _msg(3 * MS))
+    assert [d[0] for d in done] == [1 * MS, 2 * MS, 3 * MS]
+    assert all(d[2] == ("legs: no message for this step",) for d in done)
+    assert diag.rejected["legs.missing"] == 3
+
+
 def test_backwards_stamps_are_rejected_and_do_not_count_as_speaking(assembler):
     asm, done, diag = assembler
     asm._on_msg("imu", _msg(10 * MS))

@@ -49,6 +49,13 @@ _PARSERS = {
 #: [s, steady clock] (:meth:`PartsAssembler._future_ok`): a clock set back is seen within it.
 FUTURE_RECHECK_S = 0.1
 
+#: The shortest period of an assembler's flush timer [s]. Messages complete overdue steps as
+#: they come; the timer only stands in when none comes. At the real-time graph's grace (three
+#: periods) it was 1 ms: in one process at 1 kHz three such timers and the supervisor's watchdog
+#: woke the executor four more times a period (an idle EventsExecutor with one 1 kHz timer
+#: uses 10 % of a core, with four 16 %).
+FLUSH_PERIOD_MIN_S = 0.01
+
 #: One decoder per topic and process (:func:`decoder`).
 _DECODERS: dict[tuple[str, str], Callable[[bytes], object]] = {}
 
@@ -190,7 +197,9 @@ class PartsAssembler:
             else:
                 cb = (lambda msg, k=key: self._on_msg(k, msg))
                 self.subs.append(node.create_subscription(t.msg_class, t.name, cb, t.qos_profile))
-        period = min(0.05, max(0.001, self.health.grace_s / 4))
+        # An overdue step is completed when the next message comes (_on_msg); the timer is for
+        # when none comes (every topic silent, or a lockstep graph waiting for this step).
+        period = min(0.05, max(FLUSH_PERIOD_MIN_S, self.health.grace_s / 4))
         self.timer = node.create_timer(period, self._flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def set_passive(self, passive: bool) -> None:
@@ -250,6 +259,8 @@ class PartsAssembler:
         self.last_rx[key] = now
         if self.newest_part_ns is None or stamp > self.newest_part_ns:
             self.newest_part_ns = stamp
+        if self.sync.pending:  # a step that has waited its grace completes first, as the timer would
+            self._flush(now)
         if not self.sync.add(key, stamp, value, now):
             # The step it belongs to has completed without it: a topic known
             # to be silent that speaks again comes after the others. The
@@ -285,8 +296,9 @@ class PartsAssembler:
             self._clock_read_ns, self._clock_read_until = now_ns, mono + FUTURE_RECHECK_S
         return True
 
-    def _flush(self) -> None:
-        while self.sync.flush_overdue(time.monotonic()):
+    def _flush(self, now: float | None = None) -> None:
+        now = time.monotonic() if now is None else now
+        while self.sync.flush_overdue(now):
             pass
 
     def silent(self) -> dict[str, float]:

@@ -139,8 +139,9 @@ class SupervisorNode(Node):
         self.steps = 0
         self.held_steps = 0
         self.mode_pub.publish(convert.mode_msg(int(self.core.mode)))
-        # Wall clock: in lockstep, sim time stands still while a step waits.
-        self.create_timer(0.001 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
+        # Wall clock: in lockstep, sim time stands still while a step waits. In real time the next
+        # sensor step runs the watchdog too (_on_frame): the timer is for when none comes.
+        self.create_timer(0.01 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
         # Each request topic's publishers, listed again only when they may have changed.
@@ -154,6 +155,8 @@ class SupervisorNode(Node):
 
     # -- inputs ------------------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:
+        if self.wait_since is not None or self.lc_call is not None:
+            self._watchdog()  # a step still waiting past command_wait_s is released first
         decision: Decision | None = None
         self.last_frame_wall = time.monotonic()
         self._safe_update(self.frames.stale)
