@@ -83,3 +83,28 @@ def test_drive_commands_decode_to_the_message_convert_builds():
         assert deserialize_message(data, t.msg_class) == convert.drive_cmd_to_msg(c), c
         assert tuple(store.deserialize_cdr(data, t.type_name).data) == (c.speed, c.front_wheel_angle,
                                                                         1.0 if c.slider_enable else 0.0)
+
+
+def test_ground_truth_decodes_to_the_odometry_convert_builds():
+    """The sim bridge's ground truth as patched bytes: the message convert builds, for rclpy
+    and for rosbags, for any state (yaw on both sides of pi, negative speeds)."""
+    from udv_msgs_py.patched_bytes import OdometryBytes
+
+    t = topic("ground_truth")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    write = OdometryBytes()
+    rng = random.Random(7)
+    states = [(0.0,) * 6, (8.0, -0.3, 0.25, 3.5, 120.0, -40.0)] + [
+        tuple(rng.uniform(-50, 50) for _ in range(6)) for _ in range(100)]
+    for k, state in enumerate(states):
+        ns = 1_000_000 * k + 7
+        data = write(ns, state)
+        want = convert.odometry_to_msg(ns, state)
+        assert deserialize_message(data, t.msg_class) == want, state
+        got = store.deserialize_cdr(data, t.type_name)
+        assert (got.pose.pose.position.x, got.pose.pose.position.y) == (state[4], state[5])
+        assert (got.pose.pose.orientation.z, got.pose.pose.orientation.w) == (
+            math.sin(state[3] / 2), math.cos(state[3] / 2))
+        assert (got.twist.twist.linear.x, got.twist.twist.linear.y, got.twist.twist.angular.z) == state[:3]
+        assert got.header.frame_id == "odom" and got.child_frame_id == "base_link"
+        assert cdr.cdr_stamp_ns(data) == ns

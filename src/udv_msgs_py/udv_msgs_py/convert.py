@@ -404,6 +404,27 @@ def zmp_to_msg(ns: int, xy: Sequence[float], frame: str = "odom") -> PointStampe
     return msg
 
 
+def odometry_to_msg(ns: int, state: Sequence[float], frame: str = "odom", child: str = "base_link"):
+    """The sim bridge's ground truth (``nav_msgs/Odometry``, ``frame`` -> ``child``) from the
+    single-track state ``[u_x, v_y, r, psi, X, Y]``: position X, Y; yaw psi as a quaternion
+    about z; body velocities u_x, v_y and yaw rate r. The covariances stay zero."""
+    from nav_msgs.msg import Odometry
+
+    ux, vy, r, psi, x, y = (float(v) for v in state)
+    od = Odometry()
+    od.header.stamp = ns_to_time(ns)
+    od.header.frame_id = frame
+    od.child_frame_id = child
+    od.pose.pose.position.x = x
+    od.pose.pose.position.y = y
+    od.pose.pose.orientation.z = math.sin(psi / 2)
+    od.pose.pose.orientation.w = math.cos(psi / 2)
+    od.twist.twist.linear.x = ux
+    od.twist.twist.linear.y = vy
+    od.twist.twist.angular.z = r
+    return od
+
+
 def zmp_from_msg(msg: PointStamped) -> tuple[float, float]:
     _finite("zmp", (msg.point.x, msg.point.y, msg.point.z))
     return float(msg.point.x), float(msg.point.y)

@@ -1,6 +1,6 @@
 """Messages serialized once and patched each step: the slider commands that the supervisor
-and both controllers publish, the scenario driver's command, and the controllers' telemetry
-(state arrays, ZMP points).
+and both controllers publish, the scenario driver's command, the controllers' telemetry
+(state arrays, ZMP points) and the sim bridge's ground truth (odometry).
 
 Building a message (``convert.slider_cmd_to_msg`` 4.5 µs, a labelled ``convert.float_array``
 more) and rclpy's typed publish, which converts and serializes it (8 µs and up), lie on the
@@ -14,6 +14,7 @@ to decode, by rclpy and by rosbags, to the message ``convert`` builds.
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Sequence
 
@@ -95,3 +96,32 @@ class PointBytes:
         self._stamp(self._buf, 4, *divmod(int(ns), _NS))
         self._xy(self._buf, self._at, float(xy[0]), float(xy[1]))
         return bytes(self._buf)
+
+
+class OdometryBytes:
+    """``OdometryBytes()(ns, state)``: the serialized ``convert.odometry_to_msg(ns, state)``.
+
+    The sim bridge publishes its ground truth every ``ground_truth_decimation`` steps. Built as
+    an rclpy message (two 36-element covariances) and published typed, it made every tenth
+    real-time tick at 1 kHz take over 400 µs, against 280 µs for the others: one step in ten
+    answered later, where the 99th percentile of the sensor-to-command latency is one in a
+    hundred."""
+
+    def __init__(self, frame: str = "odom", child: str = "base_link") -> None:
+        data = _serialized(convert.odometry_to_msg(0, (0.0,) * 6, frame, child), "nav_msgs/msg/Odometry")
+        self._buf = data
+        self._pose_at, self._twist_at = cdr.odometry_offsets(data)
+        e = _order(data)
+        self._stamp = struct.Struct(e + "iI").pack_into
+        self._two = struct.Struct(e + "2d").pack_into
+        self._one = struct.Struct(e + "d").pack_into
+
+    def __call__(self, ns: int, state: Sequence[float]) -> bytes:
+        ux, vy, r, psi, x, y = (float(v) for v in state)
+        buf, p, t = self._buf, self._pose_at, self._twist_at
+        self._stamp(buf, 4, *divmod(int(ns), _NS))
+        self._two(buf, p, x, y)  # pose.position x, y (z stays 0)
+        self._two(buf, p + 40, math.sin(psi / 2), math.cos(psi / 2))  # orientation z, w (after x, y, z; x, y)
+        self._two(buf, t, ux, vy)  # twist.linear x, y
+        self._one(buf, t + 40, r)  # twist.angular.z (after linear x, y, z; angular x, y)
+        return bytes(buf)

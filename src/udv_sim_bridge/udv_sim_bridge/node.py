@@ -57,7 +57,7 @@ from udv_msgs_py import convert
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
-from udv_msgs_py.patched_bytes import PointBytes
+from udv_msgs_py.patched_bytes import OdometryBytes, PointBytes
 from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import topic
 from udv_model.config import ParameterError
@@ -172,6 +172,7 @@ class SimBridgeNode(Node):
         self.step_msgs = StepMessages()  # one message per topic, refilled each step (with faults)
         self.step_bytes = StepBytes()  # the same serialized, patched each step (without)
         self.zmp_bytes = PointBytes()  # the humanoid plant's true ZMP, patched each step
+        self.odometry_bytes = OdometryBytes()  # the ground truth, patched each time it goes out
         if self.p.realtime:
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
@@ -355,24 +356,8 @@ class SimBridgeNode(Node):
             pub.publish(msg)
         self.step_wall = time.monotonic()
 
-    def _odometry(self, ns: int):
-        from nav_msgs.msg import Odometry
-        import math
-
-        tr = self.plant.truth()
-        ux, vy, r, psi, x, y = tr.state
-        od = Odometry()
-        od.header.stamp = convert.ns_to_time(ns)
-        od.header.frame_id = "odom"
-        od.child_frame_id = "base_link"
-        od.pose.pose.position.x = x
-        od.pose.pose.position.y = y
-        od.pose.pose.orientation.z = math.sin(psi / 2)
-        od.pose.pose.orientation.w = math.cos(psi / 2)
-        od.twist.twist.linear.x = ux
-        od.twist.twist.linear.y = vy
-        od.twist.twist.angular.z = r
-        return od
+    def _odometry(self, ns: int) -> bytes:
+        return self.odometry_bytes(ns, self.plant.truth().state)
 
     def _check_stall(self) -> None:
         if not (self.started and self.last_step_msgs) or self.finished:

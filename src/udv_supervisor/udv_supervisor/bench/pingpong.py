@@ -73,18 +73,11 @@ def _messages(ns: int) -> dict:
 
 
 def _odometry(ns: int):
-    """The bridge's ground-truth message (``SimBridgeNode._odometry``'s fields)."""
-    from nav_msgs.msg import Odometry
-
+    """The bridge's ground-truth message (``convert.odometry_to_msg``; the bridge sends it as
+    ``patched_bytes.OdometryBytes``)."""
     from udv_msgs_py import convert
 
-    od = Odometry()
-    od.header.stamp = convert.ns_to_time(ns)
-    od.header.frame_id, od.child_frame_id = "odom", "base_link"
-    od.pose.pose.position.x, od.pose.pose.position.y = 1.0, 2.0
-    od.pose.pose.orientation.w = 1.0
-    od.twist.twist.linear.x = 8.0
-    return od
+    return convert.odometry_to_msg(ns, (8.0, 0.0, 0.0, 0.0, 1.0, 2.0))
 
 
 def _set_stamp(key: str, msg, ns: int) -> None:
