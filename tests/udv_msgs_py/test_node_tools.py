@@ -352,3 +352,28 @@ def test_publisher_watch_lists_again_only_when_the_writers_may_have_changed():
     w.get(2.2)
     w.get(2.3)
     assert node.lists == 6 and w.queries == 6
+
+
+def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raises(tmp_path):
+    import json
+    from types import SimpleNamespace
+
+    from udv_msgs_py.node_tools import CallbackTimes
+
+    calls = []
+
+    def boom():
+        raise RuntimeError("x")
+
+    sub = SimpleNamespace(topic_name="/udv/imu", callback=lambda data: calls.append(data) or 7)
+    timer = SimpleNamespace(timer_period_ns=1_000_000, callback=boom)
+    node = SimpleNamespace(subscriptions=[sub], timers=[timer], get_name=lambda: "n")
+    times = CallbackTimes()
+    assert times.wrap([node]) == 2
+    assert sub.callback(b"abc") == 7 and calls == [b"abc"]
+    with pytest.raises(RuntimeError):
+        timer.callback()
+    assert [r[2] for r in times.records] == ["n:/udv/imu", "n:timer1000"]
+    assert all(d >= 0.0 for _t, d, _n in times.records)
+    times.write(str(tmp_path / "t.json"))
+    assert len(json.loads((tmp_path / "t.json").read_text())) == 2

@@ -332,3 +332,25 @@ def test_publish_cost_times_every_publish_and_every_reader_gets_them(reader) -> 
         from pathlib import Path
 
         assert not Path(f"/proc/{d['sink_pid']}").exists(), "the sink process was left running"
+
+
+def test_callback_summary_per_callback_share_rate_and_long_calls(tmp_path, capsys):
+    from udv_supervisor.bench import callbacks
+
+    # 2 s of a 1 kHz tick of 200 us (every tenth 500 us) and a 1 Hz diagnostics of 1 ms;
+    # the first 0.5 s is start-up (one 50 ms callback) and left out.
+    recs = [(0.0, 0.05, "a:startup")]
+    for k in range(2000):
+        recs.append((0.5 + k * 1e-3, 500e-6 if k % 10 == 0 else 200e-6, "b:timer1000"))
+    recs += [(0.6, 1e-3, "b:timer1000000"), (1.6, 1e-3, "b:timer1000000")]
+    recs.sort()
+    span, rows = callbacks.summary(recs, skip_s=0.4)
+    assert abs(span - 2.0) < 1e-3 and [r["callback"] for r in rows] == ["b:timer1000", "b:timer1000000"]
+    tick = rows[0]
+    assert abs(tick["per_s"] - 1000) < 1 and tick["p50_s"] == 200e-6 and tick["max_s"] == 500e-6
+    assert abs(tick["long_per_s"] - 100) < 1 and abs(tick["core_share"] - 0.23) < 0.002
+    f = tmp_path / "x.callbacks.json"
+    f.write_text(json.dumps(recs))
+    assert callbacks.main([str(f), "--skip", "0.4"]) == 0
+    assert "b:timer1000" in capsys.readouterr().out
+    assert callbacks.main([str(tmp_path / "none.json")]) == 2

@@ -412,6 +412,49 @@ def spin(executor) -> None:
         _FINISH = None
 
 
+class CallbackTimes:
+    """Developer aid (``UDV_CALLBACK_TIMES=DIR``): every subscription and timer callback of the
+    process's nodes timed, start and duration on the steady clock, written to
+    ``DIR/<nodes>.callbacks.json`` when the process stops; ``python -m
+    udv_supervisor.bench.callbacks FILE`` sums them up per callback (the 99th percentile of
+    the sensor-to-command latency is one period in a hundred: what matters is which callback
+    takes long how often). The wrapper adds about a microsecond to each callback."""
+
+    def __init__(self) -> None:
+        #: (start [s, perf_counter], duration [s], "node:topic" or "node:timer<period in us>")
+        self.records: list[tuple[float, float, str]] = []
+
+    def wrap(self, nodes: typing.Iterable[Node]) -> int:
+        """Time every callback of ``nodes`` from now on; how many were wrapped."""
+        n = 0
+        for node in nodes:
+            for sub in list(node.subscriptions):
+                sub.callback = self._timed(sub.callback, f"{node.get_name()}:{sub.topic_name}")
+                n += 1
+            for timer in list(node.timers):
+                timer.callback = self._timed(timer.callback, f"{node.get_name()}:timer{timer.timer_period_ns // 1000}")
+                n += 1
+        return n
+
+    def _timed(self, callback: Callable, name: str) -> Callable:
+        records, clock = self.records, time.perf_counter
+
+        def timed(*args):
+            t = clock()
+            try:
+                return callback(*args)
+            finally:
+                records.append((t, clock() - t, name))
+
+        return timed
+
+    def write(self, path: str) -> None:
+        import json
+
+        with open(path, "w") as fh:
+            json.dump(self.records, fh)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
     return run_nodes((factory,), args)
@@ -433,6 +476,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     from udv_msgs_py import shared_readers
 
     global _CLEANING_UP
+    times: CallbackTimes | None = None
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
@@ -450,6 +494,11 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         executor = make_executor()
         for node in ([hub.node] if hub is not None else []) + nodes:
             executor.add_node(node)
+        times_dir = os.environ.get("UDV_CALLBACK_TIMES")
+        if times_dir:  # developer aid: every callback timed, written at exit (CallbackTimes)
+            times = CallbackTimes()
+            times.wrap(([hub.node] if hub is not None else []) + nodes)
+            times_path = os.path.join(times_dir, "+".join(n.get_name() for n in nodes) + ".callbacks.json")
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each process, stats written at exit
             import cProfile
@@ -496,6 +545,8 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             shared_readers.install(None)
             hub.node.destroy_node()
         rclpy.try_shutdown()
+        if times is not None:
+            times.write(times_path)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _CLEANING_UP = False
