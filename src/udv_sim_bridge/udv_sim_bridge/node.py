@@ -174,6 +174,10 @@ class SimBridgeNode(Node):
         self.zmp_bytes = PointBytes()  # the humanoid plant's true ZMP, patched each step
         self.odometry_bytes = OdometryBytes()  # the ground truth, patched each time it goes out
         if self.p.realtime:
+            # The step's stamp: ROS time, which without /clock is the system clock. rclpy's
+            # Clock.now took 20 µs a tick at 1 kHz (median, timed in the one-process graph).
+            use_sim = bool(self.get_parameter("use_sim_time").value)
+            self._stamp_ns = (lambda: self.get_clock().now().nanoseconds) if use_sim else time.time_ns
             self.timer = self.create_timer(self.plant.dt, self._realtime_tick)
             self.started = True
         else:
@@ -387,7 +391,7 @@ class SimBridgeNode(Node):
             self.diag.values["stale_commands"] = str(int(self.diag.values.get("stale_commands", "0")) + 1)
         self.plant.step(cmd, self.last_drive)
         self.steps_done += 1
-        self._publish_sensors(self.get_clock().now().nanoseconds)
+        self._publish_sensors(self._stamp_ns())
         if self.steps_done >= self.n_steps:
             self._finish()
 
