@@ -230,9 +230,9 @@ class PublisherWatch:
     The list is a graph query that builds a Python object per endpoint, and the executor's
     thread stands still meanwhile: in the one-process graph at 1 kHz (real time) 170 µs median,
     390 µs at most, two at each of the supervisor's ten checks a second and one at each of the
-    sim bridge's five, each a period answered late. The count is a few µs. A watcher that
-    changes nothing in what it reports gets the same list, so the callers' logic is that of
-    a fresh query at every look (their decisions depend on the list alone)."""
+    sim bridge's five, each a period answered late. The count is a few µs. Between two lists a
+    look returns the last one, and the callers' checks, which depend on the list alone, then
+    decide what a fresh query would have made them decide."""
 
     def __init__(self, node: Node, topic_name: str, full_every_s: float = 1.0) -> None:
         self.node = node
@@ -498,6 +498,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         if times_dir:  # developer aid: every callback timed, written at exit (CallbackTimes)
             times = CallbackTimes()
             times.wrap(([hub.node] if hub is not None else []) + nodes)
+            os.makedirs(times_dir, exist_ok=True)
             times_path = os.path.join(times_dir, "+".join(n.get_name() for n in nodes) + ".callbacks.json")
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each process, stats written at exit
