@@ -354,3 +354,20 @@ def test_callback_summary_per_callback_share_rate_and_long_calls(tmp_path, capsy
     assert callbacks.main([str(f), "--skip", "0.4"]) == 0
     assert "b:timer1000" in capsys.readouterr().out
     assert callbacks.main([str(tmp_path / "none.json")]) == 2
+
+
+def test_timer_cost_fires_every_timer_and_reports_the_process_cpu() -> None:
+    """``pingpong timer-cost``: the timers fire at their rate under the nodes' spin, and the
+    process's CPU share is a share of a core."""
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "udv_supervisor.bench.pingpong", "timer-cost", "--timers", "2",
+                          "--period", "0.01", "--seconds", "1.0"], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "UDV_EXECUTOR": "events"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    assert d["timers"] == 2 and 0.9 <= d["wall_s"] <= 1.5
+    assert 120 <= d["calls_per_s"] <= 210  # two timers at 100 Hz
+    assert 0.0 < d["core_share"] < 1.0

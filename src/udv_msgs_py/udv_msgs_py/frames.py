@@ -53,7 +53,7 @@ FUTURE_RECHECK_S = 0.1
 #: they come; the timer only stands in when none comes. At the real-time graph's grace (three
 #: periods) it was 1 ms: in one process at 1 kHz three such timers and the supervisor's watchdog
 #: woke the executor four more times a period (an idle EventsExecutor with one 1 kHz timer
-#: uses 10 % of a core, with four 16 %).
+#: uses 8-10 % of a core, with four 15-16 %: ``pingpong timer-cost``, udv_supervisor.bench).
 FLUSH_PERIOD_MIN_S = 0.01
 
 #: One decoder per topic and process (:func:`decoder`).

@@ -31,6 +31,12 @@ in another process (``sink``, started by it), to one in the same process, or to 
 what the supervisor's command costs the publishing thread. One publish every 0.5 ms; prints
 one JSON line with the percentiles in µs and whether every reader acknowledged the last.
 
+``... timer-cost --timers N --period P --seconds S`` spins one node with ``N`` steady-clock
+timers of period ``P`` (each callback does nothing) for ``S`` seconds, spun as the nodes spin
+(``node_tools.spin``), and prints one JSON line with the calls per second and the process's
+CPU share of a core: what a timer costs an otherwise idle executor (under the EventsExecutor
+on this machine, one at 1 kHz 8-10 % of a core, four 15-16 %).
+
 Each runs under the nodes' executor (``node_tools.make_executor``, ``UDV_EXECUTOR``):
 the benchmark runs the ping-pong with the one the lockstep graph uses.
 """
@@ -400,6 +406,44 @@ def publish_cost(reader: str, count: int, timeout: float) -> int:
     return 0
 
 
+def timer_cost(timers: int, period: float, seconds: float) -> int:
+    """``timers`` idle timers of ``period`` spun for ``seconds`` (module docstring)."""
+    import resource
+    import threading
+
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+
+    from udv_msgs_py.node_tools import finish, make_executor, spin
+
+    rclpy.init()
+    node = rclpy.create_node("udv_bench_timers")
+    calls = [0]
+
+    def tick() -> None:
+        calls[0] += 1
+
+    for _ in range(timers):
+        node.create_timer(period, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    ex = make_executor()
+    ex.add_node(node)
+    stop = node.create_timer(seconds, finish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+    try:
+        spin(ex)
+    finally:
+        r1, wall = resource.getrusage(resource.RUSAGE_SELF), time.monotonic() - t0
+        stop.cancel()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    print(json.dumps({"timers": timers, "period_s": period, "wall_s": round(wall, 3),
+                      "calls_per_s": round(calls[0] / wall, 1), "core_share": round(cpu / wall, 4),
+                      "threads": threading.active_count()}), flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.pingpong", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="role", required=True)
@@ -420,7 +464,13 @@ def main(argv: list[str] | None = None) -> int:
     pc.add_argument("--count", type=int, default=3000)
     pc.add_argument("--timeout", type=float, default=10.0)
     sub.add_parser("sink")
+    tc = sub.add_parser("timer-cost")
+    tc.add_argument("--timers", type=int, default=1)
+    tc.add_argument("--period", type=float, default=0.001)
+    tc.add_argument("--seconds", type=float, default=5.0)
     a = ap.parse_args(argv)
+    if a.role == "timer-cost":
+        return timer_cost(a.timers, a.period, a.seconds)
     if a.role == "publish-cost":
         return publish_cost(a.reader, a.count, a.timeout)
     if a.role == "sink":
