@@ -55,13 +55,10 @@ def test_future_and_silence():
     assert set(silent_topics({"imu": 0.0}, ("imu", "wheels"), t, now=0.2, since=0.15)) == {"imu"}
 
 
-class _ReferenceGrouper:
+class _ReferenceGrouper(StepGrouper):
     """The grouping rule in its plainest form (StepGrouper until session 14): after every
-    part, complete the oldest pending step that holds every key not known to be silent."""
-
-    def __init__(self, keys, on_complete, grace_s, max_pending=64):
-        self.keys, self.on_complete, self.grace_s, self.max_pending = tuple(keys), on_complete, grace_s, max_pending
-        self.pending, self.first_seen, self.silent, self.last_done = {}, {}, set(), None
+    part, complete the oldest pending step that holds every key not known to be silent.
+    ``flush_overdue`` is StepGrouper's own, which calls these."""
 
     def add(self, key, stamp_ns, value, now):
         self.silent.discard(key)
@@ -93,16 +90,6 @@ class _ReferenceGrouper:
         missing = tuple(k for k in self.keys if k not in parts)
         self.silent.update(missing)
         self.on_complete(stamp_ns, parts, missing)
-
-    def flush_overdue(self, now):
-        if not self.pending:
-            return False
-        oldest = min(self.pending)
-        if now - self.first_seen.get(oldest, now) < self.grace_s:
-            return False
-        self._finish(oldest)
-        self._complete_ready()
-        return True
 
 
 def test_grouper_matches_the_plain_rule_on_random_traffic():
