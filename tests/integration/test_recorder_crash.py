@@ -115,6 +115,12 @@ def _sim_rate(clock: list, from_s: float = RATE_FROM_S) -> float:
     return (ns1 - ns0) * 1e-9 / (t1 - t0)
 
 
+def _timeable(clock: list, from_s: float = RATE_FROM_S) -> bool:
+    """Enough /clock arrivals from sim time ``from_s`` on for :func:`_sim_rate`."""
+    recent = [t for ns, t in clock if ns >= from_s * 1e9]
+    return len(recent) >= 2 and recent[-1] - recent[0] > 0.05
+
+
 def _step_stamps(mcap: Path) -> dict[str, list[int]]:
     out: dict[str, list[int]] = {t: [] for t in STEP_TOPICS}
     for t, ns, _m in iter_decoded(mcap):
@@ -151,7 +157,11 @@ def _run_until(bag: Path, sig: int):
     run = Run("steady-turn", bag, RUN_S)
     try:
         nodes = run.find_nodes()
-        assert probe.spin_until(lambda: clock and clock[-1][0] >= KILL_AT_S * 1e9, timeout=90), "run did not start"
+        # Past KILL_AT_S, and with enough of the probe's own /clock messages to time the run: the
+        # graph does not wait for the probe, whose reader once matched the bridge's writer only
+        # after KILL_AT_S (one message to time it by, in a whole-suite run).
+        assert probe.spin_until(lambda: clock and clock[-1][0] >= KILL_AT_S * 1e9 and _timeable(clock),
+                                timeout=90), "run did not start"
         seen = clock[-1][0]
         # Lockstep with a recorder: every other node runs at a lower priority, so that the
         # recorder keeps up when the CPU is short (udv_supervisor.launcher.LOCKSTEP_NODE_NICE).
