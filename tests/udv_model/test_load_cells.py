@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from udv_model.load_cells import Sole, cell_forces, cell_positions, centre_of_pressure
+from udv_model.load_cells import Sole, cell_coordinates, cell_forces, cell_positions, centre_of_pressure
 
 L, R = (0.1, 0.12), (-0.1, -0.12)
 
@@ -31,3 +31,54 @@ def test_flight_and_bad_readings_are_refused():
         centre_of_pressure([np.nan] + [100.0] * 7, pos)
     with pytest.raises(ValueError, match="expected 8"):
         centre_of_pressure([100.0] * 7, pos[:7])
+
+
+def test_plain_float_cop_matches_the_matrix_form_on_random_readings():
+    """The float loop is the textbook COP, sum(f r) / sum(f), as a matrix product."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        left, right = tuple(rng.uniform(-0.5, 0.5, 2)), tuple(rng.uniform(-0.5, 0.5, 2))
+        f = rng.uniform(0.0, 500.0, 8) * (rng.random(8) > 0.3)
+        if f.sum() < 20.0:
+            continue
+        r = cell_positions(left, right)
+        expect = f @ r / f.sum()
+        assert centre_of_pressure(f, r) == pytest.approx(tuple(expect), abs=1e-12)
+        # pairs give the same floats as the array
+        assert centre_of_pressure(tuple(f), cell_coordinates(left, right)) == centre_of_pressure(f, r)
+
+
+def test_random_zmps_inside_the_soles_come_back_and_loads_are_shared_by_position():
+    rng = np.random.default_rng(4)
+    s = Sole()
+    for _ in range(200):
+        left = (rng.uniform(-0.2, 0.2), rng.uniform(0.08, 0.2))
+        right = (left[0] + rng.uniform(-0.3, 0.3), rng.uniform(-0.2, -0.08))
+        w = rng.uniform(0, 1)
+        # a point on the segment between the sole centres, within half a sole of it sideways in x
+        p = (w * left[0] + (1 - w) * right[0], w * left[1] + (1 - w) * right[1])
+        F = rng.uniform(100.0, 3000.0)
+        f = cell_forces(F, p, left, right, s)
+        assert f.sum() == pytest.approx(F, rel=1e-12) and np.all(f >= 0)
+        assert f[:4].sum() == pytest.approx(w * F, rel=1e-9, abs=1e-9)  # the left sole's share
+        assert centre_of_pressure(f, cell_positions(left, right, s)) == pytest.approx(p, abs=1e-12)
+
+
+def test_cells_sit_at_the_sole_corners_outer_edge_away_from_the_centre_line():
+    s = Sole(0.2, 0.1)
+    pos = cell_positions((0.3, 0.2), (0.1, -0.2), s)
+    names = ("left_toe_out", "left_toe_in", "left_heel_out", "left_heel_in",
+             "right_toe_out", "right_toe_in", "right_heel_out", "right_heel_in")
+    want = {"left_toe_out": (0.4, 0.25), "left_toe_in": (0.4, 0.15), "left_heel_out": (0.2, 0.25),
+            "left_heel_in": (0.2, 0.15), "right_toe_out": (0.2, -0.25), "right_toe_in": (0.2, -0.15),
+            "right_heel_out": (0.0, -0.25), "right_heel_in": (0.0, -0.15)}
+    for name, xy in zip(names, pos):
+        assert tuple(xy) == pytest.approx(want[name], abs=1e-15), name
+    assert pos.shape == (8, 2)
+
+
+def test_a_non_finite_position_is_refused_even_under_an_unloaded_cell():
+    pos = [list(p) for p in cell_coordinates(L, R)]
+    pos[7][1] = np.inf
+    with pytest.raises(ValueError, match="non-finite"):
+        centre_of_pressure([100.0] * 7 + [0.0], pos)

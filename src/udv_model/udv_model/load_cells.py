@@ -35,61 +35,78 @@ class Sole:
     length: float = 0.24  # m, heel to toe cell spacing
     width: float = 0.12  # m, inner to outer cell spacing
 
-    def corners(self, cx: float, cy: float, side: int) -> np.ndarray:
-        """Cell positions (4, 2) of a sole centred at (cx, cy); side +1 left, -1 right."""
-        hx, hy = 0.5 * self.length, 0.5 * self.width
-        out = side * hy  # outer edge is away from the body's centre line
-        return np.array([[cx + hx, cy + out], [cx + hx, cy - out], [cx - hx, cy + out], [cx - hx, cy - out]])
+    def corners(self, cx: float, cy: float, side: int) -> tuple[tuple[float, float], ...]:
+        """Cell positions, four ``(x, y)`` of a sole centred at (cx, cy); side +1 left, -1 right."""
+        hx, out = 0.5 * self.length, side * 0.5 * self.width  # the outer edge is away from the centre line
+        return ((cx + hx, cy + out), (cx + hx, cy - out), (cx - hx, cy + out), (cx - hx, cy - out))
 
 
-def _split(F: float, cop: tuple[float, float], centre: tuple[float, float], sole: Sole, side: int) -> np.ndarray:
+# Plain floats throughout: these run at every control step on the plant's and the controller's
+# side (eight cells; numpy's per-call overhead was 20 µs of the walking node's step).
+
+def _split(F: float, cop: tuple[float, float], centre: tuple[float, float], sole: Sole, side: int) -> list[float]:
     hx, hy = 0.5 * sole.length, 0.5 * sole.width
     u = min(max((cop[0] - (centre[0] - hx)) / sole.length, 0.0), 1.0)  # 0 heel .. 1 toe
     v = min(max((side * (cop[1] - centre[1]) + hy) / sole.width, 0.0), 1.0)  # 0 inner .. 1 outer
-    return F * np.array([u * v, u * (1 - v), (1 - u) * v, (1 - u) * (1 - v)])
+    return [F * (u * v), F * (u * (1 - v)), F * ((1 - u) * v), F * ((1 - u) * (1 - v))]
+
+
+def cell_force_list(F: float, p: tuple[float, float], left: tuple[float, float] | None,
+                    right: tuple[float, float] | None, sole: Sole = Sole()) -> list[float]:
+    """Forces [N] of the eight cells (CELL_NAMES order) as floats; a lifted sole carries 0."""
+    F = float(F)
+    if F <= 0 or (left is None and right is None):
+        return [0.0] * 8
+    px, py = float(p[0]), float(p[1])
+    if left is not None and right is not None:
+        lx, ly, rx, ry = float(left[0]), float(left[1]), float(right[0]), float(right[1])
+        dx, dy = lx - rx, ly - ry
+        w_left = min(max(((px - rx) * dx + (py - ry) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+        ox = px - (w_left * lx + (1 - w_left) * rx)  # p minus the soles' weighted mean
+        oy = py - (w_left * ly + (1 - w_left) * ry)
+        return (_split(F * w_left, (lx + ox, ly + oy), (lx, ly), sole, +1)
+                + _split(F * (1 - w_left), (rx + ox, ry + oy), (rx, ry), sole, -1))
+    if left is not None:
+        return _split(F, (px, py), left, sole, +1) + [0.0] * 4
+    return [0.0] * 4 + _split(F, (px, py), right, sole, -1)
 
 
 def cell_forces(F: float, p: tuple[float, float], left: tuple[float, float] | None,
                 right: tuple[float, float] | None, sole: Sole = Sole()) -> np.ndarray:
-    """Forces [N] of the eight cells (CELL_NAMES order); a lifted sole carries 0."""
-    out = np.zeros(8)
-    if F <= 0 or (left is None and right is None):
-        return out
-    if left is not None and right is not None:
-        d = np.subtract(left, right)
-        w_left = float(np.clip(np.dot(np.subtract(p, right), d) / float(np.dot(d, d)), 0.0, 1.0))
-        mean = np.add(np.multiply(w_left, left), np.multiply(1 - w_left, right))
-        off = np.subtract(p, mean)
-        out[:4] = _split(F * w_left, tuple(np.add(left, off)), left, sole, +1)
-        out[4:] = _split(F * (1 - w_left), tuple(np.add(right, off)), right, sole, -1)
-    elif left is not None:
-        out[:4] = _split(F, p, left, sole, +1)
-    else:
-        out[4:] = _split(F, p, right, sole, -1)
-    return out
+    """:func:`cell_force_list` as an ``(8,)`` array."""
+    return np.array(cell_force_list(F, p, left, right, sole))
+
+
+def cell_coordinates(left: tuple[float, float], right: tuple[float, float],
+                     sole: Sole = Sole()) -> tuple[tuple[float, float], ...]:
+    """The eight cells' ``(x, y)`` [m] (CELL_NAMES order) for the given sole centres."""
+    return (sole.corners(float(left[0]), float(left[1]), +1)
+            + sole.corners(float(right[0]), float(right[1]), -1))
 
 
 def cell_positions(left: tuple[float, float], right: tuple[float, float], sole: Sole = Sole()) -> np.ndarray:
-    """(8, 2) positions of the cells for the given sole centres."""
-    return np.vstack([sole.corners(*left, +1), sole.corners(*right, -1)])
+    """:func:`cell_coordinates` as an ``(8, 2)`` array."""
+    return np.array(cell_coordinates(left, right, sole))
 
 
 def centre_of_pressure(forces, positions, min_total: float = 20.0) -> tuple[float, float]:
-    """COP of the cell forces; ValueError when the robot is not on the ground.
+    """COP of the cell forces at ``positions`` (eight ``(x, y)``: an ``(8, 2)`` array or pairs);
+    ValueError when the robot is not on the ground.
 
     ``min_total`` [N]: below it (both feet lifted, or all cells reading zero,
     as in flight) there is no COP to speak of, and no ZMP to control.
     """
-    f = np.asarray(forces, float)
-    r = np.asarray(positions, float)
-    if f.shape != (8,) or r.shape != (8, 2):
-        raise ValueError(f"load cells: expected 8 forces and 8 positions, got {f.shape} and {r.shape}")
-    if not np.all(np.isfinite(f)) or not np.all(np.isfinite(r)):
+    if len(forces) != 8 or len(positions) != 8:
+        raise ValueError(f"load cells: expected 8 forces and 8 positions, got {len(forces)} and {len(positions)}")
+    total = sx = sy = 0.0
+    for f, (x, y) in zip(forces, positions):
+        f = float(f)
+        total += f
+        sx += f * float(x)
+        sy += f * float(y)
+    # A non-finite force makes the total non-finite; a non-finite position, the moment.
+    if not (math.isfinite(total) and math.isfinite(sx) and math.isfinite(sy)):
         raise ValueError("load cells: non-finite force or position")
-    total = float(f.sum())
     if not total >= min_total:
         raise ValueError(f"load cells: total normal force {total:.1f} N below {min_total} N (no ground contact)")
-    c = f @ r / total
-    if not all(math.isfinite(v) for v in c):
-        raise ValueError("load cells: COP not finite")
-    return float(c[0]), float(c[1])
+    return sx / total, sy / total

@@ -26,8 +26,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from udv_model import gait, load_cells
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
 
@@ -49,6 +47,10 @@ class GaitReference:
         inset = 2 * hp.load_cell_inset
         self.sole = load_cells.Sole(hp.foot_length - inset, hp.foot_width - inset)
         self.n = len(self.plan.t)
+        # read every step: as lists of float pairs (indexing numpy arrays costs a µs a value)
+        self._zmp_desired = [tuple(z) for z in self.plan.zmp_desired.tolist()]
+        self._left = self.plan.sole_left.tolist()
+        self._right = self.plan.sole_right.tolist()
 
     def index(self, plan_time: float) -> int:
         """Plan sample of ``plan_time`` [s]; ``ValueError`` outside the plan."""
@@ -60,12 +62,10 @@ class GaitReference:
                              f"(0 .. {(self.n - 1) * self.dt:.6g} s; parameter gait_horizon_s)")
         return k
 
-    def at(self, plan_time: float) -> tuple[tuple[float, float], np.ndarray]:
-        """``(zmp_desired (x, y), cell_positions (8, 2))`` at ``plan_time``."""
+    def at(self, plan_time: float) -> tuple[tuple[float, float], tuple[tuple[float, float], ...]]:
+        """``(zmp_desired (x, y), the eight cells' (x, y))`` at ``plan_time``."""
         k = self.index(plan_time)
-        p = self.plan
-        cells = load_cells.cell_positions(tuple(p.sole_left[k]), tuple(p.sole_right[k]), self.sole)
-        return (float(p.zmp_desired[k, 0]), float(p.zmp_desired[k, 1])), cells
+        return self._zmp_desired[k], load_cells.cell_coordinates(self._left[k], self._right[k], self.sole)
 
 
 @dataclass
