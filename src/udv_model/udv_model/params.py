@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import NamedTuple
 
 from udv_model import paper
@@ -245,22 +246,25 @@ class SliderAxisParams:
     def __post_init__(self) -> None:
         self.validate()
 
-    @property
+    # The derived constants are read at every control step (the rail guard, the plants):
+    # computed once per (frozen) instance.
+
+    @cached_property
     def r_g(self) -> float:
         """Transmission ratio ``p_r/(2 pi)`` [m/rad] (Eq. 3)."""
         return self.lead / (2.0 * math.pi)
 
-    @property
+    @cached_property
     def J(self) -> float:
         """Equivalent inertia at the motor shaft [kg m^2] (Eq. 2)."""
         return self.J_drive + self.payload_mass * self.r_g ** 2
 
-    @property
+    @cached_property
     def b0(self) -> float:
         """``Ka Kt r_g / J`` [m/(s^2 V)] (Eq. 4, Eq. 19 of the ADRC)."""
         return self.Ka * self.Kt * self.r_g / self.J
 
-    @property
+    @cached_property
     def a(self) -> float:
         """``Bz / J`` [1/s] (Eq. 4)."""
         return self.Bz / self.J
