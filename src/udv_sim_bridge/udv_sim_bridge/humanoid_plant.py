@@ -129,16 +129,21 @@ class HumanoidPlant:
         self._q_all = np.concatenate([self.plan.joints_right[j], self.plan.joints_left[j]], axis=1) + self.joint_err
         self._base = humanoid.link_com_positions(self.plan.hip, self._q_all[:, :6], self._q_all[:, 6:], self.hp)
         self._sign = np.array([self.hp.slider_x_sign, self.hp.slider_y_sign])
+        self._sx, self._sy = float(self.hp.slider_x_sign), float(self.hp.slider_y_sign)
         self._zoh = slider.ZohStepper(sliders, dt)
-        self._sole_l = self.plan.sole_left  # read every step
-        self._sole_r = self.plan.sole_right
+        self._sole_l = self.plan.sole_left.tolist()  # read every step, as floats
+        self._sole_r = self.plan.sole_right.tolist()
+        self._support = self.plan.support.tolist()
+        self._t = self.plan.t.tolist()
+        self._zmp_d = self.plan.zmp_desired.tolist()
+        self._eq15_tables()
         self.s = np.zeros((2, 2))
         # Start at plan sample k0 with the two samples before it in the
         # finite-difference history, so the first ZMP has its accelerations.
-        self._hist: list[np.ndarray] = []
+        self._hist: list[tuple[int, float, float]] = []
         for k in (self.k0 - 2, self.k0 - 1):
             self.q = self._joint_targets(k)
-            self._hist.append(self._positions(k))
+            self._hist.append(self._record(k))
         self.k = self.k0
         self.q = self._joint_targets(self.k0)
         self.applied = (0.0, 0.0)
@@ -186,24 +191,76 @@ class HumanoidPlant:
         self.interventions[what] = self.interventions.get(what, 0) + 1
 
     # -- body ----------------------------------------------------------------
-    def _positions(self, k: int) -> np.ndarray:
-        """Link COMs (Eq. 11) at plan sample k with the sliders where they are."""
-        pos = self._base[k].copy()
-        if abs(self.s[0, 0]) > self.hp.slider_travel + 1e-12 or abs(self.s[1, 0]) > self.hp.slider_travel + 1e-12:
+    def _eq15_tables(self) -> None:
+        """Eq. 15 per plan sample for the links' planned motion, the sliders at their centres.
+
+        Every link but the battery moves as planned (``_base``); the battery adds the sliders'
+        displacement ``d`` (``_sign * s``) along the pelvis axes, in x and y only. With the
+        finite-difference history at samples ``k-2, k-1, k`` (every step but at the plan's end),
+        Eq. 15 splits into per-sample sums known in advance and the battery's share:
+
+            zx = (Nx[k] + w_b[k] d_x[k] - mz_b[k] d_x''[k]) / den[k]
+
+        with ``w = m (z'' + impact + g)``, ``den = sum w``, ``mz = m z``,
+        ``Nx = sum w x - sum mz x'' + F_x h + w_torso offset_x`` over the planned motion and
+        ``d''`` the sliders' second difference (zero for ``slider_zmp = "displacement"``, where
+        the battery accelerates as the pelvis). :meth:`_true_zmp_general` is the same equation
+        over the whole history; a test holds the two together.
+        """
+        base, m, dt = self._base, self.masses, self.dt
+        acc = np.zeros_like(base)
+        acc[2:] = (base[2:] - 2 * base[1:-1] + base[:-2]) / (dt * dt)
+        if self._displacement_zmp:
+            acc[:, BATTERY, :2] = acc[:, PELVIS, :2]
+        w = m * (acc[:, :, 2] + self.impact[:, None] + self.hp.g)
+        mz = m * base[:, :, 2]
+        F = self.push + self.drift
+        h = self.d.push_height_m
+        off = w[:, TORSO, None] * self.com_offset
+        num = ((w[:, :, None] * base[:, :, :2]).sum(1) - (mz[:, :, None] * acc[:, :, :2]).sum(1)
+               + F * h + off)
+        self._eq15 = list(zip(num[:, 0].tolist(), num[:, 1].tolist(), w.sum(1).tolist(),
+                              w[:, BATTERY].tolist(), mz[:, BATTERY].tolist()))
+
+    def _record(self, k: int) -> tuple[int, float, float]:
+        """The history entry of plan sample k: ``(k, d_x, d_y)``, the battery's displacement."""
+        travel = self.hp.slider_travel + 1e-12
+        x, y = float(self.s[0, 0]), float(self.s[1, 0])
+        if abs(x) > travel or abs(y) > travel:
             raise ValueError(f"slider position beyond the rail end stops +-{self.hp.slider_travel!r}")
-        pos[BATTERY, :2] += self._sign * self.s[:, 0]
+        return (k, self._sx * x, self._sy * y)
+
+    def _positions(self, k: int, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
+        """Link COMs (Eq. 11) at plan sample k with the battery displaced by (dx, dy)."""
+        pos = self._base[k].copy()
+        pos[BATTERY, 0] += dx
+        pos[BATTERY, 1] += dy
         return pos
 
-    def _true_zmp(self, k: int, pos: np.ndarray) -> tuple[np.ndarray, float]:
-        """Eq. 15 with finite-difference accelerations, pushes and impacts."""
-        self._hist.append(pos)
+    def _true_zmp(self, k: int) -> tuple[tuple[float, float], float]:
+        """Eq. 15 with finite-difference accelerations, pushes and impacts: ``((zx, zy), den)``."""
+        self._hist.append(self._record(k))
         if len(self._hist) > 3:
             self._hist.pop(0)
-        if len(self._hist) == 3:
-            acc = (self._hist[2] - 2 * self._hist[1] + self._hist[0]) / (self.dt * self.dt)
+        h = self._hist
+        if len(h) == 3 and h[0][0] == k - 2 and h[1][0] == k - 1 and k >= 2:
+            nx, ny, den, wb, mzb = self._eq15[k]
+            if self._displacement_zmp:
+                ax = ay = 0.0
+            else:
+                inv = 1.0 / (self.dt * self.dt)
+                ax = (h[2][1] - 2 * h[1][1] + h[0][1]) * inv
+                ay = (h[2][2] - 2 * h[1][2] + h[0][2]) * inv
+            return ((nx + wb * h[2][1] - mzb * ax) / den, (ny + wb * h[2][2] - mzb * ay) / den), den
+        return self._true_zmp_general(k)
+
+    def _true_zmp_general(self, k: int) -> tuple[tuple[float, float], float]:
+        """Eq. 15 over the history's link positions, whatever samples it holds."""
+        pos = [self._positions(*e) for e in self._hist]
+        if len(pos) == 3:
+            acc = (pos[2] - 2 * pos[1] + pos[0]) / (self.dt * self.dt)
         else:
-            acc = np.zeros_like(pos)
-        acc = acc.copy()
+            acc = np.zeros_like(pos[-1])
         if self._displacement_zmp:
             # Paper, section 4.2, step (4): the ZMP "according to the actual
             # displacement of the slider". The battery accelerates with the pelvis
@@ -213,19 +270,19 @@ class HumanoidPlant:
         acc[:, 2] += self.impact[k]
         w = self.masses * (acc[:, 2] + self.hp.g)
         den = float(w.sum())
-        mz = self.masses * pos[:, 2]
+        p = pos[-1]
+        mz = self.masses * p[:, 2]
         F = self.push[k] + self.drift[k]
         h = self.d.push_height_m
         off = w[TORSO] * self.com_offset
-        zx = (float(w @ pos[:, 0]) - float(mz @ acc[:, 0]) + F[0] * h + off[0]) / den
-        zy = (float(w @ pos[:, 1]) - float(mz @ acc[:, 1]) + F[1] * h + off[1]) / den
-        return np.array([zx, zy]), den
+        zx = (float(w @ p[:, 0]) - float(mz @ acc[:, 0]) + F[0] * h + off[0]) / den
+        zy = (float(w @ p[:, 1]) - float(mz @ acc[:, 1]) + F[1] * h + off[1]) / den
+        return (zx, zy), den
 
     def _feet(self, k: int):
-        p = self.plan
-        sup = p.support[k]
-        left = tuple(self._sole_l[k]) if sup in ("left", "double") else None
-        right = tuple(self._sole_r[k]) if sup in ("right", "double") else None
+        sup = self._support[k]
+        left = self._sole_l[k] if sup in ("left", "double") else None
+        right = self._sole_r[k] if sup in ("right", "double") else None
         return left, right
 
     # -- interface -----------------------------------------------------------
@@ -246,21 +303,22 @@ class HumanoidPlant:
         for back in (2, 1):
             x = np.clip(state[:, 0] - back * self.dt * state[:, 1], -self.hp.slider_travel, self.hp.slider_travel)
             self.s = np.column_stack([x, state[:, 1]])
-            self._hist.append(self._positions(max(self.k - back, 0)))
+            self._hist.append(self._record(max(self.k - back, 0)))
         self.s = state
 
     def observe(self) -> WalkFrame:
         k = min(self.k, self.n - 1)
-        pos = self._positions(k)
-        zmp, F = self._true_zmp(k, pos)
+        zmp, F = self._true_zmp(k)
         left, right = self._feet(k)
-        forces = load_cells.cell_forces(F, (float(zmp[0]), float(zmp[1])), left, right, self.sole)
-        forces = forces + self.d.load_cell_noise_n * self.rng.standard_normal(8) * (forces > 0)
-        cells = load_cells.cell_positions(tuple(self._sole_l[k]), tuple(self._sole_r[k]), self.sole)
-        return WalkFrame(float(self.plan.t[k] - self.plan.t[self.k0]), np.maximum(forces, 0.0), cells,
-                         (float(self.s[0, 0]), float(self.s[1, 0])), (float(self.s[0, 1]), float(self.s[1, 1])),
-                         self.q.copy(), (float(zmp[0]), float(zmp[1])),
-                         (float(self.plan.zmp_desired[k, 0]), float(self.plan.zmp_desired[k, 1])), str(self.plan.support[k]))
+        forces = load_cells.cell_force_list(F, zmp, left, right, self.sole)
+        noise = (self.d.load_cell_noise_n * self.rng.standard_normal(8)).tolist()
+        cells = np.array([max(f + e, 0.0) if f > 0 else 0.0 for f, e in zip(forces, noise)])
+        s = self.s
+        zd = self._zmp_d[k]
+        return WalkFrame(self._t[k] - self._t[self.k0], cells,
+                         load_cells.cell_positions(self._sole_l[k], self._sole_r[k], self.sole),
+                         (float(s[0, 0]), float(s[1, 0])), (float(s[0, 1]), float(s[1, 1])),
+                         self.q.copy(), zmp, (zd[0], zd[1]), self._support[k])
 
     def step(self, u: tuple[float, float]) -> None:
         out = []
