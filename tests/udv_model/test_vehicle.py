@@ -191,3 +191,14 @@ def test_discrete_matches_continuous(u):
 def test_state_space_rejects_non_positive_speed():
     with pytest.raises(ValueError):
         vehicle.state_space(0.0)
+
+
+def test_a_float_slider_position_gives_the_array_paths_value_as_a_float():
+    """The steering controller's per-step call keeps to plain floats; arrays broadcast as before."""
+    ys = np.linspace(-0.3, 0.3, 61)
+    K_arr = vehicle.stability_factor(ys)
+    for y, k in zip(ys.tolist(), K_arr.tolist()):
+        K = vehicle.stability_factor(y)
+        assert type(K) is float and K == k
+        a, b = vehicle.axle_distances(y)
+        assert type(a) is float and (a, b) == tuple(float(v) for v in vehicle.axle_distances(np.array(y)))

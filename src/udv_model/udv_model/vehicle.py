@@ -50,7 +50,9 @@ def com_shift(y_x, params: VehicleParams = DEFAULT_VEHICLE):
 
 def axle_distances(y_x, params: VehicleParams = DEFAULT_VEHICLE):
     """``(a, b)``: COM to front and rear axle with the X slider at ``y_x`` [m]."""
-    d = params.slider_ratio * np.asarray(y_x, float)
+    # A float stays a float (the steering controller's per-step call; numpy's scalar path took
+    # a few µs), an array stays an array: the same arithmetic either way.
+    d = params.slider_ratio * (y_x if type(y_x) is float else np.asarray(y_x, float))
     return params.a0 + d, params.b0 - d
 
 
@@ -63,6 +65,8 @@ def axle_loads(y_x, params: VehicleParams = DEFAULT_VEHICLE):
 
 def stability_factor_from_geometry(m, L, a, b, C1, C2):
     """Eq. 8 with positive stiffnesses: ``K = m/L**2 (b/C1 - a/C2)`` [s^2/m^2]."""
+    if type(a) is float and type(b) is float:
+        return m / (L * L) * (b / C1 - a / C2)
     return m / (L * L) * (np.asarray(b, float) / C1 - np.asarray(a, float) / C2)
 
 
