@@ -320,3 +320,36 @@ def test_the_bridges_commands_read_from_bytes_parse_as_rclpy_does():
         results.append(outcomes[0])
     assert results[0] == SliderCommand((1.5, -0.25)) and results[2] == DriveCommand(8.0, 0.05, True)
     assert "beyond the 12 V limit" in results[1]
+
+
+# -- the writer ------------------------------------------------------------------------------------
+
+def _statuses(msg):
+    return [(st.level[0], st.name, st.message, st.hardware_id, [(kv.key, kv.value) for kv in st.values])
+            for st in msg.status]
+
+
+def test_diagnostic_array_writer_is_rclpys_serialization():
+    """Byte for byte the reference encoder's (zero padding), rclpy's but for the padding it leaves
+    unset, and rclpy reads it back to the same message."""
+    rng = random.Random(11)
+    for _ in range(300):
+        msg = _diagnostic_array(rng)
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ours = cdr.diagnostic_array_bytes(ns, _statuses(msg), msg.header.frame_id)
+        pads: set[int] = set()
+        ref = _encode(msg, "<", pads)
+        assert ours == ref
+        theirs = cdr.trimmed("diagnostic_msgs/msg/DiagnosticArray", serialize_message(msg))
+        assert len(theirs) == len(ours)
+        assert all(a == b for i, (a, b) in enumerate(zip(ours, theirs)) if i not in pads)
+        assert deserialize_message(ours, DiagnosticArray) == msg
+        _same(cdr.diagnostic_array(ours), msg)
+
+
+def test_diagnostic_array_writer_keeps_odd_text_readable():
+    data = cdr.diagnostic_array_bytes(5, [(2, "n\x00ode", "a \ud800 b", "hw", [("k\x00", "v")])])
+    st = deserialize_message(data, DiagnosticArray).status[0]
+    assert (st.name, st.message, st.values[0].key, st.level) == ("n\\0ode", "a ? b", "k\\0", b"\x02")
+    with pytest.raises(ValueError, match="not a byte"):
+        cdr.diagnostic_array_bytes(5, [(256, "n", "m", "hw", [])])

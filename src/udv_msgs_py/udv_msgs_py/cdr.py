@@ -385,3 +385,57 @@ def cdr_stamp_ns(data: bytes) -> int | None:
         return None
     sec, nsec = st.unpack_from(data, 4)
     return sec * 1_000_000_000 + nsec
+
+
+# -- a writer ---------------------------------------------------------------------------------
+
+_LE_U32 = struct.Struct("<I").pack
+_LE_STAMP = struct.Struct("<iI").pack
+
+
+_PADS = (b"", b"\x00\x00\x00", b"\x00\x00", b"\x00")  # by (offset - 4) % 4
+#: Encoded strings (length, UTF-8, NUL) by text: the keys, names and most values repeat.
+_ENCODED: dict[str, bytes] = {}
+
+
+def _put_string(out: bytearray, s: str) -> None:
+    """A CDR string at the end of ``out``: aligned length (with the NUL), UTF-8 bytes, NUL.
+    A NUL inside ``s`` would end the string early for every reader: it is written as ``\\0``;
+    what UTF-8 cannot hold (a lone surrogate) as ``?``."""
+    e = _ENCODED.get(s)
+    if e is None:
+        b = s.replace("\x00", "\\0").encode("utf-8", errors="replace")
+        e = _LE_U32(len(b) + 1) + b + b"\x00"
+        if len(_ENCODED) < 4096:
+            _ENCODED[s] = e
+    out += _PADS[(len(out) - 4) % 4]
+    out += e
+
+
+def diagnostic_array_bytes(stamp_ns: int, statuses, frame_id: str = "") -> bytes:
+    """A ``diagnostic_msgs/DiagnosticArray`` serialized (little-endian plain CDR), as rclpy's
+    ``serialize_message`` would (no padding after the last field): ``statuses`` are ``(level, name,
+    message, hardware_id, values)`` with ``values`` ``(key, value)`` string pairs.
+
+    Every node reports once a second (and at each rejection); built as rclpy messages, forty
+    key-values took about 90 µs and their typed publish 110 µs more, a stall of the executor's
+    thread in each node (a test holds the bytes to rclpy's)."""
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += _LE_STAMP(sec, nanosec)
+    _put_string(out, frame_id)
+    out += _PADS[(len(out) - 4) % 4]
+    out += _LE_U32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        if not 0 <= int(level) <= 255:
+            raise ValueError(f"diagnostic level {level!r} is not a byte")
+        out.append(int(level))
+        _put_string(out, name)
+        _put_string(out, message)
+        _put_string(out, hardware_id)
+        out += _PADS[(len(out) - 4) % 4]
+        out += _LE_U32(len(values))
+        for key, value in values:
+            _put_string(out, key)
+            _put_string(out, value)
+    return bytes(out)
