@@ -377,3 +377,50 @@ def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raise
     assert all(d >= 0.0 for _t, d, _n in times.records)
     times.write(str(tmp_path / "t.json"))
     assert len(json.loads((tmp_path / "t.json").read_text())) == 2
+
+
+def test_diagnostics_reach_a_typed_reader_with_every_value():
+    """Diagnostics.publish writes the array as bytes: a typed reader gets the status, its level,
+    the node's values, the step timing and the rejection counts; the stamp is the node's clock."""
+    import time
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.node_tools import Diagnostics
+    from udv_msgs_py.topics import topic
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node("udv_test_diagnostics")
+        got: list = []
+        t = topic("diagnostics")
+        node.create_subscription(DiagnosticArray, t.name, got.append, t.qos_profile)
+        diag = Diagnostics(node, "udv_test_diag", hardware_id="hw1")
+        diag.timing(0.001, realtime=False)
+        diag.values.update({"mode": "Q1", "unicode": "ΔK 0.0024"})
+        diag.reject("imu", "stamp went backwards")  # publishes a WARN
+        before = node.get_clock().now().nanoseconds
+        diag.publish(DiagnosticStatus.ERROR, "sliders held")
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        end = time.monotonic() + 10.0
+        while len(got) < 2 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        assert len(got) == 2
+        warn, err = got[0].status[0], got[1].status[0]
+        assert (warn.level, warn.message) == (DiagnosticStatus.WARN, "rejected imu: stamp went backwards")
+        assert (err.name, err.hardware_id, err.level, err.message) == ("udv_test_diag", "hw1", DiagnosticStatus.ERROR,
+                                                                        "sliders held")
+        kv = {v.key: v.value for v in err.values}
+        assert kv["mode"] == "Q1" and kv["unicode"] == "ΔK 0.0024"
+        assert kv["rejected_total"] == "1" and kv["rejected.imu"] == "1"
+        assert kv["last_rejection"] == "imu: stamp went backwards"
+        assert set(diag.step_timing.values()) <= set(kv)
+        stamp = got[1].header.stamp.sec * 1_000_000_000 + got[1].header.stamp.nanosec
+        assert before <= stamp <= node.get_clock().now().nanoseconds
+        ex.remove_node(node)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -24,7 +24,7 @@ import typing
 from typing import Any, Callable
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy._rclpy_pybind11 import RCLError
@@ -35,6 +35,7 @@ from rclpy.task import Future
 
 from udv_model import config
 from udv_model.config import ParameterError
+from udv_msgs_py import cdr
 from udv_msgs_py.timing import LatencyStats, LoopStats
 
 
@@ -192,11 +193,6 @@ class Diagnostics:
         self.publish(DiagnosticStatus.WARN, f"rejected {what}: {why}")
 
     def publish(self, level: int | None = None, message: str | None = None) -> None:
-        st = DiagnosticStatus()
-        st.name = self.name
-        st.hardware_id = self.hardware_id
-        st.level = self.level if level is None else level
-        st.message = self.message if message is None else message
         vals = dict(self.values)
         if self.step_timing is not None:
             vals.update(self.step_timing.values())
@@ -205,15 +201,14 @@ class Diagnostics:
             vals[f"rejected.{k}"] = str(v)
         if self.last_reject:
             vals["last_rejection"] = self.last_reject
-        st.values = [KeyValue(key=k, value=v) for k, v in vals.items()]
-        arr = DiagnosticArray()
-        if self.stamp_ns is not None:
-            ns = self.stamp_ns()
-            arr.header.stamp.sec, arr.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-        else:
-            arr.header.stamp = self.node.get_clock().now().to_msg()
-        arr.status = [st]
-        self.pub.publish(arr)
+        ns = self.stamp_ns() if self.stamp_ns is not None else self.node.get_clock().now().nanoseconds
+        level = self.level if level is None else level
+        status = (level[0] if isinstance(level, bytes) else int(level), self.name,
+                  self.message if message is None else message, self.hardware_id,
+                  [(str(k), str(v)) for k, v in vals.items()])
+        # Serialized here (cdr.diagnostic_array_bytes, the message rclpy would build): about a
+        # quarter of the typed message's cost, a stall of the node's thread once a second.
+        self.pub.publish(cdr.diagnostic_array_bytes(ns, [status]))
 
 
 #: The node name the ROS graph gives an endpoint whose node it does not know yet.
