@@ -308,3 +308,36 @@ def test_a_command_that_is_no_serialization_is_a_bad_message():
             with pytest.raises(BadMessage, match="undecodable"):
                 read(junk)
         assert tuple(read(serialize_message(slider_cmd_to_msg(SliderCommand((1.0, -2.0))))).data) == (1.0, -2.0)
+
+
+def test_two_assemblers_of_a_process_parse_a_shared_message_once_and_each_counts_a_bad_one(raw_assembler,
+                                                                                         monkeypatch):
+    """The second assembler given the same bytes (a shared reader's fan-out) gets the first
+    one's reading; a message that fails validation is rejected by each (each node reports it)."""
+    from udv_msgs_py.topics import topic
+
+    asm, done, diag = raw_assembler
+    diag2 = Diagnostics(asm.node, "udv_test_frames_raw_2")
+    done2 = []
+    asm2 = frames.PartsAssembler(asm.node, diag2, asm.keys, lambda s, parts, errors: done2.append((s, parts, errors)),
+                                 asm.health, raw=True)
+    calls = []
+    parsers = {k: (lambda m, k=k, f=f: calls.append(k) or f(m)) for k, f in frames._PARSERS.items()}
+    monkeypatch.setattr(frames, "_PARSERS", parsers)
+    for ns, broken in ((1 * MS, False), (2 * MS, True), (3 * MS, False)):
+        step = _serialized_step(ns)
+        if broken:
+            from rclpy.serialization import serialize_message
+
+            from udv_msgs_py import convert
+            step["load_cells"] = serialize_message(
+                convert.load_cells_to_msg(ns, [float("nan")] + [250.0] * (len(convert.CELL_NAMES) - 1)))
+        for k in asm.keys:  # the fan-out: the same bytes object to both, in turn
+            for a in (asm, asm2):
+                a._on_raw(k, frames.decoder(topic(k)), step[k])
+    # good messages parsed once for both; the broken one by each
+    assert calls.count("slider") == 3 and calls.count("gait_clock") == 3 and calls.count("load_cells") == 4
+    assert diag.rejected == diag2.rejected == {"load_cells": 1}
+    assert [d[0] for d in done] == [d[0] for d in done2] == [1 * MS, 2 * MS, 3 * MS]
+    assert done2[0][1]["slider"] is not None and done2[1][1] is None  # the bad step: no parts, as in the first
+    assert done[0][1] == tuple(sorted(done2[0][1]))

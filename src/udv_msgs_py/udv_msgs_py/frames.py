@@ -56,6 +56,10 @@ FUTURE_RECHECK_S = 0.1
 #: uses 8-10 % of a core, with four 15-16 %: ``pingpong timer-cost``, udv_supervisor.bench).
 FLUSH_PERIOD_MIN_S = 0.01
 
+#: The last message each topic's readings were parsed from, and the reading
+#: (:meth:`PartsAssembler._parse`): kept alive here, the message's identity is never reused.
+_LAST_READING: dict[str, tuple[object, object]] = {}
+
 #: One decoder per topic and process (:func:`decoder`).
 _DECODERS: dict[tuple[str, str], Callable[[bytes], object]] = {}
 
@@ -269,12 +273,21 @@ class PartsAssembler:
             self.diag.rejected[f"{key}.late"] = self.diag.rejected.get(f"{key}.late", 0) + 1
 
     def _parse(self, key: str, msg):
-        """The reading, or a ``_Bad`` holding why the message failed validation (counted)."""
+        """The reading, or a ``_Bad`` holding why the message failed validation (counted).
+
+        A message another assembler of the process has just parsed (the same object, from the
+        shared decoder: :func:`decoder`) gives that reading again: the readings are frozen
+        dataclasses. A failure is not kept: each node counts and reports its own."""
+        last = _LAST_READING.get(key)
+        if last is not None and last[0] is msg:
+            return last[1]
         try:
-            return _PARSERS[key](msg)
+            value = _PARSERS[key](msg)
         except (BadMessage, ValueError) as exc:
             self.diag.reject(key, str(exc))
             return _Bad(str(exc))
+        _LAST_READING[key] = (msg, value)
+        return value
 
     def _future_ok(self, key: str, stamp: int) -> bool:
         # A stamp no further ahead of an earlier reading of the clock than the tolerance is no
