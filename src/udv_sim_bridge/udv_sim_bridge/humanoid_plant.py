@@ -128,7 +128,6 @@ class HumanoidPlant:
         j = np.maximum(np.arange(self.n) - self.delay, 0)
         self._q_all = np.concatenate([self.plan.joints_right[j], self.plan.joints_left[j]], axis=1) + self.joint_err
         self._base = humanoid.link_com_positions(self.plan.hip, self._q_all[:, :6], self._q_all[:, 6:], self.hp)
-        self._sign = np.array([self.hp.slider_x_sign, self.hp.slider_y_sign])
         self._sx, self._sy = float(self.hp.slider_x_sign), float(self.hp.slider_y_sign)
         self._zoh = slider.ZohStepper(sliders, dt)
         self._sole_l = self.plan.sole_left.tolist()  # read every step, as floats
@@ -195,7 +194,7 @@ class HumanoidPlant:
         """Eq. 15 per plan sample for the links' planned motion, the sliders at their centres.
 
         Every link but the battery moves as planned (``_base``); the battery adds the sliders'
-        displacement ``d`` (``_sign * s``) along the pelvis axes, in x and y only. With the
+        displacement ``d`` (the slider signs times ``s``) along the pelvis axes, in x and y only. With the
         finite-difference history at samples ``k-2, k-1, k`` (every step but at the plan's end),
         Eq. 15 splits into per-sample sums known in advance and the battery's share:
 
@@ -312,10 +311,10 @@ class HumanoidPlant:
         left, right = self._feet(k)
         forces = load_cells.cell_force_list(F, zmp, left, right, self.sole)
         noise = (self.d.load_cell_noise_n * self.rng.standard_normal(8)).tolist()
-        cells = np.array([max(f + e, 0.0) if f > 0 else 0.0 for f, e in zip(forces, noise)])
+        loads = np.array([max(f + e, 0.0) if f > 0 else 0.0 for f, e in zip(forces, noise)])  # noise on loaded cells
         s = self.s
         zd = self._zmp_d[k]
-        return WalkFrame(self._t[k] - self._t[self.k0], cells,
+        return WalkFrame(self._t[k] - self._t[self.k0], loads,
                          load_cells.cell_positions(self._sole_l[k], self._sole_r[k], self.sole),
                          (float(s[0, 0]), float(s[1, 0])), (float(s[0, 1]), float(s[1, 1])),
                          self.q.copy(), zmp, (zd[0], zd[1]), self._support[k])
