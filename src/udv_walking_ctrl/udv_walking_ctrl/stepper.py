@@ -47,10 +47,6 @@ class GaitReference:
         inset = 2 * hp.load_cell_inset
         self.sole = load_cells.Sole(hp.foot_length - inset, hp.foot_width - inset)
         self.n = len(self.plan.t)
-        # read every step: as lists of float pairs (indexing numpy arrays costs a µs a value)
-        self._zmp_desired = [tuple(z) for z in self.plan.zmp_desired.tolist()]
-        self._left = self.plan.sole_left.tolist()
-        self._right = self.plan.sole_right.tolist()
 
     def index(self, plan_time: float) -> int:
         """Plan sample of ``plan_time`` [s]; ``ValueError`` outside the plan."""
@@ -65,7 +61,9 @@ class GaitReference:
     def at(self, plan_time: float) -> tuple[tuple[float, float], tuple[tuple[float, float], ...]]:
         """``(zmp_desired (x, y), the eight cells' (x, y))`` at ``plan_time``."""
         k = self.index(plan_time)
-        return self._zmp_desired[k], load_cells.cell_coordinates(self._left[k], self._right[k], self.sole)
+        p = self.plan  # rows as floats (tolist): a numpy scalar costs about a µs in what follows
+        zx, zy = p.zmp_desired[k].tolist()
+        return (zx, zy), load_cells.cell_coordinates(p.sole_left[k].tolist(), p.sole_right[k].tolist(), self.sole)
 
 
 @dataclass
