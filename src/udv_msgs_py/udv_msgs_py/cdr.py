@@ -390,9 +390,7 @@ def cdr_stamp_ns(data: bytes) -> int | None:
 # -- a writer ---------------------------------------------------------------------------------
 
 _LE_U32 = struct.Struct("<I").pack
-_LE_STAMP = struct.Struct("<iI").pack
-
-
+_LE_STAMP = _CDR_STAMP[b"\x00\x01"].pack  # the stamp reader's own format, little-endian
 _PADS = (b"", b"\x00\x00\x00", b"\x00\x00", b"\x00")  # by (offset - 4) % 4
 #: Encoded strings (length, UTF-8, NUL) by text: the keys, names and most values repeat.
 _ENCODED: dict[str, bytes] = {}
