@@ -32,5 +32,10 @@ bench: $(STAMP) requirements-bench.txt
 	$(PY) -m pip install --quiet --no-deps -r requirements-bench.txt
 	$(PY) -m udv_supervisor.bench $(BENCH_ARGS)
 
+# Unused imports and names, undefined names (pyflakes, requirements-lint.txt).
+lint: $(STAMP) requirements-lint.txt
+	$(PY) -m pip install --quiet -r requirements-lint.txt
+	$(PY) -m pyflakes src tests
+
 clean:
 	rm -rf $(VENV) build install log

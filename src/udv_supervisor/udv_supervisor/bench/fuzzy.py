@@ -94,10 +94,10 @@ def bench_fuzzy(n: int = 1000, n_sk_timed: int = 20, n_fl_timed: int = 100, n_fl
     from udv_model import fuzzy_reference, rulebases
 
     try:
-        import fuzzylite  # noqa: F401
-        have_fl = True
+        import fuzzylite
     except ImportError:
-        have_fl = False
+        fuzzylite = None
+    have_fl = fuzzylite is not None
     rng = np.random.default_rng(seed)
     rows = []
     for name in names:
