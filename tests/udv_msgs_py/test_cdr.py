@@ -353,3 +353,26 @@ def test_diagnostic_array_writer_keeps_odd_text_readable():
     assert (st.name, st.message, st.values[0].key, st.level) == ("n\\0ode", "a ? b", "k\\0", b"\x02")
     with pytest.raises(ValueError, match="not a byte"):
         cdr.diagnostic_array_bytes(5, [(256, "n", "m", "hw", [])])
+
+
+@pytest.mark.parametrize("sec,nanosec", [(0, 0), (12, 345), (-3, 999_999_999), (2**31 - 1, 1), (-(2**31), 0)])
+def test_stamp_into_writes_the_stamp_rclpy_and_the_stamp_reader_read(sec, nanosec):
+    """The one stamp writer of the patched bytes (sim bridge, ping-pong): into a serialized
+    Imu, read back by rclpy's deserializer and by cdr_stamp_ns (the recorder, live view,
+    resim and frames read stamps with it)."""
+    buf = bytearray(serialize_message(Imu()))
+    assert buf[:2] == b"\x00\x01"
+    cdr.stamp_into(buf, 4, sec, nanosec)
+    m = deserialize_message(bytes(buf), Imu)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (sec, nanosec)
+    assert cdr.cdr_stamp_ns(bytes(buf)) == sec * 1_000_000_000 + nanosec
+
+
+def test_the_stamp_reader_leaves_unknown_representations_alone():
+    """A representation id other than CDR's (first byte not 0, or XCDR2): None, so the
+    recorder falls back on its clock instead of reading a stamp from the wrong place."""
+    data = bytearray(serialize_message(Imu()))
+    cdr.stamp_into(data, 4, 5, 6)
+    assert cdr.cdr_stamp_ns(bytes(data)) == 5_000_000_006
+    for head in (b"\x01\x01", b"\x00\x07", b"\x00\x03"):
+        assert cdr.cdr_stamp_ns(head + bytes(data[2:])) is None, head

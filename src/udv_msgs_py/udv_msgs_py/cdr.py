@@ -391,6 +391,9 @@ def cdr_stamp_ns(data: bytes) -> int | None:
 
 _LE_U32 = struct.Struct("<I").pack
 _LE_STAMP = _CDR_STAMP[b"\x00\x01"].pack  # the stamp reader's own format, little-endian
+#: ``stamp_into(buf, offset, sec, nanosec)``: a little-endian ``builtin_interfaces/Time`` written in place,
+#: the layout :func:`cdr_stamp_ns` reads (the writers that patch a stamp into ready bytes).
+stamp_into = _CDR_STAMP[b"\x00\x01"].pack_into
 _PADS = (b"", b"\x00\x00\x00", b"\x00\x00", b"\x00")  # by (offset - 4) % 4
 #: Encoded strings (length, UTF-8, NUL) by text: the keys, names and most values repeat.
 _ENCODED: dict[str, bytes] = {}

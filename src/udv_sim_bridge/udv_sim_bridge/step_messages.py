@@ -28,7 +28,7 @@ from udv_msgs_py.convert import (fill_drive_status, fill_gait_clock, fill_imu, f
                                  fill_slider, fill_steering, fill_wheels)
 from udv_msgs_py.topics import topic
 
-_STAMP = struct.Struct("<iI").pack_into
+_STAMP = cdr.stamp_into
 _VEC3 = struct.Struct("<3d").pack_into
 #: The keys of :meth:`StepMessages.fill`, in publish order (``udv_sim_bridge.node.STEP_KEYS``).
 KEYS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")

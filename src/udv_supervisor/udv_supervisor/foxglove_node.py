@@ -47,10 +47,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from udv_model.config import ParameterError, param
+from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic
 from udv_supervisor.mcap_bag import message_definition
-from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time, stamp_from_cdr
+from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time
 
 #: What a Foxglove ROS 2 channel carries (foxglove_bridge and rosbag2 MCAP use the same).
 SCHEMA_ENCODING = "ros2msg"
@@ -250,7 +251,7 @@ class FoxgloveNode(Node):
     def _forward(self, t: Topic, raw: bytes, info: dict | None) -> None:
         self.received += 1
         src = int((info or {}).get("source_timestamp") or 0)
-        ns = stamp_from_cdr(raw) if self.stamped[t.name] else None
+        ns = cdr_stamp_ns(raw) if self.stamped[t.name] else None
         if ns is not None and ns == 0 and not self.sim_time and src > UNSET_STAMP_AFTER_NS:
             ns = None  # a stamp never filled in
         if t.name == "/clock" and ns is not None and src:

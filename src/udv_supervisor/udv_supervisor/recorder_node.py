@@ -42,7 +42,6 @@ the last sample the recorder received.
 from __future__ import annotations
 
 import signal
-import struct
 import sys
 import time
 from dataclasses import dataclass
@@ -54,6 +53,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
 from udv_model.config import ParameterError, param
+from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
@@ -63,19 +63,6 @@ def leads_with_time(msg_class: type) -> bool:
     """Whether a message type's first field is a Header or a builtin_interfaces/Time."""
     fields = list(msg_class.get_fields_and_field_types().values())
     return bool(fields) and fields[0] in ("std_msgs/Header", "builtin_interfaces/Time")
-
-
-def stamp_from_cdr(raw: bytes) -> int | None:
-    """The leading Time of a CDR message without decoding the rest.
-
-    CDR: 4 bytes of encapsulation header (0x00 0x01 = little endian), then
-    the Time's int32 sec and uint32 nanosec.
-    """
-    if len(raw) < 12 or raw[1] not in (0, 1):
-        return None
-    fmt = "<iI" if raw[1] == 1 else ">iI"
-    sec, nsec = struct.unpack_from(fmt, raw, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 _INFINITE_NS = 2**63 - 1
@@ -227,7 +214,7 @@ class RecorderNode(Node):
             self.after_stop += 1  # published after the stop request: not part of the recording
             return
         self.last_msg_wall = time.monotonic()
-        ns = stamp_from_cdr(raw) if self.stamped[t.name] else None
+        ns = cdr_stamp_ns(raw) if self.stamped[t.name] else None
         now = self.get_clock().now().nanoseconds
         if ns is not None and ns > now + self.future_tol_ns:
             self.future_stamps += 1  # a stamp far ahead (a faulty clock, an injected fault)

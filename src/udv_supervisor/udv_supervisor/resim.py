@@ -60,6 +60,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
 from udv_supervisor.replay import BagSource
 
@@ -494,7 +495,7 @@ def run_lockstep(plan: Plan, spec: NodeSpec, params_file: Path | None, file_valu
         for t, v in extra.items():
             out[t] = {}
             for raw in v:
-                st = _stamp_of(raw)
+                st = cdr_stamp_ns(raw)
                 if st not in steps or st in out[t]:
                     raise ResimError(f"{spec.node_name} published {t} with stamp {st} (not one per step)")
                 out[t][st] = raw
@@ -525,14 +526,6 @@ GUARD_SETTLE_S = 4.0
 
 #: After the last step: how long to collect trailing stamped outputs.
 DRAIN_S = 0.5
-
-
-def _stamp_of(raw: bytes) -> int:
-    """The header stamp of a CDR message whose first field is a Header."""
-    import struct
-
-    sec, nsec = struct.unpack_from("<iI" if raw[1] == 1 else ">iI", raw, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 def _tail(path: Path, n: int = 15) -> str:

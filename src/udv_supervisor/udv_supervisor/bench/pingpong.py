@@ -46,9 +46,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import struct
 import sys
 import time
+
+from udv_msgs_py import cdr
 
 #: The bridge's step (``udv_sim_bridge.node.STEP_KEYS``; a test holds the two equal).
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells", "gait_clock")
@@ -96,7 +97,6 @@ def _serialized(msgs: dict) -> dict:
     """Each message serialized (cut to the message, as the bridge's templates are), as a bytearray."""
     from rclpy.serialization import serialize_message
 
-    from udv_msgs_py import cdr
     from udv_msgs_py.topics import topic
 
     out = {}
@@ -108,12 +108,9 @@ def _serialized(msgs: dict) -> dict:
     return out
 
 
-_STAMP_LE = struct.Struct("<iI")
-
-
 def _patch_stamp(buf: bytearray, ns: int) -> bytes:
     """The serialized message with its stamp (``header.stamp`` or ``/clock``'s time, both at offset 4) set."""
-    _STAMP_LE.pack_into(buf, 4, *divmod(ns, 1_000_000_000))
+    cdr.stamp_into(buf, 4, *divmod(ns, 1_000_000_000))
     return bytes(buf)
 
 
