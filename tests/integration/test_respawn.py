@@ -5,13 +5,15 @@ steering controller drives the X slider (Q1), the test kills it with SIGKILL
 (no clean-up of any kind). From then until the launcher has started a new
 process every slider command the lower computer gets is 0 V; the supervisor
 activates the new controller, and the slider is driven again. Measured: the commands, seen by an
-in-test node, and the launcher's own report.
+in-test node, and the launcher's own report; and that the processes of a respawning run use UDP
+on the loopback alone, no shared memory (``udv launch --transport``).
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -45,6 +47,26 @@ def _children(pid: int, name: str) -> list[int]:
     return out
 
 
+def _dds_transport(pid: int) -> tuple[list[str], set[str]]:
+    """The Fast DDS shared-memory files process ``pid`` maps, and the local addresses of its UDP sockets."""
+    shm = sorted({line.split()[-1] for line in Path(f"/proc/{pid}/maps").read_text().splitlines()
+                  if "/dev/shm/fastrtps" in line})
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    addrs = set()
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        f = line.split()
+        if f[9] in inodes:  # local_address is hex, little-endian: 0100007F = 127.0.0.1
+            addrs.add(socket.inet_ntoa(bytes.fromhex(f[1].split(":")[0])[::-1]))
+    return shm, addrs
+
+
 def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(probe, tmp_path):
     cmds: list[tuple[float, list[float]]] = []
     tv = topic("voltage_cmd")
@@ -76,6 +98,12 @@ def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(
         t_back = time.monotonic()
         assert probe.spin_until(lambda: driven(t_back), timeout=40.0), \
             f"the respawned controller never drove the slider again\n{log.read_text()[-3000:]}"
+        # With --respawn every process talks over UDP on the loopback, none through Fast DDS's
+        # shared memory (README, Faults); this test's own node (rmw's localhost range) does map it.
+        for pid in (respawned()[0], *_children(proc.pid, "udv_supervisor")):
+            shm, addrs = _dds_transport(pid)
+            assert shm == [] and addrs == {"127.0.0.1"}, (pid, shm, addrs)
+        assert _dds_transport(os.getpid())[0], "this process maps no Fast DDS shared memory: the check sees nothing"
     finally:
         stop_group(proc, grace=60.0)
     # Zero from the kill (less what was already in the pipeline) until the new process is

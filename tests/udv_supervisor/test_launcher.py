@@ -9,9 +9,9 @@ import pytest
 import yaml
 
 from udv_supervisor import cli
-from udv_supervisor.launcher import (WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args, _overrides,
-                                     _process_args, check, dds_env, expected_readers, fastdds_profile, node_names,
-                                     overrides_yaml, process_of, processes, run_env)
+from udv_supervisor.launcher import (MAX_INITIAL_PEERS, WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args,
+                                     _overrides, _process_args, check, dds_env, expected_readers, fastdds_profile,
+                                     node_names, overrides_yaml, process_of, processes, run_env, transport_of)
 
 
 def test_split_starts_each_side_only():
@@ -109,8 +109,67 @@ def test_lockstep_gets_the_heartbeat_but_keeps_the_default_lease(tmp_path):
         assert (root.find("f:participant", ns) is not None) == has_participant
 
 
+NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+
+
+def _transport(root):
+    """(builtin transports on?, the user transport descriptors as {id: (type, whitelist)}) of a profile."""
+    part = root.find("f:participant", NS)
+    rtps = part.find("f:rtps", NS) if part is not None else None
+    builtin = rtps is None or rtps.find("f:useBuiltinTransports", NS) is None or \
+        rtps.find("f:useBuiltinTransports", NS).text != "false"
+    used = [] if rtps is None else [t.text for t in rtps.findall("f:userTransports/f:transport_id", NS)]
+    desc = {d.find("f:transport_id", NS).text: (d.find("f:type", NS).text,
+                                                [a.text for a in d.findall("f:interfaceWhiteList/f:address", NS)])
+            for d in root.findall("f:transport_descriptors/f:transport_descriptor", NS)}
+    return builtin, {t: desc[t] for t in used}
+
+
+def test_respawn_runs_over_udp_alone_on_the_loopback(tmp_path):
+    """With respawn (and only then, unless asked) the profile turns Fast DDS's built-in transports
+    (shared memory among them) off for one UDPv4 transport on 127.0.0.1, with discovery by unicast
+    to this machine and no multicast; the range handed to rmw is SUBNET, since its LOCALHOST
+    would add shared memory again."""
+    assert transport_of(LaunchConfig("mission")) == "shm"
+    assert transport_of(LaunchConfig("mission", respawn=True)) == "udp"
+    assert transport_of(LaunchConfig("mission", respawn=True, transport="shm")) == "shm"
+    assert transport_of(LaunchConfig("mission", realtime=True, transport="udp")) == "udp"
+    env = run_env(LaunchConfig("mission", respawn=True), tmp_path, {})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    root = ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())
+    builtin, used = _transport(root)
+    assert not builtin and list(used.values()) == [("UDPv4", ["127.0.0.1"])]
+    assert int(root.find(".//f:maxInitialPeersRange", NS).text) == MAX_INITIAL_PEERS
+    b = root.find("f:participant/f:rtps/f:builtin", NS)
+    assert [a.text for a in b.findall("f:initialPeersList/f:locator/f:udpv4/f:address", NS)] == ["127.0.0.1"]
+    assert [a.text for a in b.findall("f:metatrafficUnicastLocatorList/f:locator/f:udpv4/f:address", NS)] \
+        == ["127.0.0.1"]
+    assert b.find("f:metatrafficMulticastLocatorList", NS) is None
+    assert b.find("f:discovery_config/f:leaseDuration/f:sec", NS).text == "2"  # the respawn lease stays
+    # Without respawn, or with shm asked for: rmw's own transports and range.
+    for cfg in (LaunchConfig("mission", realtime=True), LaunchConfig("mission", respawn=True, transport="shm")):
+        env = run_env(cfg, tmp_path, {})
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+        assert _transport(ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())) == (True, {})
+    # UDP on every interface with subnet discovery (Fast DDS's multicast; no loopback peer).
+    env = run_env(LaunchConfig("mission", respawn=True, discovery="subnet"), tmp_path, {})
+    root = ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert _transport(root) == (False, {"udv_udp": ("UDPv4", [])})
+    assert root.find(".//f:initialPeersList", NS) is None and root.find(".//f:metatrafficUnicastLocatorList",
+                                                                        NS) is None
+    # A profile of the user's own decides the transport: nothing written, the range as configured.
+    env = run_env(LaunchConfig("mission", respawn=True), tmp_path, {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"})
+    assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/mine.xml" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    with pytest.raises(ValueError, match="udp must be"):
+        fastdds_profile(2.0, "tcp")
+
+
 @pytest.mark.parametrize("cfg, match", [
     (LaunchConfig("mission", sim=False), "real time only"),
+    (LaunchConfig("mission", transport="tcp"), "transport must be one of"),
+    (LaunchConfig("mission", respawn=True, peers=("10.0.0.2",)), "--discovery subnet with --peers"),
+    (LaunchConfig("mission", realtime=True, transport="udp", peers=("10.0.0.2",)), "loopback"),
     (LaunchConfig("mission", realtime=True, sim=False, onboard=False), "nothing to start"),
     (LaunchConfig("mission", discovery="internet"), "discovery"),
     (LaunchConfig("mission", domain_id=233), "domain ID"),

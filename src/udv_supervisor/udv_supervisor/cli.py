@@ -48,7 +48,8 @@ def _load(cls, params_file: str | None, node: str, overrides: dict | None = None
 def cmd_launch(a: argparse.Namespace) -> int:
     from udv_supervisor import bagtools
     from udv_supervisor.launcher import (LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ, LaunchConfig, LaunchError,
-                                         apply_dds_args, check, default_bag_dir, launch)
+                                         apply_dds_args, check, default_bag_dir, launch,
+                                         transport_of)
     from udv_sim_bridge.scenarios import SCENARIOS
 
     if a.scenario not in SCENARIOS:
@@ -79,6 +80,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
     print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
           f"{a.rate:g} Hz" + (f", recording to {record}" if record else "")
           + (", onboard nodes only" if a.no_sim else "") + (", respawn" if a.respawn else "")
+          + (", UDP alone" if transport_of(cfg) == "udp" else "")
           + (", composed processes" if a.compose else "")
           + (", one process" if a.single_process else ""), flush=True)
     res = launch(cfg)

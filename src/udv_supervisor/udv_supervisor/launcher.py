@@ -41,7 +41,9 @@ with ``respawn``) every node's Fast DDS profile (:func:`fastdds_profile`) has a 
 (``lease_s``, 2 s; Fast DDS's default is 20 s), so that the endpoints of a
 node that died without a goodbye (SIGKILL, power, a cut cable) vanish from
 the graph in seconds: the supervisor sees a killed controller gone, and its
-respawned successor as the only instance, that soon.
+respawned successor as the only instance, that soon. With ``respawn`` the
+processes talk over UDP alone (``transport``, :data:`TRANSPORTS`), not Fast
+DDS's shared memory, which can lose a respawned process's traffic for good.
 """
 
 from __future__ import annotations
@@ -148,6 +150,7 @@ class LaunchConfig:
     discovery: str = "localhost"  # or "subnet"
     peers: tuple[str, ...] = ()  # ROS_STATIC_PEERS: hosts contacted by unicast, whatever the range
     lease_s: float = 2.0  # DDS participant lease: a dead node's endpoints vanish after this (Fast DDS: 20 s)
+    transport: str | None = None  # "shm" or "udp" (TRANSPORTS); None: udp with respawn, else shm
     compose: bool = False  # each side's nodes in one process (COMPOSED) instead of one process per node
     single_process: bool = False  # every composable node in one process (SINGLE_PROCESS)
 
@@ -194,6 +197,11 @@ def check(cfg: LaunchConfig) -> None:
         raise LaunchError(f"control rate must be in (0, 10000] Hz, got {cfg.control_rate_hz:g}")
     if not 1 <= cfg.driver_rate_hz <= 10000:
         raise LaunchError(f"driver rate must be in [1, 10000] Hz, got {cfg.driver_rate_hz:g}")
+    if cfg.transport is not None and cfg.transport not in TRANSPORTS:
+        raise LaunchError(f"transport must be one of {', '.join(TRANSPORTS)}, got {cfg.transport!r}")
+    if transport_of(cfg) == "udp" and cfg.discovery == "localhost" and cfg.peers:
+        raise LaunchError("UDP alone with localhost discovery keeps every socket on the loopback, where no "
+                          "peer can be reached: give --discovery subnet with --peers (or --transport shm)")
     if not 0.2 <= cfg.lease_s <= 3600:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
@@ -214,31 +222,82 @@ def check(cfg: LaunchConfig) -> None:
 WRITER_HEARTBEAT_S = 0.1
 
 
-def fastdds_profile(lease_s: float | None) -> str:
+#: How the processes of a run reach each other (``udv launch --transport``). ``shm``: what
+#: rmw_fastrtps sets up, Fast DDS's shared memory between the processes of this machine (UDP for
+#: other hosts). ``udp``: UDP alone. Fast DDS 2.14's shared memory can lose for good the traffic
+#: to a process that took the place of one killed with SIGKILL (a new process reopens the dead
+#: one's port, finds it a zombie and re-creates it, while the others keep writing into the old
+#: one: eProsima/Fast-DDS#4728, #5469), so a run that respawns nodes uses UDP (README, *Faults*).
+TRANSPORTS = ("shm", "udp")
+
+
+def transport_of(cfg: LaunchConfig) -> str:
+    """The run's transport: ``cfg.transport``, else ``udp`` with respawn and ``shm`` without."""
+    return cfg.transport or ("udp" if cfg.respawn else "shm")
+
+
+#: UDP to these participant ports of this machine in the loopback profile: at most this many
+#: processes of one domain find each other (rmw_fastrtps's localhost range allows 32 too).
+MAX_INITIAL_PEERS = 32
+
+
+def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
     """A Fast DDS XML profile: the default data writer with a :data:`WRITER_HEARTBEAT_S`
     heartbeat and, where ``lease_s`` is given, the default participant with that lease.
 
+    ``udp``: None leaves the transports to rmw_fastrtps. ``"loopback"``: UDP alone, on
+    127.0.0.1 only, and discovery by unicast to this machine's participant ports (what ROS's
+    localhost range does, less the shared memory; the environment must then say ``SUBNET``,
+    since rmw_fastrtps's ``LOCALHOST`` adds shared memory itself). ``"any"``: UDP alone on
+    every interface, with Fast DDS's multicast discovery.
+
     rmw_fastrtps builds every participant and writer from the default profiles and then
     applies ROS's own settings (domain, range, static peers; the topic's QoS), so this
-    changes the liveliness and acknowledgement timing only. Announced every quarter lease.
+    changes the liveliness and acknowledgement timing and, with ``udp``, the transport.
+    Announced every quarter lease.
     """
     def dur(x: float) -> str:
         sec = int(x)
         return f"<sec>{sec}</sec><nanosec>{int(round((x - sec) * 1e9))}</nanosec>"
 
-    participant = "" if lease_s is None else f"""
-  <participant profile_name="udv_default_participant" is_default_profile="true">
-    <rtps>
-      <builtin>
+    if udp not in (None, "loopback", "any"):
+        raise ValueError(f"udp must be None, 'loopback' or 'any', got {udp!r}")
+    descriptors = rtps = builtin = ""
+    if udp is not None:
+        white = "\n      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>" \
+            if udp == "loopback" else ""
+        descriptors = f"""
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>udv_udp</transport_id>
+      <type>UDPv4</type>{white}
+      <maxInitialPeersRange>{MAX_INITIAL_PEERS}</maxInitialPeersRange>
+    </transport_descriptor>
+  </transport_descriptors>"""
+        rtps = """
+      <userTransports><transport_id>udv_udp</transport_id></userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>"""
+    if udp == "loopback":
+        # A unicast locator of its own keeps Fast DDS from adding its multicast one (the loopback
+        # has no multicast); the initial peer is every participant port of this machine.
+        builtin += """
+        <initialPeersList><locator><udpv4><address>127.0.0.1</address></udpv4></locator></initialPeersList>
+        <metatrafficUnicastLocatorList><locator><udpv4><address>127.0.0.1</address></udpv4></locator></metatrafficUnicastLocatorList>"""
+    if lease_s is not None:
+        builtin = f"""
         <discovery_config>
           <leaseDuration>{dur(lease_s)}</leaseDuration>
           <leaseAnnouncement>{dur(lease_s / 4)}</leaseAnnouncement>
-        </discovery_config>
-      </builtin>
+        </discovery_config>""" + builtin
+    participant = "" if not (rtps or builtin) else f"""
+  <participant profile_name="udv_default_participant" is_default_profile="true">
+    <rtps>{rtps}""" + (f"""
+      <builtin>{builtin}
+      </builtin>""" if builtin else "") + """
     </rtps>
   </participant>"""
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">{participant}
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">{descriptors}{participant}
   <data_writer profile_name="udv_default_writer" is_default_profile="true">
     <times>
       <heartbeatPeriod>{dur(WRITER_HEARTBEAT_S)}</heartbeatPeriod>
@@ -255,7 +314,8 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
             lease: bool = True) -> dict[str, str]:
     """The children's environment: domain ID and discovery, set explicitly; with
     ``profile_dir``, the Fast DDS profile (:func:`fastdds_profile`, with ``cfg.lease_s``
-    when ``lease``) written there, unless the environment names the user's own.
+    when ``lease`` and UDP alone when :func:`transport_of` says ``udp``) written there,
+    unless the environment names the user's own (which then decides the transport too).
 
     ``localhost`` (default): DDS discovery on this machine only, whatever the
     caller's environment says. ``subnet``: multicast discovery on every
@@ -272,9 +332,12 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
         env.pop("ROS_STATIC_PEERS", None)
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above rules
     if profile_dir is not None and not any(env.get(v) for v in PROFILE_VARS):  # the user's own profile wins
+        udp = None if transport_of(cfg) == "shm" else "loopback" if cfg.discovery == "localhost" else "any"
         path = Path(profile_dir) / "fastdds_profile.xml"
-        path.write_text(fastdds_profile(cfg.lease_s if lease else None))
+        path.write_text(fastdds_profile(cfg.lease_s if lease else None, udp))
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+        if udp is not None:
+            env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"  # the profile confines it (see fastdds_profile)
     return env
 
 
@@ -670,12 +733,17 @@ def add_dds_args(p) -> None:
     p.add_argument("--peers", default="",
                    help="comma-separated hosts (IP or name) to discover by unicast, e.g. the other computer "
                         "of the split (ROS_STATIC_PEERS); works with --discovery localhost")
+    p.add_argument("--transport", choices=TRANSPORTS, default=None,
+                   help="between this machine's processes: shm (Fast DDS's shared memory; UDP to other hosts) "
+                        "or udp (UDP alone; on the loopback with --discovery localhost). Default: udp with "
+                        "--respawn (shared memory can lose a respawned process's traffic for good), else shm")
 
 
 def apply_dds_args(a, cfg: LaunchConfig) -> None:
     cfg.domain_id = a.domain_id
     cfg.discovery = a.discovery
     cfg.peers = tuple(x.strip() for x in a.peers.split(",") if x.strip())
+    cfg.transport = a.transport
 
 
 def add_split_args(la) -> None:
