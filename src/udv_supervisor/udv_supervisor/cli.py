@@ -526,11 +526,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dir")
     rp.add_argument("--out", required=True, help="report directory (created; files in it are replaced)")
     rp.set_defaults(func=_cmd_report)
-    from udv_supervisor import replay, resim, soak
+    from udv_supervisor import kill_loop, replay, resim, soak
 
     replay.add_parser(sub)
     resim.add_parser(sub)
     soak.add_parser(sub)
+    kill_loop.add_parser(sub)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
     return p

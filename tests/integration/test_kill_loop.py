@@ -1,0 +1,33 @@
+"""``udv kill-loop``: the steering controller killed over and over in a lockstep run comes back each time."""
+
+import subprocess
+import sys
+
+import pytest
+
+from udv_supervisor import kill_loop
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.mark.parametrize("minutes", ["0", "51", "nan"])
+def test_bad_budgets_are_refused(minutes):
+    r = subprocess.run([sys.executable, "-m", "udv_supervisor.cli", "kill-loop", "--minutes", minutes],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--minutes must be in (0, 50]" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_short_kill_loop_over_udp(tmp_path):
+    """A few kills of the steering controller (SIGKILL, respawned by the launcher): each new process
+    is activated again by the supervisor, the lockstep never stops, and the run talked over UDP
+    alone (the launcher's own line)."""
+    lines = []
+    res = kill_loop.kill_loop(0.3, "udp", work=tmp_path, out=lines.append)
+    launch_log = (tmp_path / "launch.log").read_text()
+    assert res.stalled is None, (res.summary(), launch_log[-2000:])
+    assert res.kills >= 2 and res.reactivated == res.kills and res.failures == [], res.summary()
+    assert len(res.back_s) == res.kills and all(0 < b < 20 for b in res.back_s)
+    assert res.sim_s > 4.0 and "respawn, UDP alone" in launch_log
+    sup = (res.log_dir / "udv_supervisor.log").read_text()
+    assert sup.count(kill_loop.REACTIVATED) == res.kills
+    assert f"{res.kills} kills" in res.summary() and "never matched 0" in res.summary()
