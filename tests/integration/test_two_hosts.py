@@ -8,7 +8,11 @@ chance: localhost range plus the other host as a static peer
 (``--peers``, i.e. ``ROS_STATIC_PEERS``). Shared memory cannot carry the
 data between the namespaces (a Fast DDS participant only uses it with a
 peer on the same host), so everything crosses the veth link: taking the
-link down really cuts the two computers apart.
+link down really cuts the two computers apart. The onboard side runs with
+``--respawn``, as a robot that restarts crashed nodes would: its processes
+then talk over UDP alone, to each other on this host and to the peer
+(``launcher.udp_layout``: ``unicast``), so that layout is what finds the
+other computer here.
 
 The test needs root (``ip netns``); it skips, saying so, where namespaces
 cannot be made.
@@ -126,7 +130,7 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
     turn_timeout_s = 60.0  # generous: a loaded 2-core machine runs the real-time graph slowly
     try:
         procs.append(hosts.popen("a", [udv, "launch", "steady-turn", "--realtime", "--no-sim", "--no-record",
-                                       "--duration", "0", *rate, *dom, "--peers", hosts.ip["b"]],
+                                       "--respawn", "--duration", "0", *rate, *dom, "--peers", hosts.ip["b"]],
                                  tmp_path / "onboard.log", env))
         procs.append(hosts.popen("a", [sys.executable, str(HERE / "netns_observer.py"), "600"],
                                  obs_log, dict(env, ROS_STATIC_PEERS=hosts.ip["b"])))

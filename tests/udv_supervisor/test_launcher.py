@@ -11,7 +11,8 @@ import yaml
 from udv_supervisor import cli
 from udv_supervisor.launcher import (MAX_INITIAL_PEERS, WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args,
                                      _overrides, _process_args, check, dds_env, expected_readers, fastdds_profile,
-                                     node_names, overrides_yaml, process_of, processes, run_env, transport_of)
+                                     node_names, overrides_yaml, process_of, processes, run_env, transport_of,
+                                     udp_layout)
 
 
 def test_split_starts_each_side_only():
@@ -158,18 +159,29 @@ def test_respawn_runs_over_udp_alone_on_the_loopback(tmp_path):
     assert _transport(root) == (False, {"udv_udp": ("UDPv4", [])})
     assert root.find(".//f:initialPeersList", NS) is None and root.find(".//f:metatrafficUnicastLocatorList",
                                                                         NS) is None
+    # Localhost discovery with peers: every interface (the peers are elsewhere), unicast only.
+    env = run_env(LaunchConfig("mission", respawn=True, peers=("10.0.0.2",)), tmp_path, {})
+    root = ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and env["ROS_STATIC_PEERS"] == "10.0.0.2"
+    assert _transport(root) == (False, {"udv_udp": ("UDPv4", [])})
+    b = root.find("f:participant/f:rtps/f:builtin", NS)
+    assert [a.text for a in b.findall("f:initialPeersList/f:locator/f:udpv4/f:address", NS)] == ["127.0.0.1"]
+    assert [a.text for a in b.findall("f:metatrafficUnicastLocatorList/f:locator/f:udpv4/f:address", NS)] \
+        == ["0.0.0.0"]
     # A profile of the user's own decides the transport: nothing written, the range as configured.
     env = run_env(LaunchConfig("mission", respawn=True), tmp_path, {"FASTRTPS_DEFAULT_PROFILES_FILE": "/mine.xml"})
     assert env["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/mine.xml" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     with pytest.raises(ValueError, match="udp must be"):
         fastdds_profile(2.0, "tcp")
+    assert [udp_layout(c) for c in (LaunchConfig("m"), LaunchConfig("m", respawn=True),
+                                    LaunchConfig("m", transport="udp", peers=("h",)),
+                                    LaunchConfig("m", transport="udp", discovery="subnet", peers=("h",)))] \
+        == [None, "loopback", "unicast", "multicast"]
 
 
 @pytest.mark.parametrize("cfg, match", [
     (LaunchConfig("mission", sim=False), "real time only"),
     (LaunchConfig("mission", transport="tcp"), "transport must be one of"),
-    (LaunchConfig("mission", respawn=True, peers=("10.0.0.2",)), "--discovery subnet with --peers"),
-    (LaunchConfig("mission", realtime=True, transport="udp", peers=("10.0.0.2",)), "loopback"),
     (LaunchConfig("mission", realtime=True, sim=False, onboard=False), "nothing to start"),
     (LaunchConfig("mission", discovery="internet"), "discovery"),
     (LaunchConfig("mission", domain_id=233), "domain ID"),

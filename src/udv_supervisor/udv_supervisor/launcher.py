@@ -199,9 +199,6 @@ def check(cfg: LaunchConfig) -> None:
         raise LaunchError(f"driver rate must be in [1, 10000] Hz, got {cfg.driver_rate_hz:g}")
     if cfg.transport is not None and cfg.transport not in TRANSPORTS:
         raise LaunchError(f"transport must be one of {', '.join(TRANSPORTS)}, got {cfg.transport!r}")
-    if transport_of(cfg) == "udp" and cfg.discovery == "localhost" and cfg.peers:
-        raise LaunchError("UDP alone with localhost discovery keeps every socket on the loopback, where no "
-                          "peer can be reached: give --discovery subnet with --peers (or --transport shm)")
     if not 0.2 <= cfg.lease_s <= 3600:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
     if not cfg.duration_s >= 0:
@@ -236,20 +233,34 @@ def transport_of(cfg: LaunchConfig) -> str:
     return cfg.transport or ("udp" if cfg.respawn else "shm")
 
 
-#: UDP to these participant ports of this machine in the loopback profile: at most this many
-#: processes of one domain find each other (rmw_fastrtps's localhost range allows 32 too).
+#: UDP to these participant ports of this machine (and of each peer) with localhost discovery: at
+#: most this many processes of one domain find each other (rmw_fastrtps's localhost range: 32 too).
 MAX_INITIAL_PEERS = 32
+#: :func:`fastdds_profile`'s UDP layouts.
+UDP_LAYOUTS = ("loopback", "unicast", "multicast")
+
+
+def udp_layout(cfg: LaunchConfig) -> str | None:
+    """The UDP layout of :func:`fastdds_profile` for ``cfg`` (None: the shared memory)."""
+    if transport_of(cfg) == "shm":
+        return None
+    if cfg.discovery == "subnet":
+        return "multicast"
+    return "unicast" if cfg.peers else "loopback"
 
 
 def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
     """A Fast DDS XML profile: the default data writer with a :data:`WRITER_HEARTBEAT_S`
     heartbeat and, where ``lease_s`` is given, the default participant with that lease.
 
-    ``udp``: None leaves the transports to rmw_fastrtps. ``"loopback"``: UDP alone, on
-    127.0.0.1 only, and discovery by unicast to this machine's participant ports (what ROS's
-    localhost range does, less the shared memory; the environment must then say ``SUBNET``,
-    since rmw_fastrtps's ``LOCALHOST`` adds shared memory itself). ``"any"``: UDP alone on
-    every interface, with Fast DDS's multicast discovery.
+    ``udp``: None leaves the transports to rmw_fastrtps. Else UDP alone (the built-in
+    transports, shared memory among them, off), laid out as :data:`UDP_LAYOUTS` says:
+    ``"loopback"``, on 127.0.0.1 only, discovery by unicast to this machine's participant ports
+    and no multicast (the loopback has none): what ROS's localhost range does, less the shared
+    memory. The environment must then say ``SUBNET``, since rmw_fastrtps's ``LOCALHOST`` adds
+    shared memory itself. ``"unicast"``: the same on every interface, for localhost discovery
+    with static peers (rmw adds ``ROS_STATIC_PEERS`` to the initial peers). ``"multicast"``:
+    every interface, Fast DDS's multicast discovery (the subnet range).
 
     rmw_fastrtps builds every participant and writer from the default profiles and then
     applies ROS's own settings (domain, range, static peers; the topic's QoS), so this
@@ -260,8 +271,8 @@ def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
         sec = int(x)
         return f"<sec>{sec}</sec><nanosec>{int(round((x - sec) * 1e9))}</nanosec>"
 
-    if udp not in (None, "loopback", "any"):
-        raise ValueError(f"udp must be None, 'loopback' or 'any', got {udp!r}")
+    if udp is not None and udp not in UDP_LAYOUTS:
+        raise ValueError(f"udp must be None or one of {', '.join(UDP_LAYOUTS)}, got {udp!r}")
     descriptors = rtps = builtin = ""
     if udp is not None:
         white = "\n      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>" \
@@ -277,12 +288,15 @@ def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
         rtps = """
       <userTransports><transport_id>udv_udp</transport_id></userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>"""
-    if udp == "loopback":
-        # A unicast locator of its own keeps Fast DDS from adding its multicast one (the loopback
-        # has no multicast); the initial peer is every participant port of this machine.
-        builtin += """
+    if udp in ("loopback", "unicast"):
+        # A unicast locator of its own keeps Fast DDS from adding its multicast one; the initial
+        # peer is every participant port of this machine (rmw adds the static peers).
+        here = "127.0.0.1" if udp == "loopback" else "0.0.0.0"
+        builtin += f"""
         <initialPeersList><locator><udpv4><address>127.0.0.1</address></udpv4></locator></initialPeersList>
-        <metatrafficUnicastLocatorList><locator><udpv4><address>127.0.0.1</address></udpv4></locator></metatrafficUnicastLocatorList>"""
+        <metatrafficUnicastLocatorList>
+          <locator><udpv4><address>{here}</address></udpv4></locator>
+        </metatrafficUnicastLocatorList>"""
     if lease_s is not None:
         builtin = f"""
         <discovery_config>
@@ -332,7 +346,7 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
         env.pop("ROS_STATIC_PEERS", None)
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above rules
     if profile_dir is not None and not any(env.get(v) for v in PROFILE_VARS):  # the user's own profile wins
-        udp = None if transport_of(cfg) == "shm" else "loopback" if cfg.discovery == "localhost" else "any"
+        udp = udp_layout(cfg)
         path = Path(profile_dir) / "fastdds_profile.xml"
         path.write_text(fastdds_profile(cfg.lease_s if lease else None, udp))
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
@@ -735,8 +749,9 @@ def add_dds_args(p) -> None:
                         "of the split (ROS_STATIC_PEERS); works with --discovery localhost")
     p.add_argument("--transport", choices=TRANSPORTS, default=None,
                    help="between this machine's processes: shm (Fast DDS's shared memory; UDP to other hosts) "
-                        "or udp (UDP alone; on the loopback with --discovery localhost). Default: udp with "
-                        "--respawn (shared memory can lose a respawned process's traffic for good), else shm")
+                        "or udp (UDP alone; on the loopback with --discovery localhost and no --peers). "
+                        "Default: udp with --respawn (shared memory can lose a respawned process's traffic for "
+                        "good), else shm")
 
 
 def apply_dds_args(a, cfg: LaunchConfig) -> None:
