@@ -145,7 +145,11 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
            "--duration", f"{minutes * 60 * 5 + 60:.0f}", "--record", str(bag)]
     launcher = subprocess.Popen(cmd, stdout=open(work / "launch.log", "w"), stderr=subprocess.STDOUT,
                                 start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    clock = _Clock()
+    try:
+        clock = _Clock()
+    except BaseException:
+        stop_group(launcher, grace=60.0)
+        raise
     t0 = time.monotonic()
 
     def reactivations() -> int:
