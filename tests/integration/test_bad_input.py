@@ -125,7 +125,7 @@ def test_steering_ctrl_rejects_bad_frames_and_holds(probe, tmp_path):
 def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path):
     """Lockstep (sim time): steps come, then none for ``lockstep_lost_s``. The supervisor exits
     with code 1 and says why, so that ``--respawn`` restarts it (a new DDS participant) or the
-    run ends failed, instead of the graph waiting for its launch timeout (README, "Open defect")."""
+    run ends failed, instead of the graph waiting for its launch timeout (README, "A defect found by a soak")."""
     import time
 
     out = probe.collect(topic("voltage_cmd"))

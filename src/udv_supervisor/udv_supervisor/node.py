@@ -368,8 +368,9 @@ class SupervisorNode(Node):
             self.seen_alive[name] = self.seen_alive[name] or alive
         if self.sim_time and self.steps > 0 and time.monotonic() - self.last_frame_wall > self.p.lockstep_lost_s:
             # Seen once in a soak: the DDS match with the sim bridge lost both ways after a controller's
-            # respawn, never found again (README, "Open defect"). Waiting longer cannot help; a new
-            # process (a new DDS participant) can.
+            # respawn, never found again (Fast DDS's shared memory; respawning runs use UDP since:
+            # README, "A defect found by a soak"). Waiting longer cannot help; a new process (a new DDS
+            # participant) can.
             msg = (f"lockstep lost: no sensor step for {time.monotonic() - self.last_frame_wall:.0f} s "
                    f"(lockstep_lost_s {self.p.lockstep_lost_s:g} s) since step {self.steps}; the sim bridge is "
                    f"gone or no longer matched")
