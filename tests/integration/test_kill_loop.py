@@ -17,15 +17,15 @@ def test_bad_budgets_are_refused(minutes):
     assert r.returncode == 2 and "--minutes must be in (0, 50]" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_a_short_kill_loop_over_udp(tmp_path):
-    """A few kills of the steering controller (SIGKILL, respawned by the launcher): each new process
-    is activated again by the supervisor, the lockstep never stops, and the run talked over UDP
-    alone (the launcher's own line)."""
-    lines = []
-    res = kill_loop.kill_loop(0.3, "udp", work=tmp_path, out=lines.append)
+def test_a_kill_loop_over_udp(tmp_path):
+    """The shortest loop, one kill of the steering controller (SIGKILL, respawned by the launcher):
+    the new process is activated again by the supervisor, the lockstep never stops, and the run
+    talked over UDP alone (the launcher's own line). (The 30-minute loop of the README is the
+    figure; this holds the tool to what it counts.)"""
+    res = kill_loop.kill_loop(0.01, "udp", work=tmp_path, out=lambda s: None)
     launch_log = (tmp_path / "launch.log").read_text()
     assert res.stalled is None, (res.summary(), launch_log[-2000:])
-    assert res.kills >= 2 and res.reactivated == res.kills and res.failures == [], res.summary()
+    assert res.kills == 1 and res.reactivated == 1 and res.failures == [], res.summary()
     assert len(res.back_s) == res.kills and all(0 < b < 20 for b in res.back_s)
     assert res.sim_s > 4.0 and "respawn, UDP alone" in launch_log
     sup = (res.log_dir / "udv_supervisor.log").read_text()

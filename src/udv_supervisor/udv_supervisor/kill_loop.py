@@ -126,8 +126,8 @@ MAX_MINUTES = 50.0
 def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, seed: int = 0,
               reactivate_s: float = 20.0, stall_s: float = 150.0, work: Path | None = None,
               out=print) -> KillLoopResult:
-    """Kill and respawn the steering controller until ``minutes`` (at most :data:`MAX_MINUTES`)
-    are used (module docstring). The run's bag and logs go to ``work`` (default: a new
+    """Kill and respawn the steering controller for ``minutes`` (at most :data:`MAX_MINUTES`)
+    from the turn's start, at least once (module docstring). The run's bag and logs go to ``work`` (default: a new
     temporary directory)."""
     import tempfile
 
@@ -180,6 +180,7 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
         if not wait(lambda: clock.sim > 4.0, 120.0):
             res.stalled = res.stalled or "the run never reached t = 4 s"
             return res
+        t0 = time.monotonic()  # the budget is of killing: from the turn's start
         expected = 0
         while time.monotonic() - t0 < minutes * 60.0 and alive():
             pid = _child(launcher.pid, TARGET)
@@ -240,7 +241,8 @@ def add_parser(sub) -> None:
 
     kp = sub.add_parser("kill-loop", help="kill the steering controller over and over in a lockstep run "
                                           "with --respawn; count the kills it does not come back from")
-    kp.add_argument("--minutes", type=float, required=True, help="wall-clock budget")
+    kp.add_argument("--minutes", type=float, required=True,
+                    help="wall-clock minutes of kills, from the turn's start (at least one kill)")
     kp.add_argument("--transport", choices=TRANSPORTS, default="udp",
                     help="udv launch --transport (default udp, what --respawn uses)")
     kp.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
