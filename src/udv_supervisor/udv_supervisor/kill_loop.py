@@ -29,6 +29,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from udv_supervisor.soak import child_pid
+
 TARGET = "udv_steering_ctrl"
 #: The supervisor's log line when it activates a respawned controller (udv_supervisor.node).
 REACTIVATED = f"activating {TARGET} again"
@@ -60,21 +62,6 @@ class KillLoopResult:
         if self.log_dir:
             lines.append(f"  node logs: {self.log_dir}")
         return "\n".join(lines)
-
-
-def _child(parent: int, name: str) -> int | None:
-    """The pid of ``parent``'s child process running the entry script ``name``."""
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == parent and any(Path(c.decode(errors="replace")).name == name for c in cmd[:2]):
-            return int(d.name)
-    return None
 
 
 class _Clock:
@@ -183,7 +170,7 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
         t0 = time.monotonic()  # the budget is of killing: from the turn's start
         expected = 0
         while time.monotonic() - t0 < minutes * 60.0 and alive():
-            pid = _child(launcher.pid, TARGET)
+            pid = child_pid(launcher.pid, TARGET)
             if pid is None:
                 time.sleep(0.05)
                 continue
@@ -201,7 +188,7 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
             elif res.stalled:
                 break
             else:
-                new = _child(launcher.pid, TARGET)
+                new = child_pid(launcher.pid, TARGET)
                 res.failures.append(f"kill {res.kills} at sim t={t_sim:.3f} s: the new process "
                                     f"({'pid ' + str(new) if new else 'none'}) was not activated within "
                                     f"{reactivate_s:g} s")

@@ -113,12 +113,8 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
 
 
-def _kill_child(name: str) -> int | None:
-    """SIGKILL this process's child running the node ``name``; its pid, or None."""
-    import os
-    import signal
-
-    me = os.getpid()
+def child_pid(parent: int, name: str) -> int | None:
+    """The pid of ``parent``'s child process running the entry script ``name``, or None."""
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
@@ -127,10 +123,20 @@ def _kill_child(name: str) -> int | None:
             cmd = (d / "cmdline").read_bytes().split(b"\0")
         except (OSError, IndexError, ValueError):
             continue
-        if ppid == me and any(Path(c.decode(errors="replace")).name == name for c in cmd[:2]):
-            os.kill(int(d.name), signal.SIGKILL)
+        if ppid == parent and any(Path(c.decode(errors="replace")).name == name for c in cmd[:2]):
             return int(d.name)
     return None
+
+
+def _kill_child(name: str) -> int | None:
+    """SIGKILL this process's child running the node ``name``; its pid, or None."""
+    import os
+    import signal
+
+    pid = child_pid(os.getpid(), name)
+    if pid is not None:
+        os.kill(pid, signal.SIGKILL)
+    return pid
 
 
 class Rogue(threading.Thread):
