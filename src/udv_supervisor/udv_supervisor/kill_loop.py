@@ -114,8 +114,8 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
               reactivate_s: float = 20.0, stall_s: float = 150.0, work: Path | None = None,
               out=print) -> KillLoopResult:
     """Kill and respawn the steering controller for ``minutes`` (at most :data:`MAX_MINUTES`)
-    from the turn's start, at least once (module docstring). The run's bag and logs go to ``work`` (default: a new
-    temporary directory)."""
+    from the turn's start, at least once (module docstring). The run's bag and logs go to
+    ``work`` (default: a new temporary directory)."""
     import tempfile
 
     from udv_supervisor.launcher import stop_group
@@ -124,7 +124,7 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
     work = Path(work or tempfile.mkdtemp(prefix="udv_kill_loop_"))
     work.mkdir(parents=True, exist_ok=True)
     bag = work / "bag"
-    res = KillLoopResult(transport, log_dir=bag.parent / (bag.name + ".logs"))
+    res = KillLoopResult(transport, log_dir=work / "bag.logs")  # the launcher's logs beside the bag
     sup_log = res.log_dir / "udv_supervisor.log"
     cmd = [sys.executable, "-m", "udv_supervisor.cli", "launch", "steady-turn", "--respawn", "--transport",
            transport, "--rate", f"{rate_hz:g}",
