@@ -139,11 +139,22 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
         raise
     t0 = time.monotonic()
 
+    seen = {"offset": 0, "count": 0, "tail": ""}
+
     def reactivations() -> int:
+        """Activations in the supervisor's log so far, reading only what it wrote since the last look."""
         try:
-            return sup_log.read_text(errors="replace").count(REACTIVATED)
+            with open(sup_log, "rb") as f:
+                f.seek(seen["offset"])
+                chunk = f.read()
         except OSError:
-            return 0
+            return seen["count"]
+        seen["offset"] += len(chunk)
+        # Whole lines only: a line still being written is counted at the next look.
+        text, _, rest = (seen["tail"] + chunk.decode(errors="replace")).rpartition("\n")
+        seen["tail"] = rest
+        seen["count"] += text.count(REACTIVATED)
+        return seen["count"]
 
     def alive() -> bool:
         if launcher.poll() is not None:
