@@ -28,3 +28,74 @@ def test_the_next_sensor_step_releases_a_step_whose_command_is_overdue():
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def _endpoint(gid: int, node: str = "udv_steering_ctrl"):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(node_name=node, node_namespace="/", endpoint_gid=[gid] * 16 + [0] * 8)
+
+
+def test_a_respawned_controller_beside_its_old_endpoints_is_held_not_a_conflict():
+    """A killed controller's endpoints stay listed until its DDS lease runs out. A new instance
+    showing up beside them replaces the one in charge (lost, activated again); the old endpoints
+    are no second instance (no conflict), but the requests are held until they are gone. Listed
+    for longer than ``replaced_expiry_s``, they are a second instance after all."""
+    from types import SimpleNamespace
+
+    from udv_model.signals import SliderCommand
+    from udv_supervisor.node import CONTROLLERS, SupervisorNode
+
+    rclpy.init(args=["--ros-args", "-p", "replaced_expiry_s:=5.0"])
+    try:
+        node = SupervisorNode()
+        listing = {name: [] for name in CONTROLLERS}
+        node.writer_watch = {n: SimpleNamespace(get=lambda now, n=n: listing[n]) for n in CONTROLLERS}
+
+        def step(k: int) -> None:
+            node.queues["steering"].append(SliderCommand((1.0, 0.0)))
+            node.pending.append((k * 1_000_000, None, "steering"))
+            node._process()
+
+        listing["steering"] = [_endpoint(1)]
+        node._check_writers()
+        node.active = "steering"
+        assert node.alive["steering"] and node.extra_writers["steering"] == []
+        step(1)
+        assert node.untrusted_steps == 0 and node.steps == 1
+
+        listing["steering"] = [_endpoint(1), _endpoint(2)]  # respawned; the old endpoints linger
+        published, publish = [], node.diag.publish
+        node.diag.publish = lambda level, message=None, **kw: (published.append(message),
+                                                               publish(level, message, **kw))
+        node._check_writers()
+        assert "udv_steering_ctrl replaced: sliders held" in published  # not "silent": it publishes
+        assert node.active is None and node.lost_events == 1  # the new instance starts inactive
+        assert node.extra_writers["steering"] == [] and node.core.conflicts == 0
+        assert node.lingering["steering"] == (f"/udv_steering_ctrl gid={'01' * 16}",)
+        assert node.diag.values["replaced_writers./udv/steering_ctrl/slider_cmd"] == node.lingering["steering"][0]
+        node.active = "steering"  # activated again
+        step(2)
+        assert node.untrusted_steps == 1  # held: the request could be the old instance's
+        node._check_writers()  # still listed, within the expiry: no conflict
+        assert node.core.conflicts == 0 and node.lost_events == 1
+
+        listing["steering"] = [_endpoint(2)]  # the old lease ran out
+        node._check_writers()
+        assert node.lingering["steering"] == () and node.active == "steering"
+        step(3)
+        assert node.untrusted_steps == 1 and node.steps == 3
+
+        # Another replacement whose old endpoints stay past the expiry: a second instance.
+        listing["steering"] = [_endpoint(2), _endpoint(3)]
+        node._check_writers()
+        assert node.lost_events == 2 and node.core.conflicts == 0 and node.lingering["steering"]
+        node.expiring["steering"] = {g: t - 6.0 for g, t in node.expiring["steering"].items()}
+        node._check_writers()
+        assert node.lingering["steering"] == () and node.core.conflicts == 1
+        (extra,) = node.extra_writers["steering"]
+        assert extra.startswith("udv_steering_ctrl (instance 2) gid=")
+        assert node.lost_events == 2  # the one in charge is not taken for replaced again
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

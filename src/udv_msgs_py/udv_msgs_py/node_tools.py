@@ -37,6 +37,7 @@ from udv_model import config
 from udv_model.config import ParameterError
 from udv_msgs_py import cdr
 from udv_msgs_py.timing import LatencyStats, LoopStats
+from udv_msgs_py.writers import UNKNOWN_NODE
 
 
 def _ptype(tp: Any) -> int:
@@ -211,8 +212,6 @@ class Diagnostics:
         self.pub.publish(cdr.diagnostic_array_bytes(ns, [status]))
 
 
-#: The node name the ROS graph gives an endpoint whose node it does not know yet.
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 class PublisherWatch:

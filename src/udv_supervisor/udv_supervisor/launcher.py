@@ -446,6 +446,10 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
         p += [f"control_rate_hz:={cfg.control_rate_hz}"]
     if name == "udv_supervisor" and cfg.realtime:
         p += [f"command_wait_s:={2.0 / cfg.control_rate_hz}"]
+    if name == "udv_supervisor" and (cfg.realtime or cfg.respawn):
+        # The nodes' DDS lease is lease_s (run_env): a killed controller's endpoints are gone within
+        # it, so a replaced instance's still listed after twice that is a second instance.
+        p += [f"replaced_expiry_s:={2.0 * cfg.lease_s + 1.0}"]
     if name in ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl") and cfg.realtime:
         # A step missing a sensor topic completes without it after a few periods, not lockstep's 0.25 s.
         p += [f"sensor.grace_s:={max(3.0 / cfg.control_rate_hz, 0.001)}"]

@@ -50,11 +50,11 @@ from rclpy.node import Node
 
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame, SliderCommand
-from udv_msgs_py import convert
+from udv_msgs_py import convert, writers
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
-from udv_msgs_py.node_tools import (UNKNOWN_NODE, Diagnostics, Failed, PublisherWatch, declare_and_load,
+from udv_msgs_py.node_tools import (Diagnostics, Failed, PublisherWatch, declare_and_load,
                                    hold_first_publish, run_node)
 from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.topics import topic
@@ -81,6 +81,12 @@ class SupervisorNodeParams:
                                        lo=0.01, hi=600.0, unit="s")
     writer_check_s: float = param(0.1, "how often the request topics' publishers are checked (steady clock): "
                                   "a killed controller, a rogue publisher", lo=0.005, hi=60.0, unit="s")
+    replaced_expiry_s: float = param(25.0, "a controller replaced by a new instance (its publisher's GID never "
+                                     "seen): the old instance's endpoints, still listed, are taken for a killed "
+                                     "process's, which vanish once its DDS lease runs out (Fast DDS: 20 s; "
+                                     "udv launch --respawn: 2 s), and its requests are held meanwhile. Listed for "
+                                     "longer, they count as a second instance (a conflict)",
+                                     lo=0.1, hi=3600.0, unit="s")
     reactivate_after_s: float = param(1.0, "a controller that came back is activated again at most this often "
                                       "(steady clock)", lo=0.01, hi=600.0, unit="s")
     lockstep_lost_s: float = param(120.0, "lockstep: no sensor step for this long (steady clock) once the run has "
@@ -108,7 +114,11 @@ class SupervisorNode(Node):
         self.alive = {name: False for name in CONTROLLERS}
         self.seen_alive = {name: False for name in CONTROLLERS}
         self.extra_writers: dict[str, list[str]] = {name: [] for name in CONTROLLERS}
-        self.own_gids: dict[str, set] = {name: set() for name in CONTROLLERS}
+        #: Per controller: every publisher GID of its node seen; those of replaced instances, with
+        #: the steady time they were replaced; the replaced endpoints still listed.
+        self.seen_gids: dict[str, frozenset[bytes]] = {name: frozenset() for name in CONTROLLERS}
+        self.expiring: dict[str, dict[bytes, float]] = {name: {} for name in CONTROLLERS}
+        self.lingering: dict[str, tuple[str, ...]] = {name: () for name in CONTROLLERS}
         self.resync: set[str] = set()
         self.lost: set[str] = set()
         self.lost_events = 0
@@ -220,7 +230,7 @@ class SupervisorNode(Node):
                     while len(q) > 1:
                         q.popleft()
                 cmd = q.popleft()
-                if self.extra_writers[expected]:  # cannot tell whose request this is
+                if self.extra_writers[expected] or self.lingering[expected]:  # cannot tell whose request this is
                     self.untrusted_steps += 1
                 else:
                     cmds[expected] = cmd
@@ -315,8 +325,11 @@ class SupervisorNode(Node):
                                       f"within {self.p.lifecycle_timeout_s:g} s")
         self._lifecycle_result(name, transition, False, rest, target, u)
 
-    def _lose(self, name: str) -> None:
-        """The controller in charge is gone: its steps hold, it counts as inactive."""
+    def _lose(self, name: str, new_gids: frozenset[bytes] = frozenset()) -> None:
+        """The controller in charge is gone: its steps hold, it counts as inactive.
+
+        ``new_gids``: it was replaced by a new instance (publisher GIDs never seen before), which
+        starts inactive; else it went silent (its request topic has no publisher)."""
         self.silent_steps += 1
         if self.active == name:
             self.active = None
@@ -324,24 +337,38 @@ class SupervisorNode(Node):
             self.lost_events += 1
             self.queues[name].clear()
             self._refresh_values()
-            self.get_logger().error(f"{CONTROLLERS[name][0]} went silent (no publisher on "
-                                    f"{topic(CONTROLLERS[name][1]).name}): sliders held")
-            self.diag.publish(DiagnosticStatus.ERROR, f"{CONTROLLERS[name][0]} silent: sliders held")
+            node_name, key = CONTROLLERS[name]
+            if new_gids:
+                gids = ", ".join(sorted(g.hex() for g in new_gids))
+                self.get_logger().error(f"{node_name} was replaced by a new instance (publisher gid {gids} on "
+                                        f"{topic(key).name}), which starts inactive: sliders held")
+                self.diag.publish(DiagnosticStatus.ERROR, f"{node_name} replaced: sliders held")
+            else:
+                self.get_logger().error(f"{node_name} went silent (no publisher on {topic(key).name}): "
+                                        f"sliders held")
+                self.diag.publish(DiagnosticStatus.ERROR, f"{node_name} silent: sliders held")
 
     def _check_writers(self) -> None:
         """Who publishes each request topic: the controller itself, nobody (killed), or more (rogue)."""
         now = time.monotonic()
         for name, (node_name, key) in CONTROLLERS.items():
-            infos = self.writer_watch[name].get(now)
-            # Just discovered, an endpoint's node may not be known yet: judge it at the next check.
-            unknown = [i for i in infos if i.node_name == UNKNOWN_NODE]
-            infos = [i for i in infos if i.node_name != UNKNOWN_NODE]
-            own = [i for i in infos if i.node_name == node_name]
-            alive = bool(own) or (bool(unknown) and self.alive[name])
-            extra = [f"{i.node_namespace.rstrip('/')}/{i.node_name} gid={bytes(i.endpoint_gid[:16]).hex()}"
-                     for i in infos if i.node_name != node_name] + [
-                f"{node_name} (instance {j + 2}) gid={bytes(i.endpoint_gid[:16]).hex()}"
-                for j, i in enumerate(own[1:])]
+            expiring = self.expiring[name]
+            for g in [g for g, t in expiring.items() if now - t > self.p.replaced_expiry_s]:
+                del expiring[g]  # still listed from here on: a second instance
+            w = writers.classify(self.writer_watch[name].get(now), node_name, self.seen_gids[name], self.alive[name],
+                                 frozenset(expiring))
+            expiring.update({g: now for g in w.replaced_now})
+            if w.lingering != self.lingering[name]:
+                if w.lingering:
+                    self.get_logger().warning(
+                        f"{node_name}: the replaced instance's endpoints are still listed on {topic(key).name} "
+                        f"({'; '.join(w.lingering)}): requests held until they expire (its DDS lease; at most "
+                        f"replaced_expiry_s {self.p.replaced_expiry_s:g} s)")
+                else:
+                    self.get_logger().info(f"{node_name}: the replaced instance's endpoints expired")
+                self.lingering[name] = w.lingering
+                self._refresh_values()
+            extra = list(w.extra)
             if extra and extra != self.extra_writers[name]:
                 self.core.conflicts += 1
                 self.extra_writers[name] = extra
@@ -351,16 +378,12 @@ class SupervisorNode(Node):
             if not extra and self.extra_writers[name]:
                 self.resync.add(name)
             self.extra_writers[name] = extra
-            gids = {bytes(i.endpoint_gid[:16]) for i in own}
-            if gids - self.own_gids[name] and self.own_gids[name] and self.active == name:
-                # A new instance of the controller in charge (respawned before its old endpoints expired):
-                # the new one starts inactive, so it counts as lost and is activated again.
-                self._lose(name)
-            if gids:
-                # Not cleared while the endpoints are only unknown for a moment: a respawned instance
-                # first shows as _NODE_NAME_UNKNOWN_ just as the old one expires, and its GID must
-                # still be compared with the old one's (else it is taken for the instance in charge).
-                self.own_gids[name] = gids
+            if w.new and self.active == name:
+                # A new instance of the controller in charge: it starts inactive, so it counts as
+                # lost and is activated again.
+                self._lose(name, new_gids=w.new)
+            self.seen_gids[name] = w.seen
+            alive = w.alive
             if alive and name in self.lost:
                 self.lost.discard(name)
                 self.get_logger().info(f"{node_name} is back")
@@ -408,8 +431,11 @@ class SupervisorNode(Node):
         problems += [f"{CONTROLLERS[n][0]} silent" for n in sorted(self.lost)]
         problems += [f"unexpected publisher on {topic(CONTROLLERS[n][1]).name}"
                      for n in CONTROLLERS if self.extra_writers[n]]
+        lingering = [f"replaced {CONTROLLERS[n][0]} still listed" for n in CONTROLLERS if self.lingering[n]]
         if problems:
-            level, msg = DiagnosticStatus.ERROR, f"{msg}: " + "; ".join(problems)
+            level, msg = DiagnosticStatus.ERROR, f"{msg}: " + "; ".join(problems + lingering)
+        elif lingering:
+            level, msg = DiagnosticStatus.WARN, f"{msg}: " + "; ".join(lingering)
         self.diag.publish(level, msg)
 
     def _refresh_values(self) -> None:
@@ -426,6 +452,7 @@ class SupervisorNode(Node):
             "untrusted_steps": str(self.untrusted_steps)})
         for name, (_n, key) in CONTROLLERS.items():
             self.diag.values[f"unexpected_writers.{topic(key).name}"] = "; ".join(self.extra_writers[name]) or "-"
+            self.diag.values[f"replaced_writers.{topic(key).name}"] = "; ".join(self.lingering[name]) or "-"
 
 
 def main(args: list[str] | None = None) -> None:
