@@ -30,4 +30,8 @@ def test_a_kill_loop_over_udp(tmp_path):
     assert res.sim_s > 4.0 and "respawn, UDP alone" in launch_log
     sup = (res.log_dir / "udv_supervisor.log").read_text()
     assert sup.count(kill_loop.REACTIVATED) == res.kills
+    # Lost once per kill, for one of the two reasons; the respawned instance beside the old one's
+    # lingering endpoints (the 2 s DDS lease) is no second publisher (it was, at every respawn).
+    assert res.silent + res.replaced == res.kills and res.conflicts == 0, sup[-3000:]
+    assert "second publishers reported: 0" in res.summary()
     assert f"{res.kills} kills" in res.summary() and "never matched 0" in res.summary()

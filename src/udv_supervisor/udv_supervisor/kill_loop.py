@@ -34,6 +34,12 @@ from udv_supervisor.soak import child_pid
 TARGET = "udv_steering_ctrl"
 #: The supervisor's log line when it activates a respawned controller (udv_supervisor.node).
 REACTIVATED = f"activating {TARGET} again"
+#: The supervisor's log lines for how it lost the controller in charge: its publisher gone, or a new
+#: instance beside the old one's endpoints (which outlive a killed process by the DDS lease).
+SILENT = f"{TARGET} went silent"
+REPLACED = f"{TARGET} was replaced by a new instance"
+#: A second publisher on a controller's request topic: never expected of a respawn.
+CONFLICT = "unexpected publisher"
 
 
 @dataclass
@@ -44,6 +50,11 @@ class KillLoopResult:
     failures: list[str] = field(default_factory=list)
     #: Wall seconds from each kill to the supervisor's re-activation of the new process.
     back_s: list[float] = field(default_factory=list)
+    #: The supervisor's log lines: the controller lost as gone (``SILENT``) or as replaced
+    #: (``REPLACED``); second publishers reported (``CONFLICT``, must be 0).
+    silent: int = 0
+    replaced: int = 0
+    conflicts: int = 0
     stalled: str | None = None
     sim_s: float = 0.0
     wall_s: float = 0.0
@@ -55,7 +66,9 @@ class KillLoopResult:
         worst = back[-1] if back else math.nan
         lines = [f"udv kill-loop ({self.transport}): {self.kills} kills in {self.wall_s / 60:.1f} min "
                  f"({self.sim_s:.1f} s simulated); re-activated {self.reactivated}, never matched "
-                 f"{len(self.failures)}; back in {med:.2f} s median, {worst:.2f} s at most"]
+                 f"{len(self.failures)}; back in {med:.2f} s median, {worst:.2f} s at most",
+                 f"  the supervisor saw the controller go silent {self.silent} times and replaced by a new "
+                 f"instance {self.replaced} times; second publishers reported: {self.conflicts}"]
         lines += [f"  {f}" for f in self.failures]
         if self.stalled:
             lines.append(f"  STALL: {self.stalled}")
@@ -142,7 +155,8 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
     seen = {"offset": 0, "count": 0, "tail": ""}
 
     def reactivations() -> int:
-        """Activations in the supervisor's log so far, reading only what it wrote since the last look."""
+        """Activations in the supervisor's log so far (and its lines on losses and conflicts, counted
+        into ``res``), reading only what it wrote since the last look."""
         try:
             with open(sup_log, "rb") as f:
                 f.seek(seen["offset"])
@@ -154,6 +168,9 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
         text, _, rest = (seen["tail"] + chunk.decode(errors="replace")).rpartition("\n")
         seen["tail"] = rest
         seen["count"] += text.count(REACTIVATED)
+        res.silent += text.count(SILENT)
+        res.replaced += text.count(REPLACED)
+        res.conflicts += text.count(CONFLICT)
         return seen["count"]
 
     def alive() -> bool:
@@ -212,6 +229,7 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
         res.sim_s, res.wall_s = clock.sim, time.monotonic() - t0
         clock.close()
         stop_group(launcher, grace=60.0)
+        reactivations()  # the log's last lines
     return res
 
 
@@ -225,7 +243,7 @@ def main_args(minutes: float, transport: str, rate: float, seed: int, keep: str 
         return 2
     work = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="udv_kill_loop_"))
     res = kill_loop(minutes, transport, rate, seed, work=work, out=lambda s: print(s, flush=True))
-    bad = bool(res.failures or res.stalled or res.kills == 0)
+    bad = bool(res.failures or res.stalled or res.kills == 0 or res.conflicts)
     if keep is None and not bad:
         shutil.rmtree(work, ignore_errors=True)
         res.log_dir = None
