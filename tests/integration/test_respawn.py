@@ -12,6 +12,7 @@ on the loopback alone, no shared memory (``udv launch --transport``).
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -116,3 +117,27 @@ def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(
     assert len(held) >= 5 and all(u == [0.0, 0.0] for u in held), held[:10]
     out = log.read_text()
     assert "respawning it (restart 1)" in out and "respawned udv_steering_ctrl 1 time(s)" in out, out[-2000:]
+
+
+def test_a_node_stopped_by_a_parameter_error_is_not_respawned(tmp_path):
+    """A bad parameter stops the node with exit 2 and a message naming it; with ``--respawn`` the
+    launcher must stop the run instead of restarting the node (each restart reads the same value:
+    it once restarted the supervisor 55 times in a minute)."""
+    params = tmp_path / "bad.yaml"
+    params.write_text("udv_supervisor:\n  ros__parameters:\n    writer_check_s: 0.0\n")
+    udv = str(Path(sys.executable).parent / "udv")
+    proc = subprocess.Popen([udv, "launch", "steady-turn", "--respawn", "--no-record", "--rate", "200",
+                             "--duration", "60", "--params", str(params)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        stop_group(proc, grace=30.0)
+    assert proc.returncode != 0, out[-2000:]
+    assert "udv_supervisor stopped on a parameter error (exit 2) and is not respawned" in out, out[-2000:]
+    assert "respawning it" not in out, out[-2000:]
+    log_dir = Path(out.split("see its log in ")[1].split(")")[0])
+    try:
+        assert "parameter 'writer_check_s'" in (log_dir / "udv_supervisor.log").read_text()
+    finally:
+        shutil.rmtree(log_dir, ignore_errors=True)

@@ -29,6 +29,11 @@ class ParameterError(ValueError):
     """A parameter value is missing, of the wrong type or out of range."""
 
 
+#: A node's exit status when it stopped on a :class:`ParameterError` (``udv_msgs_py.node_tools.run_node``):
+#: the launcher does not respawn such a node, since the next start would read the same value.
+PARAMETER_ERROR_EXIT = 2
+
+
 def param(default: Any, description: str, *, lo: float | None = None,
           hi: float | None = None, unit: str = "", choices: tuple | None = None) -> Any:
     """A dataclass field with its ROS parameter metadata."""

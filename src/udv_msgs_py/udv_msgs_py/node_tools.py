@@ -34,7 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from udv_model import config
-from udv_model.config import ParameterError
+from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError
 from udv_msgs_py import cdr
 from udv_msgs_py.timing import LatencyStats, LoopStats
 from udv_msgs_py.writers import UNKNOWN_NODE
@@ -510,7 +510,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         where = factories[min(len(nodes), len(factories) - 1)]
         name = getattr(where, "__qualname__", "udv").split(".")[0]
         print(f"[{name}] parameter error: {exc}", file=sys.stderr)
-        code = 2
+        code = PARAMETER_ERROR_EXIT
     except (KeyboardInterrupt, ExternalShutdownException, Finished):
         pass
     except Failed as exc:

@@ -60,6 +60,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from udv_model.config import PARAMETER_ERROR_EXIT
+
 #: Start order: the recorder first (it must see everything), the clock owner last.
 NODE_ORDER = ("udv_recorder", "udv_foxglove", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
               "udv_sim_bridge")
@@ -684,6 +686,12 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             if lost:
                 print(f"udv launch: {', '.join(lost)} exited early and is not respawned; stopping the run "
                       f"(logs in {log_dir})", file=sys.stderr)
+                break
+            refused = [n for n in dead if procs[n].returncode == PARAMETER_ERROR_EXIT]
+            if refused:
+                # A restart reads the same parameters again: it would fail the same way, for ever.
+                print(f"udv launch: {', '.join(refused)} stopped on a parameter error (exit {PARAMETER_ERROR_EXIT}) "
+                      f"and is not respawned; stopping the run (see its log in {log_dir})", file=sys.stderr)
                 break
             now = time.monotonic()
             for n in dead:
