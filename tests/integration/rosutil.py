@@ -108,19 +108,6 @@ def assert_sliders_on_rail(positions, where: str = "") -> float:
 
 def launcher_children(ppid: int) -> dict[str, int]:
     """Node name -> pid of the processes ``udv launch`` (pid ``ppid``) started."""
-    out = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            stat = (d / "stat").read_text()
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) != ppid:
-            continue
-        for part in cmd[:2]:
-            name = Path(part.decode(errors="replace")).name
-            if name.startswith("udv_"):
-                out[name] = int(d.name)
-    return out
+    from udv_supervisor.launcher import children
+
+    return {name: pid for pid, names in children(ppid) for name in names if name.startswith("udv_")}

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from udv_msgs_py.topics import topic
-from udv_supervisor.launcher import stop_group
+from udv_supervisor.launcher import children, stop_group
 
 pytestmark = pytest.mark.integration
 
@@ -33,19 +33,8 @@ IN_FLIGHT_S = 0.3
 
 
 def _children(pid: int, name: str) -> list[int]:
-    """Processes whose parent is ``pid`` and whose command line names ``name``."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == pid and name in cmd:
-            out.append(int(d.name))
-    return out
+    """``pid``'s child processes running the entry script ``name``."""
+    return [p for p, names in children(pid) if name in names]
 
 
 def _dds_transport(pid: int) -> tuple[list[str], set[str]]:

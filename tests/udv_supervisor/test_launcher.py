@@ -356,3 +356,29 @@ def test_a_composed_process_names_its_shared_readers_node_after_itself(tmp_path)
 def test_every_run_gets_the_events_executor_unless_the_user_names_one(cfg, executor, tmp_path):
     assert run_env(cfg, tmp_path, {}).get("UDV_EXECUTOR") == executor
     assert run_env(cfg, tmp_path, {"UDV_EXECUTOR": "single"})["UDV_EXECUTOR"] == "single"  # the user's choice
+
+
+def test_children_names_each_child_by_its_script_and_leaves_out_others(tmp_path):
+    """``launcher.children`` / ``child_pid``: the kill loop's and the soak's way to find a node's process."""
+    import os
+    import subprocess
+    import sys
+
+    from udv_supervisor.launcher import child_pid, children
+
+    script = tmp_path / "udv_fake_node"
+    script.write_text("import time\ntime.sleep(60)\n")
+    a = subprocess.Popen([sys.executable, str(script)])
+    b = subprocess.Popen(["sleep", "60"])
+    try:
+        kids = dict(children(os.getpid()))
+        assert kids[a.pid] == (Path(sys.executable).name, "udv_fake_node")
+        assert kids[b.pid] == ("sleep", "60")
+        assert child_pid(os.getpid(), "udv_fake_node") == a.pid and child_pid(os.getpid(), "sleep") == b.pid
+        assert child_pid(os.getpid(), "udv_other") is None
+        assert child_pid(b.pid, "udv_fake_node") is None  # not a child of that process
+    finally:
+        for p in (a, b):
+            p.kill()
+            p.wait()
+    assert a.pid not in dict(children(os.getpid()))

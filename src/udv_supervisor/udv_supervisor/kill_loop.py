@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from udv_supervisor.soak import child_pid
+from udv_supervisor.launcher import child_pid
 
 TARGET = "udv_steering_ctrl"
 #: The supervisor's log line when it activates a respawned controller (udv_supervisor.node).

@@ -601,6 +601,29 @@ def _lower_priority() -> None:
     os.nice(LOCKSTEP_NODE_NICE)
 
 
+def children(parent: int) -> list[tuple[int, tuple[str, ...]]]:
+    """``parent``'s child processes (Linux ``/proc``): pid, and the file names of the first two
+    words of its command line (a node's entry script is the first, or the second after the
+    interpreter). A process gone while being read, or a zombie (no command line), is left out."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == parent and cmd[0]:
+            out.append((int(d.name), tuple(Path(c.decode(errors="replace")).name for c in cmd[:2])))
+    return out
+
+
+def child_pid(parent: int, name: str) -> int | None:
+    """The pid of ``parent``'s child process running the entry script ``name``, or None."""
+    return next((pid for pid, names in children(parent) if name in names), None)
+
+
 def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SIGINT) -> None:
     """Stop a process started with ``start_new_session=True`` and its whole group:
     ``sig`` (SIGINT: ``udv launch`` then stops its nodes), SIGKILL to the group if

@@ -43,6 +43,7 @@ import yaml
 
 from udv_model.params import DEFAULT_SLIDER
 from udv_sim_bridge import faults as faultlib
+from udv_supervisor.launcher import child_pid
 
 SENSOR_KINDS = ("silence", "nan", "range", "length", "backwards", "future")
 ROGUE_KINDS = ("rogue_voltage", "rogue_request", "second_controller")
@@ -111,21 +112,6 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     dist = {"walk.push_rate_hz": f"{rng.uniform(0.2, 1.5):.3f}", "walk.push_force_n": f"{rng.uniform(20, 70):.1f}",
             "walk.drift_force_n": f"{rng.uniform(10, 60):.1f}"}
     return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
-
-
-def child_pid(parent: int, name: str) -> int | None:
-    """The pid of ``parent``'s child process running the entry script ``name``, or None."""
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            cmd = (d / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == parent and any(Path(c.decode(errors="replace")).name == name for c in cmd[:2]):
-            return int(d.name)
-    return None
 
 
 def _kill_child(name: str) -> int | None:
