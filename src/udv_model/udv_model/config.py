@@ -29,8 +29,9 @@ class ParameterError(ValueError):
     """A parameter value is missing, of the wrong type or out of range."""
 
 
-#: A node's exit status when it stopped on a :class:`ParameterError` (``udv_msgs_py.node_tools.run_node``):
-#: the launcher does not respawn such a node, since the next start would read the same value.
+#: A node's exit status when it stopped on a :class:`ParameterError` (``udv_msgs_py.node_tools.run_node``,
+#: the recorder, the live view) or on a bad command line (``udv_compose``): the launcher does not
+#: respawn such a node, since the next start would read the same values.
 PARAMETER_ERROR_EXIT = 2
 
 

@@ -29,6 +29,7 @@ from typing import Callable
 
 from rclpy.node import Node
 
+from udv_model.config import PARAMETER_ERROR_EXIT
 from udv_msgs_py.node_tools import run_nodes
 
 #: Node name -> (module, factory attribute path): the same factories as each node's own ``main``.
@@ -60,20 +61,20 @@ def main(argv: list[str] | None = None) -> None:
     if names[:1] == ["--hub"]:
         if len(names) < 2:
             print("udv_compose: --hub needs a node name", file=sys.stderr)
-            sys.exit(2)
+            sys.exit(PARAMETER_ERROR_EXIT)
         hub, names = names[1], names[2:]
     if not names:
         print("udv_compose: name the nodes to run, e.g. udv_compose --hub udv_onboard udv_supervisor "
               "udv_steering_ctrl --ros-args ...", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(PARAMETER_ERROR_EXIT)
     if len(set(names)) != len(names):
         print(f"udv_compose: a node is named twice in {' '.join(names)}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(PARAMETER_ERROR_EXIT)
     try:
         factories = [factory(n) for n in names]
     except ValueError as exc:
         print(f"udv_compose: {exc}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(PARAMETER_ERROR_EXIT)
     sys.exit(run_nodes(factories, ["udv_compose", *ros_args], hub_name=hub))
 
 

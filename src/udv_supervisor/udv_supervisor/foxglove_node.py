@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from udv_model.config import ParameterError, param
+from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic
@@ -365,7 +365,7 @@ def main(args: list[str] | None = None) -> None:
         node.run(stop)
     except ParameterError as exc:
         print(f"[udv_foxglove] parameter error: {exc}", file=sys.stderr)
-        code = 2
+        code = PARAMETER_ERROR_EXIT
     finally:
         if node is not None:
             node.close()

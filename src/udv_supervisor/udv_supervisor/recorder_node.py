@@ -52,7 +52,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 
-from udv_model.config import ParameterError, param
+from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
 from udv_msgs_py.topics import TOPICS, Topic, topic
@@ -330,7 +330,7 @@ def main(args: list[str] | None = None) -> None:
             ex.spin_once(timeout_sec=0.02)
     except ParameterError as exc:
         print(f"[udv_recorder] parameter error: {exc}", file=sys.stderr)
-        code = 2
+        code = PARAMETER_ERROR_EXIT
     finally:
         if node is not None:
             node.close()
