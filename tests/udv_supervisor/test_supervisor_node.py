@@ -99,3 +99,49 @@ def test_a_respawned_controller_beside_its_old_endpoints_is_held_not_a_conflict(
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_lifecycle_call_to_a_controller_seen_gone_or_replaced_is_abandoned_at_once():
+    """A controller killed while its activation request is in flight never answers; once the
+    supervisor sees it gone (no publisher) or replaced (a new instance), the call counts as failed
+    there and then, not after ``lifecycle_timeout_s``, and the held step goes out."""
+    from types import SimpleNamespace
+
+    from lifecycle_msgs.msg import Transition
+    from rclpy.task import Future
+
+    from udv_model.signals import HOLD
+    from udv_supervisor.node import CONTROLLERS, SupervisorNode
+
+    rclpy.init(args=["--ros-args", "-p", "lifecycle_timeout_s:=600.0"])
+    try:
+        node = SupervisorNode()
+        listing = {name: [] for name in CONTROLLERS}
+        node.writer_watch = {n: SimpleNamespace(get=lambda now, n=n: listing[n]) for n in CONTROLLERS}
+        held, reasons, reject = [], [], node.diag.reject
+        node.cmd_pub = SimpleNamespace(publish=held.append)
+        node.diag.reject = lambda what, why: (reasons.append(why), reject(what, why))
+        for gone, why in (([], "is gone"), ([_endpoint(1), _endpoint(2)], "was replaced")):
+            listing["steering"] = [_endpoint(1)]
+            node.seen_gids["steering"] = frozenset()
+            node._check_writers()
+            assert node.alive["steering"]
+            fut = Future()
+            node.busy = True
+            node.lc_call = (fut, time.monotonic(), "steering", Transition.TRANSITION_ACTIVATE, [], "steering", HOLD)
+            node._check_writers()  # still there: the call goes on
+            assert node.lc_call is not None and node.busy
+            sent = len(held)
+            reasons.clear()
+            listing["steering"] = gone
+            node._check_writers()
+            assert node.lc_call is None and not node.busy and node.active is None
+            assert reasons == [f"udv_steering_ctrl {why} while transition 3 was in flight",
+                               "activating udv_steering_ctrl failed: sliders hold"]
+            assert len(held) == sent + 1  # the held step went out
+            fut.set_result(SimpleNamespace(success=True))  # a late answer no longer counts
+            assert node.active is None
+            node.expiring["steering"].clear()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

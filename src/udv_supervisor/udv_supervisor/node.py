@@ -317,12 +317,16 @@ class SupervisorNode(Node):
         """A lifecycle call unanswered for ``lifecycle_timeout_s`` (its node died mid-call: the
         future never completes) counts as failed, so the supervisor goes on with 0 V instead of
         waiting for ever."""
-        _f, t0, name, transition, rest, target, u = self.lc_call
-        if time.monotonic() - t0 <= self.p.lifecycle_timeout_s:
-            return
+        _f, t0, _name, transition, _rest, _target, _u = self.lc_call
+        if time.monotonic() - t0 > self.p.lifecycle_timeout_s:
+            self._lifecycle_abandon(f"did not answer transition {transition} within {self.p.lifecycle_timeout_s:g} s")
+
+    def _lifecycle_abandon(self, why: str) -> None:
+        """The lifecycle call in flight counts as failed (its outcome, if one ever comes, no longer
+        counts): unanswered for too long, or its node seen gone or replaced meanwhile."""
+        _f, _t0, name, transition, rest, target, u = self.lc_call
         self.lc_call = None
-        self.diag.reject("lifecycle", f"{CONTROLLERS[name][0]} did not answer transition {transition} "
-                                      f"within {self.p.lifecycle_timeout_s:g} s")
+        self.diag.reject("lifecycle", f"{CONTROLLERS[name][0]} {why}")
         self._lifecycle_result(name, transition, False, rest, target, u)
 
     def _lose(self, name: str, new_gids: frozenset[bytes] = frozenset()) -> None:
@@ -387,8 +391,13 @@ class SupervisorNode(Node):
             if alive and name in self.lost:
                 self.lost.discard(name)
                 self.get_logger().info(f"{node_name} is back")
-            self.alive[name] = alive
+            was_alive, self.alive[name] = self.alive[name], alive
             self.seen_alive[name] = self.seen_alive[name] or alive
+            if self.lc_call is not None and self.lc_call[2] == name and (w.new or (was_alive and not alive)):
+                # Its node died mid-call (the future would never complete): no need to wait for
+                # lifecycle_timeout_s, the step is held meanwhile.
+                self._lifecycle_abandon(f"{'was replaced' if w.new else 'is gone'} while transition "
+                                        f"{self.lc_call[3]} was in flight")
         if self.sim_time and self.steps > 0 and time.monotonic() - self.last_frame_wall > self.p.lockstep_lost_s:
             # Seen once in a soak: the DDS match with the sim bridge lost both ways after a controller's
             # respawn, never found again (Fast DDS's shared memory; respawning runs use UDP since:
