@@ -353,7 +353,8 @@ class SupervisorNode(Node):
                 self.diag.publish(DiagnosticStatus.ERROR, f"{node_name} silent: sliders held")
 
     def _check_writers(self) -> None:
-        """Who publishes each request topic: the controller itself, nobody (killed), or more (rogue)."""
+        """Who publishes each request topic (``udv_msgs_py.writers.classify``): the controller itself,
+        nobody (killed), a new instance of it (respawned), or more (rogue)."""
         now = time.monotonic()
         for name, (node_name, key) in CONTROLLERS.items():
             expiring = self.expiring[name]
