@@ -227,9 +227,11 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
                     f"sim t={clock.sim:.1f} s")
     finally:
         res.sim_s, res.wall_s = clock.sim, time.monotonic() - t0
+        # The log's last lines of the loop, before the run is stopped: its stop ends the controller
+        # before the supervisor, which then logs it as silent (no kill of the loop's).
+        reactivations()
         clock.close()
         stop_group(launcher, grace=60.0)
-        reactivations()  # the log's last lines
     return res
 
 
