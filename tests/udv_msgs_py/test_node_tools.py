@@ -354,6 +354,26 @@ def test_publisher_watch_lists_again_only_when_the_writers_may_have_changed():
     assert node.lists == 6 and w.queries == 6
 
 
+def test_publisher_watch_can_tell_a_change_by_the_readers_matched_writers():
+    """``count`` (a subscription's matched writers) replaces the graph's count, which walks the
+    whole graph cache: the graph is then only listed, never counted."""
+    from udv_msgs_py.node_tools import PublisherWatch
+
+    node = _GraphNode()
+    matched = [1]
+    w = PublisherWatch(node, "/udv/steering_cmd", full_every_s=1.0, count=lambda: matched[0])
+    first = w.get(0.0)
+    assert w.get(0.5) is first and node.lists == 1
+    node.writers.append(("rogue", 2))
+    assert w.get(0.6) is first  # listed by the graph, not matched yet: seen at the next list...
+    matched[0] = 2
+    assert [i.gid for i in w.get(0.7)] == [1, 2] and node.lists == 2  # ...or once matched
+    matched[0] = 1  # the graph still lists two: listed at every look while the numbers differ
+    w.get(0.8)
+    w.get(0.9)
+    assert node.lists == 4 and node.resolved == []
+
+
 def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raises(tmp_path):
     import json
     from types import SimpleNamespace

@@ -101,6 +101,36 @@ def test_a_respawned_controller_beside_its_old_endpoints_is_held_not_a_conflict(
         rclpy.try_shutdown()
 
 
+def test_a_look_at_the_same_list_in_the_same_state_reuses_the_verdict(monkeypatch):
+    """``_check_writers`` classifies a request topic's list again only when the list (a new one
+    from the watch) or what the verdict depends on (GIDs seen, alive, expiring) changed."""
+    from types import SimpleNamespace
+
+    from udv_msgs_py import writers
+    from udv_supervisor.node import CONTROLLERS, SupervisorNode
+
+    calls = []
+    classify = writers.classify
+    monkeypatch.setattr(writers, "classify", lambda infos, *a: calls.append(infos) or classify(infos, *a))
+    rclpy.init()
+    try:
+        node = SupervisorNode()
+        listing = {name: [] for name in CONTROLLERS}
+        node.writer_watch = {n: SimpleNamespace(get=lambda now, n=n: listing[n]) for n in CONTROLLERS}
+        listing["steering"] = [_endpoint(1)]
+        for _ in range(4):
+            node._check_writers()
+        # The first look finds it (seen, alive change), the second confirms, the rest reuse.
+        assert sum(c is listing["steering"] for c in calls) == 2 and node.alive["steering"]
+        listing["steering"] = []  # killed: a new list
+        node._check_writers()
+        node._check_writers()
+        assert sum(c is listing["steering"] for c in calls) == 2 and not node.alive["steering"]
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_a_lifecycle_call_to_a_controller_seen_gone_or_replaced_is_abandoned_at_once():
     """A controller killed while its activation request is in flight never answers; once the
     supervisor sees it gone (no publisher) or replaced (a new instance), the call counts as failed

@@ -224,16 +224,26 @@ class PublisherWatch:
     The list is a graph query that builds a Python object per endpoint, and the executor's
     thread stands still meanwhile: in the one-process graph at 1 kHz (real time) 170 µs median,
     390 µs at most, two at each of the supervisor's ten checks a second and one at each of the
-    sim bridge's five, each a period answered late. The count is a few µs. Between two lists a
-    look returns the last one, and the callers' checks, which depend on the list alone, then
-    decide what a fresh query would have made them decide."""
+    sim bridge's five, each a period answered late. Between two lists a look returns the last
+    one, and the callers' checks, which depend on the list alone, then decide what a fresh
+    query would have made them decide.
 
-    def __init__(self, node: Node, topic_name: str, full_every_s: float = 1.0) -> None:
+    ``count`` (a caller that subscribes to the topic: its subscription's
+    ``get_publisher_count``, the writers its DDS reader has matched, 1-2 µs) tells a change
+    instead of the graph's count: ``Node.count_publishers`` walks the process's whole graph
+    cache, every endpoint of every node, services included, and took 107 µs (median) in the
+    one-process graph, nearly what the list takes. A writer the graph lists but the reader
+    never matches (an incompatible QoS) makes the two numbers differ, and the topic is then
+    listed at every look, as while a node is unknown."""
+
+    def __init__(self, node: Node, topic_name: str, full_every_s: float = 1.0,
+                 count: Callable[[], int] | None = None) -> None:
         self.node = node
         self.topic_name = topic_name
         #: The name the list is taken on (expanded and remapped, as the list's own query does).
         self.resolved = node.resolve_topic_name(topic_name)
         self.full_every_s = full_every_s
+        self.count = count if count is not None else (lambda: node.count_publishers(self.resolved))
         self.infos: list | None = None
         self.listed_at = -math.inf
         #: Graph queries made (the looks are more).
@@ -243,7 +253,7 @@ class PublisherWatch:
         """The publishers at steady time ``now`` [s]."""
         infos = self.infos
         if (infos is None or now - self.listed_at >= self.full_every_s
-                or self.node.count_publishers(self.resolved) != len(infos)
+                or self.count() != len(infos)
                 or any(i.node_name == UNKNOWN_NODE for i in infos)):
             infos = self.infos = self.node.get_publishers_info_by_topic(self.topic_name)
             self.listed_at = now

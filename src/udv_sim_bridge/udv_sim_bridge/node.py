@@ -148,7 +148,7 @@ class SimBridgeNode(Node):
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         # Raw, read with udv_msgs_py.cdr: the voltage command starts each lockstep step.
         self._decode = {"voltage_cmd": command_decoder(tv), "cmd_drive": command_decoder(td)}
-        self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile, raw=True)
+        self.voltage_sub = self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile, raw=True)
         self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile, raw=True)
         self.recorder_ready = False
         self.observers = {n.strip() for n in self.p.observer_nodes.split(",") if n.strip()}
@@ -188,7 +188,8 @@ class SimBridgeNode(Node):
         self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
         from rclpy.clock import Clock, ClockType
 
-        self.writer_watch = PublisherWatch(self, topic("voltage_cmd").name)  # listed again only on a change
+        # Listed again only on a change of the writers the reader has matched (or every second).
+        self.writer_watch = PublisherWatch(self, tv.name, count=self.voltage_sub.get_publisher_count)
         self.writer_timer = self.create_timer(self.p.writer_check_s, self._check_writers,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 

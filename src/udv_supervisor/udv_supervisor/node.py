@@ -119,6 +119,8 @@ class SupervisorNode(Node):
         self.seen_gids: dict[str, frozenset[bytes]] = {name: frozenset() for name in CONTROLLERS}
         self.expiring: dict[str, dict[bytes, float]] = {name: {} for name in CONTROLLERS}
         self.lingering: dict[str, tuple[str, ...]] = {name: () for name in CONTROLLERS}
+        #: Per controller: the last look's list, state and verdict (:meth:`_classify`).
+        self.classified: dict[str, tuple] = {}
         self.resync: set[str] = set()
         self.lost: set[str] = set()
         self.lost_events = 0
@@ -133,13 +135,14 @@ class SupervisorNode(Node):
             hold_first_publish(self, self.cmd_pub, readers=self.p.await_readers)
         self.queues: dict[str, deque] = {}
         self.lc_clients: dict[str, object] = {}
+        self.request_subs: dict[str, object] = {}
         for name, (node_name, key) in CONTROLLERS.items():
             t = topic(key)
             self.queues[name] = deque()
             # Raw, read with udv_msgs_py.cdr: in Q1 and Q2 the request is on the step's critical path.
-            self.create_subscription(t.msg_class, t.name,
-                                     lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d),
-                                     t.qos_profile, raw=True)
+            self.request_subs[name] = self.create_subscription(
+                t.msg_class, t.name, lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d),
+                t.qos_profile, raw=True)
             self.lc_clients[name] = self.create_client(ChangeState, f"/{node_name}/change_state")
         self.pending: deque = deque()
         self.active: str | None = None  # the controller actually activated
@@ -154,8 +157,10 @@ class SupervisorNode(Node):
         self.create_timer(0.01 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
-        # Each request topic's publishers, listed again only when they may have changed.
-        self.writer_watch = {name: PublisherWatch(self, topic(key).name) for name, (_n, key) in CONTROLLERS.items()}
+        # Each request topic's publishers, listed again only when they may have changed (the
+        # number of writers its reader has matched changes, or every second).
+        self.writer_watch = {name: PublisherWatch(self, topic(key).name, count=self.request_subs[name].get_publisher_count)
+                             for name, (_n, key) in CONTROLLERS.items()}
         self.create_timer(self.p.writer_check_s, self._check_writers,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -352,6 +357,19 @@ class SupervisorNode(Node):
                                         f"sliders held")
                 self.diag.publish(DiagnosticStatus.ERROR, f"{node_name} silent: sliders held")
 
+    def _classify(self, name: str, node_name: str, infos: list, expiring: frozenset[bytes]) -> writers.Writers:
+        """``writers.classify`` of ``name``'s request topic, kept for the next look: between two
+        lists the watch returns the same list, and a look with the same list and state gives the
+        same verdict (``classify`` is pure). It reads every endpoint's properties, 40 µs a look
+        per controller in the one-process graph, at ten looks a second."""
+        args = (self.seen_gids[name], self.alive[name], expiring)
+        last = self.classified.get(name)
+        if last is not None and last[0] is infos and last[1] == args:
+            return last[2]
+        w = writers.classify(infos, node_name, *args)
+        self.classified[name] = (infos, args, w)
+        return w
+
     def _check_writers(self) -> None:
         """Who publishes each request topic (``udv_msgs_py.writers.classify``): the controller itself,
         nobody (killed), a new instance of it (respawned), or more (rogue)."""
@@ -360,8 +378,7 @@ class SupervisorNode(Node):
             expiring = self.expiring[name]
             for g in [g for g, t in expiring.items() if now - t > self.p.replaced_expiry_s]:
                 del expiring[g]  # still listed from here on: a second instance
-            w = writers.classify(self.writer_watch[name].get(now), node_name, self.seen_gids[name], self.alive[name],
-                                 frozenset(expiring))
+            w = self._classify(name, node_name, self.writer_watch[name].get(now), frozenset(expiring))
             expiring.update({g: now for g in w.replaced_now})
             if w.lingering != self.lingering[name]:
                 if w.lingering:
