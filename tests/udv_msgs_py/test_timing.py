@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from udv_msgs_py.timing import LatencyStats, LoopStats, RealTimeFactor
+from udv_msgs_py.timing import LatencyStats, LoopStats, RealTimeFactor, percentile
 
 
 def test_loop_stats_periods_and_overruns():
@@ -25,6 +25,22 @@ def test_loop_stats_periods_and_overruns():
     v = s.as_values()
     assert v["loop_period.overruns"] == "2" and v["loop_period.max_ms"] == "3.100"
     assert v["loop_period.overrun_pct"] == "2.000" and v["loop_period.nominal_ms"] == "1.000"
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 101, 1999, 2000])
+def test_percentile_is_numpys_linear_percentile(n):
+    v = np.random.default_rng(n).exponential(1e-3, n)
+    v[n // 2] = v[0]  # ties too
+    for q in (0.0, 1.0, 37.5, 50.0, 99.0, 99.9, 100.0):
+        assert percentile(v, q) == pytest.approx(np.percentile(v, q), rel=1e-12, abs=1e-18)
+    before = v.copy()
+    percentile(v, 99.0)
+    assert np.array_equal(v, before)  # the window itself is not reordered
+
+
+def test_percentile_of_no_samples_is_an_error():
+    with pytest.raises(ValueError, match="no samples"):
+        percentile(np.empty(0), 99.0)
 
 
 def test_loop_stats_window_keeps_only_recent_periods_but_counts_all_overruns():

@@ -66,13 +66,29 @@ class Summary:
                 f"{prefix}.samples": str(self.total)}
 
 
+def percentile(v: np.ndarray, q: float) -> float:
+    """``np.percentile(v, q)`` (its default, linear interpolation between the two samples around
+    rank ``q / 100 * (n - 1)``) from one partial sort of those two ranks. On a window of 2000: 4 µs
+    against 42 µs for ``np.percentile``'s general machinery (back to back); in each node's 1 Hz
+    diagnostics, on the control loop's thread, the percentiles took over half of the tick (the sim
+    bridge's: 0.4 of 0.68 ms under cProfile, one-process graph at 1 kHz)."""
+    n = len(v)
+    if n == 0:
+        raise ValueError("percentile of no samples")
+    rank = q / 100.0 * (n - 1)
+    lo = int(math.floor(rank))
+    hi = min(lo + 1, n - 1)
+    part = np.partition(v, (lo, hi))
+    a, b = float(part[lo]), float(part[hi])
+    return a + (b - a) * (rank - lo)
+
+
 def _summary(w: _Window) -> Summary:
     v = w.values()
     if len(v) == 0:
         nan = float("nan")
         return Summary(0, w.count, nan, nan, nan, nan)
-    return Summary(len(v), w.count, float(v.mean()), float(np.percentile(v, 99)), float(v.max()),
-                   float(v.min()))
+    return Summary(len(v), w.count, float(v.mean()), percentile(v, 99), float(v.max()), float(v.min()))
 
 
 class LoopStats:
