@@ -129,12 +129,12 @@ def _step_stamps(mcap: Path) -> dict[str, list[int]]:
     return out
 
 
-def _assert_steps_without_gap(stamps: dict[str, list[int]]) -> int:
+def _assert_steps_without_gap(stamps: dict[str, list[int]], dt_ns: int = DT_NS) -> int:
     """Every step topic holds every step 0, dt, 2dt, ... up to its last; returns the last clock."""
     for t, ns in stamps.items():
         s = sorted(set(ns))
         assert s, f"{t}: nothing recorded"
-        assert s[0] == 0 and s == list(range(0, s[-1] + 1, DT_NS)), f"{t}: steps missing"
+        assert s[0] == 0 and s == list(range(0, s[-1] + 1, dt_ns)), f"{t}: steps missing"
     return max(stamps["/clock"])
 
 
@@ -306,6 +306,50 @@ def test_recorder_frozen_as_the_run_ends_still_gets_the_last_steps(tmp_path):
     assert last == max(ns for ns, _t in clock) == (n_steps - 1) * DT_NS, "the last steps are missing from the bag"
     for name, n in bagtools.topic_counts(bag).items():
         _assert_sent(custom, name, n)
+
+
+def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path):
+    """The recorder frozen (SIGSTOP) for 4 s mid-run at 1 kHz: a lockstep graph that did not wait for
+    it ran on 2011 steps in a 3 s freeze (this test's first form, the wait taken out), more than a
+    publisher's history (PUBLISHER_DEPTH, 2000) keeps for a reader that does not acknowledge. The
+    sim bridge waits while the recorder's progress is more than ``recorder_lag_steps`` behind, so
+    the graph stops short of that, and the bag has every step with nothing lost."""
+    from udv_msgs_py.topics import PUBLISHER_DEPTH
+    from udv_sim_bridge.node import SimBridgeParams
+
+    rate, duration = 1000.0, 5.0
+    dt_ns = int(round(1e9 / rate))
+    n_steps = int(round(duration * rate))
+    bag = tmp_path / "bag"
+    probe, clock = _clock_probe()
+    run = Run("steady-turn", bag, duration, rate=rate)
+    try:
+        nodes = run.find_nodes()
+        assert probe.spin_until(lambda: clock and clock[-1][0] >= 0.3e9, timeout=90), "run did not start"
+        os.kill(nodes["udv_recorder"], signal.SIGSTOP)
+        frozen_at = clock[-1][0]
+        probe.spin_for(4.0)
+        held = clock[-1][0]
+        os.kill(nodes["udv_recorder"], signal.SIGCONT)
+        assert run.wait(timeout=120) == 0, f"launch failed (see {run.log.name})"
+    finally:
+        run.stop()
+        probe.close()
+    lag = SimBridgeParams().recorder_lag_steps
+    # Held within the lag of the recorder's last report, which is at or before the freeze (give or
+    # take the steps the probe had not taken yet: 0.2 s), before the history would drop what the
+    # recorder lacks.
+    assert lag + 200 < PUBLISHER_DEPTH
+    assert held - frozen_at <= (lag + 200) * dt_ns, f"ran {(held - frozen_at) // dt_ns} steps past the freeze"
+    custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
+    assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
+    assert _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"), dt_ns) == (n_steps - 1) * dt_ns
+    # The bridge's own account of it, from its last /diagnostics in the bag.
+    waits = [{kv.key: kv.value for kv in st.values} for name, _ns, m in iter_decoded(bag / "bag.mcap")
+             if name == "/diagnostics" for st in m.status if st.name.startswith("udv_sim_bridge")]
+    assert waits and int(waits[-1]["recorder_waits"]) >= 1 and float(waits[-1]["recorder_waited_s"]) > 1.0, waits[-1:]
+    progress = bagtools.topic_counts(bag).get(topic("recorder_progress").name, 0)
+    assert progress >= n_steps // 100 - 1, f"{progress} progress reports for {n_steps} steps"
 
 
 def test_real_time_drops_are_reported_on_diagnostics(tmp_path):

@@ -2,6 +2,7 @@
 
 import time
 
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
@@ -38,3 +39,73 @@ def test_real_time_steps_are_stamped_with_the_system_clock():
         other.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_next_lockstep_step_waits_for_a_recorder_too_far_behind():
+    """Back-pressure: the next step waits while the recorder's progress is more than
+    ``recorder_lag_steps`` behind it; a progress report releases it, a recorder whose progress
+    publisher is gone is not waited for, and a wait of ``recorder_wait_s`` ends the waiting for
+    the rest of the run (the bag may then miss messages: the recorder counts them)."""
+    from types import SimpleNamespace
+
+    from udv_sim_bridge.node import SimBridgeNode
+
+    rclpy.init(args=["--ros-args", "-p", "wait_for_recorder:=true", "-p", "scenario:=steady-turn",
+                     "-p", "recorder_lag_steps:=100", "-p", "recorder_wait_s:=0.2"])
+    try:
+        bridge = SimBridgeNode()
+        published = []
+        bridge._publish_step = lambda: published.append(bridge.plant.k)
+        bridge.started, bridge.last_step_msgs = True, [("never resent", b"")]  # a run under way
+        bridge.step_first_wall = bridge.step_wall = time.monotonic() - 60.0  # its step long unanswered
+        writers = [1]
+        bridge.progress_sub = SimpleNamespace(get_publisher_count=lambda: writers[0])
+        step_ns = bridge.plant.step_ns
+
+        bridge.plant.k = 100  # exactly the lag: goes out
+        bridge._next_step()
+        assert published == [100] and bridge.recorder_wait_since is None
+        bridge.plant.k = 101
+        bridge._next_step()
+        assert published == [100] and bridge.recorder_wait_since is not None and bridge.recorder_waits == 1
+        bridge._check_stall()  # the stall timer: still behind, nothing resent or held
+        assert published == [100] and bridge.resends == 0 and bridge.stall_holds == 0
+        progress = topic("recorder_progress").msg_class()
+        progress.clock.nanosec = 1 * step_ns
+        bridge._on_recorder_progress(progress)  # the recorder reports step 1: released
+        assert published == [100, 101] and bridge.recorder_wait_since is None
+        assert bridge.recorder_waited_s > 0.0
+
+        bridge.plant.k = 300
+        writers[0] = 0  # the recorder is gone: no wait at all
+        bridge._next_step()
+        assert published[-1] == 300 and bridge.recorder_waits == 1
+
+        writers[0] = 1  # frozen for good: waited for recorder_wait_s, then no more
+        bridge.plant.k = 400
+        bridge._next_step()
+        assert published[-1] == 300 and bridge.recorder_waits == 2
+        time.sleep(0.25)
+        bridge._check_stall()
+        assert published[-1] == 400 and bridge.recorder_given_up
+        bridge.plant.k = 5000
+        bridge._next_step()
+        assert published[-1] == 5000 and bridge.recorder_waits == 2
+        bridge.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_recorder_lag_steps_must_stay_below_the_publishers_history():
+    """More lag than half the history could let a publisher drop what the recorder lacks, less
+    than the recorder's reporting interval would wait for a report that never comes."""
+    from udv_model.config import ParameterError
+    from udv_sim_bridge.node import SimBridgeNode
+
+    for bad in ("1001", "99"):
+        rclpy.init(args=["--ros-args", "-p", f"recorder_lag_steps:={bad}"])
+        try:
+            with pytest.raises(ParameterError, match="recorder_lag_steps"):
+                SimBridgeNode()
+        finally:
+            rclpy.try_shutdown()

@@ -37,6 +37,10 @@ QOS_DIAG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 #: History of every volatile topic's publisher (see Topic.pub_qos).
 PUBLISHER_DEPTH = 2000
+#: The recorder reports its progress (``/udv/recorder/progress``) every this many steps it has
+#: written; a recorded lockstep run waits while it is too far behind (the sim bridge's
+#: ``recorder_lag_steps``, at least this and at most half of PUBLISHER_DEPTH).
+RECORDER_PROGRESS_EVERY = 100
 
 QOS_NAMES = {"control": QOS_CONTROL, "latched": QOS_LATCHED,
              "latched-log": QOS_LATCHED_LOG, "clock": QOS_CLOCK, "diagnostics": QOS_DIAG}
@@ -160,6 +164,11 @@ TOPICS: tuple[Topic, ...] = (
     _T("recorder_ready", "/udv/recorder/ready", "std_msgs/msg/Bool", "latched", "udv_recorder",
        "udv_sim_bridge (lockstep start), recorder", "once", "-", "-",
        "True once every recorded topic that the sim bridge cannot check itself has a matched publisher: a lockstep run starts only then, so the bag misses nothing."),
+    _T("recorder_progress", "/udv/recorder/progress", "rosgraph_msgs/msg/Clock", "control", "udv_recorder (lockstep)",
+       "udv_sim_bridge (lockstep back-pressure), recorder", "every 100 steps written", "-", "s",
+       "The time of the newest step (its /clock) the recorder has written. A recorded lockstep run waits while the "
+       "recorder is more than recorder_lag_steps (1000) steps behind, so that no publisher's history (2000) drops a "
+       "message the recorder has not received."),
     _T("sim_zmp", "/udv/sim/zmp", "geometry_msgs/msg/PointStamped", "control", "udv_sim_bridge (simulation only)",
        "recorder, udv report (Fig. 13)", "every step while the humanoid plant runs", "odom (the gait plan's world frame)",
        "m", "Simulated (true) ZMP: Eq. 15 over the multi-body model with the sliders and the pushes. Ground truth "

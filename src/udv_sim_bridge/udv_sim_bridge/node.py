@@ -59,7 +59,7 @@ from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
 from udv_msgs_py.patched_bytes import OdometryBytes, PointBytes
 from udv_msgs_py.timing import RealTimeFactor
-from udv_msgs_py.topics import topic
+from udv_msgs_py.topics import PUBLISHER_DEPTH, RECORDER_PROGRESS_EVERY, topic
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib
 from udv_sim_bridge.deformable import DeformablePlant
@@ -112,6 +112,16 @@ class SimBridgeParams:
     drain_timeout_s: float = param(
         15.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
         "the last messages before exiting", lo=0.0, hi=3600.0, unit="s")
+    recorder_lag_steps: int = param(
+        PUBLISHER_DEPTH // 2, "lockstep with the recorder (wait_for_recorder): the next step waits while the "
+        "recorder's progress (/udv/recorder/progress) is more than this many steps behind it, so that no "
+        f"publisher's history ({PUBLISHER_DEPTH} messages) drops one the recorder has not received. At least "
+        f"the recorder's reporting interval ({RECORDER_PROGRESS_EVERY} steps)",
+        lo=RECORDER_PROGRESS_EVERY, hi=PUBLISHER_DEPTH // 2, unit="steps")
+    recorder_wait_s: float = param(
+        15.0, "lockstep: a wait for the recorder that lasts this long (a recorder frozen for good) ends the "
+        "waiting for the rest of the run (logged, /diagnostics WARN); a recorder whose progress publisher is "
+        "gone is not waited for", lo=0.1, hi=3600.0, unit="s")
     plant: PlantParams = field(default_factory=PlantParams)
     walk: WalkDisturbances = field(default_factory=WalkDisturbances)
 
@@ -155,6 +165,18 @@ class SimBridgeNode(Node):
         self.matched_since: float | None = None
         tr = topic("recorder_ready")
         self.create_subscription(tr.msg_class, tr.name, self._on_recorder_ready, tr.qos_profile)
+        # Back-pressure (lockstep with the recorder): the newest step the recorder has written.
+        tp = topic("recorder_progress")
+        self.progress_sub = self.create_subscription(tp.msg_class, tp.name, self._on_recorder_progress,
+                                                     tp.qos_profile)
+        self.recorder_progress_ns = 0
+        #: Steady time since when the next step waits for the recorder (None: it does not).
+        self.recorder_wait_since: float | None = None
+        self.recorder_waits = 0
+        self.recorder_waited_s = 0.0
+        self.recorder_wait_warned = False
+        #: A wait lasted recorder_wait_s: the run goes on without waiting for the recorder.
+        self.recorder_given_up = False
         self.voltage: SliderCommand | None = None
         self.drive: DriveCommand | None = None
         self.last_drive = DriveCommand()
@@ -252,6 +274,58 @@ class SimBridgeNode(Node):
     def _on_recorder_ready(self, msg) -> None:
         self.recorder_ready = bool(msg.data)
 
+    def _on_recorder_progress(self, msg) -> None:
+        try:
+            ns = convert.time_to_ns(msg.clock)
+        except Exception as exc:  # noqa: BLE001 - a bad message is counted, never raised
+            self.diag.reject("recorder_progress", f"unreadable time: {exc}")
+            return
+        self.recorder_progress_ns = max(self.recorder_progress_ns, ns)
+        if self.recorder_wait_since is not None:
+            self._next_step()
+
+    # -- back-pressure ------------------------------------------------------
+    def _recorder_behind(self) -> bool:
+        """Whether the next step must wait for the recorder: a recorded lockstep run whose
+        recorder has written no step within ``recorder_lag_steps`` of it. A recorder that is
+        gone (no progress publisher matched) is not waited for."""
+        if not self.p.wait_for_recorder or self.recorder_given_up:
+            return False
+        lag = self.plant.time_ns - self.recorder_progress_ns
+        if lag <= self.p.recorder_lag_steps * self.plant.step_ns:
+            return False
+        return self.progress_sub.get_publisher_count() > 0
+
+    def _next_step(self) -> None:
+        """Publish the next lockstep step, or wait for the recorder (:meth:`_recorder_behind`);
+        its progress, or the stall timer, calls this again."""
+        now = time.monotonic()
+        if self._recorder_behind():
+            if self.recorder_wait_since is None:
+                self.recorder_wait_since = now
+                self.recorder_waits += 1
+            waited = now - self.recorder_wait_since
+            if waited > self.p.stall_warning_s and not self.recorder_wait_warned:
+                self.recorder_wait_warned = True
+                self.get_logger().warning(
+                    f"step {self.steps_done}: waiting {waited:.1f} s for the recorder (its newest step written: "
+                    f"t={self.recorder_progress_ns * 1e-9:.3f} s)")
+            if waited < self.p.recorder_wait_s:
+                return
+            self.recorder_given_up = True
+            msg = (f"the recorder wrote nothing for {waited:.1f} s (recorder_wait_s {self.p.recorder_wait_s:g} s): "
+                   f"going on without waiting for it; the bag may miss messages (the recorder counts them)")
+            self.get_logger().error(msg)
+            self.diag.publish(DiagnosticStatus.WARN, msg)
+        if self.recorder_wait_since is not None:
+            waited = now - self.recorder_wait_since
+            self.recorder_waited_s += waited
+            if self.recorder_wait_warned:
+                self.get_logger().info(f"step {self.steps_done}: the recorder caught up after {waited:.1f} s")
+            self.recorder_wait_since = None
+            self.recorder_wait_warned = False
+        self._publish_step()
+
     # -- lockstep --------------------------------------------------------
     def _unmatched(self) -> list[str]:
         """What the lockstep start still waits for; empty once the graph is matched."""
@@ -311,7 +385,7 @@ class SimBridgeNode(Node):
         if self.steps_done >= self.n_steps:
             self._finish()
             return
-        self._publish_step()
+        self._next_step()
 
     def _publish_step(self) -> None:
         ns = self.plant.time_ns
@@ -367,6 +441,9 @@ class SimBridgeNode(Node):
     def _check_stall(self) -> None:
         if not (self.started and self.last_step_msgs) or self.finished:
             return
+        if self.recorder_wait_since is not None:  # no step is out: nothing to resend or hold
+            self._next_step()
+            return
         now = time.monotonic()
         if self.voltage is None and now - self.step_first_wall > self.p.voltage_hold_after_s:
             self.stall_holds += 1
@@ -415,6 +492,8 @@ class SimBridgeNode(Node):
                                           f"up with", throttle_duration_sec=10.0)
         self.diag.values.update({"step": str(self.steps_done), "sim_time_s": f"{self.plant.time_ns * 1e-9:.3f}",
                                  "resent_steps": str(self.resends),
+                                 "recorder_waits": str(self.recorder_waits),
+                                 "recorder_waited_s": f"{self.recorder_waited_s:.3f}",
                                  "mode": "realtime" if self.p.realtime else "lockstep",
                                  "phase": self.plant.phase()})
         for k, v in self.plant.interventions.items():

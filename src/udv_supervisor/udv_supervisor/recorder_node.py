@@ -55,7 +55,7 @@ from rclpy.node import Node
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load
-from udv_msgs_py.topics import TOPICS, Topic, topic
+from udv_msgs_py.topics import RECORDER_PROGRESS_EVERY, TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
 
@@ -180,6 +180,11 @@ class RecorderNode(Node):
         self.ready_pub = self.create_publisher(rt.msg_class, rt.name, rt.pub_qos)
         self.ready_checks = 0
         self.ready_timer = self.create_timer(0.02, self._check_ready, clock=steady)
+        # Lockstep: the newest step written, for the sim bridge's back-pressure.
+        tp = topic("recorder_progress")
+        self.progress_pub = self.create_publisher(tp.msg_class, tp.name, tp.pub_qos) if self.lockstep else None
+        self.clock_name = topic("clock").name
+        self.clocks_written = 0
         self.get_logger().info(f"recording {len(TOPICS)} topics to {out}")
 
     # -- messages ------------------------------------------------------------
@@ -227,11 +232,29 @@ class RecorderNode(Node):
         seq = info.get("publication_sequence_number") if info else None
         self.writer.write(self._channel(t), ns, raw, seq or 0)
         self.counts[t.name] += 1
+        if t.name == self.clock_name and self.progress_pub is not None:
+            self._progress(raw)
         sub = self.subs[t.name]
         if self.seq.add(t.name, seq, sub.get_publisher_count):
             a = self.seq.account(t.name)
             if a.lost in (1, 10, 100, 1000) or a.lost % 10000 == 0:
                 self.get_logger().warning(f"{t.name}: {a.lost} message(s) lost so far (sequence gaps)")
+
+    def _progress(self, raw: bytes) -> None:
+        """Every RECORDER_PROGRESS_EVERY-th ``/clock`` written: its time on ``/udv/recorder/progress``.
+
+        The sim bridge publishes a step's ``/clock`` first; one taken here means the recorder is
+        that far, give or take one batch of takes per topic (TAKE_BATCH), well within what the
+        bridge allows (``recorder_lag_steps``) below the publishers' history."""
+        self.clocks_written += 1
+        if self.clocks_written % RECORDER_PROGRESS_EVERY:
+            return
+        ns = cdr_stamp_ns(raw)  # a Clock's time sits where a header's stamp does
+        if ns is None:
+            return
+        msg = self.progress_pub.msg_type()
+        msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
+        self.progress_pub.publish(msg)
 
     def _on_lost(self, t: Topic, info) -> None:
         self.dds_lost[t.name] = int(info.total_count)
