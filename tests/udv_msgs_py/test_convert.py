@@ -116,3 +116,18 @@ def test_out_of_range_imu_is_rejected():
     imu = convert.imu_to_msg(NS, ImuReading(0.0, 50.0, 0.0, 0.0))
     with pytest.raises(BadMessage, match="angular_velocity 50 is outside"):
         convert.imu_from_msg(imu)
+
+
+def test_the_readme_carries_the_contract_table_as_udv_topics_prints_it():
+    """The README's *Topic contract* says its table is ``udv topics``' output: every row, in order
+    (it once lacked the eight humanoid and walking topics added after it was pasted)."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text().splitlines()
+    start = readme.index(next(ln for ln in readme if ln.startswith("| topic | type | QoS |")))
+    rows = []
+    for ln in readme[start:]:
+        if not ln.startswith("|"):
+            break
+        rows.append(ln)
+    assert rows == [ln for ln in markdown_table().splitlines() if ln.startswith("|")]
