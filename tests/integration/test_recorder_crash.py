@@ -55,11 +55,12 @@ STEP_TOPICS = ("/clock", "/udv/imu", "/udv/wheels/joint_states", "/udv/steering/
 class Run:
     """``udv launch`` as a process; every process it started is gone after ``stop``."""
 
-    def __init__(self, scenario: str, bag: Path, duration: float, rate: float = RATE) -> None:
+    def __init__(self, scenario: str, bag: Path, duration: float, rate: float = RATE,
+                 extra: tuple[str, ...] = ()) -> None:
         self.log = open(bag.parent / f"{bag.name}.launch.log", "w")
         self.proc = subprocess.Popen(
             [executable("udv"), "launch", scenario, "--rate", str(rate), "--duration", str(duration),
-             "--record", str(bag)], stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+             "--record", str(bag), *extra], stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
         self.nodes: dict[str, int] = {}
 
     def find_nodes(self, timeout: float = 60.0) -> dict[str, int]:
@@ -310,19 +311,20 @@ def test_recorder_frozen_as_the_run_ends_still_gets_the_last_steps(tmp_path):
 
 def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path):
     """The recorder frozen (SIGSTOP) for 4 s mid-run at 1 kHz: a lockstep graph that did not wait for
-    it ran on 2011 steps in a 3 s freeze (this test's first form, the wait taken out), more than a
-    publisher's history (PUBLISHER_DEPTH, 2000) keeps for a reader that does not acknowledge. The
+    it ran on 2011 steps in a 3 s freeze (the wait taken out), more than a publisher's history
+    (PUBLISHER_DEPTH, 2000) keeps for a reader that does not acknowledge. The
     sim bridge waits while the recorder's progress is more than ``recorder_lag_steps`` behind, so
-    the graph stops short of that, and the bag has every step with nothing lost."""
-    from udv_msgs_py.topics import PUBLISHER_DEPTH
-    from udv_sim_bridge.node import SimBridgeParams
-
-    rate, duration = 1000.0, 5.0
+    the graph stops short of that, and the bag has every step with nothing lost. The lag is 300
+    steps here (1000 by default, at most half the history): the graph without the wait ran on
+    1593-2011 steps, well apart from where the wait holds it."""
+    rate, duration, lag = 1000.0, 3.0, 300
     dt_ns = int(round(1e9 / rate))
     n_steps = int(round(duration * rate))
     bag = tmp_path / "bag"
+    params = tmp_path / "lag.yaml"
+    params.write_text(f"udv_sim_bridge:\n  ros__parameters:\n    recorder_lag_steps: {lag}\n")
     probe, clock = _clock_probe()
-    run = Run("steady-turn", bag, duration, rate=rate)
+    run = Run("steady-turn", bag, duration, rate=rate, extra=("--params", str(params)))
     try:
         nodes = run.find_nodes()
         assert probe.spin_until(lambda: clock and clock[-1][0] >= 0.3e9, timeout=90), "run did not start"
@@ -335,11 +337,9 @@ def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path
     finally:
         run.stop()
         probe.close()
-    lag = SimBridgeParams().recorder_lag_steps
     # Held within the lag of the recorder's last report, which is at or before the freeze (give or
     # take the steps the probe had not taken yet: 0.2 s), before the history would drop what the
     # recorder lacks.
-    assert lag + 200 < PUBLISHER_DEPTH
     assert held - frozen_at <= (lag + 200) * dt_ns, f"ran {(held - frozen_at) // dt_ns} steps past the freeze"
     custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
     assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
