@@ -218,10 +218,13 @@ def _launch_with_live_view(tmp_path: Path, duration: float):
 
 
 def test_launch_serves_every_topic_live(tmp_path: Path):
-    # 8 s of simulated time: the second client must still find the run going after the first
-    # one's handshake and collection (with 4 s a full suite on 2 cores once saw the run end, and
-    # the server close, before the second client had every topic).
-    port, proc, log = _launch_with_live_view(tmp_path, 8.0)
+    # The run must still be going when the second client has every topic, and the live view,
+    # started before the graph, gets the sim bridge's messages only 2-3 s of wall time after the
+    # lockstep starts (its readers learn of the bridge's writers late; a probe started before the
+    # graph does the same). A run of fixed sim time ended first on a fast hour: 8 s of sim time
+    # took 1.5 s of wall time and no sensor message reached the first client. So the run is long
+    # and the test stops it (SIGINT, as Ctrl-C does) once both clients are done.
+    port, proc, log = _launch_with_live_view(tmp_path, 600.0)
     try:
         # First client: all channels advertised with their ROS 2 schema.
         c1 = WsClient(port, timeout=30.0)
@@ -249,17 +252,23 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         missing = [n for n in want if not count(got2, n)]
         assert not missing, f"no message on {missing} (got {sorted({n for n, _, _ in got2})})"
         check_decodes(got1 + got2)
-        # Lockstep stamps: sim time from 0, in order on a sensor topic (equal for a step the
-        # sim bridge re-published because it went unanswered on a loaded machine).
+        # Lockstep stamps: sim time (within the run's 600 s, not the wall clock's 1.7e18 ns), in
+        # order on a sensor topic (equal for a step the sim bridge re-published because it went
+        # unanswered on a loaded machine).
         stamps = [lt for n, lt, _ in got1 + got2 if n == imu]
-        assert stamps[0] < 10 * 10**9 and all(b >= a for a, b in zip(stamps, stamps[1:])), stamps
+        assert stamps[0] < 600 * 10**9 and all(b >= a for a, b in zip(stamps, stamps[1:])), stamps[:5]
         c2.close_abruptly()
-        rc = proc.wait(timeout=120)
+        assert proc.poll() is None, "the run ended before the test stopped it"
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
     finally:
         stop_group(proc, grace=40.0)
         log.close()
     out = (tmp_path / "launch.log").read_text()
-    assert rc == 0 and "run finished" in out, out
+    # Every node, the live view included, stopped cleanly on the launcher's SIGINT.
+    codes = dict(kv.split("=") for kv in out.split("exit codes: ")[1].split("\n")[0].split(", "))
+    assert "interrupted" in out and set(codes) >= {"udv_foxglove", "udv_sim_bridge"}, out
+    assert all(c == "0" for c in codes.values()), out
 
 
 def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
