@@ -299,8 +299,12 @@ class SimBridgeNode(Node):
     def _next_step(self) -> None:
         """Publish the next lockstep step, or wait for the recorder (:meth:`_recorder_behind`);
         its progress, or the stall timer, calls this again."""
+        behind = self._recorder_behind()
+        if not behind and self.recorder_wait_since is None:  # the usual step: nothing to time
+            self._publish_step()
+            return
         now = time.monotonic()
-        if self._recorder_behind():
+        if behind:
             if self.recorder_wait_since is None:
                 self.recorder_wait_since = now
                 self.recorder_waits += 1
@@ -317,6 +321,7 @@ class SimBridgeNode(Node):
                    f"going on without waiting for it; the bag may miss messages (the recorder counts them)")
             self.get_logger().error(msg)
             self.diag.publish(DiagnosticStatus.WARN, msg)
+            self.recorder_wait_warned = False  # it did not catch up: no "caught up" line
         if self.recorder_wait_since is not None:
             waited = now - self.recorder_wait_since
             self.recorder_waited_s += waited
