@@ -371,3 +371,12 @@ def test_timer_cost_fires_every_timer_and_reports_the_process_cpu() -> None:
     assert d["timers"] == 2 and 0.9 <= d["wall_s"] <= 1.5
     assert 120 <= d["calls_per_s"] <= 210  # two timers at 100 Hz
     assert 0.0 < d["core_share"] < 1.0
+
+
+def test_a_late_reader_is_timed_from_the_lockstep_start() -> None:
+    from udv_supervisor.bench.graph import first_sensor_after_start
+
+    got = first_sensor_after_start([(12_000_000_000, 1_000_002_500_000_000), (12_005_000_000, 1_000_002_501_000_000)],
+                                   1_000_000.0)
+    assert got["first_after_start_s"] == pytest.approx(2.5) and got["first_stamp_s"] == pytest.approx(12.0)
+    assert first_sensor_after_start([], 1.0) == {"first_after_start_s": None, "first_stamp_s": None}

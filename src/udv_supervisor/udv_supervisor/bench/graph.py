@@ -296,6 +296,34 @@ class _Probe:
                   "waiting for it", file=sys.stderr)
 
 
+def late_reader_run(duration: float = 40.0, rate_hz: float = 200.0) -> dict:
+    """A lockstep run (``steady-turn``, no recording) with a reader started before the graph, as
+    the launcher starts the live view (the real-time rows' probe, on ``/udv/slider/joint_states``):
+    :func:`first_sensor_after_start` of it. Such a reader gets the sim bridge's messages seconds
+    after the lockstep starts (README, *Live view*)."""
+    from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
+
+    cfg = LaunchConfig("steady-turn", record=None, control_rate_hz=rate_hz, duration_s=duration, timeout_s=300.0)
+    with _Probe() as probe:
+        res = launch(cfg)
+    if not res.ok:
+        raise RuntimeError(f"lockstep run failed: {res.returncodes} (logs {res.log_dir})")
+    t0, t1, sim = _bridge_times(res.log_dir / f"{process_of(processes(cfg), 'udv_sim_bridge')}.log")
+    if t0 is None or t1 is None or sim is None:
+        raise RuntimeError(f"no start/finish lines in the sim bridge's log ({res.log_dir})")
+    return {**first_sensor_after_start(probe.sensors, t0), "stepping_wall_s": t1 - t0, "sim_s": sim,
+            "log_dir": str(res.log_dir)}
+
+
+def first_sensor_after_start(sensors: list[tuple[int, int]], start_s: float) -> dict:
+    """From a probe's ``(stamp ns, reception ns)`` and the lockstep start (wall s, the bridge's
+    "graph matched" line): how long after the start the first message came, and its sim time."""
+    if not sensors:
+        return {"first_after_start_s": None, "first_stamp_s": None}
+    stamp, rx = sensors[0]
+    return {"first_after_start_s": rx * 1e-9 - start_s, "first_stamp_s": stamp * 1e-9}
+
+
 def _latencies(s: list[tuple[int, int]], cmds: list[int]) -> list[float | None]:
     """Per sensor period ``k`` (message ``k`` to ``k + 1``, as received): the latency of the first
     command received in it, from message ``k``'s stamp, or None (an overrun). ``cmds`` sorted."""
