@@ -48,6 +48,7 @@ import json
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -297,21 +298,38 @@ class _Probe:
 
 
 def late_reader_run(duration: float = 40.0, rate_hz: float = 200.0) -> dict:
-    """A lockstep run (``steady-turn``, no recording) with a reader started before the graph, as
-    the launcher starts the live view (the real-time rows' probe, on ``/udv/slider/joint_states``):
-    :func:`first_sensor_after_start` of it. Such a reader gets the sim bridge's messages seconds
-    after the lockstep starts (README, *Live view*)."""
-    from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes
+    """A lockstep run (``steady-turn``, no recording) with a reader started before the graph in a
+    process of its own and the run's DDS environment, as the launcher starts the live view
+    (:mod:`udv_supervisor.bench.late_probe`): :func:`first_sensor_after_start` of it. Such a reader
+    is found by the sim bridge at its own next announcement (``launcher.ANNOUNCE_S``; README,
+    *Live view*)."""
+    from udv_supervisor.launcher import LaunchConfig, launch, process_of, processes, run_env
 
     cfg = LaunchConfig("steady-turn", record=None, control_rate_hz=rate_hz, duration_s=duration, timeout_s=300.0)
-    with _Probe() as probe:
-        res = launch(cfg)
+    with tempfile.TemporaryDirectory() as work:
+        probe = subprocess.Popen([sys.executable, "-m", "udv_supervisor.bench.late_probe", "--timeout", "120"],
+                                 env=run_env(cfg, Path(work)), stdout=subprocess.PIPE, text=True,
+                                 start_new_session=True)
+        try:
+            if probe.stdout.readline().strip() != "ready":
+                raise RuntimeError("the late reader did not start")
+            res = launch(cfg)
+            try:  # it has its first message by now, or will get none: stopped, it says so
+                out = probe.communicate(timeout=5.0)[0]
+            except subprocess.TimeoutExpired:
+                probe.send_signal(signal.SIGINT)
+                out = probe.communicate(timeout=10.0)[0]
+        finally:
+            stop_group(probe)
+    line = next((ln for ln in out.splitlines() if ln.startswith("{")), "")
     if not res.ok:
         raise RuntimeError(f"lockstep run failed: {res.returncodes} (logs {res.log_dir})")
+    got = json.loads(line) if line else {"stamp_ns": None}
     t0, t1, sim = _bridge_times(res.log_dir / f"{process_of(processes(cfg), 'udv_sim_bridge')}.log")
     if t0 is None or t1 is None or sim is None:
         raise RuntimeError(f"no start/finish lines in the sim bridge's log ({res.log_dir})")
-    return {**first_sensor_after_start(probe.sensors, t0), "stepping_wall_s": t1 - t0, "sim_s": sim,
+    sensors = [] if got["stamp_ns"] is None else [(got["stamp_ns"], got["received_ns"])]
+    return {**first_sensor_after_start(sensors, t0), "stepping_wall_s": t1 - t0, "sim_s": sim,
             "log_dir": str(res.log_dir)}
 
 
