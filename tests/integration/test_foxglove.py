@@ -218,12 +218,12 @@ def _launch_with_live_view(tmp_path: Path, duration: float):
 
 
 def test_launch_serves_every_topic_live(tmp_path: Path):
-    # The run must still be going when the second client has every topic, and the live view,
-    # started before the graph, gets the sim bridge's messages only 2-3 s of wall time after the
-    # lockstep starts (its readers learn of the bridge's writers late; a probe started before the
-    # graph does the same). A run of fixed sim time ended first on a fast hour: 8 s of sim time
-    # took 1.5 s of wall time and no sensor message reached the first client. So the run is long
-    # and the test stops it (SIGINT, as Ctrl-C does) once both clients are done.
+    # The run must still be going when the second client has every topic. A run of fixed sim
+    # time ended first on a fast hour: 8 s of sim time took 1.5 s of wall time, and the live
+    # view, started before the graph, got the sim bridge's messages only 2-3 s after the
+    # lockstep start (found at its next announcement, every 3 s then; now launcher.ANNOUNCE_S),
+    # so no sensor message reached the first client. The run is long and the test stops it
+    # (SIGINT, as Ctrl-C does) once both clients are done: a client connects when it does.
     port, proc, log = _launch_with_live_view(tmp_path, 600.0)
     try:
         # First client: all channels advertised with their ROS 2 schema.

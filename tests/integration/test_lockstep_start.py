@@ -88,3 +88,16 @@ def test_a_graph_that_never_matches_fails_the_run_and_says_what_is_missing(tmp_p
     assert rc == 1, text
     assert "graph not matched within start_timeout_s (1 s)" in text, text
     assert "/udv/imu (0 of 1 readers)" in text and "/udv/cmd_drive (no writer)" in text, text
+
+
+def test_a_reader_started_before_the_graph_gets_the_first_steps():
+    """A reader in a process of its own with the run's DDS environment, started before the
+    graph as the launcher starts the live view: the sim bridge learns of it at its next
+    announcement (``launcher.ANNOUNCE_S``, 0.5 s), before or just after the lockstep starts.
+    With Fast DDS's 3 s announcements its first message came 1.5-1.8 s of wall time after the
+    start, 4.9-7.6 s of sim time into a 200 Hz run (four runs on a fast hour)."""
+    from udv_supervisor.bench.graph import late_reader_run
+
+    got = late_reader_run(duration=10.0, rate_hz=200.0)
+    assert got["first_stamp_s"] is not None, got
+    assert got["first_stamp_s"] < 2.0, got

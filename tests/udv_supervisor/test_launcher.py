@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from udv_supervisor import cli
-from udv_supervisor.launcher import (MAX_INITIAL_PEERS, WRITER_HEARTBEAT_S, LaunchConfig, LaunchError, _node_args,
-                                     _overrides, _process_args, check, dds_env, expected_readers, fastdds_profile,
+from udv_supervisor.launcher import (ANNOUNCE_S, MAX_INITIAL_PEERS, UDP_LAYOUTS, WRITER_HEARTBEAT_S, LaunchConfig,
+                                     LaunchError, _node_args, _overrides, _process_args, check, dds_env, expected_readers, fastdds_profile,
                                      node_names, overrides_yaml, process_of, processes, run_env, transport_of,
                                      udp_layout)
 
@@ -89,25 +89,45 @@ def test_fastdds_profile_is_valid_xml_with_the_lease():
     assert part.get("is_default_profile") == "true"
     lease = part.find(".//f:leaseDuration", ns)
     assert lease.find("f:sec", ns).text == "2" and lease.find("f:nanosec", ns).text == "500000000"
-    ann = part.find(".//f:leaseAnnouncement", ns)
-    assert ann.find("f:sec", ns).text == "0" and ann.find("f:nanosec", ns).text == "625000000"
     for xml in (fastdds_profile(2.5), fastdds_profile(None)):
         writer = ET.fromstring(xml).find("f:data_writer", ns)
         assert writer.get("is_default_profile") == "true"
         hb = writer.find("f:times/f:heartbeatPeriod", ns)
         assert int(hb.find("f:sec", ns).text) + int(hb.find("f:nanosec", ns).text) * 1e-9 == WRITER_HEARTBEAT_S
-    assert ET.fromstring(fastdds_profile(None)).find("f:participant", ns) is None  # Fast DDS's own lease
+    assert ET.fromstring(fastdds_profile(None)).find(".//f:leaseDuration", ns) is None  # Fast DDS's own lease
+
+
+def _announcement_s(xml: str) -> float:
+    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    part = ET.fromstring(xml).find("f:participant", ns)
+    assert part.get("is_default_profile") == "true"
+    ann = part.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", ns)
+    return int(ann.find("f:sec", ns).text) + int(ann.find("f:nanosec", ns).text) * 1e-9
+
+
+def test_every_profile_announces_the_participant_often():
+    """Every participant announces itself every ANNOUNCE_S, or every quarter lease where that is
+    shorter, whatever the lease and transport: a reader started before the graph (live view,
+    recorder) is found by the nodes started after it at its next announcement (Fast DDS's 3 s:
+    up to 3 s late, tests/integration/test_lockstep_start.py)."""
+    assert ANNOUNCE_S == 0.5
+    for udp in (None, *UDP_LAYOUTS):
+        assert _announcement_s(fastdds_profile(None, udp)) == ANNOUNCE_S
+        assert _announcement_s(fastdds_profile(2.5, udp)) == ANNOUNCE_S  # 0.625 s a quarter lease
+        assert _announcement_s(fastdds_profile(1.0, udp)) == 0.25
 
 
 def test_lockstep_gets_the_heartbeat_but_keeps_the_default_lease(tmp_path):
     """Lockstep without respawn: the writers' heartbeat (the run's end is not held 2-3 s), no
     short lease (a process starved for 2 s must not drop out); respawn: both."""
     ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    for lease, has_participant in ((False, False), (True, True)):
+    for lease, has_lease in ((False, False), (True, True)):
         env = dds_env(LaunchConfig("mission"), {}, tmp_path, lease=lease)
-        root = ET.fromstring(Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text())
+        xml = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text()
+        root = ET.fromstring(xml)
         assert root.find("f:data_writer", ns) is not None
-        assert (root.find("f:participant", ns) is not None) == has_participant
+        assert (root.find(".//f:leaseDuration", ns) is not None) == has_lease
+        assert _announcement_s(xml) == ANNOUNCE_S
 
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}

@@ -235,6 +235,12 @@ def transport_of(cfg: LaunchConfig) -> str:
     return cfg.transport or ("udp" if cfg.respawn else "shm")
 
 
+#: How often every participant announces itself (Fast DDS: every 3 s), at most; a quarter lease where
+#: that is shorter. A participant learns of one created before it only from that one's announcements:
+#: a reader started before the graph (the live view, the recorder, a probe) was found by the sim
+#: bridge up to 3 s later, and got its first message that long after a lockstep start (in 3 of 7
+#: runs, 0.9-1.2 s after it; with 0.5 s, 0 of 4: README, *Live view*).
+ANNOUNCE_S = 0.5
 #: UDP to these participant ports of this machine (and of each peer) with localhost discovery: at
 #: most this many processes of one domain find each other (rmw_fastrtps's localhost range: 32 too).
 MAX_INITIAL_PEERS = 32
@@ -253,7 +259,9 @@ def udp_layout(cfg: LaunchConfig) -> str | None:
 
 def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
     """A Fast DDS XML profile: the default data writer with a :data:`WRITER_HEARTBEAT_S`
-    heartbeat and, where ``lease_s`` is given, the default participant with that lease.
+    heartbeat, and the default participant announced every :data:`ANNOUNCE_S` (a quarter
+    ``lease_s`` where that is shorter) with, where ``lease_s`` is given, that lease (else Fast
+    DDS's 20 s).
 
     ``udp``: None leaves the transports to rmw_fastrtps. Else UDP alone (the built-in
     transports, shared memory among them, off), laid out as :data:`UDP_LAYOUTS` says:
@@ -266,8 +274,8 @@ def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
 
     rmw_fastrtps builds every participant and writer from the default profiles and then
     applies ROS's own settings (domain, range, static peers; the topic's QoS), so this
-    changes the liveliness and acknowledgement timing and, with ``udp``, the transport.
-    Announced every quarter lease.
+    changes the liveliness, announcement and acknowledgement timing and, with ``udp``, the
+    transport.
     """
     def dur(x: float) -> str:
         sec = int(x)
@@ -299,17 +307,18 @@ def fastdds_profile(lease_s: float | None, udp: str | None = None) -> str:
         <metatrafficUnicastLocatorList>
           <locator><udpv4><address>{here}</address></udpv4></locator>
         </metatrafficUnicastLocatorList>"""
-    if lease_s is not None:
-        builtin = f"""
-        <discovery_config>
-          <leaseDuration>{dur(lease_s)}</leaseDuration>
-          <leaseAnnouncement>{dur(lease_s / 4)}</leaseAnnouncement>
+    announce = ANNOUNCE_S if lease_s is None else min(ANNOUNCE_S, lease_s / 4)
+    lease = "" if lease_s is None else f"""
+          <leaseDuration>{dur(lease_s)}</leaseDuration>"""
+    builtin = f"""
+        <discovery_config>{lease}
+          <leaseAnnouncement>{dur(announce)}</leaseAnnouncement>
         </discovery_config>""" + builtin
-    participant = "" if not (rtps or builtin) else f"""
+    participant = f"""
   <participant profile_name="udv_default_participant" is_default_profile="true">
-    <rtps>{rtps}""" + (f"""
+    <rtps>{rtps}
       <builtin>{builtin}
-      </builtin>""" if builtin else "") + """
+      </builtin>
     </rtps>
   </participant>"""
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
