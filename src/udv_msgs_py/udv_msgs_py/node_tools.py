@@ -289,7 +289,8 @@ def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "
     ``readers`` (comma-separated node names, e.g. ``udv_recorder``): also wait
     until the graph lists a reader of each of these nodes on the topic. The
     writer's participant may not know the recorder at all yet (Fast DDS can
-    miss the first discovery announcements; the next come 3 s later), while
+    miss the first discovery announcements; the next come 0.5 s later in a launched run,
+    ``udv_supervisor.launcher.ANNOUNCE_S``, 3 s by Fast DDS's default), while
     the recorder already matched the writer; 28 steps were lost that way.
     """
     publish = pub.publish
