@@ -48,35 +48,10 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 
 
-def _announce_like_a_run() -> None:
-    """The test process's own participants (its probes and in-process nodes) get the default
-    profile of a run's (``launcher.fastdds_profile``: announced every ``ANNOUNCE_S``), as the
-    live view and the recorder do; the child processes do not inherit it (the launcher writes
-    their own, and a profile in the environment would replace it). A participant is found by
-    the ones created after it only at its own announcements: with Fast DDS's 3 s a probe started
-    before a graph missed the first seconds of the run, or all of a short one. Fast DDS reads
-    the profile file once, when the process creates its first participant: that is done here,
-    with the file named in the environment only meanwhile."""
-    var = "FASTRTPS_DEFAULT_PROFILES_FILE"
-    if os.environ.get(var) or os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE"):
-        return  # the user's own profile rules, here as in the launcher
-    import rclpy
+# The test process's own participants (its probes and in-process nodes) get a run's default
+# profile (announced every launcher.ANNOUNCE_S), as the live view and the recorder do; the
+# child processes do not inherit it. With Fast DDS's 3 s a probe started before a graph missed
+# the first seconds of the run, or all of a short one (udv_supervisor.launcher.use_run_profile_here).
+from udv_supervisor.launcher import use_run_profile_here  # noqa: E402
 
-    from udv_supervisor.launcher import fastdds_profile
-
-    path = os.path.join(tempfile.mkdtemp(prefix="udv-test-dds-"), "fastdds_profile.xml")
-    with open(path, "w") as fh:
-        fh.write(fastdds_profile(None))
-    os.environ[var] = path
-    try:
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx)
-        try:
-            rclpy.create_node("udv_test_profile", context=ctx).destroy_node()
-        finally:
-            rclpy.try_shutdown(context=ctx)
-    finally:
-        del os.environ[var]
-
-
-_announce_like_a_run()
+use_run_profile_here()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -402,3 +403,18 @@ def test_children_names_each_child_by_its_script_and_leaves_out_others(tmp_path)
             p.kill()
             p.wait()
     assert a.pid not in dict(children(os.getpid()))
+
+
+def test_use_run_profile_here_leaves_the_environment_as_it_was(monkeypatch):
+    """The profile is named in the environment only while this process's first participant is
+    made (the children must get the launcher's own); a user's own profile is left to rule."""
+    from udv_supervisor.launcher import PROFILE_VARS, use_run_profile_here
+
+    for v in PROFILE_VARS:
+        monkeypatch.delenv(v, raising=False)
+    before = dict(os.environ)
+    assert use_run_profile_here() is True
+    assert dict(os.environ) == before
+    monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/mine.xml")
+    assert use_run_profile_here() is False
+    assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/mine.xml"

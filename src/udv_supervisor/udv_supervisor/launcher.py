@@ -366,6 +366,42 @@ def dds_env(cfg: LaunchConfig, base: dict[str, str] | None = None, profile_dir: 
     return env
 
 
+def use_run_profile_here() -> bool:
+    """Give this process's own participants a lockstep run's default Fast DDS profile
+    (:func:`fastdds_profile`: announced every :data:`ANNOUNCE_S`), as the launched nodes have:
+    for a process that reads a graph it did not start and starts before it (the tests' probes,
+    the benchmark's real-time probe). A participant is found by the ones created after it only
+    at its own announcements, Fast DDS's every 3 s otherwise, so such a reader missed the
+    first seconds of a run, or all of a short one.
+
+    Fast DDS reads the default profile file once, when the process creates its first
+    participant: this creates one now with the file named in the environment, then takes the
+    name out again, so that the processes this one starts get the launcher's own (a profile in
+    their environment would replace it). Call it before anything else in the process makes a
+    participant; later it changes nothing. False, and nothing done, where the environment names
+    a profile of the user's own, which then rules here as in :func:`dds_env`."""
+    if any(os.environ.get(v) for v in PROFILE_VARS):
+        return False
+    import tempfile
+
+    import rclpy
+
+    with tempfile.TemporaryDirectory(prefix="udv-dds-") as work:
+        path = Path(work) / "fastdds_profile.xml"
+        path.write_text(fastdds_profile(None))
+        os.environ[PROFILE_VARS[0]] = str(path)
+        try:
+            ctx = rclpy.Context()
+            rclpy.init(context=ctx)
+            try:
+                rclpy.create_node("udv_profile_loader", context=ctx).destroy_node()
+            finally:
+                rclpy.try_shutdown(context=ctx)
+        finally:
+            del os.environ[PROFILE_VARS[0]]
+    return True
+
+
 def driver_rate(cfg: LaunchConfig) -> float:
     """The scenario driver's command rate in real time: ``cfg.driver_rate_hz``, at most the
     control rate (:data:`DRIVER_RATE_HZ`)."""

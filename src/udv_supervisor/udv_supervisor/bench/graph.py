@@ -474,8 +474,11 @@ def _realtime_summary(runs: list[dict]) -> tuple[float, float, str]:
 
 def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]:
     """Sections 3-5 (rows and raw data)."""
-    from udv_supervisor.launcher import LaunchConfig, dds_env
+    from udv_supervisor.launcher import LaunchConfig, dds_env, use_run_profile_here
 
+    # The real-time probe (this process's participant, made before each graph) announces as the
+    # graph's nodes do; with Fast DDS's 3 s it missed the first 2 s of some runs and not of others.
+    use_run_profile_here()
     env = dict(os.environ)
     work = Path(tempfile.mkdtemp(prefix="udv_bench_"))
     raw: dict = {"work_dir": str(work)}
