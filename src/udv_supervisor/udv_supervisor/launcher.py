@@ -238,8 +238,8 @@ def transport_of(cfg: LaunchConfig) -> str:
 #: How often every participant announces itself (Fast DDS: every 3 s), at most; a quarter lease where
 #: that is shorter. A participant learns of one created before it only from that one's announcements:
 #: a reader started before the graph (the live view, the recorder, a probe) was found by the sim
-#: bridge up to 3 s later, and got its first message that long after a lockstep start (in 3 of 7
-#: runs, 0.9-1.2 s after it; with 0.5 s, 0 of 4: README, *Live view*).
+#: bridge up to 3 s later: its first message came 1.5-1.8 s after a lockstep start in 5 runs of 6;
+#: with 0.5 s it got the first step in 3 of 3 (README, *Live view*).
 ANNOUNCE_S = 0.5
 #: UDP to these participant ports of this machine (and of each peer) with localhost discovery: at
 #: most this many processes of one domain find each other (rmw_fastrtps's localhost range: 32 too).
