@@ -95,7 +95,7 @@ def test_a_reader_started_before_the_graph_gets_the_first_steps():
     graph as the launcher starts the live view: the sim bridge learns of it at its next
     announcement (``launcher.ANNOUNCE_S``, 0.5 s), before or just after the lockstep starts.
     With Fast DDS's 3 s announcements its first message came 1.5-1.8 s of wall time after the
-    start, 4.9-7.6 s of sim time into a 200 Hz run (four runs on a fast hour)."""
+    start, 4.9-7.6 s of sim time into a 200 Hz run, in five runs of six on a fast hour."""
     from udv_supervisor.bench.graph import late_reader_run
 
     got = late_reader_run(duration=10.0, rate_hz=200.0)

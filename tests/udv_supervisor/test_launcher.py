@@ -11,9 +11,9 @@ import yaml
 
 from udv_supervisor import cli
 from udv_supervisor.launcher import (ANNOUNCE_S, MAX_INITIAL_PEERS, UDP_LAYOUTS, WRITER_HEARTBEAT_S, LaunchConfig,
-                                     LaunchError, _node_args, _overrides, _process_args, check, dds_env, expected_readers, fastdds_profile,
-                                     node_names, overrides_yaml, process_of, processes, run_env, transport_of,
-                                     udp_layout)
+                                     LaunchError, _node_args, _overrides, _process_args, check, dds_env,
+                                     expected_readers, fastdds_profile, node_names, overrides_yaml, process_of,
+                                     processes, run_env, transport_of, udp_layout)
 
 
 def test_split_starts_each_side_only():
@@ -99,11 +99,10 @@ def test_fastdds_profile_is_valid_xml_with_the_lease():
 
 
 def _announcement_s(xml: str) -> float:
-    ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
-    part = ET.fromstring(xml).find("f:participant", ns)
+    part = ET.fromstring(xml).find("f:participant", NS)
     assert part.get("is_default_profile") == "true"
-    ann = part.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", ns)
-    return int(ann.find("f:sec", ns).text) + int(ann.find("f:nanosec", ns).text) * 1e-9
+    ann = part.find("f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement", NS)
+    return int(ann.find("f:sec", NS).text) + int(ann.find("f:nanosec", NS).text) * 1e-9
 
 
 def test_every_profile_announces_the_participant_often():
