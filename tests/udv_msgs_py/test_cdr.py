@@ -262,6 +262,98 @@ def test_the_name_cache_never_mixes_up_names():
     assert cdr.joint_state(serialize_message(a)).position == (5.0, 6.0)
 
 
+def _fresh(read, data):
+    """What the full read gives (no layout or names kept): its repr (NaN equal to NaN), or the error."""
+    cdr._LAYOUTS.clear()
+    cdr._NAMES.clear()
+    try:
+        return repr(read(data))
+    except cdr.CdrError as exc:
+        return type(exc)
+
+
+def _kept(read, seen, data):
+    """The same after reading ``seen``, whose layout the reader keeps."""
+    cdr._LAYOUTS.clear()
+    cdr._NAMES.clear()
+    read(seen)
+    try:
+        return repr(read(data))
+    except cdr.CdrError as exc:
+        return type(exc)
+
+
+def _layout_cases():
+    """(type, reader, bytes) of each type: random messages, and the bridge's and commands' own."""
+    from udv_model.signals import DriveCommand, SliderCommand
+    from udv_supervisor.bench.pingpong import _messages
+
+    rng = random.Random(17)
+    cases = [(t, read, _encode(make(rng), e)) for t, (make, read) in sorted(MAKERS.items()) for e in "<>"]
+    own = list(_messages(123_456_789_000).items())
+    own += [("voltage_cmd", convert.slider_cmd_to_msg(SliderCommand((1.5, -0.25)))),
+            ("cmd_drive", convert.drive_cmd_to_msg(DriveCommand(8.0, 0.05, True)))]
+    for key, msg in own:
+        t = topic(key).type_name
+        if t in MAKERS:
+            cases.append((t, MAKERS[t][1], serialize_message(msg)))  # with rclpy's trailing bytes
+    return cases
+
+
+def test_every_one_byte_change_reads_as_the_full_read():
+    """After a message whose layout the reader keeps, a message that differs from it in any one
+    byte (a reading, a stamp, a count, a name, a padding byte, a trailing byte) reads as the full
+    read reads it: the same fields, or the same refusal."""
+    n = 0
+    for t, read, seen in _layout_cases():
+        for i in range(len(seen)):
+            for delta in (1, 0x80, 0xFF):
+                b = bytearray(seen)
+                b[i] = (b[i] + delta) % 256
+                data = bytes(b)
+                assert _kept(read, seen, data) == _fresh(read, data), (t, i, delta)
+                n += 1
+    assert n > 10_000
+
+
+def test_a_kept_layout_reads_new_readings_and_stamps_without_the_full_read(monkeypatch):
+    """The step-to-step case: the same names and counts, other stamps and values. Read from the
+    kept layout (the full read's string and count readers are not called), field by field
+    rclpy's message."""
+    rng = random.Random(23)
+    for type_name, (make, read) in sorted(MAKERS.items()):
+        first = make(rng)
+        cdr._LAYOUTS.clear()
+        read(serialize_message(first))
+        for _ in range(20):
+            msg = make(random.Random(0))  # a fresh message of the first one's shape, new readings
+            msg.__init__(**{f: getattr(first, f) for f in msg.get_fields_and_field_types()})
+            if hasattr(msg, "header"):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = rng.randrange(2**31), rng.randrange(10**9)
+            for f in ("position", "velocity", "effort", "data"):
+                if hasattr(msg, f):
+                    setattr(msg, f, [_float(rng) for _ in getattr(first, f)])
+            if hasattr(msg, "angular_velocity"):
+                msg.angular_velocity.z = _float(rng)
+                msg.linear_acceleration_covariance[4] = _float(rng)
+            if hasattr(msg, "time_ref"):
+                msg.time_ref.sec, msg.time_ref.nanosec = rng.randrange(2**31), rng.randrange(10**9)
+            data = serialize_message(msg)
+            with monkeypatch.context() as m:
+                m.setattr(cdr, "_string", None)  # a full read would call these
+                m.setattr(cdr, "_count", None)
+                view = read(data)
+            _same(view, msg)
+
+
+def test_the_kept_layouts_are_bounded():
+    cdr._LAYOUTS.clear()
+    for n in range(cdr.MAX_LAYOUTS + 50):
+        m = Float64MultiArray(data=[1.0] * n)
+        assert cdr.float64_multi_array(serialize_message(m)).data == (1.0,) * n
+        assert len(cdr._LAYOUTS) <= cdr.MAX_LAYOUTS
+
+
 @pytest.mark.parametrize("key", ["imu", "wheels", "steering", "slider", "drive_status", "legs", "load_cells",
                                  "gait_clock"])
 def test_every_sensor_topic_has_a_reader_and_parses_as_rclpy_does(key):

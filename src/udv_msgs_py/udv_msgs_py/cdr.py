@@ -169,10 +169,74 @@ Point = namedtuple("Point", "x y z")
 PointStamped = namedtuple("PointStamped", "header point")
 
 
+# -- the layout of the last message of each kind ----------------------------------------------
+#
+# A topic's messages differ from step to step only in their stamps and readings: the frame id,
+# the names, the counts and so every offset are the same. After a full read, each reader keeps
+# where the readings of that message lay (a ``_Layout``, one per reader, byte order and length);
+# a message of that length whose bytes outside the readings are the same as the last one's
+# (one bytes comparison) is read with one precompiled unpack. Equal bytes at equal offsets give
+# the full read's fields, so the result is the same in every case (tested against the full read
+# on every one-byte change of a message); any other message gets the full read, and its layout
+# replaces the one kept.
+
+class _Layout:
+    __slots__ = ("head_end", "head", "body", "counts", "frame_id", "names", "fixed", "end")
+
+    def __init__(self, head_end: int, head: bytes, body: Callable | None, counts: tuple, frame_id: str,
+                 names: tuple | str, fixed: object, end: int) -> None:
+        self.head_end = head_end  # the bytes compared end here (from 12: after the stamp; 4 without header)
+        self.head = head
+        self.body = body  # the readings from head_end: unpack_from
+        self.counts = counts  # a JointState's three sequence lengths; a Float64MultiArray's one
+        self.frame_id = frame_id
+        self.names = names  # a JointState's joint names; a TimeReference's source
+        # What else equal bytes give: a DiagnosticArray's statuses, a Float64MultiArray's layout;
+        # a TimeReference's bytes after its time_ref, compared as well.
+        self.fixed = fixed
+        self.end = end
+
+
+#: (reader, byte order, length) -> the layout of the last message so read.
+_LAYOUTS: dict[tuple[str, str, int], _Layout] = {}
+#: More kinds of message than this (a reader fed messages of ever new lengths): start afresh.
+MAX_LAYOUTS = 256
+
+
+def _keep(key: tuple[str, str, int], layout: _Layout) -> None:
+    if len(_LAYOUTS) >= MAX_LAYOUTS and key not in _LAYOUTS:
+        _LAYOUTS.clear()
+    _LAYOUTS[key] = layout
+
+
+def _arrays_format(e: str, pos: int, counts: tuple[int, ...]) -> tuple[Callable, int]:
+    """An unpack of ``len(counts)`` double sequences laid out from ``pos``, where the first one's
+    count has just been read: its doubles, then each later sequence's count (a uint32) and its
+    doubles, with the padding the full read skips (an empty sequence's doubles take no
+    alignment). The values come flat: first's doubles, count, doubles, count, ...; and the end."""
+    fmt, cur = [e], pos
+    for i, n in enumerate(counts):
+        if i:
+            c = _pad(cur, 4)
+            fmt.append(f"{c - cur}xI")
+            cur = c + 4
+        start = _pad(cur, 8) if n else cur
+        fmt.append(f"{start - cur}x{n}d")
+        cur = start + 8 * n
+    return struct.Struct("".join(fmt)).unpack_from, cur
+
+
 def _imu(data: bytes) -> tuple[Imu, int]:
     o = _order(data)
-    h, pos = _header(o, data)
-    pos = _room(data, pos, 8, 296, "an IMU's 37 doubles")
+    key = ("imu", o.e, len(data))
+    lay = _LAYOUTS.get(key)
+    if lay is not None and data[12:lay.head_end] == lay.head:
+        pos = lay.head_end
+        h = Header(Time(*o.stamp(data, 4)), lay.frame_id)
+    else:
+        h, pos = _header(o, data)
+        pos = _room(data, pos, 8, 296, "an IMU's 37 doubles")
+        _keep(key, _Layout(pos, bytes(data[12:pos]), None, (), h.frame_id, (), None, pos + 296))
     v = o.imu_block(data, pos)
     return Imu(h, Quaternion(*v[0:4]), v[4:13], Vector3(*v[13:16]), v[16:25], Vector3(*v[25:28]),
                v[28:37]), pos + 296
@@ -180,17 +244,33 @@ def _imu(data: bytes) -> tuple[Imu, int]:
 
 def _joint_state(data: bytes) -> tuple[JointState, int]:
     o = _order(data)
+    key = ("joint_state", o.e, len(data))
+    lay = _LAYOUTS.get(key)
+    if lay is not None and data[12:lay.head_end] == lay.head:
+        v = lay.body(data, lay.head_end)
+        n1, n2, n3 = lay.counts
+        if v[n1] == n2 and v[n1 + 1 + n2] == n3:  # the later counts, which lie between the readings
+            return JointState(Header(Time(*o.stamp(data, 4)), lay.frame_id), lay.names, v[:n1],
+                              v[n1 + 1:n1 + 1 + n2], v[n1 + 2 + n2:]), lay.end
     h, pos = _header(o, data)
     n, pos = _count(o, data, pos)
     names, pos = _names(o, data, pos, n)
+    head_end = _pad(pos, 4) + 4  # just after the position count
     position, pos = _doubles(o, data, pos)
     velocity, pos = _doubles(o, data, pos)
     effort, pos = _doubles(o, data, pos)
+    counts = (len(position), len(velocity), len(effort))
+    body, end = _arrays_format(o.e, head_end, counts)
+    _keep(key, _Layout(head_end, bytes(data[12:head_end]), body, counts, h.frame_id, names, None, end))
     return JointState(h, names, position, velocity, effort), pos
 
 
 def _diagnostic_array(data: bytes) -> tuple[DiagnosticArray, int]:
     o = _order(data)
+    key = ("diagnostic_array", o.e, len(data))
+    lay = _LAYOUTS.get(key)
+    if lay is not None and data[12:] == lay.head:  # the statuses are text: all of it the same
+        return DiagnosticArray(Header(Time(*o.stamp(data, 4)), lay.frame_id), lay.fixed), lay.end
     h, pos = _header(o, data)
     n, pos = _count(o, data, pos)
     status = []
@@ -204,24 +284,37 @@ def _diagnostic_array(data: bytes) -> tuple[DiagnosticArray, int]:
         m, pos = _count(o, data, pos)
         values = []
         for _ in range(m):
-            key, pos = _string(o, data, pos)
+            key_, pos = _string(o, data, pos)
             value, pos = _string(o, data, pos)
-            values.append(KeyValue(key, value))
+            values.append(KeyValue(key_, value))
         status.append(DiagnosticStatus(bytes((level,)), name, message, hardware_id, tuple(values)))
-    return DiagnosticArray(h, tuple(status)), pos
+    out = tuple(status)
+    _keep(key, _Layout(len(data), bytes(data[12:]), None, (), h.frame_id, (), out, pos))
+    return DiagnosticArray(h, out), pos
 
 
 def _time_reference(data: bytes) -> tuple[TimeReference, int]:
     o = _order(data)
+    key = ("time_reference", o.e, len(data))
+    lay = _LAYOUTS.get(key)
+    if (lay is not None and data[12:lay.head_end] == lay.head
+            and data[lay.head_end + 8:] == lay.fixed):  # the frame id, and the source after time_ref
+        return TimeReference(Header(Time(*o.stamp(data, 4)), lay.frame_id),
+                             Time(*o.stamp(data, lay.head_end)), lay.names), lay.end
     h, pos = _header(o, data)
-    pos = _room(data, pos, 4, 8, "time_ref")
+    at = pos = _room(data, pos, 4, 8, "time_ref")
     sec, nanosec = o.stamp(data, pos)
     source, pos = _string(o, data, pos + 8)
+    _keep(key, _Layout(at, bytes(data[12:at]), None, (), h.frame_id, source, bytes(data[at + 8:]), pos))
     return TimeReference(h, Time(sec, nanosec), source), pos
 
 
 def _float64_multi_array(data: bytes) -> tuple[Float64MultiArray, int]:
     o = _order(data)
+    key = ("float64_multi_array", o.e, len(data))
+    lay = _LAYOUTS.get(key)
+    if lay is not None and data[4:lay.head_end] == lay.head:
+        return Float64MultiArray(lay.fixed, lay.body(data, lay.head_end)), lay.end
     n, pos = _count(o, data, 4)  # no header: the layout's dimensions come first
     dims = []
     for _ in range(n):
@@ -232,8 +325,12 @@ def _float64_multi_array(data: bytes) -> tuple[Float64MultiArray, int]:
         pos += 8
     pos = _room(data, pos, 4, 4, "data_offset")
     offset = o.u32(data, pos)[0]
+    head_end = _pad(pos + 4, 4) + 4  # just after the data's count
     values, pos = _doubles(o, data, pos + 4)
-    return Float64MultiArray(MultiArrayLayout(tuple(dims), offset), values), pos
+    layout = MultiArrayLayout(tuple(dims), offset)
+    body, end = _arrays_format(o.e, head_end, (len(values),))
+    _keep(key, _Layout(head_end, bytes(data[4:head_end]), body, (len(values),), "", (), layout, end))
+    return Float64MultiArray(layout, values), pos
 
 
 def _point_stamped(data: bytes) -> tuple[PointStamped, int]:
