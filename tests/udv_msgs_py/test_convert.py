@@ -131,3 +131,43 @@ def test_the_readme_carries_the_contract_table_as_udv_topics_prints_it():
             break
         rows.append(ln)
     assert rows == [ln for ln in markdown_table().splitlines() if ln.startswith("|")]
+
+
+def _plain_checks(values, lim):
+    """The checks as plain loops: the first non-finite value, then the first beyond +-lim."""
+    for v in values:
+        if not math.isfinite(v):
+            return f"non-finite value {v!r}"
+    for v in values:
+        if abs(v) > lim:
+            return f"{v:.6g} is outside"
+    return None
+
+
+def test_the_value_checks_refuse_what_plain_loops_refuse():
+    """``_finite`` and ``_in_range`` run their loops in C (all/map, max/min) and name the bad
+    value only when those say there is one: on lists with NaN and infinities first, last and
+    between, and values at, inside and beyond the limit, they refuse the same value."""
+    import itertools
+    import random
+
+    lim = convert.SENSOR_RANGES["wheels.velocity"]
+    pool = [0.0, -0.0, 1.0, -lim, lim, lim * (1 + 1e-15), -lim * 1.5, math.nan, math.inf, -math.inf]
+    rng = random.Random(5)
+    cases = [list(c) for n in range(4) for c in itertools.product(pool, repeat=n)]
+    cases += [[rng.choice(pool) for _ in range(rng.randrange(5, 13))] for _ in range(2000)]
+    refused = 0
+    for values in cases:
+        for seq in (values, tuple(values)):
+            try:
+                convert._finite("wheels", seq)
+                convert._in_range("wheels", "wheels.velocity", seq)
+                got = None
+            except BadMessage as exc:
+                got = str(exc)
+            want = _plain_checks(values, lim)
+            assert (got is None) == (want is None), values
+            if want is not None:
+                refused += 1
+                assert want in got, (values, got)
+    assert refused > 1000

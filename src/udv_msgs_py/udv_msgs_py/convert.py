@@ -48,6 +48,11 @@ SENSOR_RANGES = {
 
 def _in_range(what: str, key: str, values: Sequence[float]) -> None:
     lim = SENSOR_RANGES[key]
+    # Every value within +-lim: max and min in C, the values checked one by one only when they
+    # say otherwise. A NaN never raises here (``_finite`` refuses it), in either branch: max()
+    # and min() skip a NaN that is not first, and one that is fails both comparisons.
+    if not values or (max(values) <= lim and min(values) >= -lim):
+        return
     for v in values:
         if abs(v) > lim:
             raise BadMessage(f"{what}: {key.split('.')[1]} {v:.6g} is outside the sensor range +-{lim:g}")
@@ -83,6 +88,8 @@ def _doubles(values: Sequence[float]) -> array:
 
 
 def _finite(what: str, values: Sequence[float]) -> None:
+    if all(map(math.isfinite, values)):  # the loop in C; the first bad value named below
+        return
     for v in values:
         if not math.isfinite(v):
             raise BadMessage(f"{what}: non-finite value {v!r}")
@@ -108,13 +115,14 @@ def fill_joint_state(msg: JointState, ns: int, pos: Sequence[float], vel: Sequen
 
 
 def _check_joint_state(what: str, msg: JointState, names: Sequence[str], need_vel: bool) -> None:
-    if list(msg.name) != list(names):
+    if tuple(msg.name) != tuple(names):  # no copy of a tuple (the cdr readers' names)
         raise BadMessage(f"{what}: joint names {list(msg.name)} != expected {list(names)}")
     if len(msg.position) != len(names):
         raise BadMessage(f"{what}: {len(msg.position)} positions for {len(names)} joints")
     if need_vel and len(msg.velocity) != len(names):
         raise BadMessage(f"{what}: {len(msg.velocity)} velocities for {len(names)} joints")
-    _finite(what, list(msg.position) + list(msg.velocity) + list(msg.effort))
+    for values in (msg.position, msg.velocity, msg.effort):  # the first non-finite value named
+        _finite(what, values)
 
 
 def wheels_to_msg(ns: int, r: WheelReading) -> JointState:

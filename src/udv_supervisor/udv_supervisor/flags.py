@@ -144,10 +144,10 @@ class Signals:
             if not values:
                 raise ValueError("theta_dot is an empty joint list")
             # NaN must not vanish inside max(): check first.
-            for v in values:
-                if not math.isfinite(v):
-                    raise ValueError(f"theta_dot contains a non-finite value: {v!r}")
-            return max(abs(v) for v in values)
+            if not all(map(math.isfinite, values)):
+                bad = next(v for v in values if not math.isfinite(v))
+                raise ValueError(f"theta_dot contains a non-finite value: {bad!r}")
+            return max(map(abs, values))
         return abs(float(self.theta_dot))
 
 
