@@ -110,6 +110,7 @@ class StepGrouper:
         self.duplicates = 0
         #: The keys a step needs (``keys`` less ``silent``), kept with ``silent``.
         self._need: tuple[str, ...] = self.keys
+        self._need_set = frozenset(self._need)  # a step is complete when its parts hold all of it
         #: True when a pending step other than the one a part is added to may be complete.
         self._rescan = False
 
@@ -119,7 +120,7 @@ class StepGrouper:
             # A step needs more keys now; but with every key silent none could complete, and
             # now those holding this one can.
             self._rescan = self._rescan or not self._need
-            self._need = self._required()
+            self._set_need()
         if self.last_done is not None and stamp_ns <= self.last_done:
             return False
         parts = self.pending.get(stamp_ns)
@@ -132,8 +133,7 @@ class StepGrouper:
         if self._rescan:
             self._complete_ready()
         else:
-            need = self._need
-            if need and all(k in parts for k in need):
+            if self._need and parts.keys() >= self._need_set:
                 self._finish(stamp_ns)
         if len(self.pending) > self.max_pending:
             oldest = min(self.pending)
@@ -142,16 +142,18 @@ class StepGrouper:
             self.dropped += 1
         return True
 
-    def _required(self) -> tuple[str, ...]:
-        return tuple(k for k in self.keys if k not in self.silent)
+    def _set_need(self) -> None:
+        """The keys a step needs now: ``keys`` less ``silent``."""
+        self._need = tuple(k for k in self.keys if k not in self.silent)
+        self._need_set = frozenset(self._need)
 
     def _complete_ready(self) -> None:
         """Complete the oldest complete pending step, if any; with none left, only an added
         part can complete a step again."""
-        need = self._need
+        need = self._need_set
         for stamp in sorted(self.pending):
             parts = self.pending[stamp]
-            if need and all(k in parts for k in need):
+            if need and parts.keys() >= need:
                 self._finish(stamp)
                 return
         self._rescan = False
@@ -167,7 +169,7 @@ class StepGrouper:
         missing = tuple(k for k in self.keys if k not in parts)
         if missing:
             self.silent.update(missing)
-            self._need = self._required()
+            self._set_need()
             self._rescan = bool(self.pending)  # fewer keys needed: a newer step may be complete now
         self.on_complete(stamp_ns, parts, missing)
 
