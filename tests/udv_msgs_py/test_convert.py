@@ -151,6 +151,8 @@ def test_the_value_checks_refuse_what_plain_loops_refuse():
     import itertools
     import random
 
+    import numpy as np
+
     lim = convert.SENSOR_RANGES["wheels.velocity"]
     pool = [0.0, -0.0, 1.0, -lim, lim, lim * (1 + 1e-15), -lim * 1.5, math.nan, math.inf, -math.inf]
     rng = random.Random(5)
@@ -158,14 +160,14 @@ def test_the_value_checks_refuse_what_plain_loops_refuse():
     cases += [[rng.choice(pool) for _ in range(rng.randrange(5, 13))] for _ in range(2000)]
     refused = 0
     for values in cases:
-        for seq in (values, tuple(values)):
+        for seq in (values, tuple(values), np.array(values, dtype=float)):  # rclpy, cdr, the bag tools
             try:
                 convert._finite("wheels", seq)
                 convert._in_range("wheels", "wheels.velocity", seq)
                 got = None
             except BadMessage as exc:
                 got = str(exc)
-            want = _plain_checks(values, lim)
+            want = _plain_checks(seq, lim)
             assert (got is None) == (want is None), values
             if want is not None:
                 refused += 1

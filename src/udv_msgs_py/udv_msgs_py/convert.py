@@ -51,7 +51,7 @@ def _in_range(what: str, key: str, values: Sequence[float]) -> None:
     # Every value within +-lim: max and min in C, the values checked one by one only when they
     # say otherwise. A NaN never raises here (``_finite`` refuses it), in either branch: max()
     # and min() skip a NaN that is not first, and one that is fails both comparisons.
-    if not values or (max(values) <= lim and min(values) >= -lim):
+    if len(values) == 0 or (max(values) <= lim and min(values) >= -lim):
         return
     for v in values:
         if abs(v) > lim:
