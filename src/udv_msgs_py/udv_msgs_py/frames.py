@@ -68,7 +68,8 @@ def decoder(t: Topic) -> Callable[[bytes], object]:
     """How a raw subscription of topic ``t`` reads its messages: with :mod:`udv_msgs_py.cdr`
     where it has a reader for the topic's type and the bytes are plain CDR (timed on this
     machine: IMU 3.4 µs against rclpy's 17 µs, JointState 3.5-3.9 against 10-11,
-    DiagnosticArray 7 against 13, TimeReference 2.5 against 9.5), else with rclpy's
+    DiagnosticArray 7 against 13, TimeReference 2.5 against 9.5; a message laid out as the
+    topic's last one 1-2 µs, the cdr readers' kept layouts), else with rclpy's
     ``deserialize_message``. The result raises on bytes that are no valid serialization of
     the type.
 
