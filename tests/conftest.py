@@ -55,3 +55,12 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 from udv_supervisor.launcher import use_run_profile_here  # noqa: E402
 
 use_run_profile_here()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fast DDS segments of the processes the tests killed on purpose (or that a failed test
+    left to the escalation to SIGKILL) are removed from /dev/shm; the live ones stay
+    (udv_supervisor.dds_shm)."""
+    from udv_supervisor import dds_shm
+
+    dds_shm.remove_zombie_segments()

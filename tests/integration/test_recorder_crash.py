@@ -36,7 +36,7 @@ import yaml
 
 from rosutil import Probe, assert_sliders_on_rail, launcher_children
 from udv_msgs_py.topics import topic
-from udv_supervisor import bagtools, cli
+from udv_supervisor import bagtools, cli, dds_shm
 from udv_supervisor.launcher import executable
 from udv_supervisor.mcap_bag import iter_decoded
 
@@ -62,6 +62,7 @@ class Run:
             [executable("udv"), "launch", scenario, "--rate", str(rate), "--duration", str(duration),
              "--record", str(bag), *extra], stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
         self.nodes: dict[str, int] = {}
+        self.recorder_segments: set[Path] = set()
 
     def find_nodes(self, timeout: float = 60.0) -> dict[str, int]:
         t0 = time.monotonic()
@@ -177,6 +178,7 @@ def _run_until(bag: Path, sig: int):
             # died is not a loss of the recorder's (the test's reaction time, tens of ms on a busy
             # machine, counted as lost once the graph ran 3-4 sim s per wall s).
             rate = _sim_rate(clock)
+            run.recorder_segments = dds_shm.segments_of(nodes["udv_recorder"])  # left behind by the kill
             os.kill(nodes["udv_sim_bridge"], signal.SIGSTOP)  # nothing new is published from here on
             os.kill(nodes["udv_recorder"], sig)
             n = -1
@@ -216,8 +218,12 @@ def test_stopped_recorder_loses_nothing(tmp_path, sig):
 
 def test_killed_recorder_loses_at_most_0_2_s_and_the_bag_is_repaired(tmp_path, capsys):
     bag = tmp_path / "bag"
-    _run, seen, published, rate = _run_until(bag, signal.SIGKILL)
+    run, seen, published, rate = _run_until(bag, signal.SIGKILL)
     assert not (bag / "metadata.yaml").exists()
+    # The launcher removed the Fast DDS segment the killed recorder left in /dev/shm, and said so.
+    assert run.recorder_segments, "the recorder held no shared-memory segment"
+    assert not any(p.exists() or p.with_name(p.name[:-3]).exists() for p in run.recorder_segments)
+    assert "Fast DDS shared-memory segment(s) of killed processes" in (bag.parent / "bag.launch.log").read_text()
     original = {p.name: p.read_bytes() for p in bag.iterdir()}
     assert cli.main(["bag", "repair", str(bag)]) == 0
     assert "repaired" in capsys.readouterr().out

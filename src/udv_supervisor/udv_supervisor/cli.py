@@ -21,6 +21,7 @@
   udv bag repair DIR [--out NEW_DIR]   rebuild a bag a crash cut short (originals untouched)
   udv topics        the topic contract as a markdown table
   udv params        every node's parameters as markdown tables
+  udv shm-clean     remove the Fast DDS shared memory that killed processes left in /dev/shm
   udv soak --minutes M [--seed N] [--rate HZ] [--faults K] [--keep DIR]   missions with injected faults; a table
 """
 
@@ -526,12 +527,13 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dir")
     rp.add_argument("--out", required=True, help="report directory (created; files in it are replaced)")
     rp.set_defaults(func=_cmd_report)
-    from udv_supervisor import kill_loop, replay, resim, soak
+    from udv_supervisor import dds_shm, kill_loop, replay, resim, soak
 
     replay.add_parser(sub)
     resim.add_parser(sub)
     soak.add_parser(sub)
     kill_loop.add_parser(sub)
+    dds_shm.add_parser(sub)
     sub.add_parser("topics", help="print the topic contract").set_defaults(func=cmd_topics)
     sub.add_parser("params", help="print every node's parameters").set_defaults(func=cmd_params)
     return p

@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from udv_model.config import PARAMETER_ERROR_EXIT
+from udv_supervisor import dds_shm
 
 #: Start order: the recorder first (it must see everything), the clock owner last.
 NODE_ORDER = ("udv_recorder", "udv_foxglove", "udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_driver",
@@ -791,6 +792,11 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
             if pname in procs and pname not in order:
                 order.append(pname)
         _stop(procs, order)
+        # A child that had to be killed (or crashed) left its Fast DDS segment in /dev/shm.
+        cleaned = dds_shm.remove_zombie_segments()
+        if cleaned.removed:
+            print(f"udv launch: removed {cleaned.removed} Fast DDS shared-memory segment(s) of killed "
+                  f"processes ({cleaned.freed_bytes / 2**20:.1f} MiB, udv_supervisor.dds_shm)", file=sys.stderr)
         for log in logs:
             log.close()
         if restore is not None:
