@@ -88,6 +88,40 @@ def test_stale_sensor_safe_state_and_recovery(probe, tmp_path):
         assert vals["rejected.imu.missing"] == "40"
 
 
+def test_the_safe_state_holds_the_sliders_before_it_is_announced(probe, tmp_path):
+    """Real time, every sensor stops (a cut link, as in test_two_hosts.py): the supervisor's first
+    0 V command of the silence goes out before the ERROR that announces the safe state, by the
+    writers' own source timestamps (an observer that saw the ERROR with the last command before
+    it once failed the two-host test)."""
+    cmds: list[tuple[int, list]] = []  # (source timestamp [ns], data)
+    errors: list[int] = []
+    t_cmd, t_diag = topic("voltage_cmd"), topic("diagnostics")
+    probe.node.create_subscription(t_cmd.msg_class, t_cmd.name,
+                                   lambda m, info: cmds.append((info["source_timestamp"], list(m.data))),
+                                   t_cmd.qos_profile)
+
+    def on_diag(arr, info) -> None:
+        if any(st.name == "udv_supervisor" and st.message.startswith("safe state") for st in arr.status):
+            errors.append(info["source_timestamp"])
+
+    probe.node.create_subscription(t_diag.msg_class, t_diag.name, on_diag, t_diag.qos_profile)
+    pubs = _sensors(probe)
+    with node_process("udv_supervisor", {"sensor.grace_s": "0.05"}, tmp_path / "sup.log"):
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
+        probe.spin_for(0.5)
+        for _ in range(30):  # 10 ms apart on the wall clock the node runs on
+            n = len(cmds)
+            _frame(pubs, time.time_ns(), enabled=False)
+            assert probe.spin_until(lambda: len(cmds) > n, 10), "a step went unanswered"
+            probe.spin_for(0.01)
+        answered = len(cmds)
+        assert not errors, "a safe state while the sensors still came"
+        assert probe.spin_until(lambda: errors and len(cmds) > answered, 10), "no safe state in the silence"
+    first_held = cmds[answered]
+    assert first_held[1] == [0.0, 0.0]
+    assert first_held[0] <= errors[0], "the safe state was announced before its 0 V command went out"
+
+
 def test_steering_ctrl_holds_on_stale_data_and_rejects_bad_stamps(probe, tmp_path):
     """Controller: stale IMU -> 0 V and ERROR; stamps backwards or in the future never reach the law."""
     out = probe.collect(topic("steering_cmd"))

@@ -174,7 +174,7 @@ class SupervisorNode(Node):
             self._watchdog()  # a step still waiting past command_wait_s is released first
         decision: Decision | None = None
         self.last_frame_wall = time.monotonic()
-        self._safe_update(self.frames.stale)
+        ev = self._safe_update(self.frames.stale)
         if frame is not None and not self.safe.active:
             legs = self.frames.extra.get("legs")
             try:
@@ -183,11 +183,18 @@ class SupervisorNode(Node):
                 self.diag.reject("decision", str(exc))
         self.pending.append((stamp_ns, decision, self.active))
         self._process()
+        self._announce_safe(ev)  # after the step's command (0 V in the safe state), unless it waits
 
-    def _safe_update(self, stale: dict[str, float]) -> None:
+    def _safe_update(self, stale: dict[str, float]) -> str | None:
+        """Feed the safe state this step's stale topics; its event (``"enter"``, ``"exit"``, None),
+        which :meth:`_announce_safe` reports once the step's command is out: the sliders are held
+        before anyone is told they are."""
         ev = self.safe.update(stale, {k: topic(k).name for k in stale})
         if ev is not None:
             self._refresh_values()
+        return ev
+
+    def _announce_safe(self, ev: str | None) -> None:
         if ev == "enter":
             self.get_logger().error(f"safe state: {self.safe.reason}; sliders held at 0 V")
             self.diag.publish(DiagnosticStatus.ERROR, f"safe state: {self.safe.reason}")
@@ -432,9 +439,10 @@ class SupervisorNode(Node):
             # ages cannot serve: a clean cut leaves every topic's last message before the last step).
             if silent and time.monotonic() - self.last_frame_wall > min(self.p.sensor.timeout.of(k) for k in silent):
                 # Real time, no sensor step at all (e.g. the link is down): hold on the steady clock.
-                self._safe_update(silent)
+                ev = self._safe_update(silent)
                 self.held_steps += 1
                 self.cmd_pub.publish(self.cmd_bytes(HOLD))
+                self._announce_safe(ev)
         self._process()
 
     # -- timers -------------------------------------------------------------
