@@ -289,21 +289,23 @@ def _layout_cases():
     from udv_supervisor.bench.pingpong import _messages
 
     rng = random.Random(17)
-    cases = [(t, read, _encode(make(rng), e)) for t, (make, read) in sorted(MAKERS.items()) for e in "<>"]
+    # The readers with the message's end (what cdr.trimmed cuts a bag's message at).
+    cases = [(t, cdr._READERS[t], _encode(make(rng), e)) for t, (make, _read) in sorted(MAKERS.items())
+             for e in "<>"]
     own = list(_messages(123_456_789_000).items())
     own += [("voltage_cmd", convert.slider_cmd_to_msg(SliderCommand((1.5, -0.25)))),
             ("cmd_drive", convert.drive_cmd_to_msg(DriveCommand(8.0, 0.05, True)))]
     for key, msg in own:
         t = topic(key).type_name
         if t in MAKERS:
-            cases.append((t, MAKERS[t][1], serialize_message(msg)))  # with rclpy's trailing bytes
+            cases.append((t, cdr._READERS[t], serialize_message(msg)))  # with rclpy's trailing bytes
     return cases
 
 
 def test_every_one_byte_change_reads_as_the_full_read():
     """After a message whose layout the reader keeps, a message that differs from it in any one
     byte (a reading, a stamp, a count, a name, a padding byte, a trailing byte) reads as the full
-    read reads it: the same fields, or the same refusal."""
+    read reads it: the same fields and the same end of the message, or the same refusal."""
     n = 0
     for t, read, seen in _layout_cases():
         for i in range(len(seen)):
