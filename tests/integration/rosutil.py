@@ -111,3 +111,34 @@ def launcher_children(ppid: int) -> dict[str, int]:
     from udv_supervisor.launcher import children
 
     return {name: pid for pid, names in children(ppid) for name in names if name.startswith("udv_")}
+
+
+def activate(probe: Probe, node: str, timeout: float = 30.0) -> None:
+    """Activate lifecycle node ``node`` through its ``change_state`` service, as the supervisor
+    does, until ``get_state`` says it is active.
+
+    A service response can be lost at start-up: the server's response writer has not yet
+    matched the client's reader when the request is answered, and rmw_fastrtps drops it
+    ("failed to send response (timeout): client will not receive response"; seen once in CI,
+    the node active and the client waiting). An unanswered call is therefore followed by a
+    state query, and the call made again only while the node is not active."""
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+
+    change = probe.node.create_client(ChangeState, f"/{node}/change_state")
+    get = probe.node.create_client(GetState, f"/{node}/get_state")
+    t0 = time.monotonic()
+    assert probe.spin_until(lambda: change.service_is_ready() and get.service_is_ready(), timeout), \
+        f"no lifecycle services of {node}"
+    while time.monotonic() - t0 < timeout:
+        req = ChangeState.Request()
+        req.transition.id = Transition.TRANSITION_ACTIVATE
+        fut = change.call_async(req)
+        if probe.spin_until(lambda: fut.done(), 3.0):
+            assert fut.result().success, f"{node} refused to activate"
+            return
+        state = get.call_async(GetState.Request())
+        if probe.spin_until(lambda: state.done(), 3.0) and \
+                state.result().current_state.id == State.PRIMARY_STATE_ACTIVE:
+            return  # activated; only the answer was lost
+    raise AssertionError(f"{node} not active within {timeout} s")

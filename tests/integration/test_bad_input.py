@@ -9,7 +9,7 @@ import math
 import pytest
 from std_msgs.msg import Float64MultiArray
 
-from rosutil import diag_values, node_process
+from rosutil import activate, diag_values, node_process
 from udv_model.params import DEFAULT_SLIDER
 from udv_model.signals import (DriveCommand, DriveStatus, ImuReading, SliderReading, SteeringReading,
                                WheelReading)
@@ -96,19 +96,11 @@ def test_supervisor_holds_on_bad_sensor_frames(probe, tmp_path):
 
 
 def test_steering_ctrl_rejects_bad_frames_and_holds(probe, tmp_path):
-    from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
-
     out = probe.collect(topic("steering_cmd"))
     diags = probe.collect(topic("diagnostics"))
     pubs = _sensors(probe)
     with node_process("udv_steering_ctrl", {}, tmp_path / "ctrl.log"):
-        cli = probe.node.create_client(ChangeState, "/udv_steering_ctrl/change_state")
-        assert probe.spin_until(lambda: cli.service_is_ready(), 30)
-        req = ChangeState.Request()
-        req.transition.id = Transition.TRANSITION_ACTIVATE
-        fut = cli.call_async(req)
-        assert probe.spin_until(lambda: fut.done(), 10) and fut.result().success
+        activate(probe, "udv_steering_ctrl")
         probe.spin_for(0.3)
         bad = {1: dict(imu_nan=True), 3: dict(wheels_short=True), 5: dict(x=math.inf), 6: dict(x=0.5)}
         for k in range(8):

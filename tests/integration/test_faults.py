@@ -10,11 +10,9 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
 from std_msgs.msg import Float64MultiArray
 
-from rosutil import diag_values, node_process
+from rosutil import activate, diag_values, node_process
 from udv_model.params import DEFAULT_SLIDER
 from udv_model.signals import DriveCommand, DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
 from udv_msgs_py import convert
@@ -47,15 +45,6 @@ def _steps(probe, pubs, out, stamps, **kw):
         n = len(out)
         _frame(pubs, ns, **kw)
         assert probe.spin_until(lambda: len(out) > n, 10), f"no command for the step at {ns * 1e-9:.3f} s"
-
-
-def _activate(probe, node="udv_steering_ctrl"):
-    cli = probe.node.create_client(ChangeState, f"/{node}/change_state")
-    assert probe.spin_until(lambda: cli.service_is_ready(), 30)
-    req = ChangeState.Request()
-    req.transition.id = Transition.TRANSITION_ACTIVATE
-    fut = cli.call_async(req)
-    assert probe.spin_until(lambda: fut.done(), 10) and fut.result().success
 
 
 def _status(arrays, name):
@@ -129,7 +118,7 @@ def test_steering_ctrl_holds_on_stale_data_and_rejects_bad_stamps(probe, tmp_pat
     pubs = _sensors(probe)
     params = {"sensor.timeout.imu": "0.005", "sensor.grace_s": "0.3"}
     with node_process("udv_steering_ctrl", params, tmp_path / "ctrl.log"):
-        _activate(probe)
+        activate(probe, "udv_steering_ctrl")
         probe.spin_for(0.3)
         base = time.time_ns()  # the node runs on the wall clock here
         _steps(probe, pubs, out, [base + k * MS for k in range(1, 6)])

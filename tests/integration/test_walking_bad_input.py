@@ -11,7 +11,7 @@ import subprocess
 
 import pytest
 
-from rosutil import diag_values, node_process
+from rosutil import activate, diag_values, node_process
 from udv_model.signals import SliderReading
 from udv_msgs_py import convert
 from udv_msgs_py.topics import topic
@@ -22,18 +22,6 @@ from udv_walking_ctrl.stepper import STATE_LABELS
 pytestmark = pytest.mark.integration
 RATE = 200.0
 PARAMS = {"control_rate_hz": str(RATE), "gait_horizon_s": "2.0"}
-
-
-def _activate(probe, node):
-    from lifecycle_msgs.msg import Transition
-    from lifecycle_msgs.srv import ChangeState
-
-    cli = probe.node.create_client(ChangeState, f"/{node}/change_state")
-    assert probe.spin_until(lambda: cli.service_is_ready(), 30), "no lifecycle service"
-    req = ChangeState.Request()
-    req.transition.id = Transition.TRANSITION_ACTIVATE
-    fut = cli.call_async(req)
-    assert probe.spin_until(lambda: fut.done(), 10) and fut.result().success
 
 
 def test_walking_ctrl_holds_on_bad_input(probe, tmp_path):
@@ -50,7 +38,7 @@ def test_walking_ctrl_holds_on_bad_input(probe, tmp_path):
     bad = {2: "nan_cell", 3: "short_cells", 4: "flight", 5: "slider_inf", 6: "beyond_plan", 7: "bad_source",
            8: "negative_cell"}
     with node_process("udv_walking_ctrl", PARAMS, tmp_path / "walk.log") as proc:
-        _activate(probe, "udv_walking_ctrl")
+        activate(probe, "udv_walking_ctrl")
         probe.spin_for(0.3)
         for i in range(12):
             ns = 1_000_000_000 + i * 5_000_000
