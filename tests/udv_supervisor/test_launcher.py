@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -390,10 +391,16 @@ def test_children_names_each_child_by_its_script_and_leaves_out_others(tmp_path)
     script.write_text("import time\ntime.sleep(60)\n")
     a = subprocess.Popen([sys.executable, str(script)])
     b = subprocess.Popen(["sleep", "60"])
+    want = {a.pid: (Path(sys.executable).name, "udv_fake_node"), b.pid: ("sleep", "60")}
     try:
+        # A child that is still in its exec has no command line yet, or its parent's (seen once in
+        # CI: ``sleep`` not listed right after Popen); the kill loop looks at long-running nodes.
+        t0 = time.monotonic()
+        while {p: n for p, n in children(os.getpid()) if p in want} != want and time.monotonic() - t0 < 10:
+            time.sleep(0.02)
         kids = dict(children(os.getpid()))
-        assert kids[a.pid] == (Path(sys.executable).name, "udv_fake_node")
-        assert kids[b.pid] == ("sleep", "60")
+        assert kids[a.pid] == want[a.pid]
+        assert kids[b.pid] == want[b.pid]
         assert child_pid(os.getpid(), "udv_fake_node") == a.pid and child_pid(os.getpid(), "sleep") == b.pid
         assert child_pid(os.getpid(), "udv_other") is None
         assert child_pid(b.pid, "udv_fake_node") is None  # not a child of that process
