@@ -510,6 +510,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             import cProfile
 
             prof = cProfile.Profile()
+            os.makedirs(prof_dir, exist_ok=True)
             try:
                 prof.runcall(spin, executor)  # the same loop as without profiling
             finally:
