@@ -499,6 +499,9 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         executor = make_executor()
         for node in ([hub.node] if hub is not None else []) + nodes:
             executor.add_node(node)
+        if hub is not None:
+            hub.guard_nodes(nodes)
+            hub.start(executor)
         times_dir = os.environ.get("UDV_CALLBACK_TIMES")
         if times_dir:  # developer aid: every callback timed, written at exit (CallbackTimes)
             times = CallbackTimes()
@@ -549,6 +552,8 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
                 close()
             node.destroy_node()
         if hub is not None:
+            if hub.executor is not None:
+                print(f"[{hub.node.get_name()}] {hub.summary()}", file=sys.stderr, flush=True)
             shared_readers.install(None)
             hub.node.destroy_node()
         rclpy.try_shutdown()

@@ -25,10 +25,38 @@ one of their clocks, as rclpy's ``TimeSource.clock_callback`` does (same
 is therefore read once, when the process starts; changing it at run time
 has no effect in a composed process.
 
+**Delivery inside the process.** A member's publisher of a topic the hub reads is a
+:class:`LocalPublisher` (:func:`publisher`). While the hub's reader is the topic's only
+matched reader (no other process reads it, nor a node's own subscription in this one: Fast
+DDS matches a process's own endpoints as they are created, so the count is exact), a
+serialized message is not published: its bytes object is queued for the hub's callbacks of
+the topic (:meth:`ReaderHub.deliver`), as rclcpp's intra-process communication hands a
+message to the subscriptions of its own process. With any other reader (the recorder, the
+live view, a probe) the message is published and comes back through the hub's reader as
+before, once; typed messages are always published. The queue is handed on when the
+outermost callback of the process returns (every subscription and timer callback of the
+members and of the hub is wrapped, :meth:`ReaderHub.guard`), in the order it was filled, so
+no reader runs inside the callback that published to it; a publish outside any callback
+(a service's, a client's future) is handed on by an executor task. A lockstep graph
+answers itself forever (a step's messages, then the commands, then the next step's), so
+at most :data:`DRAIN_MAX` messages are handed on before the executor runs again (its
+timers and the middleware's events). What it saves: each message's write into Fast DDS,
+its take and the executor's dispatch (4-5 µs a hop, and about 12 a lockstep step in one
+process). What it changes for a reader: not the content, and not the order of a topic's
+messages while their way stays the same; the same bytes object goes to every member. When
+the last outside reader leaves, the first message handed on inside can overtake the last
+one published, which is still in the executor's queue (once per topic and leave; the
+assemblers group a step's messages by stamp and count one that goes back).
+``UDV_LOCAL_DELIVERY=0`` switches it off (everything
+published, as until session 21); at the end of the run the process's log says how many
+messages went which way (:meth:`ReaderHub.summary`). The writer checks are unchanged: a
+local publisher is still a DDS writer its readers match and count.
+
 What the graph shows: ``ros2 topic info -v`` lists the hub node as the
 topic's one reader in the process, and the member nodes without it. The
 launcher counts the sim bridge's expected readers the same way
-(``udv_supervisor.launcher.expected_readers``). Remapping: a reader is shared
+(``udv_supervisor.launcher.expected_readers``). The sim bridge's command readers and the
+supervisor's request readers are shared the same way. Remapping: a reader is shared
 by the nodes that resolve a topic to the same name, each with its own remaps
 (``-r /udv/imu:=/x`` for the process, ``-r udv_supervisor:/udv/imu:=/x`` for
 one node); the hub node itself takes no command-line arguments, so no remap
@@ -37,6 +65,8 @@ applies twice.
 
 from __future__ import annotations
 
+import os
+from collections import deque
 from typing import Callable
 
 from rclpy.clock import ClockType, ROSClock
@@ -62,6 +92,19 @@ class ReaderHub:
         self.readers: dict[str, tuple[object, list[RawCallback], Topic]] = {}
         #: The clocks the hub's /clock reader sets (:meth:`share_clock`).
         self.clocks: list[ROSClock] = []
+        #: Hand a member's serialized message to the process's readers without the middleware
+        #: when the hub's reader is its only reader (:class:`LocalPublisher`).
+        self.local = os.environ.get("UDV_LOCAL_DELIVERY", "1") != "0"
+        #: Messages delivered in the process, not yet handed on: (the topic's callbacks, the bytes).
+        self.queue: deque = deque()
+        #: How many guarded callbacks are running (:meth:`guard`): the outermost one drains the queue.
+        self.depth = 0
+        self.executor = None
+        self._task_pending = False
+        #: The members' serialized messages handed on inside the process, and those published
+        #: (another reader, or a typed message): reported when the process stops (:meth:`summary`).
+        self.handed_on = 0
+        self.published = 0
 
     def subscribe(self, t: Topic, callback: RawCallback, name: str | None = None) -> object:
         """Deliver every serialized message of ``t`` (under the resolved topic ``name``, default
@@ -75,12 +118,77 @@ class ReaderHub:
                 for cb in cbs:
                     cb(data)
 
-            sub = self.node.create_subscription(t.msg_class, name, fan_out, t.qos_profile, raw=True)
+            sub = self.node.create_subscription(t.msg_class, name, self.guard(fan_out), t.qos_profile, raw=True)
             entry = self.readers[name] = (sub, callbacks, t)
         elif entry[2] != t:
             raise ValueError(f"{name}: subscribed as {t} and as {entry[2]}")
         entry[1].append(callback)
         return entry[0]
+
+    # -- delivery inside the process -------------------------------------------------
+    def deliver(self, callbacks: list[RawCallback], data: bytes) -> None:
+        """Queue ``data`` for ``callbacks`` (a topic's readers in the process); handed on when the
+        outermost guarded callback returns, or by an executor task when none is running."""
+        self.queue.append((callbacks, data))
+        self.handed_on += 1
+        if self.depth == 0 and not self._task_pending:
+            self._schedule()
+
+    def _schedule(self) -> None:
+        if self.executor is None:  # before the spin: run_nodes schedules what is queued
+            return
+        self._task_pending = True
+        self.executor.create_task(self._drain_task)
+
+    def _drain_task(self) -> None:
+        self._task_pending = False
+        self.drain()
+
+    def guard(self, callback: Callable) -> Callable:
+        """``callback`` that, as the outermost one running, hands on what it delivered when it returns."""
+        def guarded(*args):
+            self.depth += 1
+            try:
+                return callback(*args)
+            finally:
+                self.depth -= 1
+                if self.depth == 0 and self.queue:
+                    self.drain()
+        return guarded
+
+    def drain(self) -> None:
+        """Hand on up to :data:`DRAIN_MAX` queued messages, and what their callbacks deliver in turn;
+        the rest in an executor task, so that timers and the middleware's events are not kept waiting."""
+        q, n = self.queue, DRAIN_MAX
+        self.depth += 1
+        try:
+            while q and n:
+                callbacks, data = q.popleft()
+                n -= 1
+                for cb in callbacks:
+                    cb(data)
+        finally:
+            self.depth -= 1
+            if q and not self._task_pending:
+                self._schedule()
+
+    def guard_nodes(self, nodes: list[Node]) -> None:
+        """Guard the subscription and timer callbacks the member ``nodes`` have now (:meth:`guard`)."""
+        for node in nodes:
+            for sub in list(node.subscriptions):
+                sub.callback = self.guard(sub.callback)
+            for timer in list(node.timers):
+                timer.callback = self.guard(timer.callback)
+
+    def start(self, executor) -> None:
+        """The executor is spinning the hub's node: queued messages can be handed on."""
+        self.executor = executor
+        if self.queue and not self._task_pending:
+            self._schedule()
+
+    def summary(self) -> str:
+        return (f"{self.handed_on} messages handed on inside the process, {self.published} published "
+                f"(local delivery {'on' if self.local else 'off: UDV_LOCAL_DELIVERY=0'})")
 
     def share_clock(self, nodes: list[Node]) -> int:
         """Drive the clocks of the ``use_sim_time`` nodes among ``nodes`` from one ``/clock`` reader;
@@ -109,6 +217,42 @@ class ReaderHub:
         now = Time(nanoseconds=ns, clock_type=ClockType.ROS_TIME)
         for clock in self.clocks:
             clock.set_ros_time_override(now)
+
+
+#: At most this many messages are handed on in the process before the executor runs again.
+DRAIN_MAX = 128
+
+
+class LocalPublisher:
+    """A member node's publisher of a topic the hub reads: a serialized message goes to the
+    hub's callbacks directly (:meth:`ReaderHub.deliver`) while the hub's reader is the topic's only
+    matched reader (Fast DDS matches a process's own endpoints when they are created); with any
+    other reader (another process's, or a typed one of this process) it is published. Anything
+    else is the rclpy publisher's."""
+
+    def __init__(self, pub, hub: ReaderHub, name: str) -> None:
+        self._pub, self._hub, self._name = pub, hub, name
+        self._count = pub.handle.get_subscription_count
+
+    def publish(self, msg) -> None:
+        entry = self._hub.readers.get(self._name)
+        if entry is not None and type(msg) is bytes and self._hub.local and self._count() == 1:
+            self._hub.deliver(entry[1], msg)
+        else:
+            self._hub.published += 1
+            self._pub.publish(msg)
+
+    def __getattr__(self, name: str):
+        return getattr(self._pub, name)
+
+
+def publisher(node: Node, t: Topic):
+    """A publisher of ``t`` for ``node``: a :class:`LocalPublisher` where a hub is installed, else
+    the node's own rclpy publisher."""
+    pub = Node.create_publisher(node, t.msg_class, t.name, t.pub_qos)  # never a lifecycle publisher
+    if _HUB is not None:
+        return LocalPublisher(pub, _HUB, node.resolve_topic_name(t.name))
+    return pub
 
 
 def clock_ns(data: bytes) -> int:

@@ -41,7 +41,7 @@ class DriverNode(Node):
         self.scenario = by_name(self.p.scenario, DEFAULT_VEHICLE.L)
         self.diag = Diagnostics(self, "udv_driver")
         t = topic("cmd_drive")
-        self.pub = self.create_publisher(t.msg_class, t.name, t.pub_qos)
+        self.pub = shared_readers.publisher(self, t)
         self.cmd_bytes = DriveCmdBytes()  # published serialized (udv_msgs_py.patched_bytes)
         if not self.p.realtime:
             hold_first_publish(self, self.pub, readers=self.p.await_readers)  # the recorder gets step 0 too

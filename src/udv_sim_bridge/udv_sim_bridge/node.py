@@ -53,7 +53,7 @@ from rclpy.node import Node
 from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
-from udv_msgs_py import convert
+from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
@@ -151,15 +151,13 @@ class SimBridgeNode(Node):
         # carry the simulation time like every other message of the run.
         self.diag = Diagnostics(self, "udv_sim_bridge", "lower_computer_sim",
                                 None if self.p.realtime else (lambda: self.plant.time_ns))
-        self.pubs = {k: self.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos)
-                     for k in STEP_KEYS + ("ground_truth", "sim_zmp")}
-        self.clock_pub = self.create_publisher(topic("clock").msg_class, topic("clock").name,
-                                               topic("clock").pub_qos)
+        self.pubs = {k: shared_readers.publisher(self, topic(k)) for k in STEP_KEYS + ("ground_truth", "sim_zmp")}
+        self.clock_pub = shared_readers.publisher(self, topic("clock"))
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         # Raw, read with udv_msgs_py.cdr: the voltage command starts each lockstep step.
         self._decode = {"voltage_cmd": command_decoder(tv), "cmd_drive": command_decoder(td)}
-        self.voltage_sub = self.create_subscription(tv.msg_class, tv.name, self._on_voltage, tv.qos_profile, raw=True)
-        self.create_subscription(td.msg_class, td.name, self._on_drive, td.qos_profile, raw=True)
+        self.voltage_sub = shared_readers.subscribe(self, tv, self._on_voltage)
+        shared_readers.subscribe(self, td, self._on_drive)
         self.recorder_ready = False
         self.observers = {n.strip() for n in self.p.observer_nodes.split(",") if n.strip()}
         self.matched_since: float | None = None

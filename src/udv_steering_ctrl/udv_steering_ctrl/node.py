@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from rclpy.lifecycle import State, TransitionCallbackReturn
-from rclpy.node import Node
 
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
-from udv_msgs_py import convert
+from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
@@ -59,9 +58,9 @@ class SteeringCtrlNode(ControllerNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         tc, ts = topic("steering_cmd"), topic("steering_state")
         # Plain publishers (not lifecycle-managed): the node gates them itself.
-        self.cmd_pub = Node.create_publisher(self, tc.msg_class, tc.name, tc.pub_qos)
+        self.cmd_pub = shared_readers.publisher(self, tc)
         self.cmd_bytes = SliderCmdBytes()  # the request, published serialized
-        self.state_pub = Node.create_publisher(self, ts.msg_class, ts.name, ts.pub_qos)
+        self.state_pub = shared_readers.publisher(self, ts)
         self.state_bytes = TelemetryBytes(STATE_LABELS)
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in (self.cmd_pub, self.state_pub):

@@ -50,7 +50,7 @@ from rclpy.node import Node
 
 from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame, SliderCommand
-from udv_msgs_py import convert, writers
+from udv_msgs_py import convert, shared_readers, writers
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
@@ -140,9 +140,8 @@ class SupervisorNode(Node):
             t = topic(key)
             self.queues[name] = deque()
             # Raw, read with udv_msgs_py.cdr: in Q1 and Q2 the request is on the step's critical path.
-            self.request_subs[name] = self.create_subscription(
-                t.msg_class, t.name, lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d),
-                t.qos_profile, raw=True)
+            self.request_subs[name] = shared_readers.subscribe(
+                self, t, lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d))
             self.lc_clients[name] = self.create_client(ChangeState, f"/{node_name}/change_state")
         self.pending: deque = deque()
         self.active: str | None = None  # the controller actually activated
@@ -165,8 +164,7 @@ class SupervisorNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _pub(self, key: str):
-        t = topic(key)
-        return self.create_publisher(t.msg_class, t.name, t.pub_qos)
+        return shared_readers.publisher(self, topic(key))
 
     # -- inputs ------------------------------------------------------------
     def _on_frame(self, stamp_ns: int, frame: SensorFrame | None, errors: list[str]) -> None:

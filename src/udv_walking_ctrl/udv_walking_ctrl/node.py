@@ -26,10 +26,10 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State, TransitionCallbackReturn
-from rclpy.node import Node
 
 from udv_model.config import ParameterError
 from udv_model.signals import SliderCommand
+from udv_msgs_py import shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
@@ -69,7 +69,7 @@ class WalkingCtrlNode(ControllerNode):
     def on_configure(self, state: State) -> TransitionCallbackReturn:
         # The request and the telemetry, published serialized (udv_msgs_py.patched_bytes).
         self.cmd_bytes, self.state_bytes, self.zmp_bytes = SliderCmdBytes(), TelemetryBytes(STATE_LABELS), PointBytes()
-        self.pubs = {k: Node.create_publisher(self, topic(k).msg_class, topic(k).name, topic(k).pub_qos)
+        self.pubs = {k: shared_readers.publisher(self, topic(k))
                      for k in ("walking_cmd", "walking_state", "zmp_desired", "zmp_measured")}
         if self.get_parameter("use_sim_time").value:  # lockstep: the recorder gets the first step too
             for pub in self.pubs.values():
