@@ -423,7 +423,10 @@ class CallbackTimes:
     ``DIR/<nodes>.callbacks.json`` when the process stops; ``python -m
     udv_supervisor.bench.callbacks FILE`` sums them up per callback (the 99th percentile of
     the sensor-to-command latency is one period in a hundred: what matters is which callback
-    takes long how often). The wrapper adds about a microsecond to each callback."""
+    takes long how often). The wrapper adds about a microsecond to each callback. In a process
+    with a hub, a callback's time includes the readers of the messages it handed on inside
+    the process (:meth:`udv_msgs_py.shared_readers.ReaderHub.guard`); ``UDV_LOCAL_DELIVERY=0``
+    times each reader as a callback of its own."""
 
     def __init__(self) -> None:
         #: (start [s, perf_counter], duration [s], "node:topic" or "node:timer<period in us>")

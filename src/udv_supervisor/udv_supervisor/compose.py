@@ -7,13 +7,14 @@ nodes (supervisor, steering and walking controllers) in one process and
 the lower computer's (scenario driver, sim bridge) in another, so a
 lockstep step crosses a process boundary twice, as the bare ping-pong of
 ``make bench`` does, instead of three times and between five processes
-on two cores. The topic contract is unchanged: in-process messages still
-go through the middleware.
+on two cores. The topic contract is unchanged.
 
-The nodes of the process share one reader per sensor topic and one
+The nodes of the process share one reader per topic they read and one
 ``/clock`` reader (:mod:`udv_msgs_py.shared_readers`), on a node named
 after the process (``--hub NAME``, default ``udv_compose``): a message
-that several nodes read is delivered to the process once.
+that several nodes read is delivered to the process once, and a message
+that only this process reads goes from node to node without the
+middleware (``shared_readers.LocalPublisher``).
 
 Usage: ``udv_compose [--hub NAME] udv_supervisor udv_steering_ctrl [...]
 --ros-args --params-file F``. Per-node parameters come in the params
