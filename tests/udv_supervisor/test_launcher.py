@@ -379,6 +379,17 @@ def test_every_run_gets_the_events_executor_unless_the_user_names_one(cfg, execu
     assert run_env(cfg, tmp_path, {"UDV_EXECUTOR": "single"})["UDV_EXECUTOR"] == "single"  # the user's choice
 
 
+@pytest.mark.parametrize("cfg, local", [
+    (LaunchConfig("mission", single_process=True), None),  # the hub's default: on
+    (LaunchConfig("mission", single_process=True, realtime=True), None),
+    (LaunchConfig("mission", compose=True), "0"),
+    (LaunchConfig("mission", compose=True, realtime=True), "0"),
+])
+def test_only_the_one_process_hands_messages_on_inside_unless_the_user_says(cfg, local, tmp_path):
+    assert run_env(cfg, tmp_path, {}).get("UDV_LOCAL_DELIVERY") == local
+    assert run_env(cfg, tmp_path, {"UDV_LOCAL_DELIVERY": "1"})["UDV_LOCAL_DELIVERY"] == "1"  # the user's choice
+
+
 def test_children_names_each_child_by_its_script_and_leaves_out_others(tmp_path):
     """``launcher.children`` / ``child_pid``: the kill loop's and the soak's way to find a node's process."""
     import os

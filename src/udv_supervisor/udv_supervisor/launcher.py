@@ -569,12 +569,19 @@ def run_env(cfg: LaunchConfig, log_dir: Path, base: dict[str, str] | None = None
     """The environment of every process of a run: the DDS settings (:func:`dds_env`), unbuffered
     output, and the executor (``UDV_EXECUTOR``, unless ``base`` names one): the EventsExecutor for
     every run, respawn included since a 12-minute soak under it (README, *Executors*;
-    ``udv_msgs_py.node_tools.make_executor``)."""
+    ``udv_msgs_py.node_tools.make_executor``). With ``--compose``, ``UDV_LOCAL_DELIVERY=0``
+    (unless ``base`` sets it): a composed process's messages are all published, as before
+    session 21 (``udv_msgs_py.shared_readers``; in the two processes only the controllers'
+    requests and the driver's command could stay inside, no lockstep gain was measured, and
+    real time at 1 kHz had more overruns with it in four of five alternating pairs:
+    docs/performance-history.md, *What session 21 changed*). In one process it stays on."""
     # Lockstep without respawn keeps Fast DDS's 20 s lease: nothing there waits on liveliness, and a
     # process starved for 2 s on a loaded machine must not drop out of the graph for a moment.
     env = dds_env(cfg, base, profile_dir=log_dir, lease=cfg.realtime or cfg.respawn)
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("UDV_EXECUTOR", "events")
+    if cfg.compose:
+        env.setdefault("UDV_LOCAL_DELIVERY", "0")
     return env
 
 
