@@ -187,6 +187,7 @@ class ReaderHub:
             self._schedule()
 
     def summary(self) -> str:
+        """How many of the members' messages went which way (logged when the process stops)."""
         return (f"{self.handed_on} messages handed on inside the process, {self.published} published "
                 f"(local delivery {'on' if self.local else 'off: UDV_LOCAL_DELIVERY=0'})")
 
