@@ -201,6 +201,9 @@ def test_a_member_s_message_reaches_the_process_readers_without_the_middleware()
         shared_readers.subscribe(b, t, got.append)
         pub = shared_readers.publisher(a, t)
         assert isinstance(pub, shared_readers.LocalPublisher) and pub.get_subscription_count() == 1
+        assert pub.topic_name == t.name  # the rest is rclpy's publisher
+        with pytest.raises(AttributeError):
+            pub._missing  # noqa: B018 (its own fields are never looked up on rclpy's)
         sent = [_cmd(k) for k in range(5)]
         for data in sent:
             pub.publish(data)

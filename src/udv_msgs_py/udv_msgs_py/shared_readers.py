@@ -243,7 +243,9 @@ class LocalPublisher:
             self._hub.published += 1
             self._pub.publish(msg)
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str):  # the rest of rclpy's Publisher (counts, handle, topic_name, ...)
+        if name.startswith("_"):  # never for its own fields (copy, pickle: not yet set)
+            raise AttributeError(name)
         return getattr(self._pub, name)
 
 
