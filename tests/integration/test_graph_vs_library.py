@@ -5,6 +5,8 @@ adds serialisation. A rate of 200 Hz keeps the suite fast; the agreement
 does not depend on it.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -157,3 +159,43 @@ def test_one_process_unrecorded_hands_its_messages_on_inside_and_runs_the_same_m
     ref = [list(m.data) for _ns, m in bagtools.read_topics(mission_bags["separate"][0], [t.name])[t.name]]
     assert len(ref) == steps and len(got) > 0.95 * steps
     assert got == ref[len(ref) - len(got):]
+
+
+def test_one_process_in_real_time_hands_its_messages_on_inside_and_never_holds():
+    """Real time, one process, unrecorded: the sim bridge's timer publishes each step, and what
+    no other process reads is handed on when its tick returns (``ReaderHub.guard`` on the
+    timers). An observer reads the arbitrated command (through DDS); every sensor step has
+    one, the supervisor never enters its safe state (a step whose messages stayed queued would
+    leave it stale), and the process's log counts the messages handed on inside."""
+    import threading
+
+    from rclpy.qos import QoSProfile
+
+    from rosutil import Probe
+    from udv_msgs_py.topics import topic
+
+    t = topic("voltage_cmd")
+    probe = Probe("udv_test_observer")
+    got: list = []
+    deep = QoSProfile(depth=20_000, reliability=t.qos_profile.reliability, durability=t.qos_profile.durability)
+    probe.node.create_subscription(t.msg_class, t.name, lambda m: got.append(list(m.data)), deep)
+    out: dict = {}
+    cfg = LaunchConfig("steady-turn", seed=3, record=None, realtime=True, control_rate_hz=RATE, duration_s=8.0,
+                       timeout_s=120, single_process=True)
+    run = threading.Thread(target=lambda: out.update(res=launch(cfg)))
+    try:
+        run.start()
+        probe.spin_until(lambda: not run.is_alive(), timeout=150)
+        probe.spin_for(0.3)
+    finally:
+        run.join()
+        probe.close()
+    res = out["res"]
+    assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
+    log = (res.log_dir / "udv_graph.log").read_text()
+    handed_on = int(log.split(" messages handed on inside the process")[0].rsplit(" ", 1)[1])
+    assert handed_on >= 8 * 0.9 * 8.0 * RATE  # eight of the step's sensor messages, most steps
+    assert "safe state" not in log
+    assert "S31: Q3 -> Q1" in log  # the steering controller took over: its requests came through
+    assert len(got) > 0.9 * 8.0 * RATE
+    assert all(math.isfinite(v) and abs(v) <= 24.0 for c in got for v in c)
