@@ -122,12 +122,11 @@ def test_mission_walk_is_the_library_walk(mission_bags):
     np.testing.assert_allclose(e[:20], e_lib[:20], atol=2e-3)  # the first steps, where it went wrong
 
 
-def test_one_process_unrecorded_hands_its_messages_on_inside_and_runs_the_same_mission(mission_bags):
-    """Unrecorded, the one process's messages that no other process reads go from node to node
-    without the middleware (``shared_readers.LocalPublisher``): the sensors, ``/clock``, the
-    driver's command, the controllers' requests. An observer here reads the arbitrated command,
-    which therefore goes through DDS, and it is the recorded five-process run's, message for
-    message: the loop closed inside the process is the same loop."""
+def _observed_launch(cfg: LaunchConfig, timeout: float) -> tuple[list, str]:
+    """Launch ``cfg`` with an observer in this process reading only the arbitrated command
+    (deep enough to keep every message); the commands' values and the one process's log,
+    which ends by saying how many messages were handed on inside
+    (:func:`_handed_on`)."""
     import threading
 
     from rclpy.qos import QoSProfile
@@ -141,22 +140,35 @@ def test_one_process_unrecorded_hands_its_messages_on_inside_and_runs_the_same_m
     deep = QoSProfile(depth=20_000, reliability=t.qos_profile.reliability, durability=t.qos_profile.durability)
     probe.node.create_subscription(t.msg_class, t.name, lambda m: got.append(list(m.data)), deep)
     out: dict = {}
-    cfg = LaunchConfig("mission", seed=3, record=None, control_rate_hz=RATE, timeout_s=240, single_process=True)
     run = threading.Thread(target=lambda: out.update(res=launch(cfg)))
     try:
         run.start()
-        probe.spin_until(lambda: not run.is_alive(), timeout=300)
+        probe.spin_until(lambda: not run.is_alive(), timeout=timeout)
         probe.spin_for(0.5)
     finally:
         run.join()
         probe.close()
     res = out["res"]
     assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
+    return got, (res.log_dir / "udv_graph.log").read_text()
+
+
+def _handed_on(log: str) -> int:
+    return int(log.split(" messages handed on inside the process")[0].rsplit(" ", 1)[1])
+
+
+def test_one_process_unrecorded_hands_its_messages_on_inside_and_runs_the_same_mission(mission_bags):
+    """Unrecorded, the one process's messages that no other process reads go from node to node
+    without the middleware (``shared_readers.LocalPublisher``): the sensors, ``/clock``, the
+    driver's command, the controllers' requests. An observer here reads the arbitrated command,
+    which therefore goes through DDS, and it is the recorded five-process run's, message for
+    message: the loop closed inside the process is the same loop."""
+    cfg = LaunchConfig("mission", seed=3, record=None, control_rate_hz=RATE, timeout_s=240, single_process=True)
+    got, log = _observed_launch(cfg, timeout=300)
     steps = int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))
-    log = (res.log_dir / "udv_graph.log").read_text()
-    handed_on = int(log.split(" messages handed on inside the process")[0].rsplit(" ", 1)[1])
-    assert handed_on >= 10 * steps  # /clock, nine sensor messages and the driver's command a step
-    ref = [list(m.data) for _ns, m in bagtools.read_topics(mission_bags["separate"][0], [t.name])[t.name]]
+    assert _handed_on(log) >= 10 * steps  # /clock, nine sensor messages and the driver's command a step
+    name = "/udv/slider/voltage_cmd"
+    ref = [list(m.data) for _ns, m in bagtools.read_topics(mission_bags["separate"][0], [name])[name]]
     assert len(ref) == steps and len(got) > 0.95 * steps
     assert got == ref[len(ref) - len(got):]
 
@@ -167,34 +179,10 @@ def test_one_process_in_real_time_hands_its_messages_on_inside_and_never_holds()
     timers). An observer reads the arbitrated command (through DDS); every sensor step has
     one, the supervisor never enters its safe state (a step whose messages stayed queued would
     leave it stale), and the process's log counts the messages handed on inside."""
-    import threading
-
-    from rclpy.qos import QoSProfile
-
-    from rosutil import Probe
-    from udv_msgs_py.topics import topic
-
-    t = topic("voltage_cmd")
-    probe = Probe("udv_test_observer")
-    got: list = []
-    deep = QoSProfile(depth=20_000, reliability=t.qos_profile.reliability, durability=t.qos_profile.durability)
-    probe.node.create_subscription(t.msg_class, t.name, lambda m: got.append(list(m.data)), deep)
-    out: dict = {}
     cfg = LaunchConfig("steady-turn", seed=3, record=None, realtime=True, control_rate_hz=RATE, duration_s=8.0,
                        timeout_s=120, single_process=True)
-    run = threading.Thread(target=lambda: out.update(res=launch(cfg)))
-    try:
-        run.start()
-        probe.spin_until(lambda: not run.is_alive(), timeout=150)
-        probe.spin_for(0.3)
-    finally:
-        run.join()
-        probe.close()
-    res = out["res"]
-    assert res.ok, f"launch failed: {res.returncodes}, logs in {res.log_dir}"
-    log = (res.log_dir / "udv_graph.log").read_text()
-    handed_on = int(log.split(" messages handed on inside the process")[0].rsplit(" ", 1)[1])
-    assert handed_on >= 8 * 0.9 * 8.0 * RATE  # eight of the step's sensor messages, most steps
+    got, log = _observed_launch(cfg, timeout=150)
+    assert _handed_on(log) >= 8 * 0.9 * 8.0 * RATE  # eight of the step's sensor messages, most steps
     assert "safe state" not in log
     assert "S31: Q3 -> Q1" in log  # the steering controller took over: its requests came through
     assert len(got) > 0.9 * 8.0 * RATE
