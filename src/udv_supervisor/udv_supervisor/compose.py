@@ -14,7 +14,9 @@ The nodes of the process share one reader per topic they read and one
 after the process (``--hub NAME``, default ``udv_compose``): a message
 that several nodes read is delivered to the process once, and a message
 that only this process reads goes from node to node without the
-middleware (``shared_readers.LocalPublisher``).
+middleware (``shared_readers.LocalPublisher``; ``UDV_LOCAL_DELIVERY=0``
+publishes everything, which ``udv launch --compose`` sets:
+``udv_supervisor.launcher.run_env``).
 
 Usage: ``udv_compose [--hub NAME] udv_supervisor udv_steering_ctrl [...]
 --ros-args --params-file F``. Per-node parameters come in the params
