@@ -48,7 +48,8 @@ the last outside reader leaves, the first message handed on inside can overtake 
 one published, which is still in the executor's queue (once per topic and leave; the
 assemblers group a step's messages by stamp and count one that goes back).
 ``UDV_LOCAL_DELIVERY=0`` switches it off (everything
-published, as until session 21); at the end of the run the process's log says how many
+published, as until session 21; ``udv launch --compose`` sets it, since the two composed
+processes gained nothing by it: ``udv_supervisor.launcher.run_env``); at the end of the run the process's log says how many
 messages went which way (:meth:`ReaderHub.summary`). The writer checks are unchanged: a
 local publisher is still a DDS writer its readers match and count.
 
