@@ -132,11 +132,12 @@ class ReaderHub:
         outermost guarded callback returns, or by an executor task when none is running."""
         self.queue.append((callbacks, data))
         self.handed_on += 1
-        if self.depth == 0 and not self._task_pending:
+        if self.depth == 0:
             self._schedule()
 
     def _schedule(self) -> None:
-        if self.executor is None:  # before the spin: run_nodes schedules what is queued
+        """One executor task to drain the queue, unless one is pending already."""
+        if self.executor is None or self._task_pending:  # before the spin: start() schedules what is queued
             return
         self._task_pending = True
         self.executor.create_task(self._drain_task)
@@ -170,7 +171,7 @@ class ReaderHub:
                     cb(data)
         finally:
             self.depth -= 1
-            if q and not self._task_pending:
+            if q:
                 self._schedule()
 
     def guard_nodes(self, nodes: list[Node]) -> None:
@@ -184,7 +185,7 @@ class ReaderHub:
     def start(self, executor) -> None:
         """The executor is spinning the hub's node: queued messages can be handed on."""
         self.executor = executor
-        if self.queue and not self._task_pending:
+        if self.queue:
             self._schedule()
 
     def summary(self) -> str:
