@@ -220,10 +220,11 @@ def test_killed_recorder_loses_at_most_0_2_s_and_the_bag_is_repaired(tmp_path, c
     bag = tmp_path / "bag"
     run, seen, published, rate = _run_until(bag, signal.SIGKILL)
     assert not (bag / "metadata.yaml").exists()
-    # The launcher removed the Fast DDS segment the killed recorder left in /dev/shm, and said so.
+    # The Fast DDS segment the killed recorder left in /dev/shm is gone: removed by the launcher
+    # after the run or, when one of the nodes had mapped it, by that node's Fast DDS 5 s after the
+    # kill, whichever came first (udv_supervisor.dds_shm; the launcher's line: test_dds_shm.py).
     assert run.recorder_segments, "the recorder held no shared-memory segment"
     assert not any(p.exists() or p.with_name(p.name[:-3]).exists() for p in run.recorder_segments)
-    assert "Fast DDS shared-memory segment(s) of killed processes" in (bag.parent / "bag.launch.log").read_text()
     original = {p.name: p.read_bytes() for p in bag.iterdir()}
     assert cli.main(["bag", "repair", str(bag)]) == 0
     assert "repaired" in capsys.readouterr().out

@@ -75,6 +75,19 @@ def test_the_command_says_what_it_removed(tmp_path, capsys):
     assert os.listdir(tmp_path) == []
 
 
+def test_after_a_run_the_launcher_says_what_it_removed_and_nothing_when_none(tmp_path):
+    _segment(tmp_path, "fastrtps_0123456789abcdef", 2**20)
+    live = _hold(_segment(tmp_path, "fastrtps_fedcba9876543210"))
+    try:
+        line = dds_shm.after_run(tmp_path)
+        assert line == ("udv launch: removed 1 Fast DDS shared-memory segment(s) of killed processes "
+                        "(1.0 MiB, udv_supervisor.dds_shm)")
+        assert dds_shm.after_run(tmp_path) is None  # the live one stays, and is not counted
+        assert sorted(os.listdir(tmp_path)) == ["fastrtps_fedcba9876543210", "fastrtps_fedcba9876543210_el"]
+    finally:
+        os.close(live)
+
+
 @pytest.mark.skipif(not dds_shm.SHM_DIR.is_dir(), reason="no /dev/shm")
 def test_a_killed_participants_segment_is_removed_and_a_live_ones_kept():
     """A child process with an rclpy node and a publisher (Fast DDS's shared-memory transport,

@@ -16,8 +16,17 @@ removes those, by the test Fast DDS's own ``fastdds shm clean`` uses (not in the
 pip installs). A live segment cannot be taken for a dead one: its owner holds the lock from
 before the segment exists until it is gone (were this check to take the lock just as a new
 participant opens the file, that participant's lock fails and it picks another name, which is
-how Fast DDS handles a name collision). ``udv launch`` calls it after every run, the test
-session at its end; ``udv shm-clean`` does it by hand.
+how Fast DDS handles a name collision). ``udv launch`` calls it after every run
+(:func:`after_run`), the test session at its end; ``udv shm-clean`` does it by hand.
+
+Fast DDS removes some of them itself: every process that has mapped another participant's
+segment (to read what that participant sent it) checks every 5 s whether the segment's lock
+is still held, and removes the segment and its lock when it is not (``SharedMemManager``'s
+``WatchTask``, ``ALIVE_CHECK_TIMEOUT_SECS``; seen with ``strace -f``: a node of the run
+unlinked a killed recorder's lock and segment before the launcher got to them). What stays
+is a segment no live process had mapped, or whose readers exited or were killed within
+those 5 s, as at the end of every run; and which of the two removes a segment first is a
+race.
 
 No rclpy import: it looks at files only.
 """
@@ -121,6 +130,16 @@ def remove_zombie_segments(shm_dir: Path = SHM_DIR) -> Cleaned:
             pass
         removed += 1
     return Cleaned(removed, freed, in_use)
+
+
+def after_run(shm_dir: Path = SHM_DIR) -> str | None:
+    """:func:`remove_zombie_segments`, and the line ``udv launch`` prints when it removed any
+    (None when there were none: Fast DDS may have removed them first, module docstring)."""
+    c = remove_zombie_segments(shm_dir)
+    if not c.removed:
+        return None
+    return (f"udv launch: removed {c.removed} Fast DDS shared-memory segment(s) of killed processes "
+            f"({c.freed_bytes / 2**20:.1f} MiB, udv_supervisor.dds_shm)")
 
 
 def add_parser(sub) -> None:

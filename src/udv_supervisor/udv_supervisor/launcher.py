@@ -800,10 +800,8 @@ def launch(cfg: LaunchConfig) -> LaunchResult:
                 order.append(pname)
         _stop(procs, order)
         # A child that had to be killed (or crashed) left its Fast DDS segment in /dev/shm.
-        cleaned = dds_shm.remove_zombie_segments()
-        if cleaned.removed:
-            print(f"udv launch: removed {cleaned.removed} Fast DDS shared-memory segment(s) of killed "
-                  f"processes ({cleaned.freed_bytes / 2**20:.1f} MiB, udv_supervisor.dds_shm)", file=sys.stderr)
+        if (cleaned := dds_shm.after_run()) is not None:
+            print(cleaned, file=sys.stderr)
         for log in logs:
             log.close()
         if restore is not None:
