@@ -378,7 +378,7 @@ def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raise
     import json
     from types import SimpleNamespace
 
-    from udv_msgs_py.node_tools import CallbackTimes
+    from udv_msgs_py.node_tools import CallbackTimes, hold_first_publish
 
     calls = []
 
@@ -387,16 +387,39 @@ def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raise
 
     sub = SimpleNamespace(topic_name="/udv/imu", callback=lambda data: calls.append(data) or 7)
     timer = SimpleNamespace(timer_period_ns=1_000_000, callback=boom)
-    node = SimpleNamespace(subscriptions=[sub], timers=[timer], get_name=lambda: "n")
+    pub = _FakePub(match_after=None)
+    held = _FakePub(match_after=0)  # behind hold_first_publish: its publishes after the hold are timed
+    hold_first_publish(_FakeNode(), held)
+    node = SimpleNamespace(subscriptions=[sub], timers=[timer], publishers=[pub, held], get_name=lambda: "n")
     times = CallbackTimes()
-    assert times.wrap([node]) == 2
+    assert times.wrap([node]) == 4
     assert sub.callback(b"abc") == 7 and calls == [b"abc"]
     with pytest.raises(RuntimeError):
         timer.callback()
-    assert [r[2] for r in times.records] == ["n:/udv/imu", "n:timer1000"]
+    pub.publish("m")
+    for k in range(3):
+        held.publish(k)
+    assert pub.sent == ["m"] and held.sent == [0, 1, 2]
+    assert [r[2] for r in times.records] == ["n:/udv/imu", "n:timer1000", "n:publish:/udv/cmd_drive"] + \
+        ["n:publish:/udv/cmd_drive"] * 3
     assert all(d >= 0.0 for _t, d, _n in times.records)
     times.write(str(tmp_path / "t.json"))
-    assert len(json.loads((tmp_path / "t.json").read_text())) == 2
+    assert len(json.loads((tmp_path / "t.json").read_text())) == 6
+
+
+def test_callback_times_from_the_environment(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    from udv_msgs_py.node_tools import CallbackTimes
+
+    node = SimpleNamespace(subscriptions=[], timers=[], publishers=[_FakePub(None)], get_name=lambda: "n")
+    monkeypatch.delenv("UDV_CALLBACK_TIMES", raising=False)
+    assert CallbackTimes.from_env([node], "a+b") is None
+    monkeypatch.setenv("UDV_CALLBACK_TIMES", str(tmp_path / "new"))
+    times, path = CallbackTimes.from_env([node], "a+b")
+    assert path == str(tmp_path / "new" / "a+b.callbacks.json") and (tmp_path / "new").is_dir()
+    node.publishers[0].publish("x")
+    assert [r[2] for r in times.records] == ["n:publish:/udv/cmd_drive"]
 
 
 def test_diagnostics_reach_a_typed_reader_with_every_value():

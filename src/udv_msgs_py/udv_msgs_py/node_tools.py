@@ -305,14 +305,15 @@ def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "
         return f"{left} known reader(s) not matched" if left else ""
 
     def first(msg) -> None:
-        pub.publish = publish  # from the second message on: the plain publish
+        pub.publish = first.after  # from the second message on: the plain publish
         t0 = time.monotonic()
         while (why := waiting()) and time.monotonic() - t0 < timeout_s:
             time.sleep(0.0005)
         if why:
             node.get_logger().warning(f"{pub.topic_name}: {why} after {timeout_s:g} s; publishing anyway")
-        publish(msg)
+        first.after(msg)
 
+    first.after = publish  # what takes over after the hold (CallbackTimes times it)
     pub.publish = first
 
 
@@ -426,14 +427,21 @@ class CallbackTimes:
     takes long how often). The wrapper adds about a microsecond to each callback. In a process
     with a hub, a callback's time includes the readers of the messages it handed on inside
     the process (:meth:`udv_msgs_py.shared_readers.ReaderHub.guard`); ``UDV_LOCAL_DELIVERY=0``
-    times each reader as a callback of its own."""
+    times each reader as a callback of its own.
+
+    Every middleware publish of the nodes is timed too, as ``node:publish:/topic``: the write
+    into Fast DDS, which delivers to the readers in the process and wakes those in others on
+    the publishing thread (a publish's time is inside the time of the callback that made it; a
+    message handed on inside the process is no publish)."""
 
     def __init__(self) -> None:
-        #: (start [s, perf_counter], duration [s], "node:topic" or "node:timer<period in us>")
+        #: (start [s, perf_counter], duration [s], "node:topic", "node:timer<period in us>" or
+        #: "node:publish:topic")
         self.records: list[tuple[float, float, str]] = []
 
     def wrap(self, nodes: typing.Iterable[Node]) -> int:
-        """Time every callback of ``nodes`` from now on; how many were wrapped."""
+        """Time every callback and every publisher's ``publish`` of ``nodes`` from now on (a
+        publisher made later is not timed); how many were wrapped."""
         n = 0
         for node in nodes:
             for sub in list(node.subscriptions):
@@ -442,7 +450,27 @@ class CallbackTimes:
             for timer in list(node.timers):
                 timer.callback = self._timed(timer.callback, f"{node.get_name()}:timer{timer.timer_period_ns // 1000}")
                 n += 1
+            for pub in list(node.publishers):
+                name = f"{node.get_name()}:publish:{pub.topic_name}"
+                held = pub.publish
+                if hasattr(held, "after"):  # hold_first_publish: time the publish that follows the hold
+                    held.after = self._timed(held.after, name)
+                else:  # an instance attribute, looked up before the class's method
+                    pub.publish = self._timed(held, name)
+                n += 1
         return n
+
+    @classmethod
+    def from_env(cls, nodes: typing.Sequence[Node], label: str) -> tuple["CallbackTimes", str] | None:
+        """With ``UDV_CALLBACK_TIMES=DIR``: one timing ``nodes`` (:meth:`wrap`) and the file it is
+        to be written to, ``DIR/<label>.callbacks.json``; else None."""
+        times_dir = os.environ.get("UDV_CALLBACK_TIMES")
+        if not times_dir:
+            return None
+        times = cls()
+        times.wrap(nodes)
+        os.makedirs(times_dir, exist_ok=True)
+        return times, os.path.join(times_dir, f"{label}.callbacks.json")
 
     def _timed(self, callback: Callable, name: str) -> Callable:
         records, clock = self.records, time.perf_counter
@@ -484,7 +512,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     from udv_msgs_py import shared_readers
 
     global _CLEANING_UP
-    times: CallbackTimes | None = None
+    timed: tuple[CallbackTimes, str] | None = None
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
@@ -505,12 +533,9 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         if hub is not None:
             hub.guard_nodes(nodes)
             hub.start(executor)
-        times_dir = os.environ.get("UDV_CALLBACK_TIMES")
-        if times_dir:  # developer aid: every callback timed, written at exit (CallbackTimes)
-            times = CallbackTimes()
-            times.wrap(([hub.node] if hub is not None else []) + nodes)
-            os.makedirs(times_dir, exist_ok=True)
-            times_path = os.path.join(times_dir, "+".join(n.get_name() for n in nodes) + ".callbacks.json")
+        # Developer aid: every callback and publish timed, written at exit (CallbackTimes).
+        timed = CallbackTimes.from_env(([hub.node] if hub is not None else []) + nodes,
+                                       "+".join(n.get_name() for n in nodes))
         prof_dir = os.environ.get("UDV_PROFILE_DIR")
         if prof_dir:  # developer aid: cProfile each process, stats written at exit
             import cProfile
@@ -560,8 +585,8 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             shared_readers.install(None)
             hub.node.destroy_node()
         rclpy.try_shutdown()
-        if times is not None:
-            times.write(times_path)
+        if timed is not None:
+            timed[0].write(timed[1])
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _CLEANING_UP = False

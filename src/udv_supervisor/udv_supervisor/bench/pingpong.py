@@ -38,7 +38,9 @@ CPU share of a core: what a timer costs an otherwise idle executor (under the Ev
 on this machine, one at 1 kHz 8-10 % of a core, four 15-16 %).
 
 Each runs under the nodes' executor (``node_tools.make_executor``, ``UDV_EXECUTOR``):
-the benchmark runs the ping-pong with the one the lockstep graph uses.
+the benchmark runs the ping-pong with the one the lockstep graph uses. ``ping`` and ``echo``
+time their callbacks and publishes with ``UDV_CALLBACK_TIMES=DIR`` as the nodes do
+(``node_tools.CallbackTimes``; ``udv_bench_ping.callbacks.json``, ``udv_bench_echo...``).
 """
 
 from __future__ import annotations
@@ -131,7 +133,7 @@ def echo(serialized: bool = False) -> int:
 
     from udv_model.signals import DriveCommand, SliderCommand
     from udv_msgs_py.cdr import cdr_stamp_ns
-    from udv_msgs_py.node_tools import make_executor, spin
+    from udv_msgs_py.node_tools import CallbackTimes, make_executor, spin
     from udv_msgs_py import convert
     from udv_msgs_py.topics import topic
 
@@ -166,6 +168,7 @@ def echo(serialized: bool = False) -> int:
     for k in ("clock",) + SENSOR_KEYS:
         t = topic(k)
         node.create_subscription(t.msg_class, PREFIX + t.name, cb(k), t.qos_profile, raw=serialized)
+    timed = CallbackTimes.from_env([node], "udv_bench_echo")  # as the nodes' UDV_CALLBACK_TIMES
     ex = make_executor()
     ex.add_node(node)
     try:
@@ -173,6 +176,8 @@ def echo(serialized: bool = False) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if timed is not None:
+            timed[0].write(timed[1])
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -194,7 +199,7 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False, peri
     step was due: an overrun), ``missed_slots`` the slots skipped."""
     import rclpy
 
-    from udv_msgs_py.node_tools import make_executor
+    from udv_msgs_py.node_tools import CallbackTimes, make_executor
     from udv_msgs_py.topics import topic
 
     rclpy.init()
@@ -211,6 +216,7 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False, peri
     for k in COMMAND_KEYS:
         t = topic(k)
         node.create_subscription(t.msg_class, PREFIX + t.name, cb, t.qos_profile, raw=serialized)
+    timed = CallbackTimes.from_env([node], "udv_bench_ping")  # as the nodes' UDV_CALLBACK_TIMES
     ex = make_executor()
     ex.add_node(node)
     out: dict = {}
@@ -261,6 +267,8 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False, peri
                "late": late, "missed_slots": missed}
         print(json.dumps(out), flush=True)
     finally:
+        if timed is not None:
+            timed[0].write(timed[1])
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
