@@ -48,7 +48,8 @@ def test_short_soak_mission(tmp_path):
         assert getattr(st, k) == 0, (k, st.notes)
     assert st.modes.startswith("Q4,Q3,Q1"), st.modes
     assert st.safe_entries >= 1 and st.recoveries == st.safe_entries  # the silent IMU, and back by itself
-    assert st.stale_errors >= 1 and st.conflict_reports >= 1
+    assert st.stale_errors >= 1 and st.conflict_reports >= 2
+    assert st.rogue_episodes == 2 and st.unreported_rogues == 0  # each rogue named on its topic in time
     assert st.rejected > 0 and "| silence | 2 |" in text
     assert st.injected["kill_controller"] == 1 and st.restarts == 1  # killed once, respawned once, no crash
     assert st.reactivations == 1  # and in charge again

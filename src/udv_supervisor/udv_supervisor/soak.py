@@ -24,7 +24,12 @@ The bag of each mission is then checked: what the lower computer applied
 topic no rogue wrote to must be finite and within the voltage limit, the sliders (valid
 encoder readings) must stay inside the soft limits and off the hard stops,
 the recorder must have lost nothing, and no node may crash. Safe-state
-entries and recoveries come from the supervisor's ``/diagnostics``.
+entries and recoveries come from the supervisor's ``/diagnostics``, and so
+does the check of the rogues on its request topics: each rogue episode
+(:func:`rogue_episodes`: a topic's overlapping windows are one episode, one
+rogue node's publishers that the supervisor's writer check may see at one look)
+must be named by an "unexpected publisher" report on its topic between its
+start and :data:`REPORT_GRACE_S` after its end (:func:`unreported`).
 """
 
 from __future__ import annotations
@@ -63,6 +68,17 @@ COMMAND_TOPICS = ("/udv/slider/voltage_cmd", "/udv/steering_ctrl/slider_cmd", "/
 #: Which command topics a rogue kind writes to.
 ROGUE_TOPIC = {"rogue_voltage": "/udv/slider/voltage_cmd", "rogue_request": "/udv/steering_ctrl/slider_cmd",
                "second_controller": "/udv/walking_ctrl/slider_cmd"}
+
+
+#: The supervisor's request topics: a rogue there must be reported (``rogue_voltage`` writes to the
+#: lower computer's command, which the sim bridge guards).
+REQUEST_TOPICS = ("/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd")
+#: How the supervisor's /diagnostics names a second publisher of a request topic (then the topic).
+CONFLICT_REPORT = "unexpected publisher on"
+#: How long after a rogue episode ends [s of simulation time] its report may come: the supervisor
+#: looks every ``writer_check_s`` (0.1 s of the steady clock) and a lockstep mission runs at up to
+#: about 2 s of simulation time a second at 200 Hz here, so two looks fit several times over.
+REPORT_GRACE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -112,6 +128,42 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     dist = {"walk.push_rate_hz": f"{rng.uniform(0.2, 1.5):.3f}", "walk.push_force_n": f"{rng.uniform(20, 70):.1f}",
             "walk.drift_force_n": f"{rng.uniform(10, 60):.1f}"}
     return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
+
+
+def rogue_episodes(rogues: tuple[RogueEvent, ...]) -> list[tuple[str, float, float]]:
+    """The plan's rogues on the supervisor's request topics as ``(topic, start, end)`` [s of
+    simulation time], in order, a topic's overlapping windows merged into one: the rogue node's
+    publishers of one topic, listed together, make one change of the supervisor's list of
+    extra writers, and so one report (two overlapping windows once counted as one window
+    unreported, or one report more, depending on when the looks fell)."""
+    by: dict[str, list[list[float]]] = {}
+    for r in sorted(rogues, key=lambda r: r.start_s):
+        tname = ROGUE_TOPIC.get(r.kind)
+        if tname not in REQUEST_TOPICS:
+            continue
+        eps = by.setdefault(tname, [])
+        end = r.start_s + r.duration_s
+        if eps and r.start_s < eps[-1][1]:
+            eps[-1][1] = max(eps[-1][1], end)
+        else:
+            eps.append([r.start_s, end])
+    return sorted(((tname, a, b) for tname, eps in by.items() for a, b in eps), key=lambda e: (e[1], e[0]))
+
+
+def unreported(episodes: list[tuple[str, float, float]], reports: list[tuple[float, str]],
+               last_s: float) -> tuple[list[tuple[str, float, float]], int]:
+    """The episodes no report names: ``reports`` are ``(stamp [s], topic)`` of the supervisor's
+    "unexpected publisher" statuses; an episode is reported by one on its topic stamped from its
+    start to :data:`REPORT_GRACE_S` after its end. Episodes whose grace reaches past ``last_s``
+    (the run's last simulation time) are not judged. Returns (unreported, judged)."""
+    missing, judged = [], 0
+    for tname, a, b in episodes:
+        if b + REPORT_GRACE_S > last_s:
+            continue
+        judged += 1
+        if not any(t == tname and a <= ts <= b + REPORT_GRACE_S for ts, t in reports):
+            missing.append((tname, a, b))
+    return missing, judged
 
 
 def _kill_child(name: str) -> int | None:
@@ -211,6 +263,8 @@ class MissionStats:
     recoveries: int = 0
     stale_errors: int = 0
     conflict_reports: int = 0
+    rogue_episodes: int = 0
+    unreported_rogues: int = 0
     rejected: int = 0
     crashes: int = 0
     restarts: int = 0
@@ -299,21 +353,30 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
             if y >= hard[axis] - 1e-9:
                 st.hard_stop_hits += 1
     last_total: dict[str, int] = {}
+    reports: list[tuple[float, str]] = []
+    last_s = 0.0  # the supervisor's last status: its own clock, which no sensor fault moves
     for _ns, arr in data["/diagnostics"]:
         for s in arr.status:
             if s.name == "udv_supervisor":
+                last_s = max(last_s, arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9)
                 if s.message.startswith("safe state:"):
                     st.safe_entries += 1
                 elif s.message.startswith("recovered in"):
                     st.recoveries += 1
-                elif s.message.startswith("unexpected publisher"):
+                elif s.message.startswith(CONFLICT_REPORT):
                     st.conflict_reports += 1
+                    reports.append((arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9,
+                                    s.message[len(CONFLICT_REPORT):].strip()))
             if s.level == 2 and "stale /udv/" in s.message and not s.message.startswith("mode Q"):
                 st.stale_errors += 1
             vals = {kv.key: kv.value for kv in s.values}
             if "rejected_total" in vals:
                 last_total[s.name] = int(vals["rejected_total"])
     st.rejected = sum(last_total.values())
+    missing, st.rogue_episodes = unreported(rogue_episodes(plan.rogues), reports, last_s)
+    st.unreported_rogues = len(missing)
+    for tname, a, b in missing:
+        st.notes.append(f"no unexpected-publisher report for the rogue on {tname} at {a:g}-{b:g} s")
     trans = [m.data.split()[1] for _ns, m in data["/udv/mode_transitions"]]
     st.modes = "Q4" + "".join("," + t.split("->")[1] for t in trans)
     st.ok = st.sim_s > 0 and not st.crashes
@@ -350,7 +413,8 @@ def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionS
     return st, bag
 
 
-MUST_BE_ZERO = ("crashes", "bad_commands", "recorder_lost", "limit_violations", "hard_stop_hits")
+MUST_BE_ZERO = ("crashes", "bad_commands", "recorder_lost", "limit_violations", "hard_stop_hits",
+                "unreported_rogues")
 
 
 def table(stats: list[MissionStats], wall_s: float) -> str:
@@ -360,8 +424,8 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
         for k, n in s.injected.items():
             inj[k] = inj.get(k, 0) + n
     tot = {k: sum(getattr(s, k) for s in stats) for k in
-           ("safe_entries", "recoveries", "stale_errors", "conflict_reports", "restarts", "reactivations",
-            "rejected") + MUST_BE_ZERO}
+           ("safe_entries", "recoveries", "stale_errors", "conflict_reports", "rogue_episodes", "restarts",
+            "reactivations", "rejected") + MUST_BE_ZERO}
     sim = sum(s.sim_s for s in stats)
     lines = [f"udv soak: {len(stats)} mission(s), {sim:.1f} s simulated, {wall_s / 60:.1f} min wall, "
              f"{sum(1 for s in stats if s.ok)} completed", "",
@@ -370,7 +434,10 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
     lines += [f"| **total** | {sum(inj.values())} |", "", "| outcome | count | must be 0 |", "|---|---|---|"]
     label = {"safe_entries": "safe-state entries", "recoveries": "recoveries (safe state left by itself)",
              "stale_errors": "/diagnostics ERRORs naming a stale topic", "conflict_reports":
-             "unexpected-publisher reports (supervisor)", "rejected": "bad inputs rejected and counted",
+             "unexpected-publisher reports (supervisor)",
+             "rogue_episodes": "rogue episodes on the request topics (a topic's overlapping windows as one)",
+             "unreported_rogues": f"rogue episodes no report named (within {REPORT_GRACE_S:g} s of their end)",
+             "rejected": "bad inputs rejected and counted",
              "restarts": "nodes respawned by the launcher", "reactivations": "controllers re-activated by the supervisor",
              "crashes": "crashes", "bad_commands": "non-finite or out-of-limit commands",
              "recorder_lost": "messages lost by the recorder",
