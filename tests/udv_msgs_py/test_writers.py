@@ -5,7 +5,7 @@ from types import SimpleNamespace
 from udv_msgs_py.writers import UNKNOWN_NODE, classify, gid_of
 
 NODE = "udv_steering_ctrl"
-G1, G2, G3 = bytes([1] * 16), bytes([2] * 16), bytes([3] * 16)
+G1, G2, G3, G7 = bytes([1] * 16), bytes([2] * 16), bytes([3] * 16), bytes([7] * 16)
 
 
 def ep(node: str, gid: int, ns: str = "/"):
@@ -41,6 +41,15 @@ def test_an_unknown_endpoint_keeps_the_last_verdict_and_the_old_gids():
     # Once its node is known, the respawned instance is new against the old GIDs.
     w = classify([ep(UNKNOWN_NODE, 2)], NODE, frozenset({G1}), True)
     assert classify([ep(NODE, 2)], NODE, w.seen, True).new == {G2}
+
+
+def test_an_endpoint_unknown_for_too_long_is_a_second_publisher_and_not_the_controller():
+    w = classify([ep(NODE, 1), ep(UNKNOWN_NODE, 7)], NODE, frozenset({G1}), True, unknown_overdue=frozenset({G7}))
+    assert w.alive and w.extra == (f"(no ROS node known) gid={'07' * 16}",) and w.gids == {G1}
+    # Alone and overdue, it does not keep a dead controller alive, as a fresh unknown one would.
+    w = classify([ep(UNKNOWN_NODE, 7)], NODE, frozenset({G1}), True, unknown_overdue=frozenset({G7}))
+    assert not w.alive and len(w.extra) == 1 and w.seen == {G1}
+    assert classify([ep(UNKNOWN_NODE, 7)], NODE, frozenset({G1}), True).alive
 
 
 def test_other_publishers_are_listed_with_their_gids():

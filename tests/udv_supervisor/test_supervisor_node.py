@@ -101,6 +101,50 @@ def test_a_respawned_controller_beside_its_old_endpoints_is_held_not_a_conflict(
         rclpy.try_shutdown()
 
 
+def test_a_publisher_whose_node_stays_unknown_is_a_second_publisher():
+    """A writer the ROS graph never gives a node name (no ROS node: a plain DDS application in
+    the domain) is reported once it has been unknown for longer than ``unknown_writer_s``; one
+    whose node comes in time (a ROS node's name comes within milliseconds) is never reported."""
+    from types import SimpleNamespace
+
+    from udv_msgs_py.writers import UNKNOWN_NODE
+    from udv_supervisor.node import CONTROLLERS, SupervisorNode
+
+    rclpy.init(args=["--ros-args", "-p", "unknown_writer_s:=0.5"])
+    try:
+        node = SupervisorNode()
+        listing = {name: [] for name in CONTROLLERS}
+        node.writer_watch = {n: SimpleNamespace(get=lambda now, n=n: listing[n]) for n in CONTROLLERS}
+        published, publish = [], node.diag.publish
+        node.diag.publish = lambda level, message=None, **kw: (published.append(message),
+                                                               publish(level, message, **kw))
+        listing["steering"] = [_endpoint(1), _endpoint(7, UNKNOWN_NODE)]
+        node._check_writers()
+        assert node.alive["steering"] and node.extra_writers["steering"] == [] and node.core.conflicts == 0
+        node.unknown_since["steering"] = {g: t - 0.4 for g, t in node.unknown_since["steering"].items()}
+        node._check_writers()  # unknown for 0.4 s: not yet
+        assert node.extra_writers["steering"] == []
+        node.unknown_since["steering"] = {g: t - 0.2 for g, t in node.unknown_since["steering"].items()}
+        node._check_writers()  # 0.6 s (the same list: the watch's, unchanged)
+        assert node.extra_writers["steering"] == [f"(no ROS node known) gid={'07' * 16}"]
+        assert node.core.conflicts == 1 and "unexpected publisher on /udv/steering_ctrl/slider_cmd" in published
+        node._check_writers()
+        assert node.core.conflicts == 1  # reported once
+        listing["steering"] = [_endpoint(1)]  # gone
+        node._check_writers()
+        assert node.extra_writers["steering"] == [] and node.unknown_since["steering"] == {}
+        # The walking controller's own new endpoint, unknown for a moment and then named: nothing.
+        listing["walking"] = [_endpoint(5, UNKNOWN_NODE)]
+        node._check_writers()
+        listing["walking"] = [_endpoint(5, "udv_walking_ctrl")]
+        node._check_writers()
+        assert node.extra_writers["walking"] == [] and node.alive["walking"] and node.core.conflicts == 1
+        assert node.unknown_since["walking"] == {}
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_a_look_at_the_same_list_in_the_same_state_reuses_the_verdict(monkeypatch):
     """``_check_writers`` classifies a request topic's list again only when the list (a new one
     from the watch) or what the verdict depends on (GIDs seen, alive, expiring) changed."""

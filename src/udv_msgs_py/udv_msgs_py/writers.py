@@ -50,13 +50,21 @@ def _describe(info, node_name: str | None = None) -> str:
     return f"{name} gid={gid_of(info).hex()}"
 
 
+def unknown_gids(infos: Iterable) -> frozenset[bytes]:
+    """The GIDs of the endpoints in ``infos`` whose node the ROS graph does not know."""
+    return frozenset(gid_of(i) for i in infos if i.node_name == UNKNOWN_NODE)
+
+
 def classify(infos: Iterable, node_name: str, seen: frozenset[bytes], was_alive: bool,
-             expiring: frozenset[bytes] = frozenset()) -> Writers:
+             expiring: frozenset[bytes] = frozenset(), unknown_overdue: frozenset[bytes] = frozenset()) -> Writers:
     """The publishers ``infos`` of a topic that only ``node_name`` should publish on.
 
     ``seen``: the node's GIDs seen by the looks before (:attr:`Writers.seen`); ``was_alive``:
     the look before's verdict; ``expiring``: GIDs of instances replaced by a newer one
-    (:attr:`Writers.replaced_now` of earlier looks) that the caller still expects to expire.
+    (:attr:`Writers.replaced_now` of earlier looks) that the caller still expects to expire;
+    ``unknown_overdue``: GIDs of endpoints whose node has been unknown for longer than the
+    node information takes to come (a writer that is no ROS node, a plain DDS application in
+    the domain, never gets a name): those are second publishers, not the controller.
 
     An instance is replaced when an endpoint of the node with a GID never seen shows up beside
     older ones: those are then the old instance's (a killed process's endpoints outlive it by
@@ -64,7 +72,8 @@ def classify(infos: Iterable, node_name: str, seen: frozenset[bytes], was_alive:
     started beside a live one looks the same at first; its endpoints stay, and once the caller
     no longer passes them in ``expiring`` they count as a second instance (``extra``)."""
     infos = list(infos)
-    unknown = [i for i in infos if i.node_name == UNKNOWN_NODE]
+    unknown = [i for i in infos if i.node_name == UNKNOWN_NODE and gid_of(i) not in unknown_overdue]
+    nameless = [i for i in infos if i.node_name == UNKNOWN_NODE and gid_of(i) in unknown_overdue]
     named = [i for i in infos if i.node_name != UNKNOWN_NODE]
     own = [i for i in named if i.node_name == node_name]
     listed = frozenset(gid_of(i) for i in own)
@@ -73,7 +82,8 @@ def classify(infos: Iterable, node_name: str, seen: frozenset[bytes], was_alive:
     stale = (expiring | replaced_now) & listed
     current = [i for i in own if gid_of(i) not in stale]
     extra = tuple([_describe(i) for i in named if i.node_name != node_name]
-                  + [_describe(i, f"{node_name} (instance {j + 2})") for j, i in enumerate(current[1:])])
+                  + [_describe(i, f"{node_name} (instance {j + 2})") for j, i in enumerate(current[1:])]
+                  + [_describe(i, "(no ROS node known)") for i in nameless])
     return Writers(alive=bool(current) or (bool(unknown) and was_alive), extra=extra,
                    gids=frozenset(gid_of(i) for i in current), new=new, seen=seen | listed,
                    replaced_now=replaced_now, lingering=tuple(_describe(i) for i in own if gid_of(i) in stale))

@@ -87,6 +87,10 @@ class SupervisorNodeParams:
                                      "udv launch --respawn: 2 s), and its requests are held meanwhile. Listed for "
                                      "longer, they count as a second instance (a conflict)",
                                      lo=0.1, hi=3600.0, unit="s")
+    unknown_writer_s: float = param(2.0, "a publisher of a request topic whose node the ROS graph still does not "
+                                    "know after this long counts as a second publisher (a writer that is no ROS "
+                                    "node; a ROS node's name comes within milliseconds, 1.2 ms at most measured "
+                                    "under a running graph)", lo=0.05, hi=600.0, unit="s")
     reactivate_after_s: float = param(1.0, "a controller that came back is activated again at most this often "
                                       "(steady clock)", lo=0.01, hi=600.0, unit="s")
     lockstep_lost_s: float = param(120.0, "lockstep: no sensor step for this long (steady clock) once the run has "
@@ -118,6 +122,8 @@ class SupervisorNode(Node):
         #: the steady time they were replaced; the replaced endpoints still listed.
         self.seen_gids: dict[str, frozenset[bytes]] = {name: frozenset() for name in CONTROLLERS}
         self.expiring: dict[str, dict[bytes, float]] = {name: {} for name in CONTROLLERS}
+        #: Per controller: the endpoints listed with no node known, with the steady time first seen so.
+        self.unknown_since: dict[str, dict[bytes, float]] = {name: {} for name in CONTROLLERS}
         self.lingering: dict[str, tuple[str, ...]] = {name: () for name in CONTROLLERS}
         #: Per controller: the last look's list, state and verdict (:meth:`_classify`).
         self.classified: dict[str, tuple] = {}
@@ -362,17 +368,28 @@ class SupervisorNode(Node):
                                         f"sliders held")
                 self.diag.publish(DiagnosticStatus.ERROR, f"{node_name} silent: sliders held")
 
-    def _classify(self, name: str, node_name: str, infos: list, expiring: frozenset[bytes]) -> writers.Writers:
+    def _classify(self, name: str, node_name: str, infos: list, expiring: frozenset[bytes],
+                  now: float) -> writers.Writers:
         """``writers.classify`` of ``name``'s request topic, kept for the next look: between two
         lists the watch returns the same list, and a look with the same list and state gives the
         same verdict (``classify`` is pure). It reads every endpoint's properties, 40 µs a look
-        per controller in the one-process graph, at ten looks a second."""
-        args = (self.seen_gids[name], self.alive[name], expiring)
+        per controller in the one-process graph, at ten looks a second. An endpoint listed
+        without a node for longer than ``unknown_writer_s`` is passed as overdue (the watch lists
+        again at every look while one is unknown)."""
         last = self.classified.get(name)
-        if last is not None and last[0] is infos and last[1] == args:
+        same = last is not None and last[0] is infos
+        listed = last[3] if same else writers.unknown_gids(infos)
+        since = self.unknown_since[name]
+        for g in [g for g in since if g not in listed]:
+            del since[g]
+        for g in listed:
+            since.setdefault(g, now)
+        overdue = frozenset(g for g, t in since.items() if now - t > self.p.unknown_writer_s)
+        args = (self.seen_gids[name], self.alive[name], expiring, overdue)
+        if same and last[1] == args:
             return last[2]
         w = writers.classify(infos, node_name, *args)
-        self.classified[name] = (infos, args, w)
+        self.classified[name] = (infos, args, w, listed)
         return w
 
     def _check_writers(self) -> None:
@@ -383,7 +400,7 @@ class SupervisorNode(Node):
             expiring = self.expiring[name]
             for g in [g for g, t in expiring.items() if now - t > self.p.replaced_expiry_s]:
                 del expiring[g]  # still listed from here on: a second instance
-            w = self._classify(name, node_name, self.writer_watch[name].get(now), frozenset(expiring))
+            w = self._classify(name, node_name, self.writer_watch[name].get(now), frozenset(expiring), now)
             expiring.update({g: now for g in w.replaced_now})
             if w.lingering != self.lingering[name]:
                 if w.lingering:
