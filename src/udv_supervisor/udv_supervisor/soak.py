@@ -29,7 +29,11 @@ does the check of the rogues on its request topics: each rogue episode
 (:func:`rogue_episodes`: a topic's overlapping windows are one episode, one
 rogue node's publishers that the supervisor's writer check may see at one look)
 must be named by an "unexpected publisher" report on its topic between its
-start and :data:`REPORT_GRACE_S` after its end (:func:`unreported`).
+start and :data:`REPORT_GRACE_S` after its end (:func:`unreported`), if its
+publishers were there for at least :data:`MIN_WALL_S` of wall time: the
+supervisor looks on the steady clock, and a lockstep mission runs at up to
+3-4 s of simulation time a second in its first modes, so a short window of
+simulation time can pass between two looks.
 """
 
 from __future__ import annotations
@@ -75,10 +79,13 @@ ROGUE_TOPIC = {"rogue_voltage": "/udv/slider/voltage_cmd", "rogue_request": "/ud
 REQUEST_TOPICS = ("/udv/steering_ctrl/slider_cmd", "/udv/walking_ctrl/slider_cmd")
 #: How the supervisor's /diagnostics names a second publisher of a request topic (then the topic).
 CONFLICT_REPORT = "unexpected publisher on"
-#: How long after a rogue episode ends [s of simulation time] its report may come: the supervisor
-#: looks every ``writer_check_s`` (0.1 s of the steady clock) and a lockstep mission runs at up to
-#: about 2 s of simulation time a second at 200 Hz here, so two looks fit several times over.
+#: How long after a rogue episode ends [s of simulation time] its report may come (the supervisor
+#: reports at the look that sees it, stamped with its clock; this covers the stamp's lag).
 REPORT_GRACE_S = 0.5
+#: The wall time a rogue episode's publishers must have existed for it to be judged: three of the
+#: supervisor's looks (``writer_check_s``, 0.1 s of the steady clock). A 0.277 s window of a soak
+#: lasted 83 ms of wall time at 3.3 s of simulation time a second, and went unseen.
+MIN_WALL_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -130,14 +137,27 @@ def plan_mission(rng: random.Random, index: int, duration_s: float, n_faults: in
     return MissionPlan(index, rng.randrange(2**31 - 1), duration_s, tuple(faults), tuple(rogues), dist)
 
 
-def rogue_episodes(rogues: tuple[RogueEvent, ...]) -> list[tuple[str, float, float]]:
-    """The plan's rogues on the supervisor's request topics as ``(topic, start, end)`` [s of
-    simulation time], in order, a topic's overlapping windows merged into one: the rogue node's
-    publishers of one topic, listed together, make one change of the supervisor's list of
-    extra writers, and so one report (two overlapping windows once counted as one window
-    unreported, or one report more, depending on when the looks fell)."""
-    by: dict[str, list[list[float]]] = {}
-    for r in sorted(rogues, key=lambda r: r.start_s):
+def _union_s(spans: list[tuple[float, float]]) -> float:
+    """The length of the union of ``(start, end)`` spans."""
+    total, reach = 0.0, -math.inf
+    for a, b in sorted(spans):
+        if b > reach:
+            total += b - max(a, reach)
+            reach = b
+    return total
+
+
+def rogue_episodes(rogues: tuple[RogueEvent, ...],
+                   played: dict[int, tuple[float, float]]) -> list[tuple[str, float, float, float]]:
+    """The plan's rogues on the supervisor's request topics as ``(topic, start, end, wall)``, start
+    and end in s of simulation time, in order, a topic's overlapping windows merged into one: the
+    rogue node's publishers of one topic, listed together, make one change of the supervisor's
+    list of extra writers, and so one report (two overlapping windows once counted as one window
+    unreported, or one report more, depending on when the looks fell). ``played``: window index
+    (in ``rogues``) -> the wall times [s, monotonic] its publisher was created and destroyed
+    (:attr:`Rogue.played`); ``wall`` is how long the episode's publishers existed."""
+    by: dict[str, list[list]] = {}
+    for i, r in sorted(enumerate(rogues), key=lambda ir: ir[1].start_s):
         tname = ROGUE_TOPIC.get(r.kind)
         if tname not in REQUEST_TOPICS:
             continue
@@ -145,24 +165,28 @@ def rogue_episodes(rogues: tuple[RogueEvent, ...]) -> list[tuple[str, float, flo
         end = r.start_s + r.duration_s
         if eps and r.start_s < eps[-1][1]:
             eps[-1][1] = max(eps[-1][1], end)
+            eps[-1][2].append(i)
         else:
-            eps.append([r.start_s, end])
-    return sorted(((tname, a, b) for tname, eps in by.items() for a, b in eps), key=lambda e: (e[1], e[0]))
+            eps.append([r.start_s, end, [i]])
+    out = [(tname, a, b, _union_s([played[i] for i in idx if i in played]))
+           for tname, eps in by.items() for a, b, idx in eps]
+    return sorted(out, key=lambda e: (e[1], e[0]))
 
 
-def unreported(episodes: list[tuple[str, float, float]], reports: list[tuple[float, str]],
-               last_s: float) -> tuple[list[tuple[str, float, float]], int]:
+def unreported(episodes: list[tuple[str, float, float, float]], reports: list[tuple[float, str]],
+               last_s: float) -> tuple[list[tuple[str, float, float, float]], int]:
     """The episodes no report names: ``reports`` are ``(stamp [s], topic)`` of the supervisor's
     "unexpected publisher" statuses; an episode is reported by one on its topic stamped from its
-    start to :data:`REPORT_GRACE_S` after its end. Episodes whose grace reaches past ``last_s``
-    (the run's last simulation time) are not judged. Returns (unreported, judged)."""
+    start to :data:`REPORT_GRACE_S` after its end. Judged are the episodes whose publishers
+    existed for :data:`MIN_WALL_S` of wall time and whose grace ends before ``last_s`` (the
+    run's last simulation time). Returns (unreported, judged)."""
     missing, judged = [], 0
-    for tname, a, b in episodes:
-        if b + REPORT_GRACE_S > last_s:
+    for tname, a, b, wall in episodes:
+        if wall < MIN_WALL_S or b + REPORT_GRACE_S > last_s:
             continue
         judged += 1
         if not any(t == tname and a <= ts <= b + REPORT_GRACE_S for ts, t in reports):
-            missing.append((tname, a, b))
+            missing.append((tname, a, b, wall))
     return missing, judged
 
 
@@ -186,6 +210,8 @@ class Rogue(threading.Thread):
         self.stop = threading.Event()
         self.sent: dict[str, int] = {}
         self.killed: dict[str, int] = {}
+        #: Window index -> wall times [s, monotonic] its publisher was created and destroyed.
+        self.played: dict[int, tuple[float, float]] = {}
         self.error: str | None = None
 
     def run(self) -> None:
@@ -212,6 +238,7 @@ class Rogue(threading.Thread):
         node.create_subscription(tc.msg_class, tc.name,
                                  lambda m: sim.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9), tc.qos_profile)
         pubs: dict[int, object] = {}
+        created: dict[int, float] = {}
         bad = ([U_MAX * 10, 0.0], [math.nan, 1.0], [0.0, -math.inf], [1e9, -1e9], [1.0, 2.0, 3.0])
         try:
             while not self.stop.is_set():
@@ -233,9 +260,11 @@ class Rogue(threading.Thread):
                         tp = next(x for x in (topic("voltage_cmd"), topic("steering_cmd"), topic("walking_cmd"))
                                   if x.name == ROGUE_TOPIC[ev.kind])
                         pubs[i] = node.create_publisher(tp.msg_class, tp.name, tp.pub_qos)
+                        created[i] = time.monotonic()
                     elif not inside and i in pubs and pubs[i] is not None:
                         node.destroy_publisher(pubs[i])
                         pubs[i] = None
+                        self.played[i] = (created.pop(i), time.monotonic())
                     if inside and pubs.get(i) is not None:
                         n = self.sent.get(ev.kind, 0)
                         if ev.kind == "second_controller":
@@ -246,6 +275,8 @@ class Rogue(threading.Thread):
                             pubs[i].publish(Float64MultiArray(data=data))
                         self.sent[ev.kind] = n + 1
         finally:
+            now = time.monotonic()
+            self.played.update({i: (t, now) for i, t in created.items()})  # still there at the end
             ex.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
@@ -283,7 +314,8 @@ def _bad_voltage(data) -> bool:
 
 
 def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, int],
-            restarts: dict[str, int] | None = None, killed: dict[str, int] | None = None) -> MissionStats:
+            restarts: dict[str, int] | None = None, killed: dict[str, int] | None = None,
+            played: dict[int, tuple[float, float]] | None = None) -> MissionStats:
     """Check one mission's bag and logs (module docstring)."""
     from udv_msgs_py import convert
     from udv_supervisor import bagtools
@@ -373,10 +405,11 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
             if "rejected_total" in vals:
                 last_total[s.name] = int(vals["rejected_total"])
     st.rejected = sum(last_total.values())
-    missing, st.rogue_episodes = unreported(rogue_episodes(plan.rogues), reports, last_s)
+    missing, st.rogue_episodes = unreported(rogue_episodes(plan.rogues, played or {}), reports, last_s)
     st.unreported_rogues = len(missing)
-    for tname, a, b in missing:
-        st.notes.append(f"no unexpected-publisher report for the rogue on {tname} at {a:g}-{b:g} s")
+    for tname, a, b, wall in missing:
+        st.notes.append(f"no unexpected-publisher report for the rogue on {tname} at {a:g}-{b:g} s "
+                        f"({wall:.2f} s of wall time)")
     trans = [m.data.split()[1] for _ns, m in data["/udv/mode_transitions"]]
     st.modes = "Q4" + "".join("," + t.split("->")[1] for t in trans)
     st.ok = st.sim_s > 0 and not st.crashes
@@ -403,7 +436,8 @@ def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionS
             rogue.join(timeout=10)
     if res.interrupted:  # Ctrl-C / SIGTERM reached the launcher first: the soak ends here
         raise KeyboardInterrupt("launch interrupted")
-    st = analyse(plan, bag, res.log_dir, res.returncodes, getattr(res, "restarts", {}) or {}, rogue.killed)
+    st = analyse(plan, bag, res.log_dir, res.returncodes, getattr(res, "restarts", {}) or {}, rogue.killed,
+                 rogue.played)
     st.wall_s = res.wall_s
     if rogue.error:
         st.notes.append(f"rogue publisher: {rogue.error}")
@@ -435,8 +469,9 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
     label = {"safe_entries": "safe-state entries", "recoveries": "recoveries (safe state left by itself)",
              "stale_errors": "/diagnostics ERRORs naming a stale topic", "conflict_reports":
              "unexpected-publisher reports (supervisor)",
-             "rogue_episodes": "rogue episodes on the request topics (a topic's overlapping windows as one)",
-             "unreported_rogues": f"rogue episodes no report named (within {REPORT_GRACE_S:g} s of their end)",
+             "rogue_episodes": "rogue episodes judged on the request topics (a topic's overlapping windows as one)",
+             "unreported_rogues": f"rogue episodes no report named (within {REPORT_GRACE_S:g} s of their end; "
+                                  f"those there for {MIN_WALL_S:g} s of wall time)",
              "rejected": "bad inputs rejected and counted",
              "restarts": "nodes respawned by the launcher", "reactivations": "controllers re-activated by the supervisor",
              "crashes": "crashes", "bad_commands": "non-finite or out-of-limit commands",
@@ -475,7 +510,8 @@ def soak(minutes: float, seed: int = 0, rate_hz: float = 200.0, mission_s: float
             st, bag = run_mission(plan, work, rate_hz)
             stats.append(st)
             out(f"  {'ok' if st.ok else 'FAILED'} in {st.wall_s:.0f} s wall: modes {st.modes}, safe {st.safe_entries}"
-                f"/{st.recoveries} recovered, rejected {st.rejected}, must-be-zero "
+                f"/{st.recoveries} recovered, rejected {st.rejected}, unexpected-publisher reports "
+                f"{st.conflict_reports} for {st.rogue_episodes} rogue episode(s), must-be-zero "
                 + ", ".join(f"{k}={getattr(st, k)}" for k in MUST_BE_ZERO) + (f"; {'; '.join(st.notes)}" if st.notes else ""))
             clean = st.ok and all(getattr(st, k) == 0 for k in MUST_BE_ZERO)
             if keep is None and clean:
