@@ -84,7 +84,7 @@ CONFLICT_REPORT = "unexpected publisher on"
 REPORT_GRACE_S = 0.5
 #: The wall time a rogue episode's publishers must have existed for it to be judged: three of the
 #: supervisor's looks (``writer_check_s``, 0.1 s of the steady clock). A 0.277 s window of a soak
-#: lasted 83 ms of wall time at 3.3 s of simulation time a second, and went unseen.
+#: lasted about 83 ms of wall time (3.3 s of simulation time a second), and went unseen.
 MIN_WALL_S = 0.3
 
 
