@@ -37,10 +37,9 @@ def test_short_soak_mission(tmp_path):
     # node just as the old one expired, and the supervisor took it for the one in charge and waited
     # command_wait_s for every step.) With 0.65 s after the kill, a loaded machine once ended the
     # mission before the new process had started: respawned, but never activated.
-    # The second controller writes for 1.7 s of simulation time, at least half a second of wall
-    # time here (Q3 runs at up to 3-4 s of simulation time a second): judged, it must be reported.
-    # The rogue request's 0.15 s may pass between two of the supervisor's looks (soak.MIN_WALL_S).
-    rogues = (soak.RogueEvent("second_controller", 5.0, 1.7), soak.RogueEvent("rogue_request", 7.15, 0.15),
+    # Each rogue writes for its window and at least soak.MIN_WALL_S of wall time (0.15 s of
+    # simulation time alone may pass between two of the supervisor's looks): both must be reported.
+    rogues = (soak.RogueEvent("second_controller", 6.8, 0.3), soak.RogueEvent("rogue_request", 7.15, 0.15),
               soak.RogueEvent("kill_controller", 7.35, 0.01))
     plan = soak.MissionPlan(0, 7, 9.0, f, rogues, {"walk.push_rate_hz": "1.0"})
     st, bag = soak.run_mission(plan, tmp_path, 200.0)
@@ -52,7 +51,7 @@ def test_short_soak_mission(tmp_path):
     assert st.modes.startswith("Q4,Q3,Q1"), st.modes
     assert st.safe_entries >= 1 and st.recoveries == st.safe_entries  # the silent IMU, and back by itself
     assert st.stale_errors >= 1 and st.conflict_reports >= 1
-    assert 1 <= st.rogue_episodes <= 2 and st.unreported_rogues == 0  # each judged rogue named in time
+    assert st.rogue_episodes == 2 and st.unreported_rogues == 0  # each rogue named on its topic in time
     assert st.rejected > 0 and "| silence | 2 |" in text
     assert st.injected["kill_controller"] == 1 and st.restarts == 1  # killed once, respawned once, no crash
     assert st.reactivations == 1  # and in charge again

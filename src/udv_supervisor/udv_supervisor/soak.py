@@ -29,11 +29,11 @@ does the check of the rogues on its request topics: each rogue episode
 (:func:`rogue_episodes`: a topic's overlapping windows are one episode, one
 rogue node's publishers that the supervisor's writer check may see at one look)
 must be named by an "unexpected publisher" report on its topic between its
-start and :data:`REPORT_GRACE_S` after its end (:func:`unreported`), if its
-publishers were there for at least :data:`MIN_WALL_S` of wall time: the
-supervisor looks on the steady clock, and a lockstep mission runs at up to
-3-4 s of simulation time a second in its first modes, so a short window of
-simulation time can pass between two looks.
+start and :data:`REPORT_GRACE_S` after its end (:func:`unreported`). A rogue
+writes for its window of simulation time and for at least :data:`MIN_WALL_S`
+of wall time: the supervisor looks on the steady clock, and a lockstep mission
+runs at up to 3-4 s of simulation time a second in its first modes, so a short
+window of simulation time alone can pass between two looks.
 """
 
 from __future__ import annotations
@@ -148,28 +148,27 @@ def _union_s(spans: list[tuple[float, float]]) -> float:
 
 
 def rogue_episodes(rogues: tuple[RogueEvent, ...],
-                   played: dict[int, tuple[float, float]]) -> list[tuple[str, float, float, float]]:
-    """The plan's rogues on the supervisor's request topics as ``(topic, start, end, wall)``, start
-    and end in s of simulation time, in order, a topic's overlapping windows merged into one: the
-    rogue node's publishers of one topic, listed together, make one change of the supervisor's
-    list of extra writers, and so one report (two overlapping windows once counted as one window
-    unreported, or one report more, depending on when the looks fell). ``played``: window index
-    (in ``rogues``) -> the wall times [s, monotonic] its publisher was created and destroyed
-    (:attr:`Rogue.played`); ``wall`` is how long the episode's publishers existed."""
+                   played: dict[int, tuple[float, float, float, float]]) -> list[tuple[str, float, float, float]]:
+    """The rogues the plan's windows played on the supervisor's request topics, as ``(topic, start,
+    end, wall)``: start and end in s of simulation time (when the publishers were created and
+    destroyed), in order, a topic's overlapping ones merged into one: the rogue node's publishers
+    of one topic, listed together, make one change of the supervisor's list of extra writers,
+    and so one report (two overlapping windows once counted as one window unreported, or one
+    report more, depending on when the looks fell); ``wall`` is how long [s] the episode's
+    publishers existed. ``played``: window index (in ``rogues``) -> (wall, wall, simulation time,
+    simulation time) of its publisher's creation and destruction (:attr:`Rogue.played`)."""
     by: dict[str, list[list]] = {}
-    for i, r in sorted(enumerate(rogues), key=lambda ir: ir[1].start_s):
-        tname = ROGUE_TOPIC.get(r.kind)
+    for i, (w0, w1, t0, t1) in sorted(played.items(), key=lambda kv: kv[1][2]):
+        tname = ROGUE_TOPIC.get(rogues[i].kind)
         if tname not in REQUEST_TOPICS:
             continue
         eps = by.setdefault(tname, [])
-        end = r.start_s + r.duration_s
-        if eps and r.start_s < eps[-1][1]:
-            eps[-1][1] = max(eps[-1][1], end)
-            eps[-1][2].append(i)
+        if eps and t0 < eps[-1][1]:
+            eps[-1][1] = max(eps[-1][1], t1)
+            eps[-1][2].append((w0, w1))
         else:
-            eps.append([r.start_s, end, [i]])
-    out = [(tname, a, b, _union_s([played[i] for i in idx if i in played]))
-           for tname, eps in by.items() for a, b, idx in eps]
+            eps.append([t0, t1, [(w0, w1)]])
+    out = [(tname, a, b, _union_s(walls)) for tname, eps in by.items() for a, b, walls in eps]
     return sorted(out, key=lambda e: (e[1], e[0]))
 
 
@@ -178,8 +177,9 @@ def unreported(episodes: list[tuple[str, float, float, float]], reports: list[tu
     """The episodes no report names: ``reports`` are ``(stamp [s], topic)`` of the supervisor's
     "unexpected publisher" statuses; an episode is reported by one on its topic stamped from its
     start to :data:`REPORT_GRACE_S` after its end. Judged are the episodes whose publishers
-    existed for :data:`MIN_WALL_S` of wall time and whose grace ends before ``last_s`` (the
-    run's last simulation time). Returns (unreported, judged)."""
+    existed for :data:`MIN_WALL_S` of wall time (all but one cut short by the run's end) and
+    whose grace ends before ``last_s`` (the run's last simulation time). Returns (unreported,
+    judged)."""
     missing, judged = [], 0
     for tname, a, b, wall in episodes:
         if wall < MIN_WALL_S or b + REPORT_GRACE_S > last_s:
@@ -210,8 +210,9 @@ class Rogue(threading.Thread):
         self.stop = threading.Event()
         self.sent: dict[str, int] = {}
         self.killed: dict[str, int] = {}
-        #: Window index -> wall times [s, monotonic] its publisher was created and destroyed.
-        self.played: dict[int, tuple[float, float]] = {}
+        #: Window index -> when its publisher was created and destroyed: (wall, wall, simulation
+        #: time, simulation time) [s; wall: monotonic].
+        self.played: dict[int, tuple[float, float, float, float]] = {}
         self.error: str | None = None
 
     def run(self) -> None:
@@ -238,7 +239,7 @@ class Rogue(threading.Thread):
         node.create_subscription(tc.msg_class, tc.name,
                                  lambda m: sim.__setitem__(0, m.clock.sec + m.clock.nanosec * 1e-9), tc.qos_profile)
         pubs: dict[int, object] = {}
-        created: dict[int, float] = {}
+        created: dict[int, tuple[float, float]] = {}  # window index -> wall [s, monotonic], simulation time
         bad = ([U_MAX * 10, 0.0], [math.nan, 1.0], [0.0, -math.inf], [1e9, -1e9], [1.0, 2.0, 3.0])
         try:
             while not self.stop.is_set():
@@ -260,12 +261,16 @@ class Rogue(threading.Thread):
                         tp = next(x for x in (topic("voltage_cmd"), topic("steering_cmd"), topic("walking_cmd"))
                                   if x.name == ROGUE_TOPIC[ev.kind])
                         pubs[i] = node.create_publisher(tp.msg_class, tp.name, tp.pub_qos)
-                        created[i] = time.monotonic()
-                    elif not inside and i in pubs and pubs[i] is not None:
+                        created[i] = (time.monotonic(), t)
+                    # Its window of simulation time, and at least MIN_WALL_S of wall time: the
+                    # supervisor looks on the steady clock (module docstring).
+                    present = i in created and (inside or time.monotonic() - created[i][0] < MIN_WALL_S)
+                    if not present and i in created:
                         node.destroy_publisher(pubs[i])
                         pubs[i] = None
-                        self.played[i] = (created.pop(i), time.monotonic())
-                    if inside and pubs.get(i) is not None:
+                        (w0, t0) = created.pop(i)
+                        self.played[i] = (w0, time.monotonic(), t0, t)
+                    if present:
                         n = self.sent.get(ev.kind, 0)
                         if ev.kind == "second_controller":
                             data = [2.0, -1.5]
@@ -276,7 +281,7 @@ class Rogue(threading.Thread):
                         self.sent[ev.kind] = n + 1
         finally:
             now = time.monotonic()
-            self.played.update({i: (t, now) for i, t in created.items()})  # still there at the end
+            self.played.update({i: (w0, now, t0, sim[0]) for i, (w0, t0) in created.items()})  # there at the end
             ex.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
@@ -405,6 +410,8 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
             if "rejected_total" in vals:
                 last_total[s.name] = int(vals["rejected_total"])
     st.rejected = sum(last_total.values())
+    if st.sim_s:  # the mission ran to its end
+        last_s = max(last_s, plan.duration_s)
     missing, st.rogue_episodes = unreported(rogue_episodes(plan.rogues, played or {}), reports, last_s)
     st.unreported_rogues = len(missing)
     for tname, a, b, wall in missing:
