@@ -89,7 +89,8 @@ class SupervisorNodeParams:
                                      lo=0.1, hi=3600.0, unit="s")
     unknown_writer_s: float = param(2.0, "a publisher of a request topic whose node the ROS graph still does not "
                                     "know after this long counts as a second publisher (a writer that is no ROS "
-                                    "node; a ROS node's name comes with its endpoints, within milliseconds)", lo=0.05, hi=600.0, unit="s")
+                                    "node; a ROS node's name comes with its endpoints, within milliseconds)",
+                                    lo=0.05, hi=600.0, unit="s")
     reactivate_after_s: float = param(1.0, "a controller that came back is activated again at most this often "
                                       "(steady clock)", lo=0.01, hi=600.0, unit="s")
     lockstep_lost_s: float = param(120.0, "lockstep: no sensor step for this long (steady clock) once the run has "
