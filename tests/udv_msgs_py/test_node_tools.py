@@ -374,6 +374,22 @@ def test_publisher_watch_can_tell_a_change_by_the_readers_matched_writers():
     assert node.lists == 4 and node.resolved == []
 
 
+def test_publisher_watch_lists_again_after_a_matched_event():
+    """A writer that replaced another between two looks leaves the count as it was; the caller's
+    reader's matched event (``changed``) makes the next look list the writers again, once."""
+    from udv_msgs_py.node_tools import PublisherWatch
+
+    node = _GraphNode()
+    w = PublisherWatch(node, "/udv/steering_cmd", full_every_s=1.0, count=lambda: 1)
+    assert [i.gid for i in w.get(0.0)] == [1]
+    node.writers = [("rogue", 2)]  # the controller's writer gone, a rogue's come: still one
+    assert [i.gid for i in w.get(0.1)] == [1] and node.lists == 1
+    w.changed(object())  # the matched status is passed, and not needed
+    assert [i.gid for i in w.get(0.2)] == [2] and node.lists == 2
+    w.get(0.3)
+    assert node.lists == 2
+
+
 def test_callback_times_wraps_every_callback_and_keeps_what_it_returns_and_raises(tmp_path):
     import json
     from types import SimpleNamespace

@@ -336,3 +336,23 @@ def test_without_a_hub_a_member_gets_the_rclpy_publisher():
     with _graph(False) as (_hub, (a, _b), _talker, _ex):
         pub = shared_readers.publisher(a, topic("voltage_cmd"))
         assert type(pub).__name__ == "Publisher"
+
+
+@pytest.mark.parametrize("with_hub, executor", [(True, "single"), (True, "events"), (False, "events")])
+def test_the_matched_event_tells_a_writer_that_replaced_another(with_hub, executor):
+    """``on_matched`` is called at each match and unmatch of a writer: also when one writer
+    replaced another and the reader's count of matched writers stayed the same."""
+    t = topic("steering_cmd")
+    with _graph(with_hub, executor=executor) as (hub, (a, _b), talker, ex):
+        events = []
+        sub = shared_readers.subscribe(a, t, lambda d: None, on_matched=events.append)
+        first = talker.create_publisher(t.msg_class, t.name, t.pub_qos)
+        assert _spin_until(ex, lambda: events and events[-1].total_count == 1)
+        talker.destroy_publisher(first)
+        second = talker.create_publisher(t.msg_class, t.name, t.pub_qos)
+        assert _spin_until(ex, lambda: events[-1].total_count == 2 and sub.get_publisher_count() == 1)
+        assert second.get_subscription_count() == 1
+        if with_hub:  # a later member's matched callback needs the event on the shared reader
+            with pytest.raises(ValueError, match="matched event"):
+                hub.subscribe(topic("imu"), lambda d: None)  # made without it...
+                hub.subscribe(topic("imu"), lambda d: None, on_matched=events.append)  # ...then asked for

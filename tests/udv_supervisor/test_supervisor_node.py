@@ -145,6 +145,35 @@ def test_a_publisher_whose_node_stays_unknown_is_a_second_publisher():
         rclpy.try_shutdown()
 
 
+def test_a_matched_event_of_a_request_reader_marks_its_publisher_list_changed():
+    """The supervisor's request readers pass their matched events to the topic's PublisherWatch
+    (a writer that replaced another leaves the count of matched writers as it was)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from udv_msgs_py.topics import topic
+    from udv_supervisor.node import SupervisorNode
+
+    rclpy.init()
+    try:
+        node = SupervisorNode()
+        other = rclpy.create_node("udv_test_writer")
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        calls = []
+        node.writer_watch["walking"].changed = calls.append  # the instance's, looked up at each event
+        t = topic("walking_cmd")
+        pub = other.create_publisher(t.msg_class, t.name, t.pub_qos)
+        t0 = time.monotonic()
+        while not calls and time.monotonic() - t0 < 10.0:
+            ex.spin_once(timeout_sec=0.05)
+        assert calls and calls[0].current_count == 1 and pub.get_subscription_count() >= 1
+        ex.shutdown()
+        other.destroy_node()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_a_look_at_the_same_list_in_the_same_state_reuses_the_verdict(monkeypatch):
     """``_check_writers`` classifies a request topic's list again only when the list (a new one
     from the watch) or what the verdict depends on (GIDs seen, alive, expiring) changed."""

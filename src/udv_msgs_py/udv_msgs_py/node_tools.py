@@ -217,9 +217,10 @@ class Diagnostics:
 class PublisherWatch:
     """The publishers of one topic, as ``Node.get_publishers_info_by_topic`` lists them, listed
     again only when they may have changed: when their number (``Node.count_publishers``) is not
-    that of the last list, while the last list holds an endpoint whose node is not known yet,
-    and at least every ``full_every_s`` (one writer that replaced another between two looks
-    leaves the number as it was).
+    that of the last list, after :meth:`changed` (the caller's reader matched or unmatched a
+    writer: one that replaced another between two looks leaves the number as it was), while
+    the last list holds an endpoint whose node is not known yet, and at least every
+    ``full_every_s``.
 
     The list is a graph query that builds a Python object per endpoint, and the executor's
     thread stands still meanwhile: in the one-process graph at 1 kHz (real time) 170 µs median,
@@ -248,13 +249,20 @@ class PublisherWatch:
         self.listed_at = -math.inf
         #: Graph queries made (the looks are more).
         self.queries = 0
+        self._changed = False
+
+    def changed(self, _info: object = None) -> None:
+        """The topic's writers changed (a matched event of the caller's reader: pass this as
+        ``shared_readers.subscribe``'s ``on_matched``): the next look lists them again."""
+        self._changed = True
 
     def get(self, now: float) -> list:
         """The publishers at steady time ``now`` [s]."""
         infos = self.infos
-        if (infos is None or now - self.listed_at >= self.full_every_s
+        if (infos is None or self._changed or now - self.listed_at >= self.full_every_s
                 or self.count() != len(infos)
                 or any(i.node_name == UNKNOWN_NODE for i in infos)):
+            self._changed = False  # before the query: a match during it is listed at the next look
             infos = self.infos = self.node.get_publishers_info_by_topic(self.topic_name)
             self.listed_at = now
             self.queries += 1

@@ -90,7 +90,9 @@ class ReaderHub:
     def __init__(self, node: Node) -> None:
         self.node = node
         #: Resolved topic name -> (the subscription, the callbacks in subscription order, the contract topic).
-        self.readers: dict[str, tuple[object, list[RawCallback], Topic]] = {}
+        #: Resolved topic -> (subscription, its members' callbacks, topic, matched-event callbacks
+        #: or None when the reader has no matched event).
+        self.readers: dict[str, tuple[object, list[RawCallback], Topic, list | None]] = {}
         #: The clocks the hub's /clock reader sets (:meth:`share_clock`).
         self.clocks: list[ROSClock] = []
         #: Hand a member's serialized message to the process's readers without the middleware
@@ -107,22 +109,31 @@ class ReaderHub:
         self.handed_on = 0
         self.published = 0
 
-    def subscribe(self, t: Topic, callback: RawCallback, name: str | None = None) -> object:
+    def subscribe(self, t: Topic, callback: RawCallback, name: str | None = None,
+                  on_matched: Callable[[object], None] | None = None) -> object:
         """Deliver every serialized message of ``t`` (under the resolved topic ``name``, default
-        the contract's) to ``callback``; the shared subscription."""
+        the contract's) to ``callback``; the shared subscription. ``on_matched``: called with
+        the reader's matched status at each match or unmatch of a writer (:func:`subscribe`);
+        the reader is made with that event when its first member asks for it."""
         name = t.name if name is None else name
         entry = self.readers.get(name)
         if entry is None:
             callbacks: list[RawCallback] = []
+            matched: list[Callable[[object], None]] | None = [] if on_matched is not None else None
 
             def fan_out(data: bytes, cbs=callbacks) -> None:
                 for cb in cbs:
                     cb(data)
 
-            sub = self.node.create_subscription(t.msg_class, name, self.guard(fan_out), t.qos_profile, raw=True)
-            entry = self.readers[name] = (sub, callbacks, t)
+            sub = self.node.create_subscription(t.msg_class, name, self.guard(fan_out), t.qos_profile, raw=True,
+                                                event_callbacks=_matched_events(matched))
+            entry = self.readers[name] = (sub, callbacks, t, matched)
         elif entry[2] != t:
             raise ValueError(f"{name}: subscribed as {t} and as {entry[2]}")
+        if on_matched is not None:
+            if entry[3] is None:
+                raise ValueError(f"{name}: the shared reader was made without its matched event")
+            entry[3].append(on_matched)
         entry[1].append(callback)
         return entry[0]
 
@@ -283,9 +294,28 @@ def install(hub: ReaderHub | None) -> None:
     _HUB = hub
 
 
-def subscribe(node: Node, t: Topic, callback: RawCallback) -> object:
+def _matched_events(callbacks: list | None):
+    """The subscription event callbacks that call each of ``callbacks`` at a matched event
+    (None: no event handler, nothing added to the executor)."""
+    if callbacks is None:
+        return None
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    def matched(info) -> None:
+        for cb in callbacks:
+            cb(info)
+
+    return SubscriptionEventCallbacks(matched=matched)
+
+
+def subscribe(node: Node, t: Topic, callback: RawCallback,
+              on_matched: Callable[[object], None] | None = None) -> object:
     """A raw subscription of ``t`` for ``node``: the process's shared reader where a hub is
-    installed, else the node's own."""
+    installed, else the node's own. ``on_matched``: called with the reader's matched status
+    (rclpy's ``QoSSubscriptionMatchedInfo``: total and current counts, and their changes) each
+    time a writer is matched or unmatched, also when one replaced another and the number stayed
+    the same."""
     if _HUB is not None:
-        return _HUB.subscribe(t, callback, node.resolve_topic_name(t.name))
-    return node.create_subscription(t.msg_class, t.name, callback, t.qos_profile, raw=True)
+        return _HUB.subscribe(t, callback, node.resolve_topic_name(t.name), on_matched)
+    return node.create_subscription(t.msg_class, t.name, callback, t.qos_profile, raw=True,
+                                    event_callbacks=_matched_events([on_matched] if on_matched else None))

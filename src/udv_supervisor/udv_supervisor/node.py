@@ -146,8 +146,11 @@ class SupervisorNode(Node):
             t = topic(key)
             self.queues[name] = deque()
             # Raw, read with udv_msgs_py.cdr: in Q1 and Q2 the request is on the step's critical path.
+            # Its matched event marks the topic's publisher list as changed (PublisherWatch), also
+            # when a writer replaced another between two looks and their number stayed the same.
             self.request_subs[name] = shared_readers.subscribe(
-                self, t, lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d))
+                self, t, lambda d, n=name, r=command_decoder(t): self._on_cmd(n, r, d),
+                on_matched=lambda info, n=name: self.writer_watch[n].changed(info))
             self.lc_clients[name] = self.create_client(ChangeState, f"/{node_name}/change_state")
         self.pending: deque = deque()
         self.active: str | None = None  # the controller actually activated
@@ -162,8 +165,8 @@ class SupervisorNode(Node):
         self.create_timer(0.01 if self.p.command_wait_s < 0.05 else 0.05, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0, self._diag_tick)
-        # Each request topic's publishers, listed again only when they may have changed (the
-        # number of writers its reader has matched changes, or every second).
+        # Each request topic's publishers, listed again only when they may have changed (its
+        # reader matched or unmatched a writer, the number it has matched changed, or every second).
         self.writer_watch = {name: PublisherWatch(self, topic(key).name, count=self.request_subs[name].get_publisher_count)
                              for name, (_n, key) in CONTROLLERS.items()}
         self.create_timer(self.p.writer_check_s, self._check_writers,
