@@ -89,9 +89,8 @@ class ReaderHub:
 
     def __init__(self, node: Node) -> None:
         self.node = node
-        #: Resolved topic name -> (the subscription, the callbacks in subscription order, the contract topic).
-        #: Resolved topic -> (subscription, its members' callbacks, topic, matched-event callbacks
-        #: or None when the reader has no matched event).
+        #: Resolved topic name -> (the subscription, the callbacks in subscription order, the
+        #: contract topic, the matched-event callbacks or None when the reader has no such event).
         self.readers: dict[str, tuple[object, list[RawCallback], Topic, list | None]] = {}
         #: The clocks the hub's /clock reader sets (:meth:`share_clock`).
         self.clocks: list[ROSClock] = []
