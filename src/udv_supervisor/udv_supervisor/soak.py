@@ -177,7 +177,7 @@ def unreported(episodes: list[tuple[str, float, float, float]], reports: list[tu
     """The episodes no report names: ``reports`` are ``(stamp [s], topic)`` of the supervisor's
     "unexpected publisher" statuses; an episode is reported by one on its topic stamped from its
     start to :data:`REPORT_GRACE_S` after its end. Judged are the episodes whose publishers
-    existed for :data:`MIN_WALL_S` of wall time (all but one cut short by the run's end) and
+    existed for :data:`MIN_WALL_S` of wall time (all but those cut short by the run's end) and
     whose grace ends before ``last_s`` (the run's last simulation time). Returns (unreported,
     judged)."""
     missing, judged = [], 0
@@ -320,7 +320,7 @@ def _bad_voltage(data) -> bool:
 
 def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, int],
             restarts: dict[str, int] | None = None, killed: dict[str, int] | None = None,
-            played: dict[int, tuple[float, float]] | None = None) -> MissionStats:
+            played: dict[int, tuple[float, float, float, float]] | None = None) -> MissionStats:
     """Check one mission's bag and logs (module docstring)."""
     from udv_msgs_py import convert
     from udv_supervisor import bagtools
@@ -393,17 +393,17 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
     reports: list[tuple[float, str]] = []
     last_s = 0.0  # the supervisor's last status: its own clock, which no sensor fault moves
     for _ns, arr in data["/diagnostics"]:
+        stamp_s = convert.time_to_ns(arr.header.stamp) * 1e-9
         for s in arr.status:
             if s.name == "udv_supervisor":
-                last_s = max(last_s, arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9)
+                last_s = max(last_s, stamp_s)
                 if s.message.startswith("safe state:"):
                     st.safe_entries += 1
                 elif s.message.startswith("recovered in"):
                     st.recoveries += 1
                 elif s.message.startswith(CONFLICT_REPORT):
                     st.conflict_reports += 1
-                    reports.append((arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9,
-                                    s.message[len(CONFLICT_REPORT):].strip()))
+                    reports.append((stamp_s, s.message[len(CONFLICT_REPORT):].strip()))
             if s.level == 2 and "stale /udv/" in s.message and not s.message.startswith("mode Q"):
                 st.stale_errors += 1
             vals = {kv.key: kv.value for kv in s.values}
