@@ -432,10 +432,12 @@ def test_callback_times_from_the_environment(tmp_path, monkeypatch):
     monkeypatch.delenv("UDV_CALLBACK_TIMES", raising=False)
     assert CallbackTimes.from_env([node], "a+b") is None
     monkeypatch.setenv("UDV_CALLBACK_TIMES", str(tmp_path / "new"))
-    times, path = CallbackTimes.from_env([node], "a+b")
-    assert path == str(tmp_path / "new" / "a+b.callbacks.json") and (tmp_path / "new").is_dir()
+    times = CallbackTimes.from_env([node], "a+b")
+    assert times.path == str(tmp_path / "new" / "a+b.callbacks.json") and (tmp_path / "new").is_dir()
     node.publishers[0].publish("x")
     assert [r[2] for r in times.records] == ["n:publish:/udv/cmd_drive"]
+    times.write()
+    assert (tmp_path / "new" / "a+b.callbacks.json").exists()
 
 
 def test_diagnostics_reach_a_typed_reader_with_every_value():

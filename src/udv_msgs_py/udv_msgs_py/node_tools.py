@@ -442,10 +442,12 @@ class CallbackTimes:
     the publishing thread (a publish's time is inside the time of the callback that made it; a
     message handed on inside the process is no publish)."""
 
-    def __init__(self) -> None:
+    def __init__(self, path: str | None = None) -> None:
         #: (start [s, perf_counter], duration [s], "node:topic", "node:timer<period in us>" or
         #: "node:publish:topic")
         self.records: list[tuple[float, float, str]] = []
+        #: Where :meth:`write` writes by default.
+        self.path = path
 
     def wrap(self, nodes: typing.Iterable[Node]) -> int:
         """Time every callback and every publisher's ``publish`` of ``nodes`` from now on (a
@@ -469,16 +471,16 @@ class CallbackTimes:
         return n
 
     @classmethod
-    def from_env(cls, nodes: typing.Sequence[Node], label: str) -> tuple["CallbackTimes", str] | None:
-        """With ``UDV_CALLBACK_TIMES=DIR``: one timing ``nodes`` (:meth:`wrap`) and the file it is
-        to be written to, ``DIR/<label>.callbacks.json``; else None."""
+    def from_env(cls, nodes: typing.Sequence[Node], label: str) -> "CallbackTimes | None":
+        """With ``UDV_CALLBACK_TIMES=DIR``: one timing ``nodes`` (:meth:`wrap`) that writes to
+        ``DIR/<label>.callbacks.json``; else None."""
         times_dir = os.environ.get("UDV_CALLBACK_TIMES")
         if not times_dir:
             return None
-        times = cls()
-        times.wrap(nodes)
         os.makedirs(times_dir, exist_ok=True)
-        return times, os.path.join(times_dir, f"{label}.callbacks.json")
+        times = cls(os.path.join(times_dir, f"{label}.callbacks.json"))
+        times.wrap(nodes)
+        return times
 
     def _timed(self, callback: Callable, name: str) -> Callable:
         records, clock = self.records, time.perf_counter
@@ -492,10 +494,10 @@ class CallbackTimes:
 
         return timed
 
-    def write(self, path: str) -> None:
+    def write(self, path: str | None = None) -> None:
         import json
 
-        with open(path, "w") as fh:
+        with open(path or self.path, "w") as fh:
             json.dump(self.records, fh)
 
 
@@ -520,7 +522,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     from udv_msgs_py import shared_readers
 
     global _CLEANING_UP
-    timed: tuple[CallbackTimes, str] | None = None
+    timed: CallbackTimes | None = None
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, _on_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     nodes: list[Node] = []
@@ -594,7 +596,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             hub.node.destroy_node()
         rclpy.try_shutdown()
         if timed is not None:
-            timed[0].write(timed[1])
+            timed.write()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _CLEANING_UP = False

@@ -177,7 +177,7 @@ def echo(serialized: bool = False) -> int:
         pass
     finally:
         if timed is not None:
-            timed[0].write(timed[1])
+            timed.write()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -268,7 +268,7 @@ def ping(steps: int, warmup: int, timeout: float, serialized: bool = False, peri
         print(json.dumps(out), flush=True)
     finally:
         if timed is not None:
-            timed[0].write(timed[1])
+            timed.write()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
