@@ -339,6 +339,7 @@ def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path
         frozen_at = clock[-1][0]
         probe.spin_for(4.0)
         held = clock[-1][0]
+        t_cont = time.monotonic()
         os.kill(nodes["udv_recorder"], signal.SIGCONT)
         assert run.wait(timeout=120) == 0, f"launch failed (see {run.log.name})"
     finally:
@@ -351,10 +352,17 @@ def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path
     custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
     assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
     assert _assert_steps_without_gap(_step_stamps(bag / "bag.mcap"), dt_ns) == (n_steps - 1) * dt_ns
-    # The bridge's own account of it, from its last /diagnostics in the bag.
+    # The bridge's own account of it, from its last /diagnostics in the bag: it waited at least as
+    # long as the probe saw the clock stand still before the recorder went on (less 0.3 s for the
+    # probe's own delivery). How long that is depends on the machine: the 300 steps to the lag took
+    # 0.5 s on an idle hour and about 3 s in a whole-suite run (the bridge then waited 0.92 s,
+    # which a fixed "more than 1 s" once failed).
+    still_s = t_cont - min(t for ns, t in clock if ns >= held)
+    assert still_s > 0.3, f"the graph stood still for {still_s:.2f} s only: the freeze never held it"
     waits = [{kv.key: kv.value for kv in st.values} for name, _ns, m in iter_decoded(bag / "bag.mcap")
              if name == "/diagnostics" for st in m.status if st.name.startswith("udv_sim_bridge")]
-    assert waits and int(waits[-1]["recorder_waits"]) >= 1 and float(waits[-1]["recorder_waited_s"]) > 1.0, waits[-1:]
+    assert waits and int(waits[-1]["recorder_waits"]) >= 1, waits[-1:]
+    assert float(waits[-1]["recorder_waited_s"]) >= still_s - 0.3, (still_s, waits[-1:])
     progress = bagtools.topic_counts(bag).get(topic("recorder_progress").name, 0)
     assert progress >= n_steps // 100 - 1, f"{progress} progress reports for {n_steps} steps"
 
