@@ -353,6 +353,6 @@ def test_the_matched_event_tells_a_writer_that_replaced_another(with_hub, execut
         assert _spin_until(ex, lambda: events[-1].total_count == 2 and sub.get_publisher_count() == 1)
         assert second.get_subscription_count() == 1
         if with_hub:  # a later member's matched callback needs the event on the shared reader
+            hub.subscribe(topic("imu"), lambda d: None)  # made without it...
             with pytest.raises(ValueError, match="matched event"):
-                hub.subscribe(topic("imu"), lambda d: None)  # made without it...
                 hub.subscribe(topic("imu"), lambda d: None, on_matched=events.append)  # ...then asked for
