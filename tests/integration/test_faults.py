@@ -23,6 +23,18 @@ U_MAX = DEFAULT_SLIDER.x.u_max
 MS = 1_000_000
 KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 
+#: The probe fixture's node: the command writer the sim bridge obeys in these tests.
+PROBE = "/udv_test_probe"
+
+
+def _newer_state(probe, states, timeout: float = 10.0):
+    """The effort of the next step's slider state: a state stamped later than the last one (the
+    bridge re-publishes a step nobody answered for ``resend_after_s``, with its stamp)."""
+    last = convert.time_to_ns(states[-1].header.stamp)
+    assert probe.spin_until(lambda: convert.time_to_ns(states[-1].header.stamp) > last, timeout), \
+        "the lockstep stalled"
+    return list(states[-1].effort)
+
 
 def _sensors(probe):
     return {k: probe.pub(topic(k)) for k in KEYS}
@@ -187,16 +199,15 @@ def test_rogue_writers(probe, tmp_path):
         probe.collect(topic(k))
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     rogue_req = probe.pub(topic("steering_cmd"))
-    sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0"}
+    sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
+           "command_writer": PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
         def step(u):
-            n = len(states)
             dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
             vpub.publish(Float64MultiArray(data=u))
-            assert probe.spin_until(lambda: len(states) > n, 10)
-            return list(states[-1].effort)
+            return _newer_state(probe, states)
 
         assert step([3.0, 0.0]) == [3.0, 0.0]
         rogue = probe.node.create_publisher(topic("voltage_cmd").msg_class, topic("voltage_cmd").name,
@@ -235,6 +246,68 @@ def test_rogue_writers(probe, tmp_path):
         assert sup.level == DiagnosticStatus.ERROR and "unexpected publisher" in sup.message
 
 
+def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
+    """A node that replaces the obeyed writer of /udv/slider/voltage_cmd (one writer before and
+    after, so the number of writers never tells) is held from its first command and named on
+    /diagnostics. The periodic look is set to a minute here: only the command reader's matched
+    event can catch it, and under the EventsExecutor (the default) that event comes before the
+    new writer's first command."""
+    from rosutil import Probe
+
+    diags = probe.collect(topic("diagnostics"))
+    states = probe.collect(topic("slider"))
+    for k in ("imu", "wheels", "steering", "drive_status"):
+        probe.collect(topic(k))
+    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
+           "command_writer": PROBE, "writer_check_s": "60.0"}
+    impostor = None
+    try:
+        with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
+            assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
+
+            def step(pub, u):
+                dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
+                pub.publish(Float64MultiArray(data=u))
+                return _newer_state(probe, states)
+
+            assert step(vpub, [3.0, 0.0]) == [3.0, 0.0]
+            probe.node.destroy_publisher(vpub)
+            impostor = Probe("udv_test_impostor")
+            ipub = impostor.pub(topic("voltage_cmd"))
+            assert probe.spin_until(lambda: ipub.get_subscription_count() >= 1, 10)
+            probe.spin_for(0.3)  # the bridge's side of the match too (no command is lost)
+            assert [step(ipub, [3.0, 0.0]) for _ in range(5)] == [[0.0, 0.0]] * 5
+            # Named as far as the graph knew it at the match (its node may not be known yet then;
+            # the periodic look, a minute here, would name it).
+            assert probe.spin_until(lambda: int(diag_values(diags, "udv_sim_bridge").get(
+                "untrusted_commands", "0")) >= 5, 5)
+            bridge = _status(diags, "udv_sim_bridge")[-1]
+            assert bridge.level == DiagnosticStatus.ERROR and "not obeyed" in bridge.message, bridge.message
+            assert ("/udv_test_impostor" in bridge.message and f"is not {PROBE}" in bridge.message
+                    or "not known yet" in bridge.message or "does not list" in bridge.message), bridge.message
+    finally:
+        if impostor is not None:
+            impostor.close()
+
+
+def test_a_lockstep_run_does_not_start_on_a_writer_it_would_not_obey(probe, tmp_path):
+    """The default obeyed writer is /udv_supervisor: with the probe as the only command writer the
+    run never starts (its first step's command would be a hold), and says why."""
+    for k in ("imu", "wheels", "steering", "slider", "drive_status"):
+        probe.collect(topic(k))
+    keep = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    log = tmp_path / "sim.log"
+    with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
+                                         "start_timeout_s": 3.0}, log) as proc:
+        assert probe.spin_until(lambda: proc.poll() is not None, 60)
+    text = log.read_text()
+    assert proc.returncode == 1, text
+    assert "/udv/slider/voltage_cmd (not obeyed: the writer /udv_test_probe gid=" in text, text
+    assert "is not /udv_supervisor" in text and "(no writer)" not in text, text
+    del keep
+
+
 def test_real_time_silence_and_stale_commands(probe, tmp_path):
     """Real time: the supervisor holds on the steady clock when every sensor stops; the lower computer
     zeroes a command older than its timeout."""
@@ -254,7 +327,7 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
     states = probe.collect(topic("slider"))
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     sim = {"realtime": "true", "scenario": "steady-turn", "plant.control_rate_hz": "200.0",
-           "command_timeout_s": "0.1"}
+           "command_timeout_s": "0.1", "command_writer": PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 5, 30), "sim bridge did not start"
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("voltage_cmd").name) >= 1, 10)
@@ -345,17 +418,15 @@ def test_a_step_whose_slider_command_never_comes_is_held_and_the_run_goes_on(pro
         probe.collect(topic(k))
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
-           "voltage_hold_after_s": "0.5"}
+           "voltage_hold_after_s": "0.5", "command_writer": PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
         def step(u, timeout=10.0):
-            n = len(states)
             dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
             if u is not None:
                 vpub.publish(Float64MultiArray(data=u))
-            assert probe.spin_until(lambda: len(states) > n, timeout), "the lockstep stalled"
-            return list(states[-1].effort)
+            return _newer_state(probe, states, timeout)
 
         assert step([3.0, 0.0]) == [3.0, 0.0]
         t0 = time.monotonic()

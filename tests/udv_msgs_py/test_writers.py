@@ -2,7 +2,7 @@
 
 from types import SimpleNamespace
 
-from udv_msgs_py.writers import UNKNOWN_NODE, classify, gid_of
+from udv_msgs_py.writers import UNKNOWN_NODE, classify, command_writer_fault, gid_of, unnamed_writer
 
 NODE = "udv_steering_ctrl"
 G1, G2, G3, G7 = bytes([1] * 16), bytes([2] * 16), bytes([3] * 16), bytes([7] * 16)
@@ -95,3 +95,49 @@ def test_only_lingering_endpoints_are_not_alive():
 
 def test_gid_of_takes_the_first_16_bytes():
     assert gid_of(SimpleNamespace(endpoint_gid=list(range(24)))) == bytes(range(16))
+
+
+# -- the lower computer's command writer (the sim bridge) ------------------------------------
+
+SUP = "/udv_supervisor"
+
+
+def test_the_expected_writer_alone_is_obeyed_and_no_writer_is_no_fault():
+    assert command_writer_fault([ep("udv_supervisor", 1)], SUP, matched=1) is None
+    assert command_writer_fault([], SUP, matched=0) is None
+    assert command_writer_fault([], SUP) is None
+
+
+def test_another_node_alone_is_not_obeyed_and_names_itself():
+    why = command_writer_fault([ep("udv_replay", 4)], SUP, matched=1)
+    assert why is not None and "/udv_replay" in why and SUP in why and bytes([4] * 16).hex() in why
+    # Same name in another namespace: another node.
+    assert command_writer_fault([ep("udv_supervisor", 1, ns="/robot2")], SUP) is not None
+    # Without an expected node any single writer is obeyed (the check of sessions before).
+    assert command_writer_fault([ep("udv_replay", 4)], "") is None
+
+
+def test_two_writers_are_a_fault_even_without_an_expected_node():
+    for expected in (SUP, ""):
+        why = command_writer_fault([ep("udv_supervisor", 1), ep("udv_test_probe", 2)], expected)
+        assert why is not None and why.startswith("2 writers") and "/udv_test_probe" in why
+
+
+def test_a_writer_whose_node_is_unknown_or_unlisted_is_not_obeyed():
+    why = command_writer_fault([ep(UNKNOWN_NODE, 5, ns="_NODE_NAMESPACE_UNKNOWN_")], SUP, matched=1)
+    assert why is not None and "not known yet" in why
+    # The reader has matched a writer the graph does not list yet.
+    why = command_writer_fault([], SUP, matched=1)
+    assert why is not None and "does not list" in why
+    why = command_writer_fault([ep("udv_supervisor", 1)], SUP, matched=2)
+    assert why is not None and "does not list" in why
+    # Listed but not matched (an incompatible QoS): the listed one decides.
+    assert command_writer_fault([ep("udv_supervisor", 1)], SUP, matched=0) is None
+
+
+def test_an_unnamed_writer_is_told_from_a_named_one():
+    assert unnamed_writer([ep(UNKNOWN_NODE, 5)], matched=1)
+    assert unnamed_writer([], matched=1) and unnamed_writer([ep("udv_supervisor", 1)], matched=2)
+    assert not unnamed_writer([ep("udv_replay", 4)], matched=1)
+    assert not unnamed_writer([ep("udv_supervisor", 1), ep("udv_test_probe", 2)], matched=2)
+    assert not unnamed_writer([], matched=0) and not unnamed_writer([ep("udv_supervisor", 1)])

@@ -1,9 +1,14 @@
-"""Who publishes a controller's request topic: the controller itself, nobody, a new instance of
-it, or someone else (README, Faults: "controller killed", "second publisher").
+"""Who publishes a topic that one node alone should publish on.
 
-Pure (no rclpy): the supervisor hands :func:`classify` the endpoint list that
+* A controller's request topic (the supervisor, :func:`classify`): the controller itself,
+  nobody, a new instance of it, or someone else (README, Faults: "controller killed",
+  "second publisher").
+* The slider voltage command (the lower computer, :func:`command_writer_fault`): the one
+  writer it obeys, or why it holds.
+
+Pure (no rclpy): the callers hand these the endpoint list that
 ``Node.get_publishers_info_by_topic`` gives (objects with ``node_name``,
-``node_namespace`` and ``endpoint_gid``) and what it knew from the look before.
+``node_namespace`` and ``endpoint_gid``) and what they knew from the look before.
 """
 
 from __future__ import annotations
@@ -45,9 +50,48 @@ class Writers:
     lingering: tuple[str, ...] = ()
 
 
+def full_name(info) -> str:
+    """An endpoint's node as ``namespace/name`` (``/udv_supervisor``)."""
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
 def _describe(info, node_name: str | None = None) -> str:
-    name = node_name or f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-    return f"{name} gid={gid_of(info).hex()}"
+    return f"{node_name or full_name(info)} gid={gid_of(info).hex()}"
+
+
+def unnamed_writer(infos: Iterable, matched: int | None = None) -> bool:
+    """Whether a writer in ``infos`` has no node name yet, or the reader has matched more writers
+    (``matched``) than the graph lists: the ROS graph learns a new endpoint's node a moment
+    after the endpoint (at most 1.2 ms in session 22's measurement), so this is usually
+    transient."""
+    infos = list(infos)
+    return any(i.node_name == UNKNOWN_NODE for i in infos) or (matched is not None and matched > len(infos))
+
+
+def command_writer_fault(infos: Iterable, expected: str, matched: int | None = None) -> str | None:
+    """Why the lower computer must not obey the writers ``infos`` of its command topic, or None.
+
+    It obeys one writer, and with ``expected`` (a node's ``namespace/name``) only that node's:
+    a second writer, another node, or a writer whose node the ROS graph does not name yet (a
+    respawned supervisor for a millisecond; a plain DDS application for good) is a reason to
+    hold. No writer is no fault (there is no command to obey). ``matched``: the writers the
+    command reader has matched (its ``get_publisher_count``): more than the graph lists is a
+    writer the graph does not list yet, unknown as well. Empty ``expected``: any single
+    writer."""
+    infos = list(infos)
+    if len(infos) > 1:
+        return f"{len(infos)} writers ({', '.join(sorted(_describe(i) for i in infos))})"
+    if not expected:
+        return None
+    if matched is not None and matched > len(infos):
+        return f"a writer the ROS graph does not list yet ({matched} matched, {len(infos)} listed)"
+    if not infos:
+        return None
+    if infos[0].node_name == UNKNOWN_NODE:
+        return f"a writer whose node is not known yet ({_describe(infos[0], '(no ROS node known)')})"
+    if full_name(infos[0]) != expected:
+        return f"the writer {_describe(infos[0])} is not {expected}"
+    return None
 
 
 def unknown_gids(infos: Iterable) -> frozenset[bytes]:

@@ -18,11 +18,18 @@ Two clocks:
 
 Every command is validated (length, finiteness, limits); a bad one is
 counted on ``/diagnostics`` and replaced by a hold for that step. The
-lower computer obeys one writer only: while ``/udv/slider/voltage_cmd`` has
-more than one publisher (a rogue or a second arbiter), every command is
+lower computer obeys one writer only, the node ``command_writer``
+(``/udv_supervisor``): while ``/udv/slider/voltage_cmd`` has more than one
+publisher (a rogue or a second arbiter), or its one publisher is another node
+or one whose node the ROS graph does not name yet
+(:func:`udv_msgs_py.writers.command_writer_fault`), every command is
 replaced by a hold and ``/diagnostics`` says ERROR with the writers' node
-names. In lockstep the first command after a step is published is that
-step's; more before the next step (a flood) are counted and dropped, and
+names and GIDs (a writer whose node is not named yet, as a new endpoint is for
+a moment, is held at once but logged only after ``UNNAMED_LOG_AFTER_S``). The
+writers are looked at every ``writer_check_s`` and at once when the command
+reader matches a new one, before its first command is taken. A lockstep run
+starts only once its writer is the one it obeys. In lockstep the first
+command after a step is published is that step's; more before the next step (a flood) are counted and dropped, and
 once the second writer has gone, commands are dropped for
 ``2 * writer_check_s`` (the step in flight is held) so that each command
 pairs with its own step again. The
@@ -60,6 +67,7 @@ from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_
 from udv_msgs_py.patched_bytes import OdometryBytes, PointBytes
 from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import PUBLISHER_DEPTH, RECORDER_PROGRESS_EVERY, topic
+from udv_msgs_py.writers import command_writer_fault, full_name, unnamed_writer
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib
 from udv_sim_bridge.deformable import DeformablePlant
@@ -74,6 +82,10 @@ STEP_KEYS = SENSOR_KEYS + HUMANOID_KEYS
 #: Real time: below this share of the wall clock's speed (over one diagnostics second) the
 #: bridge reports WARN and logs a warning (every 10 s at most): its timer cannot keep the rate.
 RTF_WARN = 0.9
+#: A command writer whose node the ROS graph has not named for this long [s, steady clock] is
+#: logged (it is held from the start): a new endpoint's node comes a moment after it (at most
+#: 1.2 ms measured), so every supervisor start and respawn would log an error otherwise.
+UNNAMED_LOG_AFTER_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -108,6 +120,9 @@ class SimBridgeParams:
                         "(udv_sim_bridge.faults; empty: none)")
     writer_check_s: float = param(0.2, "how often the publishers of /udv/slider/voltage_cmd are checked (steady clock)",
                                   lo=0.01, hi=60.0, unit="s")
+    command_writer: str = param("/udv_supervisor", "the node (namespace/name, as the ROS graph lists it) whose "
+                                "/udv/slider/voltage_cmd the lower computer obeys: any other writer, or a writer "
+                                "whose node is not known, means a hold; empty: any single writer")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     drain_timeout_s: float = param(
         15.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
@@ -139,6 +154,11 @@ class SimBridgeNode(Node):
         self.untrusted_commands = 0
         self.writers: list[str] = []
         self.writers_ok = True
+        #: Why the command topic's writers are not obeyed (None: they are); since when (steady
+        #: clock) the reason is a writer not named yet; whether the reason has been logged.
+        self.writer_fault: str | None = None
+        self.unnamed_since: float | None = None
+        self.fault_logged = False
         self.quiet_until = 0.0
         self.stall_holds = 0
         self.step_first_wall = time.monotonic()
@@ -156,7 +176,8 @@ class SimBridgeNode(Node):
         tv, td = topic("voltage_cmd"), topic("cmd_drive")
         # Raw, read with udv_msgs_py.cdr: the voltage command starts each lockstep step.
         self._decode = {"voltage_cmd": command_decoder(tv), "cmd_drive": command_decoder(td)}
-        self.voltage_sub = shared_readers.subscribe(self, tv, self._on_voltage)
+        # A writer matched: looked at before its first command is taken (_on_writer_matched).
+        self.voltage_sub = shared_readers.subscribe(self, tv, self._on_voltage, on_matched=self._on_writer_matched)
         shared_readers.subscribe(self, td, self._on_drive)
         self.recorder_ready = False
         self.observers = {n.strip() for n in self.p.observer_nodes.split(",") if n.strip()}
@@ -214,12 +235,29 @@ class SimBridgeNode(Node):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages in -----------------------------------------------------
+    def _on_writer_matched(self, info) -> None:
+        """The command reader matched or lost a writer: listed again at the next look, and at
+        once for a new one. A new writer's data come after its match (DDS matches before it
+        delivers), so its first command is judged. A writer gone is left to the periodic look:
+        commands taken after its unmatch event may still be from before it (the reader's
+        history is the topic's), and are held as untrusted, not dropped as pairing a step
+        again (the quiet time that follows a return to one writer)."""
+        self.writer_watch.changed()
+        if info.current_count_change > 0:
+            self._check_writers()
+
     def _check_writers(self) -> None:
-        """One writer on the command topic, or every command is a hold."""
+        """The one expected writer on the command topic, or every command is a hold
+        (:func:`command_writer_fault`)."""
         now = time.monotonic()
-        infos = self.writer_watch.get(now)
-        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
-        ok = len(infos) <= 1
+        infos, matched = self.writer_watch.get(now), self.voltage_sub.get_publisher_count()
+        why = command_writer_fault(infos, self.p.command_writer, matched)
+        names = sorted(full_name(i) for i in infos)
+        ok = why is None
+        if why is None or len(infos) > 1 or not unnamed_writer(infos, matched):
+            self.unnamed_since = None
+        elif self.unnamed_since is None:
+            self.unnamed_since = now
         if self.quiet_until and now >= self.quiet_until:
             self.quiet_until = 0.0
             if self.quiet_dropped and self.voltage is None:
@@ -229,15 +267,18 @@ class SimBridgeNode(Node):
                 # voltage_hold_after_s (commands carry no step stamp to tell the cases apart).
                 self.voltage = HOLD
                 self._maybe_advance()
-        if ok != self.writers_ok:
-            if ok:
-                self.get_logger().info(f"voltage_cmd has one writer again: {names}")
-                if not self.p.realtime:
-                    # Commands still in flight may answer earlier steps: drop them for a moment.
-                    self.quiet_until, self.quiet_dropped, self.voltage = now + 2 * self.p.writer_check_s, 0, None
-            else:
-                self.get_logger().error(f"voltage_cmd has {len(infos)} writers {names}: holding the sliders")
-        self.writers, self.writers_ok = names, ok
+        if ok and not self.writers_ok:
+            if self.fault_logged:
+                self.get_logger().info(f"voltage_cmd is obeyed again: writers {names}")
+            if not self.p.realtime and self.started:
+                # Commands still in flight may answer earlier steps: drop them for a moment.
+                self.quiet_until, self.quiet_dropped, self.voltage = now + 2 * self.p.writer_check_s, 0, None
+        if ok:
+            self.fault_logged = False
+        elif not self.fault_logged and (self.unnamed_since is None or now - self.unnamed_since >= UNNAMED_LOG_AFTER_S):
+            self.get_logger().error(f"voltage_cmd not obeyed: {why}: holding the sliders")
+            self.fault_logged = True
+        self.writers, self.writers_ok, self.writer_fault = names, ok, why
 
     def _on_voltage(self, data: bytes) -> None:
         try:
@@ -356,6 +397,9 @@ class SimBridgeNode(Node):
         for key in ("voltage_cmd", "cmd_drive"):
             if self.count_publishers(topic(key).name) == 0:
                 out.append(f"{topic(key).name} (no writer)")
+        self._check_writers()  # the verdict the first step's command meets
+        if self.writer_fault is not None:
+            out.append(f"{topic('voltage_cmd').name} (not obeyed: {self.writer_fault})")
         return out
 
     def _try_start(self) -> None:
@@ -507,8 +551,8 @@ class SimBridgeNode(Node):
                                  "extra_commands": str(self.extra_commands),
                                  "untrusted_commands": str(self.untrusted_commands)})
         if not self.writers_ok:
-            level, msg = DiagnosticStatus.ERROR, (f"{len(self.writers)} writers on {topic('voltage_cmd').name} "
-                                                  f"({', '.join(self.writers)}): sliders held")
+            level, msg = DiagnosticStatus.ERROR, (f"{topic('voltage_cmd').name} not obeyed: {self.writer_fault}: "
+                                                  "sliders held")
         self.diag.publish(level, msg)
 
     def _finish(self) -> None:
