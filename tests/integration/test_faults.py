@@ -27,10 +27,24 @@ KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 PROBE = "/udv_test_probe"
 
 
-def _newer_state(probe, states, timeout: float = 10.0):
-    """The effort of the next step's slider state: a state stamped later than the last one (the
+def _lower_computer_client(probe):
+    """The probe as a lockstep sim bridge's one reader of the five vehicular topics and writer of
+    both commands: the diagnostics and slider states it collects, its voltage and drive publishers."""
+    diags = probe.collect(topic("diagnostics"))
+    states = probe.collect(topic("slider"))
+    for k in ("imu", "wheels", "steering", "drive_status"):
+        probe.collect(topic(k))
+    return diags, states, probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+
+
+def _step(probe, states, dpub, vpub, u, timeout: float = 10.0):
+    """Answer the step in flight (the drive command, and the voltage ``u`` unless None) and return
+    the effort of the next step's slider state: a state stamped later than the last one (the
     bridge re-publishes a step nobody answered for ``resend_after_s``, with its stamp)."""
     last = convert.time_to_ns(states[-1].header.stamp)
+    dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
+    if u is not None:
+        vpub.publish(Float64MultiArray(data=u))
     assert probe.spin_until(lambda: convert.time_to_ns(states[-1].header.stamp) > last, timeout), \
         "the lockstep stalled"
     return list(states[-1].effort)
@@ -193,11 +207,7 @@ def test_killed_controller_never_leaves_the_slider_driven_and_is_reactivated(pro
 
 def test_rogue_writers(probe, tmp_path):
     """A second writer on the supervisor's request topic is reported; on the lower computer's, everything holds."""
-    diags = probe.collect(topic("diagnostics"))
-    states = probe.collect(topic("slider"))
-    for k in ("imu", "wheels", "steering", "drive_status"):
-        probe.collect(topic(k))
-    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    diags, states, vpub, dpub = _lower_computer_client(probe)
     rogue_req = probe.pub(topic("steering_cmd"))
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
            "command_writer": PROBE}
@@ -205,9 +215,7 @@ def test_rogue_writers(probe, tmp_path):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
         def step(u):
-            dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
-            vpub.publish(Float64MultiArray(data=u))
-            return _newer_state(probe, states)
+            return _step(probe, states, dpub, vpub, u)
 
         assert step([3.0, 0.0]) == [3.0, 0.0]
         rogue = probe.node.create_publisher(topic("voltage_cmd").msg_class, topic("voltage_cmd").name,
@@ -254,11 +262,7 @@ def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
     new writer's first command."""
     from rosutil import Probe
 
-    diags = probe.collect(topic("diagnostics"))
-    states = probe.collect(topic("slider"))
-    for k in ("imu", "wheels", "steering", "drive_status"):
-        probe.collect(topic(k))
-    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    diags, states, vpub, dpub = _lower_computer_client(probe)
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
            "command_writer": PROBE, "writer_check_s": "60.0"}
     impostor = None
@@ -267,9 +271,7 @@ def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
             assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
             def step(pub, u):
-                dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
-                pub.publish(Float64MultiArray(data=u))
-                return _newer_state(probe, states)
+                return _step(probe, states, dpub, pub, u)
 
             assert step(vpub, [3.0, 0.0]) == [3.0, 0.0]
             probe.node.destroy_publisher(vpub)
@@ -412,21 +414,14 @@ def test_a_step_whose_slider_command_never_comes_is_held_and_the_run_goes_on(pro
     """Lockstep liveness: the driver answers a step but the slider command is lost. After
     voltage_hold_after_s the sim bridge holds that step (0 V applied), reports it and goes on,
     and the next steps pair with their own commands again."""
-    diags = probe.collect(topic("diagnostics"))
-    states = probe.collect(topic("slider"))
-    for k in ("imu", "wheels", "steering", "drive_status"):
-        probe.collect(topic(k))
-    vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
+    diags, states, vpub, dpub = _lower_computer_client(probe)
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
            "voltage_hold_after_s": "0.5", "command_writer": PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
         def step(u, timeout=10.0):
-            dpub.publish(convert.drive_cmd_to_msg(DriveCommand(15.0, 0.0, True)))
-            if u is not None:
-                vpub.publish(Float64MultiArray(data=u))
-            return _newer_state(probe, states, timeout)
+            return _step(probe, states, dpub, vpub, u, timeout)
 
         assert step([3.0, 0.0]) == [3.0, 0.0]
         t0 = time.monotonic()
