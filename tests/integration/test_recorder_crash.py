@@ -34,7 +34,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rosutil import Probe, assert_sliders_on_rail, launcher_children
+from rosutil import Probe, assert_sliders_on_rail, launcher_children, node_process
 from udv_msgs_py.topics import topic
 from udv_supervisor import bagtools, cli, dds_shm
 from udv_supervisor.launcher import executable
@@ -465,3 +465,87 @@ def test_a_far_future_stamp_moves_no_log_time(tmp_path):
     assert all(t0 - 10**9 <= ns <= t1 + 10**9 for ns in times), "a log time left the recording's span"
     custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
     assert custom["udv_recorder.future_stamps"] == "1"
+
+
+def _file_size_limit(limit: int):
+    """A child's ``preexec_fn``: no file of its may grow beyond ``limit`` bytes, and a write past it
+    fails (EFBIG) instead of killing it (SIGXFSZ ignored): a full disk, as the writer sees it."""
+    import resource
+
+    def apply() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return apply
+
+
+def test_a_full_disk_stops_the_recording_not_the_recorder(tmp_path, capsys):
+    """The bag's file cannot grow beyond 200 kB: the recorder stays up and keeps reporting, says
+    ERROR ``recording stopped`` naming the error, withdraws its lockstep progress (a sim bridge
+    then stops waiting for it), counts what it no longer records, and exits 1 at the end; what it
+    wrote before is recovered by ``udv bag repair``, in order and without a gap."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu
+
+    from rosutil import diag_values
+
+    bag, log = tmp_path / "bag", tmp_path / "recorder.log"
+    probe = Probe("udv_test_full_disk")
+    diags = probe.collect(topic("diagnostics"))
+    imu = probe.pub(topic("imu"))
+    clock = probe.pub(topic("clock"))
+    progress = topic("recorder_progress").name
+    n = 3000
+
+    def step(k: int) -> None:  # 1 ms steps of sim time: /clock, then the step's IMU message
+        sec, nsec = divmod(k * 1_000_000, 10**9)
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = sec, nsec
+        clock.publish(c)
+        m = Imu()
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        m.orientation.w = 1.0
+        imu.publish(m)
+
+    try:
+        # The limit applies to its shared-memory segment too: its Fast DDS logs that it cannot
+        # create one and talks over UDP.
+        with node_process("udv_recorder", {"output": str(bag), "use_sim_time": "true"}, log,
+                          preexec_fn=_file_size_limit(200_000)) as rec:
+            assert probe.spin_until(lambda: imu.get_subscription_count() > 0 and clock.get_subscription_count() > 0
+                                    and probe.node.count_publishers(progress) == 1, timeout=30), log.read_text()
+            step(0)  # received (its reader's side of the match is complete) before the rest is sent
+            assert probe.spin_until(lambda: int(diag_values(diags, "udv_recorder").get("received./udv/imu", "0")) == 1,
+                                    10), log.read_text()
+            for k in range(1, n):
+                step(k)
+                if k % 10 == 0:
+                    probe.spin_for(0.002)
+
+            def stopped():
+                return [s for a in diags for s in a.status if s.name.startswith("udv_recorder")
+                        and s.level == DiagnosticStatus.ERROR and s.message.startswith("recording stopped")]
+
+            assert probe.spin_until(lambda: bool(stopped()), 10), log.read_text()
+            assert "File too large" in stopped()[-1].message
+            assert probe.spin_until(lambda: probe.node.count_publishers(progress) == 0, 10), "progress not withdrawn"
+            probe.spin_for(1.5)  # the recorder keeps reporting, with what it did not record
+            assert rec.poll() is None, log.read_text()
+            vals = {v.key: v.value for v in stopped()[-1].values}
+            assert int(vals["unrecorded"]) > 0 and vals["write_error"].startswith("[Errno 27]")
+            rec.send_signal(signal.SIGINT)
+            assert rec.wait(timeout=30) == 1, log.read_text()
+    finally:
+        probe.close()
+    text = log.read_text()
+    assert "recording stopped after" in text and "the run goes on" in text and "udv bag repair" in text, text
+    assert not (bag / "metadata.yaml").exists()
+    assert (bag / "bag.mcap").stat().st_size <= 200_000
+    assert cli.main(["bag", "repair", str(bag)]) == 0
+    assert "repaired" in capsys.readouterr().out
+    stamps = [ns for t, ns, _m in iter_decoded(bag / "bag.repaired.mcap") if t == "/udv/imu"]
+    # What is on disk is a prefix of the run: its first steps, in order, none missing.
+    assert 100 < len(stamps) < n and stamps == [k * 1_000_000 for k in range(len(stamps))], stamps[:3]
+    assert int(vals["lost_total"]) == 0 and int(vals["dds_lost_total"]) == 0, vals
+    print(f"bag cut at {len(stamps)} of {n} steps; {vals['unrecorded']} messages unrecorded after the error")

@@ -14,6 +14,14 @@ SIGINT/SIGTERM the recorder keeps taking what was published before the
 signal until none of it arrived for ``DRAIN_QUIET_S``, then closes the bag
 and writes ``metadata.yaml``: nothing sent before the stop is lost.
 
+A bag that cannot be written any further (the disk full, the file at its size limit, an I/O
+error: any ``OSError`` from a write) stops the recording, not the recorder: it logs why and
+after how many messages, says ERROR ``recording stopped: ...`` on ``/diagnostics`` from then on,
+counts what it receives as ``unrecorded``, withdraws its lockstep progress (so the sim bridge
+no longer waits for it, and the run goes on), leaves the file as a crash would (``udv bag
+repair`` recovers what is on disk) and exits 1 at the end, with the accounting in its last
+line. The vehicle's control does not depend on its logger.
+
 Messages are taken raw (the CDR bytes, no re-encoding), several per
 executor wake-up. Log time: the message's header stamp when it has one (so
 that in lockstep a step's messages share the step's time, whatever order
@@ -162,6 +170,9 @@ class RecorderNode(Node):
         self.future_stamps = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
+        #: Why the bag cannot be written any more (None: it can); messages received since.
+        self.write_error: str | None = None
+        self.unrecorded = 0
         #: Wall time (ns, system clock) of SIGINT/SIGTERM: later messages are not recorded.
         self.stop_ns: int | None = None
         self.after_stop = 0
@@ -175,7 +186,7 @@ class RecorderNode(Node):
         # for /clock, which only starts once this is ready.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diag_tick, clock=steady)
-        self.create_timer(self.p.flush_period_s / 2, self.writer.tick, clock=steady)
+        self.create_timer(self.p.flush_period_s / 2, self._tick, clock=steady)
         rt = topic("recorder_ready")
         self.ready_pub = self.create_publisher(rt.msg_class, rt.name, rt.pub_qos)
         self.ready_checks = 0
@@ -215,6 +226,9 @@ class RecorderNode(Node):
     def _record(self, t: Topic, raw: bytes, info: dict) -> None:
         if self.closed:
             return
+        if self.write_error is not None:
+            self.unrecorded += 1
+            return
         if self.stop_ns is not None and info and (info.get("source_timestamp") or 0) > self.stop_ns:
             self.after_stop += 1  # published after the stop request: not part of the recording
             return
@@ -230,7 +244,12 @@ class RecorderNode(Node):
             ns = max(now, self.last_ns)
         self.last_ns = max(self.last_ns, ns)
         seq = info.get("publication_sequence_number") if info else None
-        self.writer.write(self._channel(t), ns, raw, seq or 0)
+        try:
+            self.writer.write(self._channel(t), ns, raw, seq or 0)
+        except OSError as exc:
+            self._write_failed(exc)
+            self.unrecorded += 1
+            return
         self.counts[t.name] += 1
         if t.name == self.clock_name and self.progress_pub is not None:
             self._progress(raw)
@@ -255,6 +274,36 @@ class RecorderNode(Node):
         msg = self.progress_pub.msg_type()
         msg.clock.sec, msg.clock.nanosec = divmod(ns, 10**9)
         self.progress_pub.publish(msg)
+
+    def _tick(self) -> None:
+        """Hand a chunk that is ``flush_period_s`` old to the OS (the crash safety's timer)."""
+        if self.write_error is None and not self.closed:
+            try:
+                self.writer.tick()
+            except OSError as exc:
+                self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        """The bag cannot be written any more: stop recording, say so, let the run go on."""
+        self.write_error = str(exc)
+        written = self.writer.message_count
+        until = f"{self.last_ns * 1e-9:.3f} s"
+        try:
+            self.writer.abort()  # what a crash leaves; its last chunk may be cut short
+        except OSError:
+            pass  # closing flushes what is buffered, which fails the same way
+        if self.progress_pub is not None:  # a lockstep sim bridge no longer waits for this recorder
+            self.destroy_publisher(self.progress_pub)
+            self.progress_pub = None
+        self.get_logger().error(
+            f"cannot write {self.writer.path}: {exc}; recording stopped after {written} messages (log time "
+            f"{until}; those of the chunk being written, at most {self.p.flush_period_s:g} s or "
+            f"{self.p.chunk_kib} KiB of them, may be cut short); the run goes on. `udv bag repair "
+            f"{self.writer.dir}` recovers what is on disk")
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        self.diag.values.update(self.accounting())
+        self.diag.publish(DiagnosticStatus.ERROR, f"recording stopped: {exc}")
 
     def _on_lost(self, t: Topic, info) -> None:
         self.dds_lost[t.name] = int(info.total_count)
@@ -292,6 +341,9 @@ class RecorderNode(Node):
         vals["received_total"] = str(sum(self.counts.values()))
         vals["chunks_flushed"] = str(self.writer.flushes)
         vals["future_stamps"] = str(self.future_stamps)
+        if self.write_error is not None:
+            vals["write_error"] = self.write_error
+            vals["unrecorded"] = str(self.unrecorded)
         return vals
 
     def _diag_tick(self) -> None:
@@ -300,7 +352,10 @@ class RecorderNode(Node):
         vals = self.accounting()
         self.diag.values.update(vals)
         n = int(vals["lost_total"]) + int(vals["dds_lost_total"])
-        if n:
+        if self.write_error is not None:
+            self.diag.publish(DiagnosticStatus.ERROR, f"recording stopped: {self.write_error} "
+                              f"({self.unrecorded} message(s) received since, not recorded)")
+        elif n:
             self.diag.publish(DiagnosticStatus.WARN, f"{n} message(s) lost (see lost.* and dds_lost.*)")
         else:
             self.diag.publish(DiagnosticStatus.OK, "recording, nothing lost")
@@ -308,6 +363,13 @@ class RecorderNode(Node):
     def close(self) -> None:
         if not self.closed:
             self.closed = True
+            if self.write_error is not None:
+                vals = self.accounting()
+                print(f"[udv_recorder] recording stopped: {self.write_error}; {self.writer.message_count} messages "
+                      f"written before it, {self.unrecorded} received after it not recorded; the bag has no "
+                      f"summary nor metadata.yaml: `udv bag repair {self.writer.dir}`. Accounting: "
+                      + ", ".join(f"{k}={v}" for k, v in vals.items() if k.endswith("_total")), file=sys.stderr)
+                return
             for t in TOPICS:  # every contract topic is listed, also those nobody published
                 if t.name not in self.conns:
                     self.conns[t.name] = self.writer.add_topic(t.name, t.type_name, [contract_qos(t)])
@@ -357,6 +419,8 @@ def main(args: list[str] | None = None) -> None:
     finally:
         if node is not None:
             node.close()
+            if node.write_error is not None and code == 0:
+                code = 1  # the recording is incomplete
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
