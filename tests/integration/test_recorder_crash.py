@@ -549,3 +549,22 @@ def test_a_full_disk_stops_the_recording_not_the_recorder(tmp_path, capsys):
     assert 100 < len(stamps) < n and stamps == [k * 1_000_000 for k in range(len(stamps))], stamps[:3]
     assert int(vals["lost_total"]) == 0 and int(vals["dds_lost_total"]) == 0, vals
     print(f"bag cut at {len(stamps)} of {n} steps; {vals['unrecorded']} messages unrecorded after the error")
+
+
+def test_a_bag_whose_summary_cannot_be_written_is_reported_and_the_recorder_exits_1(tmp_path):
+    """The disk fills up as the bag is closed (here: a 4096-byte file limit and no message, so
+    only the summary, the 24 topics' definitions, goes beyond it; the limit is the log's too):
+    the recorder says so and exits 1, never a traceback."""
+    bag, log = tmp_path / "bag", tmp_path / "recorder.log"
+    with node_process("udv_recorder", {"output": str(bag), "use_sim_time": "false"}, log,
+                      preexec_fn=_file_size_limit(4096)) as rec:
+        t0 = time.monotonic()
+        while "recording 24 topics" not in log.read_text() and time.monotonic() - t0 < 30:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 1, log.read_text()
+    text = log.read_text()
+    assert "cannot finish" in text and "File too large" in text and "udv bag repair" in text, text
+    assert "Traceback" not in text, text
+    assert not (bag / "metadata.yaml").exists()

@@ -374,7 +374,13 @@ class RecorderNode(Node):
                 if t.name not in self.conns:
                     self.conns[t.name] = self.writer.add_topic(t.name, t.type_name, [contract_qos(t)])
             custom = {f"udv_recorder.{k}": v for k, v in self.accounting().items()}
-            self.writer.close(custom)
+            try:
+                self.writer.close(custom)
+            except OSError as exc:  # the summary or metadata.yaml could not be written
+                self.write_error = str(exc)
+                print(f"[udv_recorder] cannot finish {self.writer.path}: {exc}; every message was taken, the "
+                      f"summary or metadata.yaml is missing: `udv bag repair {self.writer.dir}`", file=sys.stderr)
+                return
             total = sum(self.counts.values())
             print(f"[udv_recorder] wrote {total} messages to {self.p.output} "
                   f"(lost: {custom['udv_recorder.lost_total']}, published after the stop and not recorded: "
