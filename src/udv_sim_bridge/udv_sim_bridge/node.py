@@ -29,10 +29,10 @@ a moment, is held at once but logged only after ``UNNAMED_LOG_AFTER_S``). The
 writers are looked at every ``writer_check_s`` and at once when the command
 reader matches a new one, before its first command is taken. A lockstep run
 starts only once its writer is the one it obeys. In lockstep the first
-command after a step is published is that step's; more before the next step (a flood) are counted and dropped, and
-once the second writer has gone, commands are dropped for
-``2 * writer_check_s`` (the step in flight is held) so that each command
-pairs with its own step again. The
+command after a step is published is that step's; more before the next
+step (a flood) are counted and dropped, and once the writers are obeyed
+again, commands are dropped for ``2 * writer_check_s`` (the step in flight
+is held) so that each command pairs with its own step again. The
 plant's rail guard keeps both sliders inside the soft limits whatever is
 commanded.
 

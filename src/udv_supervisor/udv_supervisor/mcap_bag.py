@@ -279,9 +279,11 @@ class BagWriter:
         return target
 
     def abort(self) -> None:
-        """Close the file without summary (what a crash leaves); for tests."""
-        if not self.closed:
-            self.closed = True
+        """Close the file without summary (what a crash leaves): after a write error (also one
+        in :meth:`close`; closing flushes what is buffered, which may fail the same way), and
+        in tests."""
+        self.closed = True
+        if not self._file.closed:
             self._file.close()
 
 
