@@ -56,7 +56,8 @@ def test_sim_bridge_rejects_bad_slider_commands(probe, tmp_path):
     diags = probe.collect(topic("diagnostics"))
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
-                                         "command_writer": "/udv_test_probe"}, tmp_path / "sim.log"):
+                                         "command_writer": "/udv_test_probe",
+                                         "drive_writer": "/udv_test_probe"}, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
         for i, bad in enumerate(BAD_VOLTAGES + ([3.0, 0.0],)):
             n = len(states)

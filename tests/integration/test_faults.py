@@ -25,6 +25,8 @@ KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
 
 #: The probe fixture's node: the command writer the sim bridge obeys in these tests.
 PROBE = "/udv_test_probe"
+#: The sim bridge's parameters that make it obey the probe on both command topics.
+AS_PROBE = {"command_writer": PROBE, "drive_writer": PROBE}
 
 
 def _lower_computer_client(probe):
@@ -210,7 +212,7 @@ def test_rogue_writers(probe, tmp_path):
     diags, states, vpub, dpub = _lower_computer_client(probe)
     rogue_req = probe.pub(topic("steering_cmd"))
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
-           "command_writer": PROBE}
+           **AS_PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 
@@ -257,14 +259,16 @@ def test_rogue_writers(probe, tmp_path):
 def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
     """A node that replaces the obeyed writer of /udv/slider/voltage_cmd (one writer before and
     after, so the number of writers never tells) is held from its first command and named on
-    /diagnostics. The periodic look is set to a minute here: only the command reader's matched
-    event can catch it, and under the EventsExecutor (the default) that event comes before the
-    new writer's first command."""
+    /diagnostics; the same node's second writer on /udv/cmd_drive holds the drive (the last
+    trusted speed and angle, the stability switch off: the drive status says disabled). The
+    periodic look is set to a minute here: only the command readers' matched events can catch
+    them, and under the EventsExecutor (the default) that event comes before the new writer's
+    first command."""
     from rosutil import Probe
 
     diags, states, vpub, dpub = _lower_computer_client(probe)
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
-           "command_writer": PROBE, "writer_check_s": "60.0"}
+           **AS_PROBE, "writer_check_s": "60.0"}
     impostor = None
     try:
         with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
@@ -273,13 +277,26 @@ def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
             def step(pub, u):
                 return _step(probe, states, dpub, pub, u)
 
-            assert step(vpub, [3.0, 0.0]) == [3.0, 0.0]
+            status = probe.received[topic("drive_status").name]
+
+            def enabled() -> bool:
+                """The drive status of the step the last slider state is from: the switch on?"""
+                stamp = convert.time_to_ns(states[-1].header.stamp)
+                assert probe.spin_until(lambda: convert.time_to_ns(status[-1].header.stamp) >= stamp, 5)
+                return convert.drive_status_from_msg(status[-1]).enabled
+
+            assert step(vpub, [3.0, 0.0]) == [3.0, 0.0] and enabled()
             probe.node.destroy_publisher(vpub)
             impostor = Probe("udv_test_impostor")
-            ipub = impostor.pub(topic("voltage_cmd"))
-            assert probe.spin_until(lambda: ipub.get_subscription_count() >= 1, 10)
+            ipub, idrive = impostor.pub(topic("voltage_cmd")), impostor.pub(topic("cmd_drive"))
+            assert probe.spin_until(lambda: ipub.get_subscription_count() >= 1 and idrive.get_subscription_count() >= 1,
+                                    10)
             probe.spin_for(0.3)  # the bridge's side of the match too (no command is lost)
-            assert [step(ipub, [3.0, 0.0]) for _ in range(5)] == [[0.0, 0.0]] * 5
+            held = []
+            for _ in range(5):
+                held.append(step(ipub, [3.0, 0.0]))
+                assert not enabled(), "the drive command of two writers was obeyed"
+            assert held == [[0.0, 0.0]] * 5
             # Named as far as the graph knew it at the match (its node may not be known yet then;
             # the periodic look, a minute here, would name it).
             assert probe.spin_until(lambda: int(diag_values(diags, "udv_sim_bridge").get(
@@ -288,6 +305,8 @@ def test_the_lower_computer_obeys_only_its_command_writer(probe, tmp_path):
             assert bridge.level == DiagnosticStatus.ERROR and "not obeyed" in bridge.message, bridge.message
             assert ("/udv_test_impostor" in bridge.message and f"is not {PROBE}" in bridge.message
                     or "not known yet" in bridge.message or "does not list" in bridge.message), bridge.message
+            assert "/udv/cmd_drive not obeyed: 2 writers" in bridge.message, bridge.message
+            assert int(diag_values(diags, "udv_sim_bridge")["untrusted_drive_commands"]) >= 5
     finally:
         if impostor is not None:
             impostor.close()
@@ -329,12 +348,15 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
     states = probe.collect(topic("slider"))
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     sim = {"realtime": "true", "scenario": "steady-turn", "plant.control_rate_hz": "200.0",
-           "command_timeout_s": "0.1", "command_writer": PROBE}
+           "command_timeout_s": "0.1", **AS_PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 5, 30), "sim bridge did not start"
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("voltage_cmd").name) >= 1, 10)
-        dpub.publish(convert.drive_cmd_to_msg(DriveCommand(0.0, 0.0, True)))  # stability control on
-        probe.spin_for(0.2)
+        # Stability control on. Sent again: the first may come while the bridge's graph does not
+        # name its new writer yet (held, as every command of a writer it cannot identify).
+        for _ in range(2):
+            dpub.publish(convert.drive_cmd_to_msg(DriveCommand(0.0, 0.0, True)))
+            probe.spin_for(0.25)
         vpub.publish(Float64MultiArray(data=[3.0, 0.0]))  # one command, then the writer dies
         assert probe.spin_until(lambda: list(states[-1].effort) == [3.0, 0.0], 5), "command never applied"
         t0 = time.monotonic()
@@ -416,7 +438,7 @@ def test_a_step_whose_slider_command_never_comes_is_held_and_the_run_goes_on(pro
     and the next steps pair with their own commands again."""
     diags, states, vpub, dpub = _lower_computer_client(probe)
     sim = {"scenario": "steady-turn", "expect_subscribers": 1, "plant.control_rate_hz": "200.0",
-           "voltage_hold_after_s": "0.5", "command_writer": PROBE}
+           "voltage_hold_after_s": "0.5", **AS_PROBE}
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 1, 30), "sim bridge did not start"
 

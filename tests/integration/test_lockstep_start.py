@@ -28,7 +28,8 @@ def test_observer_readers_do_not_stand_in_for_a_needed_reader(tmp_path):
     try:
         with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
                                              "observer_nodes": "udv_test_watcher", "start_timeout_s": 60.0,
-                                             "command_writer": "/udv_test_watcher"},
+                                             "command_writer": "/udv_test_watcher",
+                                             "drive_writer": "/udv_test_watcher"},
                           tmp_path / "sim.log") as proc:
             watcher.spin_for(3.0)  # matched with the observer; both command topics have a writer
             assert proc.poll() is None
@@ -67,7 +68,8 @@ def test_a_dead_observer_is_not_waited_for(tmp_path):
         assert watcher.stdout.readline().strip() == "up"
         with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
                                              "observer_nodes": "udv_test_watcher", "start_timeout_s": 60.0,
-                                             "command_writer": "/udv_test_controller"},
+                                             "command_writer": "/udv_test_controller",
+                                             "drive_writer": "/udv_test_controller"},
                           tmp_path / "sim.log") as proc:
             os.kill(watcher.pid, signal.SIGKILL)  # dies as the sim bridge starts
             watcher.wait(timeout=10)

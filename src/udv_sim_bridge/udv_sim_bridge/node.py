@@ -18,17 +18,20 @@ Two clocks:
 
 Every command is validated (length, finiteness, limits); a bad one is
 counted on ``/diagnostics`` and replaced by a hold for that step. The
-lower computer obeys one writer only, the node ``command_writer``
-(``/udv_supervisor``): while ``/udv/slider/voltage_cmd`` has more than one
-publisher (a rogue or a second arbiter), or its one publisher is another node
-or one whose node the ROS graph does not name yet
-(:func:`udv_msgs_py.writers.command_writer_fault`), every command is
-replaced by a hold and ``/diagnostics`` says ERROR with the writers' node
-names and GIDs (a writer whose node is not named yet, as a new endpoint is for
-a moment, is held at once but logged only after ``UNNAMED_LOG_AFTER_S``). The
-writers are looked at every ``writer_check_s`` and at once when the command
-reader matches a new one, before its first command is taken. A lockstep run
-starts only once its writer is the one it obeys. In lockstep the first
+lower computer obeys one writer only on each command topic, the node
+``command_writer`` (``/udv_supervisor``) on ``/udv/slider/voltage_cmd`` and
+``drive_writer`` (``/udv_driver``) on ``/udv/cmd_drive``: while a topic has
+more than one publisher (a rogue or a second arbiter), or its one publisher
+is another node or one whose node the ROS graph does not name yet
+(:func:`udv_msgs_py.writers.command_writer_fault`, :class:`CommandWriters`),
+every command on it is replaced by a hold (0 V; the last trusted speed and
+wheel angle with the stability switch off) and ``/diagnostics`` says ERROR
+with the writers' node names and GIDs (a writer whose node is not named yet,
+as a new endpoint is for a moment, is held at once but logged only after
+``UNNAMED_LOG_AFTER_S``). The writers are looked at every
+``writer_check_s`` and at once when a command reader matches a new one,
+before its first command is taken. A lockstep run starts only once both
+writers are the ones it obeys. In lockstep the first
 command after a step is published is that step's; more before the next
 step (a flood) are counted and dropped, and once the writers are obeyed
 again, commands are dropped for ``2 * writer_check_s`` (the step in flight
@@ -49,6 +52,7 @@ cells and the gait clock (``udv_msgs_py.topics.GAIT_CLOCK_CONVENTION``).
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -86,6 +90,55 @@ RTF_WARN = 0.9
 #: logged (it is held from the start): a new endpoint's node comes a moment after it (at most
 #: 1.2 ms measured), so every supervisor start and respawn would log an error otherwise.
 UNNAMED_LOG_AFTER_S = 1.0
+#: While a command topic's writer has no node name yet, a command on it looks at the writers
+#: again (at most this often [s, steady clock]), so that a new writer's commands are held only
+#: until the graph names it (about a millisecond), not until the next periodic look.
+RELOOK_UNNAMED_S = 0.02
+
+
+class CommandWriters:
+    """Whom the lower computer obeys on one command topic: the verdict of the last look at its
+    writers (:func:`udv_msgs_py.writers.command_writer_fault` for the node ``expected``) and the
+    log lines of its changes. The list is taken again only when it may have changed
+    (:class:`udv_msgs_py.node_tools.PublisherWatch`, counting the writers ``sub`` matched)."""
+
+    def __init__(self, node: Node, topic_name: str, expected: str, sub) -> None:
+        self.node, self.topic_name, self.expected, self.sub = node, topic_name, expected, sub
+        self.watch = PublisherWatch(node, topic_name, count=sub.get_publisher_count)
+        #: The writers' node names, whether they are obeyed, and why not (None: they are).
+        self.names: list[str] = []
+        self.ok = True
+        self.fault: str | None = None
+        #: Since when (steady clock) the reason is a writer not named yet; whether it was logged;
+        #: when it looked last.
+        self.unnamed_since: float | None = None
+        self.logged = False
+        self.looked_at = -math.inf
+
+    def relook_due(self, now: float) -> bool:
+        """Whether a command should look again before it is judged (:data:`RELOOK_UNNAMED_S`)."""
+        return not self.ok and self.unnamed_since is not None and now - self.looked_at >= RELOOK_UNNAMED_S
+
+    def look(self, now: float) -> bool:
+        """Look at the writers at steady time ``now``; True when they are obeyed again."""
+        self.looked_at = now
+        infos, matched = self.watch.get(now), self.sub.get_publisher_count()
+        why = command_writer_fault(infos, self.expected, matched)
+        names = sorted(full_name(i) for i in infos)
+        if why is None or len(infos) > 1 or not unnamed_writer(infos, matched):
+            self.unnamed_since = None
+        elif self.unnamed_since is None:
+            self.unnamed_since = now
+        regained = why is None and not self.ok
+        if regained and self.logged:
+            self.node.get_logger().info(f"{self.topic_name} is obeyed again: writers {names}")
+        if why is None:
+            self.logged = False
+        elif not self.logged and (self.unnamed_since is None or now - self.unnamed_since >= UNNAMED_LOG_AFTER_S):
+            self.node.get_logger().error(f"{self.topic_name} not obeyed: {why}: holding")
+            self.logged = True
+        self.names, self.ok, self.fault = names, why is None, why
+        return regained
 
 
 @dataclass(frozen=True)
@@ -123,6 +176,8 @@ class SimBridgeParams:
     command_writer: str = param("/udv_supervisor", "the node (namespace/name, as the ROS graph lists it) whose "
                                 "/udv/slider/voltage_cmd the lower computer obeys: any other writer, or a writer "
                                 "whose node is not known, means a hold; empty: any single writer")
+    drive_writer: str = param("/udv_driver", "the same for /udv/cmd_drive (a hold: the last trusted speed and "
+                              "wheel angle, the stability switch off)")
     ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
     drain_timeout_s: float = param(
         15.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
@@ -152,13 +207,7 @@ class SimBridgeNode(Node):
         self.injected: dict[str, int] = {}
         self.extra_commands = 0
         self.untrusted_commands = 0
-        self.writers: list[str] = []
-        self.writers_ok = True
-        #: Why the command topic's writers are not obeyed (None: they are); since when (steady
-        #: clock) the reason is a writer not named yet; whether the reason has been logged.
-        self.writer_fault: str | None = None
-        self.unnamed_since: float | None = None
-        self.fault_logged = False
+        self.untrusted_drive_commands = 0
         self.quiet_until = 0.0
         self.stall_holds = 0
         self.step_first_wall = time.monotonic()
@@ -177,8 +226,10 @@ class SimBridgeNode(Node):
         # Raw, read with udv_msgs_py.cdr: the voltage command starts each lockstep step.
         self._decode = {"voltage_cmd": command_decoder(tv), "cmd_drive": command_decoder(td)}
         # A writer matched: looked at before its first command is taken (_on_writer_matched).
-        self.voltage_sub = shared_readers.subscribe(self, tv, self._on_voltage, on_matched=self._on_writer_matched)
-        shared_readers.subscribe(self, td, self._on_drive)
+        self.voltage_sub = shared_readers.subscribe(self, tv, self._on_voltage,
+                                                    on_matched=lambda i: self._on_writer_matched("voltage_cmd", i))
+        drive_sub = shared_readers.subscribe(self, td, self._on_drive,
+                                             on_matched=lambda i: self._on_writer_matched("cmd_drive", i))
         self.recorder_ready = False
         self.observers = {n.strip() for n in self.p.observer_nodes.split(",") if n.strip()}
         self.matched_since: float | None = None
@@ -229,35 +280,38 @@ class SimBridgeNode(Node):
         self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
         from rclpy.clock import Clock, ClockType
 
-        # Listed again only on a change of the writers the reader has matched (or every second).
-        self.writer_watch = PublisherWatch(self, tv.name, count=self.voltage_sub.get_publisher_count)
+        self.cmd_writers = {"voltage_cmd": CommandWriters(self, tv.name, self.p.command_writer, self.voltage_sub),
+                            "cmd_drive": CommandWriters(self, td.name, self.p.drive_writer, drive_sub)}
         self.writer_timer = self.create_timer(self.p.writer_check_s, self._check_writers,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages in -----------------------------------------------------
-    def _on_writer_matched(self, info) -> None:
-        """The command reader matched or lost a writer: listed again at the next look, and at
+    @property
+    def writers_ok(self) -> bool:
+        """Whether the slider commands' writers are obeyed."""
+        return self.cmd_writers["voltage_cmd"].ok
+
+    def _on_writer_matched(self, key: str, info) -> None:
+        """A command reader matched or lost a writer: listed again at the next look, and at
         once for a new one. A new writer's data come after its match (DDS matches before it
         delivers), so its first command is judged. A writer gone is left to the periodic look:
         commands taken after its unmatch event may still be from before it (the reader's
         history is the topic's), and are held as untrusted, not dropped as pairing a step
         again (the quiet time that follows a return to one writer)."""
-        self.writer_watch.changed()
+        self.cmd_writers[key].watch.changed()
         if info.current_count_change > 0:
-            self._check_writers()
+            self._check_writers(key)
 
-    def _check_writers(self) -> None:
-        """The one expected writer on the command topic, or every command is a hold
-        (:func:`command_writer_fault`)."""
+    def _check_writers(self, only: str | None = None) -> None:
+        """The one expected writer on each command topic (``only``: on that one), or every command
+        on it is a hold (:class:`CommandWriters`)."""
         now = time.monotonic()
-        infos, matched = self.writer_watch.get(now), self.voltage_sub.get_publisher_count()
-        why = command_writer_fault(infos, self.p.command_writer, matched)
-        names = sorted(full_name(i) for i in infos)
-        ok = why is None
-        if why is None or len(infos) > 1 or not unnamed_writer(infos, matched):
-            self.unnamed_since = None
-        elif self.unnamed_since is None:
-            self.unnamed_since = now
+        for key, w in self.cmd_writers.items():
+            if only is None or key == only:
+                regained = w.look(now)
+                if key == "voltage_cmd" and regained and not self.p.realtime and self.started:
+                    # Commands still in flight may answer earlier steps: drop them for a moment.
+                    self.quiet_until, self.quiet_dropped, self.voltage = now + 2 * self.p.writer_check_s, 0, None
         if self.quiet_until and now >= self.quiet_until:
             self.quiet_until = 0.0
             if self.quiet_dropped and self.voltage is None:
@@ -267,18 +321,6 @@ class SimBridgeNode(Node):
                 # voltage_hold_after_s (commands carry no step stamp to tell the cases apart).
                 self.voltage = HOLD
                 self._maybe_advance()
-        if ok and not self.writers_ok:
-            if self.fault_logged:
-                self.get_logger().info(f"voltage_cmd is obeyed again: writers {names}")
-            if not self.p.realtime and self.started:
-                # Commands still in flight may answer earlier steps: drop them for a moment.
-                self.quiet_until, self.quiet_dropped, self.voltage = now + 2 * self.p.writer_check_s, 0, None
-        if ok:
-            self.fault_logged = False
-        elif not self.fault_logged and (self.unnamed_since is None or now - self.unnamed_since >= UNNAMED_LOG_AFTER_S):
-            self.get_logger().error(f"voltage_cmd not obeyed: {why}: holding the sliders")
-            self.fault_logged = True
-        self.writers, self.writers_ok, self.writer_fault = names, ok, why
 
     def _on_voltage(self, data: bytes) -> None:
         try:
@@ -286,6 +328,8 @@ class SimBridgeNode(Node):
         except BadMessage as exc:
             self.diag.reject("voltage_cmd", str(exc))
             cmd = HOLD
+        if self.cmd_writers["voltage_cmd"].relook_due(time.monotonic()):
+            self._check_writers("voltage_cmd")
         if not self.writers_ok:
             self.untrusted_commands += 1
             cmd = HOLD
@@ -305,6 +349,12 @@ class SimBridgeNode(Node):
                                              self.p.plant.max_front_wheel_angle)
         except BadMessage as exc:
             self.diag.reject("cmd_drive", str(exc))
+            cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
+        w = self.cmd_writers["cmd_drive"]
+        if w.relook_due(time.monotonic()):
+            self._check_writers("cmd_drive")
+        if not w.ok:
+            self.untrusted_drive_commands += 1
             cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
         self.drive = cmd
         self.last_drive = cmd
@@ -397,9 +447,10 @@ class SimBridgeNode(Node):
         for key in ("voltage_cmd", "cmd_drive"):
             if self.count_publishers(topic(key).name) == 0:
                 out.append(f"{topic(key).name} (no writer)")
-        self._check_writers()  # the verdict the first step's command meets
-        if self.writer_fault is not None:
-            out.append(f"{topic('voltage_cmd').name} (not obeyed: {self.writer_fault})")
+        self._check_writers()  # the verdicts the first step's commands meet
+        for w in self.cmd_writers.values():
+            if w.fault is not None:
+                out.append(f"{w.topic_name} (not obeyed: {w.fault})")
         return out
 
     def _try_start(self) -> None:
@@ -547,12 +598,15 @@ class SimBridgeNode(Node):
             self.diag.values[f"lower_computer.{k}"] = str(v)
         for k, v in self.injected.items():
             self.diag.values[f"injected.{k}"] = str(v)
-        self.diag.values.update({"voltage_cmd_writers": ",".join(self.writers) or "-",
+        self.diag.values.update({"voltage_cmd_writers": ",".join(self.cmd_writers["voltage_cmd"].names) or "-",
+                                 "cmd_drive_writers": ",".join(self.cmd_writers["cmd_drive"].names) or "-",
                                  "extra_commands": str(self.extra_commands),
-                                 "untrusted_commands": str(self.untrusted_commands)})
-        if not self.writers_ok:
-            level, msg = DiagnosticStatus.ERROR, (f"{topic('voltage_cmd').name} not obeyed: {self.writer_fault}: "
-                                                  "sliders held")
+                                 "untrusted_commands": str(self.untrusted_commands),
+                                 "untrusted_drive_commands": str(self.untrusted_drive_commands)})
+        faults = [f"{w.topic_name} not obeyed: {w.fault}" for w in self.cmd_writers.values() if w.fault is not None]
+        if faults:
+            held = "sliders held" if not self.writers_ok else "drive held, stability switch off"
+            level, msg = DiagnosticStatus.ERROR, "; ".join(faults) + f": {held}"
         self.diag.publish(level, msg)
 
     def _finish(self) -> None:
