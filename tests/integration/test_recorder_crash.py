@@ -480,10 +480,11 @@ def _file_size_limit(limit: int):
 
 
 def test_a_full_disk_stops_the_recording_not_the_recorder(tmp_path, capsys):
-    """The bag's file cannot grow beyond 200 kB: the recorder stays up and keeps reporting, says
-    ERROR ``recording stopped`` naming the error, withdraws its lockstep progress (a sim bridge
-    then stops waiting for it), counts what it no longer records, and exits 1 at the end; what it
-    wrote before is recovered by ``udv bag repair``, in order and without a gap."""
+    """The bag's file cannot grow beyond 200 kB (about 450 of the 1500 steps sent): the recorder
+    stays up and keeps reporting, says ERROR ``recording stopped`` naming the error, withdraws
+    its lockstep progress (a sim bridge then stops waiting for it), counts what it no longer
+    records, and exits 1 at the end; what it wrote before is recovered by ``udv bag repair``, in
+    order and without a gap."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu
@@ -496,7 +497,7 @@ def test_a_full_disk_stops_the_recording_not_the_recorder(tmp_path, capsys):
     imu = probe.pub(topic("imu"))
     clock = probe.pub(topic("clock"))
     progress = topic("recorder_progress").name
-    n = 3000
+    n = 1500
 
     def step(k: int) -> None:  # 1 ms steps of sim time: /clock, then the step's IMU message
         sec, nsec = divmod(k * 1_000_000, 10**9)
@@ -530,10 +531,13 @@ def test_a_full_disk_stops_the_recording_not_the_recorder(tmp_path, capsys):
             assert probe.spin_until(lambda: bool(stopped()), 10), log.read_text()
             assert "File too large" in stopped()[-1].message
             assert probe.spin_until(lambda: probe.node.count_publishers(progress) == 0, 10), "progress not withdrawn"
-            probe.spin_for(1.5)  # the recorder keeps reporting, with what it did not record
-            assert rec.poll() is None, log.read_text()
+
+            def unrecorded() -> int:  # the recorder keeps reporting, with what it did not record
+                return int({v.key: v.value for v in stopped()[-1].values}.get("unrecorded", "0"))
+
+            assert probe.spin_until(lambda: unrecorded() > 0, 5) and rec.poll() is None, log.read_text()
             vals = {v.key: v.value for v in stopped()[-1].values}
-            assert int(vals["unrecorded"]) > 0 and vals["write_error"].startswith("[Errno 27]")
+            assert vals["write_error"].startswith("[Errno 27]")
             rec.send_signal(signal.SIGINT)
             assert rec.wait(timeout=30) == 1, log.read_text()
     finally:
