@@ -22,12 +22,12 @@ from udv_supervisor.launcher import executable
 
 @contextlib.contextmanager
 def node_process(name: str, params: dict[str, str] | None = None, log: Path | None = None, *,
-                 env: dict[str, str] | None = None, preexec_fn: Callable[[], None] | None = None):
+                 preexec_fn: Callable[[], None] | None = None):
     args = [executable(name), "--ros-args"]
     for k, v in (params or {}).items():
         args += ["-p", f"{k}:={v}"]
     out = open(log, "w") if log else subprocess.DEVNULL
-    proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, start_new_session=True, env=env,
+    proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
                             preexec_fn=preexec_fn)
     try:
         yield proc

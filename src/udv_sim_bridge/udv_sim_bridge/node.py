@@ -280,8 +280,9 @@ class SimBridgeNode(Node):
         self.timing = self.diag.timing(self.plant.dt, self.p.realtime, latency=False)
         from rclpy.clock import Clock, ClockType
 
-        self.cmd_writers = {"voltage_cmd": CommandWriters(self, tv.name, self.p.command_writer, self.voltage_sub),
-                            "cmd_drive": CommandWriters(self, td.name, self.p.drive_writer, drive_sub)}
+        self._voltage_writers = CommandWriters(self, tv.name, self.p.command_writer, self.voltage_sub)
+        self._drive_writers = CommandWriters(self, td.name, self.p.drive_writer, drive_sub)
+        self.cmd_writers = {"voltage_cmd": self._voltage_writers, "cmd_drive": self._drive_writers}
         self.writer_timer = self.create_timer(self.p.writer_check_s, self._check_writers,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -289,7 +290,7 @@ class SimBridgeNode(Node):
     @property
     def writers_ok(self) -> bool:
         """Whether the slider commands' writers are obeyed."""
-        return self.cmd_writers["voltage_cmd"].ok
+        return self._voltage_writers.ok
 
     def _on_writer_matched(self, key: str, info) -> None:
         """A command reader matched or lost a writer: listed again at the next look, and at
@@ -328,11 +329,13 @@ class SimBridgeNode(Node):
         except BadMessage as exc:
             self.diag.reject("voltage_cmd", str(exc))
             cmd = HOLD
-        if self.cmd_writers["voltage_cmd"].relook_due(time.monotonic()):
-            self._check_writers("voltage_cmd")
-        if not self.writers_ok:
-            self.untrusted_commands += 1
-            cmd = HOLD
+        w = self._voltage_writers
+        if not w.ok:  # (the obeyed path costs this one check)
+            if w.relook_due(time.monotonic()):
+                self._check_writers("voltage_cmd")
+            if not w.ok:
+                self.untrusted_commands += 1
+                cmd = HOLD
         if not self.p.realtime and self.quiet_until:
             self.quiet_dropped += 1
             return
@@ -350,12 +353,13 @@ class SimBridgeNode(Node):
         except BadMessage as exc:
             self.diag.reject("cmd_drive", str(exc))
             cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
-        w = self.cmd_writers["cmd_drive"]
-        if w.relook_due(time.monotonic()):
-            self._check_writers("cmd_drive")
+        w = self._drive_writers
         if not w.ok:
-            self.untrusted_drive_commands += 1
-            cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
+            if w.relook_due(time.monotonic()):
+                self._check_writers("cmd_drive")
+            if not w.ok:
+                self.untrusted_drive_commands += 1
+                cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
         self.drive = cmd
         self.last_drive = cmd
         self._maybe_advance()
@@ -598,14 +602,16 @@ class SimBridgeNode(Node):
             self.diag.values[f"lower_computer.{k}"] = str(v)
         for k, v in self.injected.items():
             self.diag.values[f"injected.{k}"] = str(v)
-        self.diag.values.update({"voltage_cmd_writers": ",".join(self.cmd_writers["voltage_cmd"].names) or "-",
-                                 "cmd_drive_writers": ",".join(self.cmd_writers["cmd_drive"].names) or "-",
+        self.diag.values.update({"voltage_cmd_writers": ",".join(self._voltage_writers.names) or "-",
+                                 "cmd_drive_writers": ",".join(self._drive_writers.names) or "-",
                                  "extra_commands": str(self.extra_commands),
                                  "untrusted_commands": str(self.untrusted_commands),
                                  "untrusted_drive_commands": str(self.untrusted_drive_commands)})
         faults = [f"{w.topic_name} not obeyed: {w.fault}" for w in self.cmd_writers.values() if w.fault is not None]
         if faults:
-            held = "sliders held" if not self.writers_ok else "drive held, stability switch off"
+            held = "; ".join(what for what, w in (("sliders held", self._voltage_writers),
+                                                  ("drive held, stability switch off", self._drive_writers))
+                             if not w.ok)
             level, msg = DiagnosticStatus.ERROR, "; ".join(faults) + f": {held}"
         self.diag.publish(level, msg)
 
