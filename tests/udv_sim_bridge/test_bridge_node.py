@@ -109,3 +109,27 @@ def test_recorder_lag_steps_must_stay_below_the_publishers_history():
                 SimBridgeNode()
         finally:
             rclpy.try_shutdown()
+
+
+def test_a_command_writer_that_names_no_node_stops_the_bridge_and_names_the_parameter():
+    """The graph names a node /NAMESPACE/NAME: ``udv_supervisor`` (no slash) would never match and
+    every command would be held for ever, so it is refused at start-up; empty is allowed."""
+    from udv_model.config import ParameterError
+    from udv_sim_bridge.node import SimBridgeNode
+
+    for name, bad in (("command_writer", "udv_supervisor"), ("drive_writer", "/udv/"),
+                      ("command_writer", "/udv supervisor")):
+        rclpy.init(args=["--ros-args", "-p", f"{name}:={bad}"])
+        try:
+            with pytest.raises(ParameterError, match=f"parameter '{name}'"):
+                SimBridgeNode()
+        finally:
+            rclpy.try_shutdown()
+    for arg, good in (("''", ""), ("/robot1/udv_supervisor", "/robot1/udv_supervisor")):
+        rclpy.init(args=["--ros-args", "-p", f"command_writer:={arg}"])
+        try:
+            node = SimBridgeNode()
+            assert node.p.command_writer == good
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown()

@@ -204,6 +204,12 @@ class SimBridgeNode(Node):
             self.faults = faultlib.parse(self.p.faults)
         except faultlib.FaultSpecError as exc:
             raise ParameterError(f"parameter 'faults': {exc}") from exc
+        for name in ("command_writer", "drive_writer"):
+            value = getattr(self.p, name)
+            if value and (not value.startswith("/") or value.endswith("/") or " " in value):
+                # The graph names a node /NAMESPACE/NAME: any other value would hold for ever.
+                raise ParameterError(f"parameter '{name}': {value!r} is no node's full name (e.g. /udv_supervisor, "
+                                     "/robot1/udv_supervisor; empty: any single writer)")
         self.injected: dict[str, int] = {}
         self.extra_commands = 0
         self.untrusted_commands = 0
