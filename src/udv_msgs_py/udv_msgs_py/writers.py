@@ -65,7 +65,7 @@ def unnamed_writer(infos: Iterable, matched: int | None = None) -> bool:
     after the endpoint (at most 1.2 ms in session 22's measurement), so this is usually
     transient."""
     infos = list(infos)
-    return any(i.node_name == UNKNOWN_NODE for i in infos) or (matched is not None and matched > len(infos))
+    return bool(unknown_gids(infos)) or (matched is not None and matched > len(infos))
 
 
 def command_writer_fault(infos: Iterable, expected: str, matched: int | None = None) -> str | None:

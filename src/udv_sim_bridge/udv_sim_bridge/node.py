@@ -293,11 +293,6 @@ class SimBridgeNode(Node):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages in -----------------------------------------------------
-    @property
-    def writers_ok(self) -> bool:
-        """Whether the slider commands' writers are obeyed."""
-        return self._voltage_writers.ok
-
     def _on_writer_matched(self, key: str, info) -> None:
         """A command reader matched or lost a writer: listed again at the next look, and at
         once for a new one. A new writer's data come after its match (DDS matches before it
@@ -329,19 +324,23 @@ class SimBridgeNode(Node):
                 self.voltage = HOLD
                 self._maybe_advance()
 
+    def _obeyed_now(self, key: str) -> bool:
+        """A command on a topic whose writers were not obeyed at the last look: looked at again
+        while its writer is nameless (:meth:`CommandWriters.relook_due`); obeyed now?"""
+        w = self.cmd_writers[key]
+        if w.relook_due(time.monotonic()):
+            self._check_writers(key)
+        return w.ok
+
     def _on_voltage(self, data: bytes) -> None:
         try:
             cmd = convert.slider_cmd_from_msg(self._decode["voltage_cmd"](data), DEFAULT_SLIDER.x.u_max)
         except BadMessage as exc:
             self.diag.reject("voltage_cmd", str(exc))
             cmd = HOLD
-        w = self._voltage_writers
-        if not w.ok:  # (the obeyed path costs this one check)
-            if w.relook_due(time.monotonic()):
-                self._check_writers("voltage_cmd")
-            if not w.ok:
-                self.untrusted_commands += 1
-                cmd = HOLD
+        if not self._voltage_writers.ok and not self._obeyed_now("voltage_cmd"):  # obeyed: one check
+            self.untrusted_commands += 1
+            cmd = HOLD
         if not self.p.realtime and self.quiet_until:
             self.quiet_dropped += 1
             return
@@ -359,13 +358,9 @@ class SimBridgeNode(Node):
         except BadMessage as exc:
             self.diag.reject("cmd_drive", str(exc))
             cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
-        w = self._drive_writers
-        if not w.ok:
-            if w.relook_due(time.monotonic()):
-                self._check_writers("cmd_drive")
-            if not w.ok:
-                self.untrusted_drive_commands += 1
-                cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
+        if not self._drive_writers.ok and not self._obeyed_now("cmd_drive"):
+            self.untrusted_drive_commands += 1
+            cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
         self.drive = cmd
         self.last_drive = cmd
         self._maybe_advance()
