@@ -27,7 +27,8 @@ def _sensors(probe):
     return {k: probe.pub(topic(k)) for k in ("imu", "wheels", "steering", "slider", "drive_status")}
 
 
-def _publish_frame(pubs, ns, *, speed=15.0, delta=0.02, x=0.0, enabled=True, imu_nan=False, wheels_short=False):
+def _publish_frame(pubs, ns, *, speed=15.0, delta=0.02, x=0.0, enabled=True, imu_nan=False, wheels_short=False,
+                   stopping=False):
     t = ns * 1e-9
     imu = convert.imu_to_msg(ns, ImuReading(t, 0.2, 0.0, 2.9))
     if imu_nan:
@@ -39,7 +40,7 @@ def _publish_frame(pubs, ns, *, speed=15.0, delta=0.02, x=0.0, enabled=True, imu
     pubs["wheels"].publish(wheels)
     pubs["steering"].publish(convert.steering_to_msg(ns, SteeringReading(t, delta)))
     pubs["slider"].publish(convert.slider_to_msg(ns, SliderReading(t, (x, 0.0), (0.0, 0.0))))
-    pubs["drive_status"].publish(convert.drive_status_to_msg(ns, DriveStatus(t, enabled)))
+    pubs["drive_status"].publish(convert.drive_status_to_msg(ns, DriveStatus(t, enabled, stopping=stopping)))
 
 
 def _assert_safe(cmds):
@@ -115,10 +116,13 @@ def test_steering_ctrl_rejects_bad_frames_and_holds(probe, tmp_path):
         assert vals["rejected.imu"] == "1" and vals["rejected.wheels"] == "1"
 
 
-def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path):
+@pytest.mark.parametrize("announced", [False, True], ids=["silent", "announced stop"])
+def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path, announced):
     """Lockstep (sim time): steps come, then none for ``lockstep_lost_s``. The supervisor exits
     with code 1 and says why, so that ``--respawn`` restarts it (a new DDS participant) or the
-    run ends failed, instead of the graph waiting for its launch timeout (README, "A defect found by a soak")."""
+    run ends failed, instead of the graph waiting for its launch timeout (README, "A defect found by a soak").
+    After a last step that announced the lower computer's stop (the end of its scenario), the
+    lockstep is over, not lost: the supervisor stays up."""
     import time
 
     out = probe.collect(topic("voltage_cmd"))
@@ -132,13 +136,19 @@ def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path):
         ns = 1_000_000
         for k in range(5):
             clock.publish(convert.clock_msg(ns * (k + 1)))
-            _publish_frame(pubs, ns * (k + 1))
+            _publish_frame(pubs, ns * (k + 1), stopping=announced and k == 4)
             assert probe.spin_until(lambda: len(out) > k, 5)
         probe.spin_for(0.5)
         assert proc.poll() is None, "a lockstep pause shorter than lockstep_lost_s is not a loss"
         t0 = time.monotonic()
-        while proc.poll() is None and time.monotonic() - t0 < 20:
+        while proc.poll() is None and time.monotonic() - t0 < (3.0 if announced else 20.0):
             probe.spin_for(0.1)
-        assert proc.returncode == 1
+        if announced:
+            assert proc.poll() is None, "the lockstep ended as announced: nothing is lost"
+        else:
+            assert proc.returncode == 1
     text = log.read_text()
-    assert "lockstep lost: no sensor step for" in text and "lockstep_lost_s 1.5 s" in text and "since step 5" in text
+    if announced:
+        assert "lockstep lost" not in text and "the lower computer stops after step t=0.005 s" in text, text
+    else:
+        assert "lockstep lost: no sensor step for" in text and "lockstep_lost_s 1.5 s" in text and "since step 5" in text

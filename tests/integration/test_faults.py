@@ -56,13 +56,13 @@ def _sensors(probe):
     return {k: probe.pub(topic(k)) for k in KEYS}
 
 
-def _frame(pubs, ns, *, skip=(), enabled=True, speed=15.0, delta=0.02):
+def _frame(pubs, ns, *, skip=(), enabled=True, speed=15.0, delta=0.02, stopping=False):
     t = ns * 1e-9
     msgs = {"imu": convert.imu_to_msg(ns, ImuReading(t, 0.2, 0.0, 2.9)),
             "wheels": convert.wheels_to_msg(ns, WheelReading(t, (0.0,) * 4, (speed / 0.25,) * 4)),
             "steering": convert.steering_to_msg(ns, SteeringReading(t, delta)),
             "slider": convert.slider_to_msg(ns, SliderReading(t, (0.0, 0.0), (0.0, 0.0))),
-            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, enabled))}
+            "drive_status": convert.drive_status_to_msg(ns, DriveStatus(t, enabled, stopping=stopping))}
     for k in KEYS:
         if k not in skip:
             pubs[k].publish(msgs[k])
@@ -362,6 +362,39 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
         t0 = time.monotonic()
         assert probe.spin_until(lambda: list(states[-1].effort) == [0.0, 0.0], 5)
         assert time.monotonic() - t0 < 2.0  # zeroed after command_timeout_s, not left driven
+
+
+def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp_path):
+    """Real time: the silence after a step whose drive status says ``stopping`` holds the sliders
+    as any silence does, but is reported as the planned end (OK, no ERROR); once steps come
+    again the announcement is void, and the next silence is a fault again."""
+    out = probe.collect(topic("voltage_cmd"))
+    diags = probe.collect(topic("diagnostics"))
+    pubs = _sensors(probe)
+    log = tmp_path / "sup.log"
+    sup = lambda: _status(diags, "udv_supervisor")  # noqa: E731
+    with node_process("udv_supervisor", {"sensor.grace_s": "0.005"}, log):
+        assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
+        probe.spin_for(0.5)
+        base = time.time_ns()
+        _steps(probe, pubs, out, [base + k * MS for k in range(1, 5)], enabled=False)
+        _steps(probe, pubs, out, [base + 5 * MS], enabled=False, stopping=True)
+        n = len(out)
+        assert probe.spin_until(lambda: any(s.message.startswith("lower computer stopped as announced")
+                                            for s in sup()), 5), [s.message for s in sup()]
+        probe.spin_for(0.3)
+        assert len(out) > n and all(list(m.data) == [0.0, 0.0] for m in out)  # held, on its own clock
+        assert not any(s.level == DiagnosticStatus.ERROR for s in sup()), [s.message for s in sup()]
+        stopped = next(s for s in sup() if s.message.startswith("lower computer stopped"))
+        assert stopped.level == DiagnosticStatus.OK and f"t={(base + 5 * MS) * 1e-9:.3f} s" in stopped.message
+        # A new run of the lower computer: back, and its silence without an announcement is a fault.
+        base = time.time_ns()
+        _steps(probe, pubs, out, [base + k * MS for k in range(1, 6)], enabled=False)
+        assert probe.spin_until(lambda: any(s.message.startswith("lower computer back") for s in sup()), 5)
+        assert probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR
+                                            and s.message.startswith("safe state: stale") for s in sup()), 5)
+    text = log.read_text()
+    assert "the lower computer stops after step" in text and text.count("[ERROR]") == 1, text[-3000:]
 
 
 #: A steering controller that dies while the supervisor's activation request is in flight

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from udv_model.params import DEFAULT_VEHICLE
+from udv_msgs_py import convert
 from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import by_name
 from udv_steering_ctrl.controller import SteeringParams
@@ -71,9 +72,13 @@ def test_mission_mode_sequence_and_recording(mission_bags):
     assert s.counts["/udv/gait/clock"] == steps
     assert s.counts["/udv/walking_ctrl/zmp_measured"] == int(round(6.0 * RATE))  # 6 s of walking
     assert s.counts["/udv/mode_transitions"] == 6
-    sl = bagtools.read_topics(bag, ["/udv/slider/joint_states"])["/udv/slider/joint_states"]
+    got = bagtools.read_topics(bag, ["/udv/slider/joint_states", "/udv/slider/drive_status"])
+    sl = got["/udv/slider/joint_states"]
     assert len(sl) == steps
     assert_sliders_on_rail([list(m.position) for _ns, m in sl], "mission graph")
+    # The lower computer announces its stop on its last step, and on that one only.
+    stopping = [convert.drive_status_from_msg(m).stopping for _ns, m in got["/udv/slider/drive_status"]]
+    assert len(stopping) == steps and stopping[-1] and not any(stopping[:-1])
 
 
 @pytest.mark.parametrize("layout", ["composed", "single"])

@@ -28,9 +28,10 @@ def test_sensor_round_trips():
     assert convert.steering_from_msg(convert.steering_to_msg(NS, s)) == s
     sl = SliderReading(NS * 1e-9, (-0.289, 0.01), (0.1, -0.2))
     assert convert.slider_from_msg(convert.slider_to_msg(NS, sl)) == sl
-    d = DriveStatus(NS * 1e-9, True, False)
-    back = convert.drive_status_from_msg(convert.drive_status_to_msg(NS, d))
-    assert (back.enabled, back.fault, back.stamp) == (True, False, d.stamp)
+    for stopping in (False, True):
+        d = DriveStatus(NS * 1e-9, True, False, stopping=stopping)
+        back = convert.drive_status_from_msg(convert.drive_status_to_msg(NS, d))
+        assert (back.enabled, back.fault, back.stopping, back.stamp) == (True, False, stopping, d.stamp)
 
 
 def test_commands_round_trip():
@@ -84,6 +85,20 @@ def test_drive_status_needs_its_keys():
     arr.status[0].name = "other"
     with pytest.raises(BadMessage, match="slider_drive"):
         convert.drive_status_from_msg(arr)
+
+
+def test_drive_status_stopping_is_optional_but_checked():
+    """A drive status without ``stopping`` (a bag or a lower computer from before the key) is
+    a lower computer that does not stop in order; a value other than true/false is bad."""
+    arr = convert.drive_status_to_msg(NS, DriveStatus(0.0, True, stopping=True))
+    assert [kv.key for kv in arr.status[0].values] == ["enabled", "fault", "stopping"]
+    assert arr.status[0].message == "enabled; stopping after this step"
+    arr.status[0].values[2].value = "soon"
+    with pytest.raises(BadMessage, match="stopping"):
+        convert.drive_status_from_msg(arr)
+    del arr.status[0].values[2]
+    back = convert.drive_status_from_msg(arr)
+    assert (back.enabled, back.fault, back.stopping) == (True, False, False)
 
 
 def test_contract_is_complete_and_standard():

@@ -57,6 +57,21 @@ def test_safe_hold_counts_entries_and_recoveries():
     assert (s.entries, s.recoveries, s.active) == (1, 1, False)
 
 
+def test_safe_hold_after_an_announced_stop_is_planned_and_not_a_fault():
+    """Stale sensors after the lower computer's announced stop: the same hold, reported as the
+    planned end; a fault's hold afterwards is one again."""
+    s = SafeHold()
+    assert s.update({"imu": 0.2}, stop_announced=True) == "stopped"
+    assert s.active and s.planned
+    assert s.update({"imu": 0.3}, stop_announced=True) is None
+    assert (s.entries, s.planned_stops) == (0, 1)
+    assert s.update({}) == "resumed"  # the lower computer is back (a new run)
+    assert (s.entries, s.recoveries, s.active, s.planned) == (0, 0, False, False)
+    assert s.update({"imu": 0.2}) == "enter" and not s.planned
+    assert s.update({}, stop_announced=True) == "exit"  # a fault's hold stays one until it ends
+    assert (s.entries, s.recoveries, s.planned_stops) == (1, 1, 1)
+
+
 def test_overlapping_faults_on_one_topic():
     ns = 10**9
     f = faults.parse("length:slider:0.5:1;nan:slider:0.5:1;range:slider:0.5:1")

@@ -22,7 +22,7 @@ def _reading(rng: random.Random, k: int) -> dict:
             "steering": SteeringReading(t, u() * 0.1),
             "slider": SliderReading(t, (u() * 0.1, u() * 0.1), (u(), u())),
             "applied": (u() * 8, u() * 8),
-            "drive": DriveStatus(t, rng.random() < 0.7, rng.random() < 0.2),
+            "drive": DriveStatus(t, rng.random() < 0.7, rng.random() < 0.2, stopping=rng.random() < 0.2),
             # the plant hands arrays (HumanoidObservation) for the legs and the cells
             "legs_p": np.array([u() for _ in convert.LEG_JOINT_NAMES]),
             "legs_v": np.array([u() for _ in convert.LEG_JOINT_NAMES]),

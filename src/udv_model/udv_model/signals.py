@@ -91,12 +91,16 @@ class DriveStatus:
 
     ``enabled``: the operator's stability-control switch is on and the drive
     accepts commands. ``fault``: a drive fault (end stop hit, encoder lost).
+    ``stopping``: the lower computer stops in order after this step (the end of
+    a simulated scenario): no sensor step follows, so the silence after it is
+    the planned end, not a fault (``udv_supervisor.core.SafeHold``).
     """
 
     stamp: float
     enabled: bool
     fault: bool = False
     applied_voltage: tuple[float, float] = (0.0, 0.0)
+    stopping: bool = False
 
     def check(self) -> None:
         _finite("drive_status", self.stamp, *self.applied_voltage)

@@ -207,7 +207,7 @@ def drive_status_to_msg(ns: int, s: DriveStatus) -> DiagnosticArray:
     st = DiagnosticStatus()
     st.name = "slider_drive"
     st.hardware_id = "com_slider"
-    st.values = [KeyValue(key="enabled"), KeyValue(key="fault")]
+    st.values = [KeyValue(key="enabled"), KeyValue(key="fault"), KeyValue(key="stopping")]
     arr.status = [st]
     return fill_drive_status(arr, ns, s)
 
@@ -218,8 +218,11 @@ def fill_drive_status(arr: DiagnosticArray, ns: int, s: DriveStatus) -> Diagnost
     st = arr.status[0]
     st.level = drive_status_level(s)
     st.message = "fault" if s.fault else ("enabled" if s.enabled else "disabled")
+    if s.stopping:
+        st.message += "; stopping after this step"
     st.values[0].value = "true" if s.enabled else "false"
     st.values[1].value = "true" if s.fault else "false"
+    st.values[2].value = "true" if s.stopping else "false"
     return arr
 
 
@@ -227,10 +230,13 @@ def drive_status_from_msg(msg: DiagnosticArray) -> DriveStatus:
     for st in msg.status:
         if st.name == "slider_drive":
             kv = {k.key: k.value for k in st.values}
-            if kv.get("enabled") not in ("true", "false") or kv.get("fault") not in ("true", "false"):
-                raise BadMessage(f"drive_status: keys enabled/fault must be 'true' or 'false', got {kv}")
+            # stopping is optional: a lower computer (or a bag) from before it never stops in order.
+            if (kv.get("enabled") not in ("true", "false") or kv.get("fault") not in ("true", "false")
+                    or kv.get("stopping", "false") not in ("true", "false")):
+                raise BadMessage(f"drive_status: keys enabled/fault (and stopping, if given) must be "
+                                 f"'true' or 'false', got {kv}")
             return DriveStatus(ns_to_s(time_to_ns(msg.header.stamp)), kv["enabled"] == "true",
-                               kv["fault"] == "true")
+                               kv["fault"] == "true", stopping=kv.get("stopping") == "true")
     raise BadMessage("drive_status: no status named 'slider_drive'")
 
 

@@ -126,7 +126,7 @@ TOPICS: tuple[Topic, ...] = (
        "Stamped like the sensors of the same step. See GAIT_CLOCK_CONVENTION."),
     _T("drive_status", "/udv/slider/drive_status", "diagnostic_msgs/msg/DiagnosticArray", "control",
        "lower computer / udv_sim_bridge", "udv_supervisor, recorder", "control rate", "-", "-",
-       "Slider drive status, one status named 'slider_drive' with keys enabled (true/false) and fault (true/false). Stamped like the sensors of the same step."),
+       "Slider drive status, one status named 'slider_drive' with keys enabled (true/false), fault (true/false) and stopping (true/false, optional: true on the last step before the lower computer stops in order, so that the silence after it is the planned end). Stamped like the sensors of the same step."),
     _T("voltage_cmd", "/udv/slider/voltage_cmd", "std_msgs/msg/Float64MultiArray", "control",
        "udv_supervisor (arbiter)", "lower computer / udv_sim_bridge, recorder",
        "one per sensor step", "-", "V",

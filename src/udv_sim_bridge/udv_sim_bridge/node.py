@@ -55,7 +55,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
@@ -271,6 +271,10 @@ class SimBridgeNode(Node):
         self.step_bytes = StepBytes()  # the same serialized, patched each step (without)
         self.zmp_bytes = PointBytes()  # the humanoid plant's true ZMP, patched each step
         self.odometry_bytes = OdometryBytes()  # the ground truth, patched each time it goes out
+        # steps_done when the scenario's last sensor step goes out: lockstep publishes steps 0 ..
+        # n - 1 and real time steps 1 .. n (each after stepping the plant). Its drive status says
+        # stopping (DriveStatus.stopping).
+        self.last_step = self.n_steps if self.p.realtime else self.n_steps - 1
         if self.p.realtime:
             # The step's stamp: ROS time, which without /clock is the system clock. rclpy's
             # Clock.now took 20 µs a tick at 1 kHz (median, timed in the one-process graph).
@@ -501,7 +505,10 @@ class SimBridgeNode(Node):
 
     def _publish_sensors(self, ns: int) -> None:
         f, h = self.plant.observe()
-        step = (ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, f.drive,
+        drive = f.drive
+        if self.steps_done == self.last_step:  # no step follows: the silence after it is planned
+            drive = replace(drive, stopping=True)
+        step = (ns, f.imu, f.wheels, f.steering, f.slider, self.plant.applied, drive,
                 h.leg_position, h.leg_velocity, h.load_cells, h.walking, h.plan_time_ns)
         # A fault alters messages; a step without an active one goes out as patched bytes
         # (StepBytes), the same content.

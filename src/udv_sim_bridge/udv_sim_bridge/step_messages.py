@@ -101,8 +101,9 @@ class StepBytes:
         self._drive = {}
         for enabled in (False, True):
             for fault in (False, True):
-                msg = fill_drive_status(m.drive_status, 0, DriveStatus(0.0, enabled, fault))
-                self._drive[(enabled, fault)] = ser("drive_status", msg)
+                for stopping in (False, True):
+                    msg = fill_drive_status(m.drive_status, 0, DriveStatus(0.0, enabled, fault, stopping=stopping))
+                    self._drive[(enabled, fault, stopping)] = ser("drive_status", msg)
         self._gait = {}
         for walking in (False, True):
             data = ser("gait_clock", fill_gait_clock(m.gait_clock, 0, walking, 0))
@@ -140,7 +141,7 @@ class StepBytes:
                self._joint("wheels", ns, wheels.position, wheels.velocity, ()),
                self._joint("steering", ns, (float(steering.angle),), (), ()),
                self._joint("slider", ns, slider.position, slider.velocity, applied)]
-        d = self._drive[(bool(drive.enabled), bool(drive.fault))]
+        d = self._drive[(bool(drive.enabled), bool(drive.fault), bool(drive.stopping))]
         _STAMP(d, 4, *sec_ns)
         out.append(bytes(d))
         out.append(self._joint("legs", ns, leg_position, leg_velocity, ()))

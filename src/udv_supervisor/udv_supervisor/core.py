@@ -124,25 +124,46 @@ class SupervisorCore:
 
 @dataclass
 class SafeHold:
-    """The supervisor's safe state: entered on stale sensors, left when all are fresh."""
+    """The supervisor's safe state: entered on stale sensors, left when all are fresh.
+
+    Entered while the lower computer's newest step announced its stop
+    (``DriveStatus.stopping``: the end of a simulated scenario), the hold is
+    :attr:`planned`: the same 0 V and paused automaton, but the silence is the
+    announced end, not a fault, so it is reported as such (INFO, OK) and not
+    counted in :attr:`entries` (its events are ``"stopped"`` and, should the
+    data come back, ``"resumed"``, not ``"enter"`` and ``"exit"``)."""
 
     active: bool = False
     entries: int = 0
     recoveries: int = 0
     reason: str = ""
+    #: The present hold began after an announced stop.
+    planned: bool = False
+    #: Holds that began after an announced stop.
+    planned_stops: int = 0
 
-    def update(self, stale: dict[str, float], names: dict[str, str] | None = None) -> str | None:
-        """Feed one step's stale topics (key -> age [s]); ``"enter"``, ``"exit"`` or None."""
+    def update(self, stale: dict[str, float], names: dict[str, str] | None = None,
+               stop_announced: bool = False) -> str | None:
+        """Feed one step's stale topics (key -> age [s]) and whether the newest sensor step
+        announced the lower computer's stop; ``"enter"``, ``"exit"``, ``"stopped"``,
+        ``"resumed"`` (class docstring) or None."""
         if stale:
             names = names or {}
             self.reason = "stale " + ", ".join(f"{names.get(k, k)} ({age:.3f} s)" for k, age in sorted(stale.items()))
             if not self.active:
                 self.active = True
+                self.planned = stop_announced
+                if stop_announced:
+                    self.planned_stops += 1
+                    return "stopped"
                 self.entries += 1
                 return "enter"
             return None
         if self.active:
             self.active = False
+            if self.planned:
+                self.planned = False
+                return "resumed"
             self.recoveries += 1
             return "exit"
         return None

@@ -112,6 +112,9 @@ class SupervisorNode(Node):
         self.frames = FrameAssembler(self, self.diag, self._on_frame,
                                      ("legs",) if self.p.leg_encoders else (), self.p.sensor, raw=True)
         self.safe = SafeHold()
+        #: The newest sensor step's stamp when its drive status announced the lower computer's
+        #: stop (``DriveStatus.stopping``), else None: the silence after it is the planned end.
+        self.stop_announced_ns: int | None = None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.last_frame_wall = time.monotonic()
         #: Per controller: its node publishes its request topic; unexpected writers there.
@@ -181,6 +184,7 @@ class SupervisorNode(Node):
             self._watchdog()  # a step still waiting past command_wait_s is released first
         decision: Decision | None = None
         self.last_frame_wall = time.monotonic()
+        self._note_stop(stamp_ns, frame)
         ev = self._safe_update(self.frames.stale)
         if frame is not None and not self.safe.active:
             legs = self.frames.extra.get("legs")
@@ -196,10 +200,20 @@ class SupervisorNode(Node):
         """Feed the safe state this step's stale topics; its event (``"enter"``, ``"exit"``, None),
         which :meth:`_announce_safe` reports once the step's command is out: the sliders are held
         before anyone is told they are."""
-        ev = self.safe.update(stale, {k: topic(k).name for k in stale})
+        ev = self.safe.update(stale, {k: topic(k).name for k in stale}, self.stop_announced_ns is not None)
         if ev is not None:
             self._refresh_values()
         return ev
+
+    def _note_stop(self, stamp_ns: int, frame: SensorFrame | None) -> None:
+        """Whether this newest step announced the lower computer's stop (logged once)."""
+        if frame is not None and frame.drive.stopping:
+            if self.stop_announced_ns is None:
+                self.get_logger().info(f"the lower computer stops after step t={stamp_ns * 1e-9:.3f} s "
+                                       f"(its drive status says so): the silence after it is the planned end")
+            self.stop_announced_ns = stamp_ns
+        else:
+            self.stop_announced_ns = None
 
     def _announce_safe(self, ev: str | None) -> None:
         if ev == "enter":
@@ -208,6 +222,15 @@ class SupervisorNode(Node):
         elif ev == "exit":
             self.get_logger().info(f"sensor data back: leaving the safe state in Q{int(self.core.mode)}")
             self.diag.publish(DiagnosticStatus.OK, f"recovered in Q{int(self.core.mode)}")
+        elif ev == "stopped":
+            self.get_logger().info(f"{self._stopped()}; sliders held at 0 V")
+            self.diag.publish(DiagnosticStatus.OK, self._stopped())
+        elif ev == "resumed":
+            self.get_logger().info(f"sensor data back after the lower computer's stop: Q{int(self.core.mode)}")
+            self.diag.publish(DiagnosticStatus.OK, f"lower computer back in Q{int(self.core.mode)}")
+
+    def _stopped(self) -> str:
+        return f"lower computer stopped as announced (its last step t={self.stop_announced_ns * 1e-9:.3f} s)"
 
     def _on_cmd(self, name: str, read: Callable[[bytes], object], data: bytes) -> None:
         try:
@@ -441,7 +464,8 @@ class SupervisorNode(Node):
                 # lifecycle_timeout_s, the step is held meanwhile.
                 self._lifecycle_abandon(f"{'was replaced' if w.new else 'is gone'} while transition "
                                         f"{self.lc_call[3]} was in flight")
-        if self.sim_time and self.steps > 0 and time.monotonic() - self.last_frame_wall > self.p.lockstep_lost_s:
+        if (self.sim_time and self.steps > 0 and self.stop_announced_ns is None
+                and time.monotonic() - self.last_frame_wall > self.p.lockstep_lost_s):
             # Seen once in a soak: the DDS match with the sim bridge lost both ways after a controller's
             # respawn, never found again (Fast DDS's shared memory; respawning runs use UDP since:
             # README, "A defect found by a soak"). Waiting longer cannot help; a new process (a new DDS
@@ -479,7 +503,9 @@ class SupervisorNode(Node):
         level = DiagnosticStatus.OK if not self.core.automaton.conflict else DiagnosticStatus.WARN
         msg = f"mode Q{int(self.core.mode)}"
         problems = []
-        if self.safe.active:
+        if self.safe.active and self.safe.planned:
+            msg += f": {self._stopped()}"
+        elif self.safe.active:
             problems.append(f"safe state: {self.safe.reason}")
         problems += [f"{CONTROLLERS[n][0]} silent" for n in sorted(self.lost)]
         problems += [f"unexpected publisher on {topic(CONTROLLERS[n][1]).name}"
@@ -499,6 +525,7 @@ class SupervisorNode(Node):
             "held_steps": str(self.held_steps), "conflicts": str(self.core.conflicts),
             "expected_controller": str(controller_for(self.core.mode)),
             "safe_state": str(self.safe.active).lower(), "safe_entries": str(self.safe.entries),
+            "stopped_as_announced": str(self.safe.planned).lower(),
             "recoveries": str(self.safe.recoveries), "stale_topics": ",".join(
                 topic(k).name for k in sorted(self.frames.stale)) or "-",
             "controller_lost": str(self.lost_events), "silent_controller_steps": str(self.silent_steps),
