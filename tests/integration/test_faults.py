@@ -331,7 +331,8 @@ def test_a_lockstep_run_does_not_start_on_a_writer_it_would_not_obey(probe, tmp_
 
 def test_real_time_silence_and_stale_commands(probe, tmp_path):
     """Real time: the supervisor holds on the steady clock when every sensor stops; the lower computer
-    zeroes a command older than its timeout."""
+    zeroes a command older than its timeout, and stopped by SIGINT mid-scenario it publishes one
+    last step whose drive status says ``stopping``."""
     out = probe.collect(topic("voltage_cmd"))
     diags = probe.collect(topic("diagnostics"))
     pubs = _sensors(probe)
@@ -349,6 +350,7 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
     vpub, dpub = probe.pub(topic("voltage_cmd")), probe.pub(topic("cmd_drive"))
     sim = {"realtime": "true", "scenario": "steady-turn", "plant.control_rate_hz": "200.0",
            "command_timeout_s": "0.1", **AS_PROBE}
+    drives = probe.collect(topic("drive_status"))
     with node_process("udv_sim_bridge", sim, tmp_path / "sim.log"):
         assert probe.spin_until(lambda: len(states) >= 5, 30), "sim bridge did not start"
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("voltage_cmd").name) >= 1, 10)
@@ -362,6 +364,11 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
         t0 = time.monotonic()
         assert probe.spin_until(lambda: list(states[-1].effort) == [0.0, 0.0], 5)
         assert time.monotonic() - t0 < 2.0  # zeroed after command_timeout_s, not left driven
+        n = len(drives)
+    probe.spin_for(0.3)
+    stopping = [convert.drive_status_from_msg(m).stopping for m in drives]
+    assert len(stopping) > n and stopping[-1] and not any(stopping[:-1]), (n, len(stopping), stopping[-3:])
+    assert "stopped after" in (tmp_path / "sim.log").read_text()
 
 
 def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp_path):

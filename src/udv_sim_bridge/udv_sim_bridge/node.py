@@ -94,6 +94,10 @@ UNNAMED_LOG_AFTER_S = 1.0
 #: again (at most this often [s, steady clock]), so that a new writer's commands are held only
 #: until the graph names it (about a millisecond), not until the next periodic look.
 RELOOK_UNNAMED_S = 0.02
+#: Stopped by a signal in real time (:meth:`SimBridgeNode.close`): how long the last step's
+#: acknowledgements are waited for [s]. About 0.1 s with the launcher's writer heartbeat
+#: (``_drain``); a stop is not held longer by a reader that is gone.
+STOP_DRAIN_S = 1.0
 
 
 class CommandWriters:
@@ -571,6 +575,12 @@ class SimBridgeNode(Node):
     def _realtime_tick(self) -> None:
         if self.finished:
             return
+        self._realtime_step()
+        if self.steps_done >= self.n_steps:
+            self._finish()
+
+    def _realtime_step(self) -> None:
+        """One real-time step: the plant stepped with the newest command, the sensors out."""
         now = time.monotonic()
         self.timing.step()
         cmd = self.voltage if (self.voltage is not None and now - self.last_voltage_wall
@@ -580,8 +590,21 @@ class SimBridgeNode(Node):
         self.plant.step(cmd, self.last_drive)
         self.steps_done += 1
         self._publish_sensors(self._stamp_ns())
-        if self.steps_done >= self.n_steps:
-            self._finish()
+
+    def close(self) -> None:
+        """Stopped by a signal before the scenario's end (real time: the operator's Ctrl-C, or
+        the launcher stopping an interrupted run): one more step, whose drive status says
+        ``stopping``, and the readers' acknowledgements, so that the onboard side sees the
+        orderly stop it is (:class:`udv_model.signals.DriveStatus`) and not a fault. Called by
+        ``run_nodes`` before the node is destroyed. In lockstep the graph's time stops with the
+        bridge, and no silence is judged."""
+        if not self.p.realtime or not self.started or self.finished:
+            return
+        self.last_step = self.steps_done + 1
+        self._realtime_step()
+        self.get_logger().info(f"stopped after {self.steps_done} steps ({self.steps_done * self.plant.dt:.2f} s "
+                               f"of the scenario's {self.duration:.2f} s); the last one said so")
+        self._drain(STOP_DRAIN_S)
 
     # -- health ------------------------------------------------------------
     def _diag_tick(self) -> None:
