@@ -389,9 +389,12 @@ def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp
         n = len(out)
         assert probe.spin_until(lambda: any(s.message.startswith("lower computer stopped as announced")
                                             for s in sup()), 5), [s.message for s in sup()]
-        probe.spin_for(0.3)
+        # ... and the once-a-second status says so too (OK), as long as the silence lasts.
+        assert probe.spin_until(lambda: any(s.message.startswith("mode Q") and ": lower computer stopped as announced" in s.message
+                                            for s in sup()), 3), [s.message for s in sup()]
         assert len(out) > n and all(list(m.data) == [0.0, 0.0] for m in out)  # held, on its own clock
         assert not any(s.level == DiagnosticStatus.ERROR for s in sup()), [s.message for s in sup()]
+        assert all(s.level == DiagnosticStatus.OK for s in sup() if "stopped as announced" in s.message)
         stopped = next(s for s in sup() if s.message.startswith("lower computer stopped"))
         assert stopped.level == DiagnosticStatus.OK and f"t={(base + 5 * MS) * 1e-9:.3f} s" in stopped.message
         # A new run of the lower computer: back, and its silence without an announcement is a fault.
