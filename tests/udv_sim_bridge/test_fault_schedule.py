@@ -70,6 +70,12 @@ def test_safe_hold_after_an_announced_stop_is_planned_and_not_a_fault():
     assert s.update({"imu": 0.2}) == "enter" and not s.planned
     assert s.update({}, stop_announced=True) == "exit"  # a fault's hold stays one until it ends
     assert (s.entries, s.recoveries, s.planned_stops) == (1, 1, 1)
+    # Steps again after the stop, but a topic still stale: the planned hold becomes a fault's.
+    assert s.update({"imu": 0.2}, stop_announced=True) == "stopped"
+    assert s.update({"imu": 0.2}, stop_announced=True) is None
+    assert s.update({"imu": 0.2}) == "enter" and s.active and not s.planned
+    assert s.update({"imu": 0.3}) is None
+    assert (s.entries, s.planned_stops) == (2, 2)
 
 
 def test_overlapping_faults_on_one_topic():

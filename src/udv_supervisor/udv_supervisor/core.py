@@ -131,7 +131,9 @@ class SafeHold:
     :attr:`planned`: the same 0 V and paused automaton, but the silence is the
     announced end, not a fault, so it is reported as such (INFO, OK) and not
     counted in :attr:`entries` (its events are ``"stopped"`` and, should the
-    data come back, ``"resumed"``, not ``"enter"`` and ``"exit"``)."""
+    data come back, ``"resumed"``, not ``"enter"`` and ``"exit"``). A step after
+    the announcement voids it: if that step still has stale topics, the hold
+    becomes a fault's (``"enter"``)."""
 
     active: bool = False
     entries: int = 0
@@ -156,6 +158,10 @@ class SafeHold:
                 if stop_announced:
                     self.planned_stops += 1
                     return "stopped"
+                self.entries += 1
+                return "enter"
+            if self.planned and not stop_announced:  # steps again, and still stale: a fault now
+                self.planned = False
                 self.entries += 1
                 return "enter"
             return None
