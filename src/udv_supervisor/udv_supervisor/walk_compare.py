@@ -79,7 +79,7 @@ class Comparison:
                         f"{100 * k[f'level_share_le_3_{ax}']:.1f} % of the time, 1-2 for "
                         f"{100 * k[f'level_share_1_2_{ax}']:.1f} %"))
         key = "zmp_x_max_error_m"
-        out.append(("PID's largest X error is the paper's 0.037 m (within 30 %)",
+        out.append((f"PID's largest X error is the paper's {paper.WALK_PID_MAX_ZMP_X_ERROR:g} m (within 30 %)",
                     abs(p[key] - paper.WALK_PID_MAX_ZMP_X_ERROR) <= 0.3 * paper.WALK_PID_MAX_ZMP_X_ERROR,
                     f"{p[key]:.4f} m"))
         return out
