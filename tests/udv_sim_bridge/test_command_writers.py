@@ -74,6 +74,8 @@ def test_a_nameless_writer_is_held_at_once_logged_late_and_looked_at_again_by_it
     assert g.lines == []
     w.look(UNNAMED_LOG_AFTER_S + 0.01)  # nameless for longer: logged, still held
     assert [lvl for lvl, _m in g.lines] == ["error"] and not w.ok
+    # ... and no longer looked at again by its commands: the graph will not name it any more.
+    assert not w.relook_due(UNNAMED_LOG_AFTER_S + 0.01 + 2 * RELOOK_UNNAMED_S)
     # Named at last, as the supervisor: obeyed, and no more looks from commands.
     g.infos = [ep("udv_supervisor", 5)]
     assert w.look(UNNAMED_LOG_AFTER_S + 0.05) is True and w.ok and not w.relook_due(100.0)

@@ -120,8 +120,12 @@ class CommandWriters:
         self.looked_at = -math.inf
 
     def relook_due(self, now: float) -> bool:
-        """Whether a command should look again before it is judged (:data:`RELOOK_UNNAMED_S`)."""
-        return not self.ok and self.unnamed_since is not None and now - self.looked_at >= RELOOK_UNNAMED_S
+        """Whether a command should look again before it is judged (:data:`RELOOK_UNNAMED_S`): while
+        its writer has been nameless for less than :data:`UNNAMED_LOG_AFTER_S`. A writer nameless
+        for longer is no new endpoint but one the graph never names (a plain DDS application):
+        the periodic look is enough, instead of about 50 graph queries a second while it writes."""
+        return (not self.ok and self.unnamed_since is not None and now - self.unnamed_since < UNNAMED_LOG_AFTER_S
+                and now - self.looked_at >= RELOOK_UNNAMED_S)
 
     def look(self, now: float) -> bool:
         """Look at the writers at steady time ``now``; True when they are obeyed again."""
