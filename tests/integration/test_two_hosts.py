@@ -168,6 +168,13 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
             if b is not None and _first(rows, b["t"] + 0.5, lambda r, b=b: r["cmd"] > b["cmd"]) is not None:
                 break
             time.sleep(0.5)
+        # The lower computer's operator stops it (SIGINT): its last step says so, and the onboard
+        # side reports the planned end, not a fault (README, *Real time and the two computers*).
+        t_stop = time.time()
+        stop_group(procs[2], grace=40.0)
+        t3 = time.time()
+        while time.time() - t3 < 10.0 and _first(_read(obs_log), t_stop, _stopped) is None:
+            time.sleep(0.5)
         rows = _read(obs_log)
     finally:
         for p in reversed(procs):
@@ -192,6 +199,15 @@ def test_onboard_and_lower_computer_on_two_hosts_and_the_link_cut(hosts: TwoHost
     # longer than 20 s to be matched again under load, while the graph had recovered.)
     later = _first(rows, back["t"] + 0.5, lambda r: r["cmd"] > back["cmd"])
     assert later is not None, f"no commands after the recovery\n{_around(rows, back['t'])}"
+    # Stopped: the planned end, reported at OK, and no ERROR from the supervisor after it.
+    end = _first(rows, t_stop, _stopped)
+    assert end is not None, f"no announced stop seen onboard\n{_around(rows, t_stop)}\n{_logs(tmp_path)}"
+    assert all(sup(r)[0] < 2 for r in rows if r["t"] >= t_stop), _around(rows, t_stop)
+
+
+def _stopped(r: dict) -> bool:
+    level, msg = r["diag"].get("udv_supervisor", [2, ""])
+    return level == 0 and "lower computer stopped as announced" in msg
 
 
 def _recovered(r: dict) -> bool:
