@@ -133,3 +133,46 @@ def test_a_command_writer_that_names_no_node_stops_the_bridge_and_names_the_para
             node.destroy_node()
         finally:
             rclpy.try_shutdown()
+
+
+def test_stopped_in_real_time_the_bridge_announces_it_once_and_a_failing_last_step_does_not_break_the_stop():
+    """``close`` (run_nodes calls it before destroying the node): in real time, before the
+    scenario's end, one more step whose drive status says ``stopping``; a last step that fails
+    is logged and the stop goes on; a finished run or a lockstep one publishes nothing more."""
+    from udv_msgs_py import convert
+    from udv_sim_bridge.node import SimBridgeNode
+
+    rclpy.init(args=["--ros-args", "-p", "realtime:=true", "-p", "scenario:=steady-turn"])
+    try:
+        bridge = SimBridgeNode()
+        bridge.timer.cancel()  # this test ticks by hand
+        other = rclpy.create_node("udv_test_listener")
+        got = []
+        t = topic("drive_status")
+        other.create_subscription(t.msg_class, t.name, lambda m: got.append(convert.drive_status_from_msg(m)),
+                                  t.qos_profile)
+        ex = SingleThreadedExecutor()
+        ex.add_node(other)
+        end = time.monotonic() + 10.0
+        while not got and time.monotonic() < end:  # matched: a step arrives
+            bridge._realtime_tick()
+            ex.spin_once(timeout_sec=0.05)
+        assert got and not got[-1].stopping
+        n, steps = len(got), bridge.steps_done
+        bridge.close()
+        end = time.monotonic() + 5.0
+        while len(got) == n and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert bridge.steps_done == steps + 1 and got[-1].stopping
+        # A last step that fails: logged (no exception out of close), nothing published.
+        bridge.plant.step = lambda *a: (_ for _ in ()).throw(RuntimeError("plant gone"))
+        bridge.close()
+        # Finished: nothing more.
+        bridge.plant.step = lambda *a: pytest.fail("a finished run stepped again")
+        bridge.finished = True
+        bridge.close()
+        ex.shutdown()
+        bridge.destroy_node()
+        other.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -605,7 +605,12 @@ class SimBridgeNode(Node):
         if not self.p.realtime or not self.started or self.finished:
             return
         self.last_step = self.steps_done + 1
-        self._realtime_step()
+        try:
+            self._realtime_step()
+        except Exception as exc:  # the stop goes on unannounced: the onboard side sees a silence
+            self.get_logger().warning(f"stopped after {self.steps_done} steps without announcing it: "
+                                      f"the last step failed: {exc!r}")
+            return
         self.get_logger().info(f"stopped after {self.steps_done} steps ({self.steps_done * self.plant.dt:.2f} s "
                                f"of the scenario's {self.duration:.2f} s); the last one said so")
         self._drain(STOP_DRAIN_S)
