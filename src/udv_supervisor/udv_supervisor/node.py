@@ -114,9 +114,8 @@ class SupervisorNode(Node):
         self.safe = SafeHold()
         #: The newest sensor step's stamp when its drive status announced the lower computer's
         #: stop (``DriveStatus.stopping``), else None: the silence after it is the planned end.
+        #: (A step voids it, and its hold with it: SafeHold.update, so a planned hold always has it.)
         self.stop_announced_ns: int | None = None
-        #: The announced last step of the planned hold in force (:meth:`_stopped`).
-        self.stopped_ns = 0
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.last_frame_wall = time.monotonic()
         #: Per controller: its node publishes its request topic; unexpected writers there.
@@ -203,8 +202,6 @@ class SupervisorNode(Node):
         which :meth:`_announce_safe` reports once the step's command is out: the sliders are held
         before anyone is told they are."""
         ev = self.safe.update(stale, {k: topic(k).name for k in stale}, self.stop_announced_ns is not None)
-        if ev == "stopped":
-            self.stopped_ns = self.stop_announced_ns
         if ev is not None:
             self._refresh_values()
         return ev
@@ -234,7 +231,7 @@ class SupervisorNode(Node):
             self.diag.publish(DiagnosticStatus.OK, f"lower computer back in Q{int(self.core.mode)}")
 
     def _stopped(self) -> str:
-        return f"lower computer stopped as announced (its last step t={self.stopped_ns * 1e-9:.3f} s)"
+        return f"lower computer stopped as announced (its last step t={self.stop_announced_ns * 1e-9:.3f} s)"
 
     def _on_cmd(self, name: str, read: Callable[[bytes], object], data: bytes) -> None:
         try:
