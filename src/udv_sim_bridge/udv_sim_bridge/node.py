@@ -364,14 +364,16 @@ class SimBridgeNode(Node):
         self._maybe_advance()
 
     def _on_drive(self, data: bytes) -> None:
+        cmd: DriveCommand | None = None  # None: a hold
         try:
             cmd = convert.drive_cmd_from_msg(self._decode["cmd_drive"](data), self.p.plant.max_speed,
                                              self.p.plant.max_front_wheel_angle)
         except BadMessage as exc:
             self.diag.reject("cmd_drive", str(exc))
-            cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
         if not self._drive_writers.ok and not self._obeyed_now("cmd_drive"):
             self.untrusted_drive_commands += 1
+            cmd = None
+        if cmd is None:  # the last trusted speed and wheel angle, the stability switch off
             cmd = DriveCommand(self.last_drive.speed, self.last_drive.front_wheel_angle, False)
         self.drive = cmd
         self.last_drive = cmd

@@ -36,6 +36,7 @@ untouched), or into a new directory with ``out=``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import time
@@ -280,11 +281,13 @@ class BagWriter:
 
     def abort(self) -> None:
         """Close the file without summary (what a crash leaves): after a write error (also one
-        in :meth:`close`; closing flushes what is buffered, which may fail the same way), and
-        in tests."""
+        in :meth:`close`), and in tests. Closing flushes what is buffered, which may fail the
+        same way: that error is dropped (the file is closed all the same), since what is lost
+        is what a crash would lose."""
         self.closed = True
         if not self._file.closed:
-            self._file.close()
+            with contextlib.suppress(OSError):
+                self._file.close()
 
 
 # -- scanning (repair) ---------------------------------------------------------------

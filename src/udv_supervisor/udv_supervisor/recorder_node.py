@@ -49,7 +49,6 @@ the last sample the recorder received.
 
 from __future__ import annotations
 
-import contextlib
 import signal
 import sys
 import time
@@ -289,8 +288,7 @@ class RecorderNode(Node):
         self.write_error = str(exc)
         written = self.writer.message_count
         until = f"{self.last_ns * 1e-9:.3f} s"
-        with contextlib.suppress(OSError):  # closing flushes what is buffered, which fails the same way
-            self.writer.abort()  # what a crash leaves; its last chunk may be cut short
+        self.writer.abort()  # what a crash leaves; its last chunk may be cut short
         if self.progress_pub is not None:  # a lockstep sim bridge no longer waits for this recorder
             self.destroy_publisher(self.progress_pub)
             self.progress_pub = None
@@ -377,8 +375,7 @@ class RecorderNode(Node):
                 self.writer.close(custom)
             except OSError as exc:  # the summary or metadata.yaml could not be written
                 self.write_error = str(exc)
-                with contextlib.suppress(OSError):
-                    self.writer.abort()
+                self.writer.abort()
                 print(f"[udv_recorder] cannot finish {self.writer.path}: {exc}; every message was taken, the "
                       f"summary or metadata.yaml is missing: `udv bag repair {self.writer.dir}`", file=sys.stderr)
                 return
