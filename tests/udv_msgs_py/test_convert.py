@@ -188,3 +188,17 @@ def test_the_value_checks_refuse_what_plain_loops_refuse():
                 refused += 1
                 assert want in got, (values, got)
     assert refused > 1000
+
+
+@pytest.mark.parametrize("name, src, dst, t", [("S31", 3, 1, 6.215), ("S42", 4, 2, 22.715), ("S13", 1, 3, 0.0)])
+def test_a_mode_transition_reads_back(name, src, dst, t):
+    rec = convert.transition_from_text(convert.transition_msg(name, src, dst, t).data)
+    assert rec == convert.TransitionRecord(name, src, dst, t)
+    assert convert.transition_from_text(convert.transition_msg(name, src, dst, t + 0.0004).data).t == t  # to the ms
+
+
+@pytest.mark.parametrize("text", ["", "S31 Q3->Q1", "S31 Q3->Q1 t=", "S31 Q3-Q1 t=1.0", "Q3->Q1 t=1.0",
+                                  "S31 Q3->Q1 t=1e999", "S31 Q3->Q1 t=1.0 extra", "S31 Qx->Q1 t=1.0"])
+def test_other_text_is_no_mode_transition(text):
+    with pytest.raises(convert.BadMessage, match="mode transition"):
+        convert.transition_from_text(text)

@@ -9,6 +9,7 @@ catch it, count it and never pass the message on.
 from __future__ import annotations
 
 import math
+import re
 from array import array
 from dataclasses import dataclass
 from typing import Sequence
@@ -306,7 +307,33 @@ def mode_msg(mode: int) -> UInt8:
 
 
 def transition_msg(name: str, src: int, dst: int, t: float) -> String:
+    """``/udv/mode_transitions``: ``'S31 Q3->Q1 t=6.215'``, ``t`` the supervisor's step time [s]
+    (to the millisecond); read back with :func:`transition_from_text`."""
     return String(data=f"{name} Q{int(src)}->Q{int(dst)} t={t:.3f}")
+
+
+@dataclass(frozen=True)
+class TransitionRecord:
+    """One mode transition as ``/udv/mode_transitions`` carries it (:func:`transition_msg`)."""
+
+    name: str
+    source: int
+    target: int
+    t: float
+
+
+_TRANSITION_TEXT = re.compile(r"(\S+) Q(\d)->Q(\d) t=([-+0-9.eE]+)")
+
+
+def transition_from_text(text: str) -> TransitionRecord:
+    """The inverse of :func:`transition_msg`'s text; :class:`BadMessage` for any other text."""
+    m = _TRANSITION_TEXT.fullmatch(text.strip())
+    if m is None:
+        raise BadMessage(f"mode transition: expected 'NAME Qa->Qb t=SECONDS', got {text[:80]!r}")
+    t = float(m.group(4))
+    if not math.isfinite(t):
+        raise BadMessage(f"mode transition: non-finite time in {text[:80]!r}")
+    return TransitionRecord(m.group(1), int(m.group(2)), int(m.group(3)), t)
 
 
 def frame_from_parts(imu: ImuReading, wheels: WheelReading, steering: SteeringReading,

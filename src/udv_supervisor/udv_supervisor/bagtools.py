@@ -16,6 +16,7 @@ from typing import Iterable
 
 import numpy as np
 
+from udv_msgs_py import convert
 from udv_steering_ctrl.controller import STATE_LABELS
 
 
@@ -108,6 +109,9 @@ def info_text(d: dict) -> str:
 class RunSummary:
     transitions: list[str]
     mode_sequence: list[int]
+    #: ``(t, target mode)`` of each transition, ``t`` the supervisor's step time [s] (sim time in
+    #: lockstep: the scenario's own clock, as its segments are; ``scenarios.segment_faults``).
+    mode_changes: list[tuple[float, int]]
     K_before: float | None
     K_after: float | None
     slider_x_min: float
@@ -124,7 +128,13 @@ def summarize(path: Path) -> RunSummary:
                               "/udv/slider/joint_states", "/udv/mode"])
     transitions = [m.data for _ns, m in data["/udv/mode_transitions"]]
     modes = [int(m.data) for _ns, m in data["/udv/mode"]]
-    seq = [4] + [int(s.split("->Q")[1].split()[0]) for s in transitions] if transitions else modes[:1]
+    records = []
+    for text in transitions:
+        try:
+            records.append(convert.transition_from_text(text))
+        except convert.BadMessage:
+            continue
+    seq = [records[0].source] + [r.target for r in records] if records else modes[:1]
     iK = STATE_LABELS.index("K")
     it = STATE_LABELS.index("t")
     st = data["/udv/steering_ctrl/state"]
@@ -132,7 +142,7 @@ def summarize(path: Path) -> RunSummary:
     K = np.array([m.data[iK] for _ns, m in st])
     xs = np.array([m.position[0] for _ns, m in data["/udv/slider/joint_states"]])
     times = [ns for _ns, _m in data["/udv/slider/joint_states"] for ns in [_ns]]
-    return RunSummary(transitions, seq, float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
+    return RunSummary(transitions, seq, [(r.t, r.target) for r in records], float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
                       float(xs.min()) if len(xs) else 0.0, float(xs.max()) if len(xs) else 0.0,
                       float(xs[-1]) if len(xs) else 0.0,
                       (times[-1] - times[0]) * 1e-9 if len(times) > 1 else 0.0, K_t, K, topic_counts(path))

@@ -55,6 +55,7 @@ import numpy as np
 
 from udv_model import paper
 from udv_model.params import DEFAULT_VEHICLE
+from udv_msgs_py import convert
 from udv_msgs_py.topics import BY_KEY, topic
 from udv_supervisor.bagtools import BagError, _reader
 
@@ -227,15 +228,12 @@ def mode_timeline(d: BagData) -> list[dict]:
         changes.append((0.0, 4, None))  # Init is Q4 (section 4.1)
     for t_log, s in d.transitions:
         try:
-            dst = int(s.split("->Q")[1].split()[0])
-        except (IndexError, ValueError):
+            rec = convert.transition_from_text(s)
+        except convert.BadMessage:
             continue
         # The supervisor's own time of the decision ('... t=12.345'): unstamped messages are
         # logged when the recorder takes them, which can be later.
-        try:
-            t = float(s.rsplit("t=", 1)[1]) - d.start_ns * 1e-9
-        except (IndexError, ValueError):
-            t = t_log
+        dst, t = rec.target, rec.t - d.start_ns * 1e-9
         if not d.modes:
             changes.append((t, dst, s))
         else:  # name the mode change this transition caused (the nearest in time) and time it

@@ -51,7 +51,6 @@ from __future__ import annotations
 import bisect
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -120,7 +119,14 @@ def check_params(spec: NodeSpec, values: dict) -> None:
 
 # -- the plan, from the bag (pure: rosbags only) -------------------------------
 
-_TRANSITION = re.compile(r"Q(\d)->Q(\d)\s+t=([-+0-9.eE]+)")
+def _transition(text: str):
+    """A recorded transition (``convert.transition_from_text``), None for other text."""
+    from udv_msgs_py import convert
+
+    try:
+        return convert.transition_from_text(text)
+    except convert.BadMessage:
+        return None
 
 
 @dataclass
@@ -204,9 +210,9 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
         elif conn.topic == mode_t:
             modes.append((ns, int(_decode(store, raw, conn.msgtype).data)))
         elif conn.topic == tr_t:
-            m = _TRANSITION.search(_decode(store, raw, conn.msgtype).data)
-            if m:
-                trans.append((float(m.group(3)), int(m.group(2))))
+            rec = _transition(_decode(store, raw, conn.msgtype).data)
+            if rec is not None:
+                trans.append((rec.t, rec.target))
         else:
             rec_raw[conn.topic].append((ns, _decode(store, raw, conn.msgtype)))
     complete = sorted(s for s, parts in by_stamp.items() if {t for t, _ in parts} == in_topics)
@@ -296,9 +302,9 @@ def stamped_values(msg) -> list[float]:
 
 def _initial_from(src: BagSource, store, tr_t: str) -> int:
     for conn, _ns, raw in src.messages({tr_t}):
-        m = _TRANSITION.search(_decode(store, raw, conn.msgtype).data)
-        if m:
-            return int(m.group(1))
+        rec = _transition(_decode(store, raw, conn.msgtype).data)
+        if rec is not None:
+            return rec.source
     return 4  # the automaton's Init
 
 
