@@ -13,7 +13,7 @@ import pytest
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
 from udv_sim_bridge.plant import PlantParams
-from udv_sim_bridge.scenarios import by_name
+from udv_sim_bridge.scenarios import by_name, segment_faults
 from udv_steering_ctrl.controller import SteeringParams
 from rosutil import assert_sliders_on_rail
 from udv_supervisor import bagtools
@@ -41,6 +41,11 @@ def test_steady_turn_K_trajectory_matches_library_loop(tmp_path):
     assert_sliders_on_rail([[s.slider_x_min, 0.0], [s.slider_x_max, 0.0]], "steady-turn graph")
     lib = _library("steady-turn", seed)
     assert s.mode_sequence == lib.mode_sequence() == [4, 3, 1]
+    sc = by_name("steady-turn", DEFAULT_VEHICLE.L)
+    assert segment_faults(sc.segments, 4, s.mode_changes) == []
+    # The same steps as the library's (the recorded time is to the millisecond).
+    assert [dst for _t, dst in s.mode_changes] == [dst for _t, _n, _s, dst in lib.transitions]
+    assert [t for t, _dst in s.mode_changes] == pytest.approx([t for t, _n, _s, _d in lib.transitions], abs=1e-6)
     assert len(s.K_t) > 0.5 * RATE * 5  # Q1 for more than 5 s
     idx = np.searchsorted(lib.t, s.K_t - 1e-9)
     assert np.allclose(lib.t[idx], s.K_t, atol=1e-9)
@@ -63,6 +68,7 @@ def test_mission_mode_sequence_and_recording(mission_bags):
     bag, s = mission_bags["separate"]
     assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
     assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34", "S42", "S24"]
+    assert segment_faults(by_name("mission", DEFAULT_VEHICLE.L).segments, 4, s.mode_changes) == []
     assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
     # Every contract topic is in the bag, with the control topics at one message per step.
     steps = int(round(by_name("mission", DEFAULT_VEHICLE.L).duration * RATE))

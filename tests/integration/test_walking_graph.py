@@ -16,6 +16,9 @@ import numpy as np
 import pytest
 
 from rosutil import assert_sliders_on_rail
+from udv_model.params import DEFAULT_VEHICLE
+from udv_msgs_py import convert
+from udv_sim_bridge.scenarios import by_name, segment_faults
 from udv_supervisor import bagtools
 from udv_supervisor.cli import walking_setup
 from udv_supervisor.launcher import LaunchConfig, launch
@@ -50,8 +53,11 @@ def test_walk_graph_matches_library_loop(tmp_path, params_file):
     n = len(lib.t)
     d = bagtools.read_topics(bag, TOPICS)
 
-    # Modes: parked, walking (entered from the leg joints' motion), parked.
+    # Modes: parked, walking (entered from the leg joints' motion), parked; each in the
+    # scenario's segment of it.
     assert [m.data.split()[0] for _, m in d["/udv/mode_transitions"]] == ["S42", "S24"]
+    changes = [(r.t, r.target) for r in (convert.transition_from_text(m.data) for _, m in d["/udv/mode_transitions"])]
+    assert segment_faults(by_name("walk", DEFAULT_VEHICLE.L).segments, 4, changes) == []
 
     # The gait clock: n walking steps in a row, at consecutive plan samples.
     clock = [m for _, m in d["/udv/gait/clock"]]

@@ -33,3 +33,11 @@ def test_understeer_and_tyre_nonlinearity_above_0_3g(result):
         top = pts[-1]
         assert top.alpha_diff_deg > 1.02 * slope * top.lateral_accel  # bends up above 0.3 g
     assert len({p.direction for p in result.points}) == 2  # left and right
+
+
+def test_every_run_was_in_its_mode(result):
+    # Without control the automaton stays in Q3; with control it reaches Q1 in each run (or the
+    # run measured the uncontrolled vehicle).
+    assert result.mode_faults == []
+    assert result.runs_per_direction == 1
+    assert "1 run left + 1 right" in result.text() and "each run in its own" in result.text()

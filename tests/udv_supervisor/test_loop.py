@@ -23,6 +23,15 @@ def test_steady_turn_reaches_q1_only_after_the_switch(runs):
     assert abs(before.max() - paper.K_UNCONTROLLED) < 1e-6  # uncontrolled in Q3: slider centred
 
 
+def test_each_phase_of_the_steady_turn_ends_in_its_mode(runs):
+    from udv_model.params import DEFAULT_VEHICLE
+    from udv_sim_bridge.scenarios import segment_faults, steady_turn
+
+    for name, (tr, _m, _t) in runs.items():
+        changes = [(t, dst) for t, _n, _s, dst in tr.transitions]
+        assert segment_faults(steady_turn(DEFAULT_VEHICLE.L).segments, int(tr.mode[0]), changes) == [], name
+
+
 def test_fuzzy_pid_settles_at_the_desired_K_with_the_slider_near_fig9(runs):
     tr, m, _ = runs["fuzzy-pid"]
     assert abs(m.final - paper.K_DESIRED) / paper.K_DESIRED < 0.01

@@ -49,12 +49,35 @@ def steady_state_angle(speed: float, lateral_acc: float, K: float, L: float) -> 
 
 @dataclass(frozen=True)
 class Segment:
-    """A named phase of a scenario, for summaries and reports."""
+    """A named phase of a scenario and the mode the automaton is to be in by its end.
+
+    The contract (:func:`segment_faults`): within ``[t0, t1)`` the automaton changes mode at
+    most once, into ``expected_mode``, and is in it at ``t1``. The entry takes what the
+    flags' debounce and the driver's ramps take, so a segment may begin in the mode before."""
 
     name: str
     t0: float
     t1: float
     expected_mode: int
+
+
+def segment_faults(segments: tuple[Segment, ...], first_mode: int,
+                   transitions: list[tuple[float, int]]) -> list[str]:
+    """How a run's mode timeline breaks its scenario's segments (:class:`Segment`); empty when
+    it keeps every one. ``first_mode``: the mode of the run's first step; ``transitions``:
+    ``(t, target mode)`` in time order, ``t`` the step time the supervisor took it at."""
+    faults = []
+    for s in segments:
+        mode = first_mode
+        for t, target in transitions:
+            if t > s.t0:
+                break
+            mode = target
+        seen = [mode] + [target for t, target in transitions if s.t0 < t < s.t1]
+        if seen[-1] != s.expected_mode or len(seen) > 2:
+            faults.append(f"{s.name} ({s.t0:g}-{s.t1:g} s): modes {' -> '.join(f'Q{m}' for m in seen)}, "
+                          f"expected to end in Q{s.expected_mode} after at most one transition")
+    return faults
 
 
 @dataclass(frozen=True)
@@ -194,12 +217,16 @@ def circular_plan(L: float, K: float, direction: int, t_step: float = 4.0,
     return CircularPlan(direction, direction * delta, tuple(speeds), t_step, t_measure)
 
 
-def circular_test(L: float, K_plan: float = paper.K_UNCONTROLLED, t_step: float = 4.0) -> Scenario:
-    """Three left and three right runs without control, then the same with control."""
+def circular_test(L: float, K_plan: float = paper.K_UNCONTROLLED, t_step: float = 4.0,
+                  runs_per_direction: int = paper.CIRCLE_RUNS_PER_DIRECTION) -> Scenario:
+    """Three left and three right runs without control, then the same with control
+    (``runs_per_direction``: fewer, for a shorter test)."""
+    if runs_per_direction < 1:
+        raise ValueError(f"runs_per_direction must be >= 1, got {runs_per_direction}")
     runs = []
     for controlled in (False, True):
         for direction in (+1, -1):
-            for _ in range(paper.CIRCLE_RUNS_PER_DIRECTION):
+            for _ in range(runs_per_direction):
                 runs.append((controlled, circular_plan(L, K_plan, direction, t_step)))
     settle = 3.0  # control on, slider settles, before the first measurement
     run_len = settle + t_step * len(runs[0][1].speeds)

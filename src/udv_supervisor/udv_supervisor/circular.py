@@ -22,7 +22,7 @@ import numpy as np
 from udv_model import handling, paper
 from udv_model.params import DEFAULT_VEHICLE
 from udv_sim_bridge.plant import PlantParams
-from udv_sim_bridge.scenarios import circular_test
+from udv_sim_bridge.scenarios import circular_test, segment_faults
 from udv_steering_ctrl.controller import SteeringParams
 from udv_supervisor.loop import run
 from udv_supervisor.progress import Progress
@@ -47,6 +47,13 @@ class CircularResult:
     K_before: float = math.nan
     K_after: float = math.nan
     slider_x_after: float = math.nan
+    #: How the run's modes broke the scenario's segments (``scenarios.segment_faults``): a run
+    #: with control that never reached Q1 measured the uncontrolled vehicle. Empty: none.
+    mode_faults: list[str] = field(default_factory=list)
+
+    @property
+    def runs_per_direction(self) -> int:
+        return max((p.run for p in self.points), default=0)
 
     def _sel(self, controlled: bool) -> list[CircularPoint]:
         return [p for p in self.points if p.controlled == controlled]
@@ -63,20 +70,23 @@ class CircularResult:
         return {"K_before": self.K_before, "K_after": self.K_after,
                 "characteristic_speed_kmh_before": self.kmh(self.K_before),
                 "characteristic_speed_kmh_after": self.kmh(self.K_after),
-                "slider_x_after_m": self.slider_x_after,
+                "slider_x_after_m": self.slider_x_after, "mode_faults": self.mode_faults,
                 "points_before": pts(False), "points_after": pts(True)}
 
     def text(self) -> str:
         j = self.as_json()
         return "\n".join([
             "udv circular-test: section 6.2, fixed front-wheel angle, R0 = 15 m, a_y up to 5 m/s^2,",
-            "  3 runs left + 3 right, without and with control; K by the corrected Eq. 41 below 0.3 g",
+            f"  {self.runs_per_direction} run{'s' if self.runs_per_direction != 1 else ''} left + "
+            f"{self.runs_per_direction} right, without and with control; K by the corrected Eq. 41 below 0.3 g",
             f"  {'':30s}{'this run':>12s}{'paper':>12s}",
             f"  {'K before control [s^2/m^2]':30s}{self.K_before:12.5f}{paper.K_UNCONTROLLED:12.5f}",
             f"  {'K after control [s^2/m^2]':30s}{self.K_after:12.5f}{paper.K_DESIRED:12.5f}",
             f"  {'u_ch before [km/h]':30s}{j['characteristic_speed_kmh_before']:12.1f}{'> 105':>12s}",
             f"  {'u_ch after [km/h]':30s}{j['characteristic_speed_kmh_after']:12.1f}{'~75':>12s}",
-            f"  X slider with control: {self.slider_x_after:+.3f} m"])
+            f"  X slider with control: {self.slider_x_after:+.3f} m",
+            "  modes: " + ("each run in its own (Q3 without control, Q1 with)" if not self.mode_faults
+                           else "NOT as planned: " + "; ".join(self.mode_faults))])
 
 
 def run_circular_test(seed: int = 0, params_file: str | None = None, progress: bool = False,
@@ -88,17 +98,9 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
     speed has settled); the plant integrates at 4x that.
     """
     L = DEFAULT_VEHICLE.L
-    sc = circular_test(L, t_step=t_step)
+    sc = circular_test(L, t_step=t_step, runs_per_direction=(paper.CIRCLE_RUNS_PER_DIRECTION
+                                                             if runs_per_direction is None else runs_per_direction))
     runs = sc.meta["runs"]
-    if runs_per_direction is not None:  # a shorter test: the first n runs of each case
-        keep, seen = [], {}
-        for c, plan in runs:
-            key = (c, plan.direction)
-            seen[key] = seen.get(key, 0) + 1
-            if seen[key] <= runs_per_direction:
-                keep.append((c, plan))
-        runs = keep
-        sc = _subset(sc, runs)
     steering = SteeringParams(control_rate_hz=control_rate_hz)
     plant = PlantParams(control_rate_hz=control_rate_hz, substeps=substeps, seed=seed)
     bar = Progress(sc.duration, f"circular test, {len(runs)} runs", unit=" s sim", enabled=progress)
@@ -106,7 +108,8 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
     with bar:
         tr = run(sc, seed=seed, steering=steering, plant=plant)
     run_len, settle = sc.meta["run_len"], sc.meta["settle"]
-    res = CircularResult()
+    res = CircularResult(mode_faults=segment_faults(sc.segments, int(tr.mode[0]),
+                                                    [(t, target) for t, _n, _s, target in tr.transitions]))
     counts: dict = {}
     for i, (controlled, plan) in enumerate(runs):
         key = (controlled, plan.direction)
@@ -142,24 +145,6 @@ def _ticking(drive, bar: Progress):
         bar.update(t)
         return drive(t)
     return ticking
-
-
-def _subset(sc, runs):
-    from dataclasses import replace
-
-    from udv_model.signals import DriveCommand
-
-    run_len, settle = sc.meta["run_len"], sc.meta["settle"]
-
-    def drive(t: float) -> DriveCommand:
-        i = min(int(t // run_len), len(runs) - 1)
-        controlled, plan = runs[i]
-        tr = t - i * run_len
-        j = max(0, min(int((tr - settle) // plan.t_step), len(plan.speeds) - 1)) if tr > settle else 0
-        return DriveCommand(plan.speeds[j], plan.delta, controlled)
-
-    meta = dict(sc.meta, runs=runs)
-    return replace(sc, duration=run_len * len(runs), drive=drive, meta=meta)
 
 
 def plot_circular(res: CircularResult, path: str) -> None:
