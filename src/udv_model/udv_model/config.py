@@ -154,7 +154,7 @@ def _build(cls: type, values: dict[str, Any], prefix: str) -> Any:
         except ParameterError:
             raise
         except ValueError as exc:
-            raise ParameterError(f"{prefix or cls.__name__}: {exc}") from exc
+            raise ParameterError(f"{prefix.rstrip('.') or cls.__name__}: {exc}") from exc
     return inst
 
 

@@ -54,6 +54,22 @@ class SteeringParams:
     estimator_rate_hz: float = param(100.0, "rate of the measured-K estimator (decimated from the control rate)",
                                      lo=1.0, hi=10000.0, unit="Hz")
     gains: GainParams = field(default_factory=GainParams)
+    #: The measured-K estimator (``k_source: measured``; its K is in the telemetry either way).
+    estimator: KEstimatorParams = field(default_factory=KEstimatorParams)
+
+    @property
+    def estimator_decimation(self) -> int:
+        """Control steps per estimator sample."""
+        return max(1, int(round(self.control_rate_hz / self.estimator_rate_hz)))
+
+    def validate(self) -> None:
+        """A window that can never hold ``estimator.min_samples`` would never give a measured K."""
+        rate = self.control_rate_hz / self.estimator_decimation
+        holds = math.ceil(self.estimator.window_s * rate - 1e-9) + 1
+        if self.estimator.min_samples > holds:
+            raise ValueError(f"estimator.min_samples ({self.estimator.min_samples}) is more than a window of "
+                             f"estimator.window_s ({self.estimator.window_s:g} s) holds at {rate:g} Hz ({holds}): "
+                             f"the measured K would never come")
 
 
 class SteeringController:
@@ -61,17 +77,18 @@ class SteeringController:
 
     def __init__(self, params: SteeringParams = SteeringParams(),
                  vehicle: VehicleParams = DEFAULT_VEHICLE) -> None:
+        params.validate()
         self.p = params
         self.vehicle = vehicle
         g = params.gains
         self.pid = FuzzyPid(FuzzyPidGains(g.kp0, g.ki0, g.kd0, g.k_e, g.k_ec, g.k_u, params.voltage_limit,
                                           g.i_max, g.integral_band, g.derivative_tau, params.controller == "fuzzy-pid"),
                             1.0 / params.control_rate_hz)
-        self.estimator = KEstimator(vehicle.L, KEstimatorParams())
+        self.estimator = KEstimator(vehicle.L, params.estimator)
         self.last: PidOutput | None = None
         self.last_K = math.nan
         self.last_K_measured: float | None = None
-        self._decim = max(1, int(round(params.control_rate_hz / params.estimator_rate_hz)))
+        self._decim = params.estimator_decimation
         self._n = 0
 
     def reset(self) -> None:

@@ -46,6 +46,8 @@ from collections import deque
 from dataclasses import dataclass, fields
 from typing import NamedTuple, Optional
 
+from udv_model.config import param
+
 __all__ = ["GRAVITY", "KEstimatorParams", "Reason", "KEstimate", "KEstimator", "k_from_steady_state"]
 
 #: Standard gravity [m/s^2].
@@ -59,24 +61,29 @@ def k_from_steady_state(omega_r: float, u_x: float, delta: float, wheelbase: flo
 
 @dataclass(frozen=True)
 class KEstimatorParams:
-    """Parameters of :class:`KEstimator` (units in the field comments)."""
+    """Parameters of :class:`KEstimator`; the steering node's ``estimator.*`` parameters.
 
-    #: Sliding window length [s].
-    window_s: float = 0.5
-    #: Peak-to-peak tolerance on omega_r over the window [rad/s].
-    omega_r_tol: float = 0.02
-    #: Peak-to-peak tolerance on u_x over the window [m/s].
-    u_x_tol: float = 0.1
-    #: Peak-to-peak tolerance on delta over the window [rad].
-    delta_tol: float = 0.005
-    #: Minimum window-mean speed [m/s] (K ill-conditioned below; see module doc).
-    min_u_x: float = 3.0
-    #: Minimum window-mean |omega_r| [rad/s].
-    min_omega_r: float = 0.05
-    #: Largest |a_y| = |u_x omega_r| allowed in the window [m/s^2] (0.3 g, sec. 6.2).
-    max_lateral_accel: float = 0.3 * GRAVITY
-    #: Fewest samples a window must hold to be judged.
-    min_samples: int = 5
+    None is the paper's. The tolerances lie above what the sensor noise alone spans over a
+    window: 50 samples (0.5 s at the steering node's 100 Hz ``estimator_rate_hz``) of a
+    Gaussian span about 4.5 sigma, for the simulated IMU's yaw rate (sigma 0.002 rad/s,
+    ``udv_sim_bridge.plant.NoiseParams``) 0.009 rad/s against the tolerance's 0.02, for the
+    steering encoder (1e-4 rad) 4.5e-4 rad against 0.005; so a steady turn is judged steady
+    and a turn still settling is not. The minimum speed and yaw rate follow from the error
+    propagation in the module docstring; the lateral-acceleration limit is section 6.2's
+    linear range."""
+
+    window_s: float = param(0.5, "sliding window the turn must be steady over", lo=0.01, hi=60.0, unit="s")
+    omega_r_tol: float = param(0.02, "largest peak-to-peak yaw rate in the window", lo=1e-6, hi=10.0, unit="rad/s")
+    u_x_tol: float = param(0.1, "largest peak-to-peak wheel speed in the window", lo=1e-6, hi=10.0, unit="m/s")
+    delta_tol: float = param(0.005, "largest peak-to-peak front-wheel angle in the window", lo=1e-6, hi=1.0,
+                             unit="rad")
+    min_u_x: float = param(3.0, "smallest window-mean speed (K ill-conditioned below: module docstring)",
+                           lo=0.1, hi=100.0, unit="m/s")
+    min_omega_r: float = param(0.05, "smallest window-mean yaw rate magnitude (a straight line has no K)", lo=1e-4, hi=10.0,
+                               unit="rad/s")
+    max_lateral_accel: float = param(0.3 * GRAVITY, "largest lateral acceleration u_x omega_r in the window: the "
+                                     "tyres' linear range, 0.3 g (section 6.2)", lo=0.1, hi=50.0, unit="m/s^2")
+    min_samples: int = param(5, "fewest samples a window must hold to be judged", lo=2, hi=1_000_000)
 
     def validate(self) -> "KEstimatorParams":
         """Raise ``ValueError`` naming the first bad field; return ``self``."""
