@@ -4,6 +4,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from udv_supervisor import cli
+
 
 def test_a_reader_that_goes_away_is_not_a_traceback():
     """``udv params | head``: the pipe closes before udv has written everything."""
@@ -16,3 +20,44 @@ def test_a_reader_that_goes_away_is_not_a_traceback():
     assert rc == 141, err
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
 
+
+
+# A bad argument stops the command before it runs, naming the argument, with no traceback
+# (each of these raised one from deep inside the run, or from numpy's seeding, or ran for
+# minutes before failing to write its result).
+BAD_ARGS = [
+    (["sim", "steering", "--seed", "-1"], "--seed"),
+    (["sim", "walking", "--seed", "2147483648"], "--seed"),
+    (["sim", "walking", "--duration", "-1"], "--duration"),
+    (["sim", "walking", "--duration", "nan"], "--duration"),
+    (["sim", "steering", "--duration", "inf"], "--duration"),
+    (["sim", "walking", "--duration", "1e-9"], "--duration"),
+    (["sim", "steering", "--duration", "2"], "--duration 2 s"),
+    (["sim", "walking", "--compare", "--seeds", "0,-3"], "--seeds"),
+    (["circular-test", "--seed", "-1"], "--seed"),
+    (["circular-test", "--plot", "/nonexistent/fig12.png"], "--plot"),
+    (["sim", "walking", "--plot", "/nonexistent/fig10.png"], "--plot"),
+    (["levels", "train", "--samples", "100", "--seed", "-1", "--out", "/tmp/l.json"], "--seed"),
+    (["levels", "train", "--samples", "100", "--out", "/nonexistent/dir/l.json"], "--out"),
+    (["gait", "--cycles", "0"], "--cycles"),
+    (["launch", "mission", "--seed", "-1"], "--seed"),
+    (["launch", "mission", "--duration", "inf"], "duration"),
+    (["sim-bridge", "--realtime", "--seed", "99999999999"], "seed"),
+]
+
+
+@pytest.mark.parametrize("argv, named", BAD_ARGS, ids=[" ".join(a) for a, _n in BAD_ARGS])
+def test_a_bad_argument_is_named_before_anything_runs(argv, named, capsys):
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # argparse's refusal
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert named in err and "Traceback" not in err, err
+
+
+def test_walking_runs_the_duration_asked_for(capsys):
+    """``--duration 10`` was taken for 'not given' (the steering default) and ran 6 s of walking."""
+    assert cli.main(["sim", "walking", "--controller", "pid", "--duration", "10"]) == 0
+    assert "first 10.0 s" in capsys.readouterr().out

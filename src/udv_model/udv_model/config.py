@@ -35,6 +35,11 @@ class ParameterError(ValueError):
 PARAMETER_ERROR_EXIT = 2
 
 
+#: The largest seed a run takes (its noise streams are seeded with it; a ROS integer
+#: parameter, kept within 31 bits).
+SEED_MAX = 2**31 - 1
+
+
 def param(default: Any, description: str, *, lo: float | None = None,
           hi: float | None = None, unit: str = "", choices: tuple | None = None) -> Any:
     """A dataclass field with its ROS parameter metadata."""

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from udv_model import single_track, slider
-from udv_model.config import param
+from udv_model.config import SEED_MAX, param
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE, SliderParams, VehicleParams
 from udv_model.signals import (DriveCommand, DriveStatus, ImuReading, SensorFrame, SliderCommand,
                                SliderReading, SteeringReading, WheelReading)
@@ -45,7 +45,7 @@ class NoiseParams:
 class PlantParams:
     control_rate_hz: float = param(1000.0, "step rate: sensors out, commands in", lo=1.0, hi=10000.0, unit="Hz")
     substeps: int = param(1, "integration substeps per control step", lo=1, hi=100)
-    seed: int = param(0, "seed of the sensor noise", lo=0, hi=2**31 - 1)
+    seed: int = param(0, "seed of the sensor noise", lo=0, hi=SEED_MAX)
     steering_time_constant: float = param(0.05, "steer-by-wire servo time constant", lo=0.0, hi=2.0, unit="s")
     max_speed: float = param(40.0, "largest accepted speed command", lo=0.1, hi=100.0, unit="m/s")
     max_front_wheel_angle: float = param(0.6, "largest accepted front-wheel angle", lo=0.01, hi=1.2, unit="rad")

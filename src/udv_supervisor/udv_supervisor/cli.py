@@ -38,6 +38,38 @@ from udv_model import config, paper
 from udv_model.config import ParameterError
 
 
+# -- argument types: a bad value stops the command before it runs, naming the argument ----------
+
+def _seed(text: str) -> int:
+    """A run's seed: an integer in 0..SEED_MAX (the noise streams take no other)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= v <= config.SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be in 0..{config.SEED_MAX}, got {v}")
+    return v
+
+
+def _positive(text: str) -> float:
+    """A finite number > 0 (a duration, a count of cycles)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return v
+
+
+def _out_file(text: str) -> str:
+    """A file to write: its directory must exist, checked before the run whose result it holds."""
+    parent = Path(text).expanduser().parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: the directory {parent} does not exist")
+    return text
+
+
 def _load(cls, params_file: str | None, node: str, overrides: dict | None = None):
     values = config.load_yaml(params_file, node) if params_file else {}
     values.update(overrides or {})
@@ -177,7 +209,17 @@ def cmd_sim(a: argparse.Namespace) -> int:
     if a.controller not in ("pid", "fuzzy-pid"):
         print(f"udv sim steering: --controller must be pid or fuzzy-pid, not {a.controller!r}", file=sys.stderr)
         return 2
-    tr, m, t_on = run_steering(a.controller, a.seed, a.params, a.duration)
+    duration = STEERING_DURATION_S if a.duration is None else a.duration
+    try:
+        tr, m, t_on = run_steering(a.controller, a.seed, a.params, duration)
+    except RuntimeError as exc:  # too short a run to reach Q1: the input's fault, said as such
+        from udv_model.params import DEFAULT_VEHICLE
+        from udv_sim_bridge.scenarios import steady_turn
+
+        t_on = steady_turn(DEFAULT_VEHICLE.L).control_on
+        print(f"udv sim steering: {exc} in --duration {duration:g} s (the stability switch goes on at "
+              f"{t_on:g} s, Q1 follows after the flags' debounce)", file=sys.stderr)
+        return 2
     out = {"controller": a.controller, "K_initial": float(tr.K[0]), "K_final": m.final,
            "slider_x_final_m": float(tr.slider_x[-1]), "steady_state_error_pct": m.steady_state_error_pct,
            "overshoot_pct": m.overshoot_pct, "rise_time_s": m.rise_time_s, "settling_time_s": m.settling_time_s}
@@ -196,6 +238,10 @@ def cmd_sim(a: argparse.Namespace) -> int:
         print(f"  {label:26s}{out[key]:10.3f}{ref[key]:18.2f}")
     return 0
 
+
+#: ``udv sim steering``'s run (Table 5's metrics need K settled) and ``udv sim walking``'s.
+STEERING_DURATION_S = 10.0
+WALKING_DURATION_S = 6.0
 
 WALK_KEYS = ("controller", "zmp_x_max_error_m", "zmp_y_max_error_m", "zmp_x_overshoot_pct", "zmp_y_overshoot_pct",
              "zmp_x_steady_state_error_m", "zmp_y_steady_state_error_m", "level_max_x", "level_max_y",
@@ -217,7 +263,12 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
         print(f"udv sim walking: --controller must be one of {', '.join(CONTROLLERS)}", file=sys.stderr)
         return 2
     params, dist = walking_setup(a.params, a.controller)
-    tr = run_walking(a.controller, duration=a.duration if a.duration != 10.0 else 6.0, seed=a.seed,
+    duration = WALKING_DURATION_S if a.duration is None else a.duration
+    if duration < params.dt:
+        print(f"udv sim walking: --duration {duration:g} s is shorter than one control period ({params.dt:g} s)",
+              file=sys.stderr)
+        return 2
+    tr = run_walking(a.controller, duration=duration, seed=a.seed,
                      dt=params.dt, params=params, disturbances=dist)
     # NaN (e.g. the slider overshoot of the PID, which has no slider target) is null in JSON.
     out = {k: (None if isinstance(tr.metrics[k], float) and math.isnan(tr.metrics[k]) else tr.metrics[k])
@@ -249,6 +300,9 @@ def _seeds(text: str, what: str) -> tuple[int, ...] | None:
     if not seeds:
         print(f"udv sim walking {what}: --seeds names no seed", file=sys.stderr)
         return None
+    if (bad := [x for x in seeds if not 0 <= x <= config.SEED_MAX]):
+        print(f"udv sim walking {what}: --seeds must be in 0..{config.SEED_MAX}, got {bad[0]}", file=sys.stderr)
+        return None
     return seeds
 
 
@@ -258,8 +312,11 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
     seeds = _seeds(a.seeds, "--compare")
     if seeds is None:
         return 2
-    duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
+    duration = paper.WALK_EVAL_WINDOW_S if a.duration is None else a.duration
     params, dist = walking_setup(a.params, "vufc-adrc-kmeans")
+    if duration < params.dt:
+        print(f"udv sim walking --compare: --duration {duration:g} s is shorter than one control period", file=sys.stderr)
+        return 2
     res = walk_compare.compare(seeds, duration, params=params, disturbances=dist)
     if a.plot:
         walk_compare.plot(res, a.plot)
@@ -296,8 +353,11 @@ def cmd_walking_tune(a: argparse.Namespace) -> int:
     if a.top is not None and a.top < 1:
         print(f"udv sim walking --tune: --top must be at least 1, got {a.top}", file=sys.stderr)
         return 2
-    duration = a.duration if a.duration != 10.0 else paper.WALK_EVAL_WINDOW_S
+    duration = paper.WALK_EVAL_WINDOW_S if a.duration is None else a.duration
     params, dist = walking_setup(a.params, a.tune)
+    if duration < params.dt:
+        print(f"udv sim walking --tune: --duration {duration:g} s is shorter than one control period", file=sys.stderr)
+        return 2
     grid = walk_tune.GRIDS[a.tune]
     n = math.prod(len(v) for v in grid.values()) * len(seeds)
     with Progress(n, f"tuning {a.tune}", enabled=not a.json) as bar:
@@ -467,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     la = sub.add_parser("launch", help="run a scenario through the node graph (one process per node)")
     la.add_argument("scenario")
     la.add_argument("--params", help="ROS 2 parameter YAML passed to every node")
-    la.add_argument("--seed", type=int, default=0)
+    la.add_argument("--seed", type=_seed, default=0)
     la.add_argument("--realtime", action="store_true", help="wall clock instead of lockstep")
     la.add_argument("--record", help="bag directory (default bags/<time>_<scenario>/)")
     la.add_argument("--no-record", action="store_true")
@@ -483,20 +543,22 @@ def build_parser() -> argparse.ArgumentParser:
     la.set_defaults(func=cmd_launch)
     add_sim_bridge_parser(sub)
     ga = sub.add_parser("gait", help="the walking gait plan (Fig. 5)")
-    ga.add_argument("--plot", help="PNG of the joint trajectories (Fig. 5)")
-    ga.add_argument("--cycles", type=float, default=2.0)
+    ga.add_argument("--plot", type=_out_file, help="PNG of the joint trajectories (Fig. 5)")
+    ga.add_argument("--cycles", type=_positive, default=2.0)
     ga.set_defaults(func=cmd_gait)
     si = sub.add_parser("sim", help="the library loop, without ROS")
     si.add_argument("what", choices=["steering", "walking"])
     si.add_argument("--controller", default=None,
                     help="steering: pid | fuzzy-pid (default); walking: pid | vufc-adrc | vufc-adrc-kmeans (default)")
     si.add_argument("--json", action="store_true")
-    si.add_argument("--plot")
-    si.add_argument("--seed", type=int, default=0)
+    si.add_argument("--plot", type=_out_file)
+    si.add_argument("--seed", type=_seed, default=0)
     si.add_argument("--params", help="ROS 2 parameter YAML: the controller's section (steering: "
                     "udv_steering_ctrl; walking: udv_walking_ctrl) and the sim bridge's plant.* / walk.*")
-    si.add_argument("--duration", type=float, default=10.0, help="steering 10 s, walking 6 s by default")
-    si.add_argument("--plot-zmp", help="walking: Fig. 13 (load-cell ZMP against the simulated ZMP, levels)")
+    si.add_argument("--duration", type=_positive, default=None,
+                    help=f"steering {STEERING_DURATION_S:g} s, walking {WALKING_DURATION_S:g} s by default "
+                         f"(--compare, --tune: {paper.WALK_EVAL_WINDOW_S:g} s)")
+    si.add_argument("--plot-zmp", type=_out_file, help="walking: Fig. 13 (load-cell ZMP against the simulated ZMP, levels)")
     si.add_argument("--compare", action="store_true",
                     help="walking: all three controllers on --seeds, a table beside the paper's claims")
     si.add_argument("--seeds", default="0,1,2", help="walking --compare / --tune: comma-separated seeds")
@@ -506,15 +568,15 @@ def build_parser() -> argparse.ArgumentParser:
     si.set_defaults(func=cmd_sim)
     ci = sub.add_parser("circular-test", help="section 6.2 fixed-steering-angle test, library loop")
     ci.add_argument("--json", action="store_true")
-    ci.add_argument("--plot")
-    ci.add_argument("--seed", type=int, default=0)
+    ci.add_argument("--plot", type=_out_file)
+    ci.add_argument("--seed", type=_seed, default=0)
     ci.add_argument("--params")
     ci.set_defaults(func=cmd_circular)
     lv = sub.add_parser("levels", help="K-means stability levels (section 4.2-1)")
     lv.add_argument("what", choices=["train"])
     lv.add_argument("--samples", type=int, default=paper.KMEANS_STEPS * paper.KMEANS_SAMPLES_PER_STEP)
-    lv.add_argument("--seed", type=int, default=0)
-    lv.add_argument("--out", required=True)
+    lv.add_argument("--seed", type=_seed, default=0)
+    lv.add_argument("--out", type=_out_file, required=True)
     lv.set_defaults(func=cmd_levels)
     bg = sub.add_parser("bag", help="inspect a recorded run")
     bg.add_argument("what", choices=["info", "repair"])

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import contextlib
+import math
 import os
 import shutil
 import signal
@@ -60,7 +61,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from udv_model.config import PARAMETER_ERROR_EXIT
+from udv_model.config import PARAMETER_ERROR_EXIT, SEED_MAX
 from udv_supervisor import dds_shm
 
 #: Start order: the recorder first (it must see everything), the clock owner last.
@@ -204,8 +205,10 @@ def check(cfg: LaunchConfig) -> None:
         raise LaunchError(f"transport must be one of {', '.join(TRANSPORTS)}, got {cfg.transport!r}")
     if not 0.2 <= cfg.lease_s <= 3600:
         raise LaunchError(f"DDS lease must be in [0.2, 3600] s, got {cfg.lease_s:g}")
-    if not cfg.duration_s >= 0:
-        raise LaunchError(f"duration must not be negative, got {cfg.duration_s:g}")
+    if not (cfg.duration_s >= 0 and math.isfinite(cfg.duration_s)):
+        raise LaunchError(f"duration must be finite and not negative, got {cfg.duration_s:g}")
+    if not 0 <= cfg.seed <= SEED_MAX:
+        raise LaunchError(f"seed must be in 0..{SEED_MAX}, got {cfg.seed}")
     if cfg.compose and cfg.single_process:
         raise LaunchError("--compose and --single-process are two process layouts: give one")
     if (cfg.compose or cfg.single_process) and cfg.respawn:
