@@ -64,3 +64,15 @@ def test_load_yaml_errors(tmp_path):
 def test_describe_lists_every_leaf():
     names = [r["name"] for r in config.describe(Outer)]
     assert names == ["rate", "n", "flag", "inner.gain", "inner.mode"]
+
+
+def test_an_unreadable_or_misshapen_file_is_a_parameter_error(tmp_path):
+    """Each of these raised a traceback (UnicodeDecodeError, IsADirectoryError, AttributeError)."""
+    binary = tmp_path / "b.yaml"
+    binary.write_bytes(b"\x00\xff\xfe")
+    not_params = tmp_path / "n.yaml"
+    not_params.write_text("my_node:\n  ros__parameters: 5\n")
+    for path, why in ((binary, "cannot be read"), (tmp_path, "cannot be read"),
+                      (not_params, "ros__parameters must be a mapping")):
+        with pytest.raises(config.ParameterError, match=why):
+            config.load_yaml(path, "my_node")

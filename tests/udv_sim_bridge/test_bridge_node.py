@@ -176,3 +176,23 @@ def test_stopped_in_real_time_the_bridge_announces_it_once_and_a_failing_last_st
         other.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_in_lockstep_the_bridge_refuses_to_run_on_sim_time():
+    """It publishes /clock: on sim time its start timer would wait for itself, and the run hung
+    without a line in any log (a ``/**: use_sim_time: true`` in the user's file did it; the
+    launcher now also gives it false)."""
+    from udv_model.config import ParameterError
+    from udv_sim_bridge.node import SimBridgeNode
+
+    rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true", "-p", "scenario:=steady-turn"])
+    try:
+        with pytest.raises(ParameterError, match="use_sim_time"):
+            SimBridgeNode()
+    finally:
+        rclpy.try_shutdown()
+    rclpy.init(args=["--ros-args", "-p", "use_sim_time:=true", "-p", "realtime:=true", "-p", "scenario:=steady-turn"])
+    try:
+        SimBridgeNode().destroy_node()  # in real time it may follow an outside /clock
+    finally:
+        rclpy.try_shutdown()

@@ -14,7 +14,7 @@ from udv_supervisor import cli
 from udv_supervisor.launcher import (ANNOUNCE_S, MAX_INITIAL_PEERS, UDP_LAYOUTS, WRITER_HEARTBEAT_S, LaunchConfig,
                                      LaunchError, _node_args, _overrides, _process_args, check, dds_env,
                                      expected_readers, fastdds_profile, node_names, overrides_yaml, process_of,
-                                     processes, run_env, transport_of, udp_layout)
+                                     launch, processes, run_env, transport_of, udp_layout)
 
 
 def test_split_starts_each_side_only():
@@ -53,6 +53,7 @@ def test_composed_overrides_are_per_node_and_equal_the_command_line():
     bridge = doc["udv_sim_bridge"]["ros__parameters"]
     assert bridge["plant"]["seed"] == 7 and bridge["plant"]["control_rate_hz"] == 1000.0
     assert bridge["scenario"] == "mission" and bridge["realtime"] is False
+    assert bridge["use_sim_time"] is False  # it makes the sim time, whatever the user's file says
     assert doc["udv_driver"]["ros__parameters"]["rate_hz"] == 100.0  # the driver's rate (lockstep: unused)
     assert "plant" not in doc["udv_driver"]["ros__parameters"]
     for node in ("udv_supervisor", "udv_steering_ctrl"):
@@ -435,3 +436,12 @@ def test_use_run_profile_here_leaves_the_environment_as_it_was(monkeypatch):
     monkeypatch.setenv("FASTRTPS_DEFAULT_PROFILES_FILE", "/mine.xml")
     assert use_run_profile_here() is False
     assert os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/mine.xml"
+
+
+def test_a_users_file_with_sim_time_for_every_node_runs(tmp_path):
+    """``/**: use_sim_time: true`` (a common line in a robot's file) once gave the sim bridge sim
+    time too: it waited for its own /clock, and the run hung with every log empty."""
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n")
+    res = launch(LaunchConfig("steady-turn", params_file=f, duration_s=0.3, record=None, timeout_s=60.0))
+    assert res.ok, f"{res.returncodes}, logs in {res.log_dir}"

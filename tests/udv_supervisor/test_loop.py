@@ -66,3 +66,28 @@ def test_cli_bad_parameter_file_names_the_problem(tmp_path, capsys):
     f.write_text("udv_steering_ctrl:\n  ros__parameters:\n    gains:\n      k_u: -1.0\n")
     assert cli.main(["sim", "steering", "--params", str(f)]) == 2
     assert "gains.k_u" in capsys.readouterr().err
+
+
+def test_one_parameter_file_for_the_graph_and_the_library_loop(tmp_path):
+    """The library loop reads a node's file as the node does: the steering node's own parameters
+    (sensor.*, use_sim_time) are accepted, the sim bridge's plant.* and the supervisor's core.*
+    reach the plant and the automaton, ``/**`` applies where declared, and a misspelt name is
+    refused naming the file and the node. ``udv circular-test --params`` had ignored its file."""
+    from udv_model.config import ParameterError
+    from udv_supervisor.circular import run_circular_test
+    from udv_supervisor.loop import params_from_file
+
+    f = tmp_path / "p.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    control_rate_hz: 500.0\n"
+                 "udv_steering_ctrl:\n  ros__parameters:\n    sensor:\n      grace_s: 0.5\n    gains:\n      k_u: 40.0\n"
+                 "udv_sim_bridge:\n  ros__parameters:\n    realtime: false\n    plant:\n      noise:\n        yaw_rate: 0.004\n"
+                 "udv_supervisor:\n  ros__parameters:\n    core:\n      flags:\n        debounce_s: 0.3\n")
+    steering, supervisor, plant = params_from_file(str(f), seed=4)
+    assert steering.gains.k_u == 40.0 and steering.control_rate_hz == 500.0
+    assert plant.noise.yaw_rate == 0.004 and plant.seed == 4 and plant.control_rate_hz == 500.0
+    assert supervisor.flags.debounce_s == 0.3
+    f2 = tmp_path / "typo.yaml"
+    f2.write_text("udv_steering_ctrl:\n  ros__parameters:\n    gains:\n      k_uu: 40.0\n")
+    for call in (lambda: params_from_file(str(f2)), lambda: run_circular_test(params_file=str(f2))):
+        with pytest.raises(ParameterError, match="typo.yaml, udv_steering_ctrl: unknown parameter.*gains.k_uu"):
+            call()

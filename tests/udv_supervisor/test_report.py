@@ -32,6 +32,13 @@ NS = 1_000_000_000
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+def strict_json(text: str):
+    """JSON as a strict parser reads it: a NaN or Infinity in it (no JSON) fails the test."""
+    def refuse(name):
+        raise ValueError(f"{name} in the JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
 class BagWriter:
     """The contract's topics into a rosbag2 MCAP bag."""
 
@@ -131,7 +138,7 @@ def steering_bag(tmp_path_factory):
 def steering_report(steering_bag, tmp_path_factory):
     out = tmp_path_factory.mktemp("out") / "report"
     assert cli.main(["report", str(steering_bag), "--out", str(out)]) == 0
-    return out, json.loads((out / "metrics.json").read_text())
+    return out, strict_json((out / "metrics.json").read_text())
 
 
 def test_mode_timeline(steering_report):
@@ -187,7 +194,7 @@ def test_drops_from_the_recorders_final_accounting(tmp_path):
     b.close()
     out = tmp_path / "out"
     assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
-    d = json.loads((out / "metrics.json").read_text())["message_drops"]
+    d = strict_json((out / "metrics.json").read_text())["message_drops"]
     assert d["source"].startswith("metadata.yaml") and d["total"] == 5
     assert d["by_node"] == {"udv_recorder": {"lost_total": 3, "lost./udv/imu": 3, "dds_lost_total": 2}}
 
@@ -226,7 +233,7 @@ def test_fixed_angle_runs_give_K_by_eq41(tmp_path):
     b.close()
     out = tmp_path / "out"
     assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json((out / "metrics.json").read_text())
     sp = m["steady_state_points"]
     assert len(sp["points"]) == len(runs) * len(ays)
     assert sp["K_fit_before"] == pytest.approx(K0, rel=1e-6)
@@ -260,7 +267,7 @@ def walking(tmp_path_factory):
     b.close()
     out = tmp_path_factory.mktemp("out") / "walk_report"
     assert cli.main(["report", str(path), "--out", str(out)]) == 0
-    return tr, out, json.loads((out / "metrics.json").read_text())
+    return tr, out, strict_json((out / "metrics.json").read_text())
 
 
 def test_walking_metrics_match_the_library_loop(walking):
@@ -324,7 +331,7 @@ def test_walking_from_the_contract_topics(walking, tmp_path):
     b.close()
     out = tmp_path / "out"
     assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
-    m = json.loads((out / "metrics.json").read_text())
+    m = strict_json((out / "metrics.json").read_text())
     (w,) = m["walking_segments"]
     assert w["support_phases_from"] == "gait plan at the recorded plan time"
     ok = np.all(np.isfinite(tr.zmp), axis=1)

@@ -175,31 +175,46 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def load_yaml(path: str | Path, node_name: str) -> dict[str, Any]:
-    """Read a ROS 2 parameter file and return ``node_name``'s flat parameters.
+def load_sections(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Every section of a ROS 2 parameter file: ``{section name: flat parameters}``.
 
-    Both ``node_name:`` and ``/**:`` sections are honoured (the node's own
-    section wins), as rcl does.
-    """
+    :class:`ParameterError` for a file that is missing, unreadable, not YAML, or not laid out
+    as one (``NODE: {ros__parameters: {...}}`` at the top level)."""
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())
     except FileNotFoundError as exc:
         raise ParameterError(f"parameter file {path} does not exist") from exc
+    except (OSError, UnicodeDecodeError) as exc:  # a directory, no permission, not text
+        raise ParameterError(f"parameter file {path} cannot be read: {exc}") from exc
     except yaml.YAMLError as exc:
         raise ParameterError(f"parameter file {path} is not valid YAML: {exc}") from exc
     if doc is None:
         return {}
     if not isinstance(doc, Mapping):
         raise ParameterError(f"parameter file {path}: top level must be a mapping of node names")
-    out: dict[str, Any] = {}
-    for key in ("/**", node_name, "/" + node_name):
-        section = doc.get(key)
-        if section is None:
-            continue
+    out: dict[str, dict[str, Any]] = {}
+    for key, section in doc.items():
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
             raise ParameterError(f"parameter file {path}: section '{key}' has no ros__parameters")
-        out.update(flatten(section["ros__parameters"] or {}))
+        params = section["ros__parameters"]
+        if params is not None and not isinstance(params, Mapping):
+            raise ParameterError(f"parameter file {path}: section '{key}': ros__parameters must be a mapping "
+                                 f"of parameter names, got {params!r}")
+        out[str(key)] = flatten(params or {})
+    return out
+
+
+def load_yaml(path: str | Path, node_name: str) -> dict[str, Any]:
+    """Read a ROS 2 parameter file and return ``node_name``'s flat parameters.
+
+    Both ``node_name:`` and ``/**:`` sections are honoured (the node's own
+    section wins), as rcl does.
+    """
+    sections = load_sections(path)
+    out: dict[str, Any] = {}
+    for key in ("/**", node_name, "/" + node_name):
+        out.update(sections.get(key, {}))
     return out
 
 

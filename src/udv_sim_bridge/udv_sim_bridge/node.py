@@ -55,13 +55,12 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from udv_model.config import param
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
 from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert, shared_readers
@@ -70,14 +69,13 @@ from udv_msgs_py.frames import command_decoder
 from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
 from udv_msgs_py.patched_bytes import OdometryBytes, PointBytes
 from udv_msgs_py.timing import RealTimeFactor
-from udv_msgs_py.topics import PUBLISHER_DEPTH, RECORDER_PROGRESS_EVERY, topic
+from udv_msgs_py.topics import topic
 from udv_msgs_py.writers import command_writer_fault, full_name, unnamed_writer
 from udv_model.config import ParameterError
 from udv_sim_bridge import faults as faultlib
 from udv_sim_bridge.deformable import DeformablePlant
-from udv_sim_bridge.humanoid_plant import WalkDisturbances
-from udv_sim_bridge.plant import PlantParams
-from udv_sim_bridge.scenarios import SCENARIOS, by_name
+from udv_sim_bridge.scenarios import by_name
+from udv_sim_bridge.node_params import SimBridgeParams
 from udv_sim_bridge.step_messages import StepBytes, StepMessages
 
 SENSOR_KEYS = ("imu", "wheels", "steering", "slider", "drive_status")
@@ -149,65 +147,15 @@ class CommandWriters:
         return regained
 
 
-@dataclass(frozen=True)
-class SimBridgeParams:
-    scenario: str = param("mission", "scenario (initial speed and duration)", choices=SCENARIOS)
-    duration_s: float = param(0.0, "run length; 0 = the scenario's own", lo=0.0, hi=1e6, unit="s")
-    realtime: bool = param(False, "step on the wall clock instead of lockstep")
-    expect_subscribers: int = param(2, "lockstep starts when every sensor topic has this many readers", lo=0, hi=100)
-    expect_humanoid_subscribers: int = param(0, "... and the legs, load-cell and gait-clock topics this many",
-                                             lo=0, hi=100)
-    expect_clock_subscribers: int = param(0, "... and /clock this many (each use_sim_time node has one, the driver two)",
-                                          lo=0, hi=100)
-    wait_for_recorder: bool = param(False, "lockstep: start only after /udv/recorder/ready")
-    observer_nodes: str = param("udv_foxglove", "comma-separated nodes that only watch (the live view): "
-                                "not in the expect_* counts; their readers are waited for on top of them "
-                                "while the graph lists them, so that they never stand in for a needed "
-                                "reader, and a live view that died is not waited for")
-    start_settle_s: float = param(0.25, "lockstep: the graph must stay matched this long before the run "
-                                  "starts (a reader can match a moment before the graph lists its node)",
-                                  lo=0.0, hi=10.0, unit="s")
-    resend_after_s: float = param(1.0, "lockstep: re-publish a step nobody answered after this long (dedup by stamp)",
-                                  lo=0.01, hi=600.0, unit="s")
-    start_timeout_s: float = param(60.0, "give up if the graph is not matched by then", lo=0.1, hi=3600.0, unit="s")
-    voltage_hold_after_s: float = param(
-        10.0, "lockstep: a step whose slider command has not come this long after it was first published "
-        "is held at 0 V and the run goes on (counted as stall_holds, /diagnostics WARN): liveness when "
-        "an answer was lost. Above the supervisor's command_wait_s", lo=0.01, hi=3600.0, unit="s")
-    stall_warning_s: float = param(2.0, "report a lockstep step waiting longer than this", lo=0.01, hi=600.0, unit="s")
-    command_timeout_s: float = param(0.05, "real time: a slider command older than this is replaced by a hold",
-                                     lo=0.001, hi=10.0, unit="s")
-    faults: str = param("", "sensor faults to inject, ';'-separated KIND:TOPIC:START_S:DURATION_S "
-                        "(udv_sim_bridge.faults; empty: none)")
-    writer_check_s: float = param(0.2, "how often the publishers of /udv/slider/voltage_cmd are checked (steady clock)",
-                                  lo=0.01, hi=60.0, unit="s")
-    command_writer: str = param("/udv_supervisor", "the node (namespace/name, as the ROS graph lists it) whose "
-                                "/udv/slider/voltage_cmd the lower computer obeys: any other writer, or a writer "
-                                "whose node is not known, means a hold; empty: any single writer")
-    drive_writer: str = param("/udv_driver", "the same for /udv/cmd_drive (a hold: the last trusted speed and "
-                              "wheel angle, the stability switch off)")
-    ground_truth_decimation: int = param(10, "publish the simulated truth every N steps", lo=1, hi=10000)
-    drain_timeout_s: float = param(
-        15.0, "at the end, wait this long at most for every reliable reader (the recorder) to acknowledge "
-        "the last messages before exiting", lo=0.0, hi=3600.0, unit="s")
-    recorder_lag_steps: int = param(
-        PUBLISHER_DEPTH // 2, "lockstep with the recorder (wait_for_recorder): the next step waits while the "
-        "recorder's progress (/udv/recorder/progress) is more than this many steps behind it, so that no "
-        f"publisher's history ({PUBLISHER_DEPTH} messages) drops one the recorder has not received. At least "
-        f"the recorder's reporting interval ({RECORDER_PROGRESS_EVERY} steps)",
-        lo=RECORDER_PROGRESS_EVERY, hi=PUBLISHER_DEPTH // 2, unit="steps")
-    recorder_wait_s: float = param(
-        15.0, "lockstep: a wait for the recorder that lasts this long (a recorder frozen for good) ends the "
-        "waiting for the rest of the run (logged, /diagnostics WARN); a recorder whose progress publisher is "
-        "gone is not waited for", lo=0.1, hi=3600.0, unit="s")
-    plant: PlantParams = field(default_factory=PlantParams)
-    walk: WalkDisturbances = field(default_factory=WalkDisturbances)
-
-
 class SimBridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("udv_sim_bridge")
         self.p: SimBridgeParams = declare_and_load(self, SimBridgeParams)
+        if not self.p.realtime and self.get_parameter("use_sim_time").value:
+            # Its timers (start, resend, diagnostics) would wait for a /clock that only it publishes.
+            raise ParameterError("parameter 'use_sim_time': true, but in lockstep the sim bridge makes the "
+                                 "simulated time (/clock) and runs on the wall clock; set it false (in real time "
+                                 "it may follow an outside /clock)")
         try:
             self.faults = faultlib.parse(self.p.faults)
         except faultlib.FaultSpecError as exc:

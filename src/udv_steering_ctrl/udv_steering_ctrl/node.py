@@ -17,28 +17,20 @@ state (no integrator wound up on old data) once every topic is fresh.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from rclpy.lifecycle import State, TransitionCallbackReturn
 
-from udv_model.config import param
 from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
-from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
 from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
-
-
-@dataclass(frozen=True)
-class SteeringNodeParams:
-    sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
-    await_readers: str = param("", AWAIT_READERS_DESC)
+from udv_steering_ctrl.node_params import SteeringNodeParams
 
 
 class SteeringCtrlNode(ControllerNode):

@@ -21,10 +21,8 @@ import numpy as np
 
 from udv_model import handling, paper
 from udv_model.params import DEFAULT_VEHICLE
-from udv_sim_bridge.plant import PlantParams
 from udv_sim_bridge.scenarios import circular_test, segment_faults
-from udv_steering_ctrl.controller import SteeringParams
-from udv_supervisor.loop import run
+from udv_supervisor.loop import params_from_file, run
 from udv_supervisor.progress import Progress
 
 
@@ -101,12 +99,14 @@ def run_circular_test(seed: int = 0, params_file: str | None = None, progress: b
     sc = circular_test(L, t_step=t_step, runs_per_direction=(paper.CIRCLE_RUNS_PER_DIRECTION
                                                              if runs_per_direction is None else runs_per_direction))
     runs = sc.meta["runs"]
-    steering = SteeringParams(control_rate_hz=control_rate_hz)
-    plant = PlantParams(control_rate_hz=control_rate_hz, substeps=substeps, seed=seed)
+    # The file's controller, supervisor and plant (udv sim steering reads it the same way), at
+    # this test's rate and substeps.
+    steering, supervisor, plant = params_from_file(params_file, seed, control_rate_hz,
+                                                   plant_overrides={"substeps": substeps})
     bar = Progress(sc.duration, f"circular test, {len(runs)} runs", unit=" s sim", enabled=progress)
     sc = replace(sc, drive=_ticking(sc.drive, bar))  # the loop asks the driver once a step
     with bar:
-        tr = run(sc, seed=seed, steering=steering, plant=plant)
+        tr = run(sc, seed=seed, steering=steering, supervisor=supervisor, plant=plant)
     run_len, settle = sc.meta["run_len"], sc.meta["settle"]
     res = CircularResult(mode_faults=segment_faults(sc.segments, int(tr.mode[0]),
                                                     [(t, target) for t, _n, _s, target in tr.transitions]))

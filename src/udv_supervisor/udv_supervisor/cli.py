@@ -28,7 +28,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
@@ -36,6 +35,7 @@ from pathlib import Path
 
 from udv_model import config, paper
 from udv_model.config import ParameterError
+from udv_supervisor import json_out
 
 
 # -- argument types: a bad value stops the command before it runs, naming the argument ----------
@@ -70,12 +70,6 @@ def _out_file(text: str) -> str:
     return text
 
 
-def _load(cls, params_file: str | None, node: str, overrides: dict | None = None):
-    values = config.load_yaml(params_file, node) if params_file else {}
-    values.update(overrides or {})
-    return config.build(cls, values)
-
-
 # -- launch --------------------------------------------------------------------
 
 def cmd_launch(a: argparse.Namespace) -> int:
@@ -106,10 +100,12 @@ def cmd_launch(a: argparse.Namespace) -> int:
     cfg.sim, cfg.respawn, cfg.compose, cfg.single_process = not a.no_sim, a.respawn, a.compose, a.single_process
     apply_dds_args(a, cfg)
     try:
-        check(cfg)
+        notes = check(cfg)
     except LaunchError as exc:
         print(f"udv launch: {exc}", file=sys.stderr)
         return 2
+    for note in notes:
+        print(f"udv launch: {note}", file=sys.stderr)
     print(f"udv launch {a.scenario}: {'real time' if a.realtime else 'lockstep'}, seed {a.seed}, "
           f"{a.rate:g} Hz" + (f", recording to {record}" if record else "")
           + (", onboard nodes only" if a.no_sim else "") + (", respawn" if a.respawn else "")
@@ -149,24 +145,11 @@ def summary_text(s, bag: Path) -> str:
 def run_steering(controller: str, seed: int = 0, params_file: str | None = None, duration: float = 10.0):
     """The section 5.1 steady turn in the library loop; returns (trace, metrics)."""
     from udv_model.params import DEFAULT_VEHICLE
-    from udv_sim_bridge.plant import PlantParams
     from udv_sim_bridge.scenarios import steady_turn
-    from udv_steering_ctrl.controller import SteeringParams
-    from udv_supervisor.core import SupervisorParams
-    from udv_supervisor.loop import run
+    from udv_supervisor.loop import params_from_file, run
     from udv_supervisor.metrics import step_metrics
 
-    steering = _load(SteeringParams, params_file, "udv_steering_ctrl", {"controller": controller})
-    plant = _load(PlantParams, None, "udv_sim_bridge", {"seed": seed,
-                                                       "control_rate_hz": steering.control_rate_hz})
-    if params_file:
-        sim_vals = {k[len("plant."):]: v for k, v in config.load_yaml(params_file, "udv_sim_bridge").items()
-                    if k.startswith("plant.")}
-        sim_vals.update({"seed": seed, "control_rate_hz": steering.control_rate_hz})
-        plant = config.build(PlantParams, sim_vals)
-    sup_vals = {k[len("core."):]: v for k, v in (config.load_yaml(params_file, "udv_supervisor").items()
-                                                 if params_file else []) if k.startswith("core.")}
-    supervisor = config.build(SupervisorParams, sup_vals)
+    steering, supervisor, plant = params_from_file(params_file, seed, controller=controller)
     sc = steady_turn(DEFAULT_VEHICLE.L, duration=duration)
     tr = run(sc, seed=seed, steering=steering, supervisor=supervisor, plant=plant)
     q1 = [t for t, name, _s, dst in tr.transitions if dst == 1]
@@ -183,23 +166,11 @@ def walking_setup(params_file: str | None, controller: str):
     ``udv_sim_bridge`` section for the disturbances, so that one file drives ``udv sim walking``
     and ``udv launch walk`` alike. ``controller`` overrides the file's."""
     from udv_sim_bridge.humanoid_plant import WalkDisturbances
+    from udv_supervisor.param_files import node_values, of_class
     from udv_walking_ctrl.controller import WalkingParams
-    from udv_walking_ctrl.node_params import WalkingNodeParams
 
-    vals = config.load_yaml(params_file, "udv_walking_ctrl") if params_file else {}
-    node_only = {n for n, _t, _f in config.flat_fields(WalkingNodeParams)} | {"use_sim_time"}
-    vals = {k: v for k, v in vals.items() if k not in node_only}
-    vals["controller"] = controller
-    try:
-        params = config.build(WalkingParams, vals)
-    except ParameterError as exc:
-        raise ParameterError(f"{params_file}, udv_walking_ctrl: {exc}") from None
-    sim = config.load_yaml(params_file, "udv_sim_bridge") if params_file else {}
-    walk = {k[len("walk."):]: v for k, v in sim.items() if k.startswith("walk.")}
-    try:
-        dist = config.build(WalkDisturbances, walk)
-    except ParameterError as exc:
-        raise ParameterError(f"{params_file}, udv_sim_bridge walk.*: {exc}") from None
+    params = of_class(WalkingParams, node_values(params_file, "udv_walking_ctrl"), controller=controller)
+    dist = of_class(WalkDisturbances, node_values(params_file, "udv_sim_bridge"), "walk.")
     return params, dist
 
 
@@ -226,7 +197,7 @@ def cmd_sim(a: argparse.Namespace) -> int:
     if a.plot:
         plot_steering({a.controller: (tr, t_on)}, a.plot)
     if a.json:
-        print(json.dumps(out))
+        print(json_out.dumps(out))
         return 0
     ref = paper.TABLE5[a.controller]
     print(f"udv sim steering --controller {a.controller} (seed {a.seed}): section 5.1 steady turn at 0.3 g")
@@ -280,7 +251,7 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
 
         fig13_zmp(tr, a.plot_zmp)
     if a.json:
-        print(json.dumps(out))
+        print(json_out.dumps(out))
         return 0
     print(f"udv sim walking --controller {a.controller} (seed {a.seed}): section 5.2, first {tr.t[-1]:.1f} s")
     for k in WALK_KEYS[1:]:
@@ -322,7 +293,7 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
         walk_compare.plot(res, a.plot)
     claims = res.claims()
     if a.json:
-        print(json.dumps({"seeds": list(seeds), "duration_s": duration,
+        print(json_out.dumps({"seeds": list(seeds), "duration_s": duration,
                           "mean": {c: {k: (None if isinstance(v, float) and math.isnan(v) else v)
                                        for k, v in m.items()} for c, m in res.mean.items()},
                           "claims": [{"claim": c, "holds": h, "figures": f} for c, h, f in claims]}))
@@ -364,7 +335,7 @@ def cmd_walking_tune(a: argparse.Namespace) -> int:
         points = walk_tune.tune(a.tune, seeds, duration, params=params, disturbances=dist, progress=bar)
     best = walk_tune.parameter_block(points[0].params, a.tune)
     if a.json:
-        print(json.dumps({"controller": a.tune, "seeds": list(seeds), "duration_s": duration,
+        print(json_out.dumps({"controller": a.tune, "seeds": list(seeds), "duration_s": duration,
                           "points": [{"values": p.values, "score_m": p.score, "mean": p.mean} for p in points],
                           "best": {"udv_walking_ctrl": {"ros__parameters": best}}}))
         return 0
@@ -420,7 +391,7 @@ def cmd_circular(a: argparse.Namespace) -> int:
     if a.plot:
         plot_circular(res, a.plot)
     if a.json:
-        print(json.dumps(res.as_json()))
+        print(json_out.dumps(res.as_json()))
         return 0
     print(res.text())
     return 0
@@ -471,7 +442,7 @@ def cmd_bag(a: argparse.Namespace) -> int:
     except bagtools.BagError as exc:
         print(f"udv bag info: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(d) if a.json else bagtools.info_text(d))
+    print(json_out.dumps(d) if a.json else bagtools.info_text(d))
     return 0
 
 
@@ -489,20 +460,18 @@ def cmd_topics(_a: argparse.Namespace) -> int:
 
 
 def cmd_params(_a: argparse.Namespace) -> int:
-    from udv_sim_bridge.driver_node import DriverParams
-    from udv_sim_bridge.node import SimBridgeParams
-    from udv_steering_ctrl.controller import SteeringParams
-    from udv_steering_ctrl.node import SteeringNodeParams
-    from udv_supervisor.node import SupervisorNodeParams
+    from udv_supervisor.param_files import NODES, param_classes
 
-    for node, cls in (("udv_steering_ctrl", SteeringParams), ("udv_steering_ctrl (node)", SteeringNodeParams),
-                      ("udv_supervisor", SupervisorNodeParams),
-                      ("udv_sim_bridge", SimBridgeParams), ("udv_driver", DriverParams)):
-        print(f"\n#### {node}\n\n| parameter | type | default | range | unit | description |\n|---|---|---|---|---|---|")
-        for r in config.describe(cls):
-            d = r["default"]
-            d = f"{d:.6g}" if isinstance(d, float) and math.isfinite(d) else d
-            print(f"| `{r['name']}` | {r['type']} | {d} | {r['range']} | {r['unit']} | {r['description']} |")
+    for node in NODES:
+        for i, cls in enumerate(param_classes(node)):
+            title = node if i == 0 else f"{node} ({cls.__name__})"
+            print(f"\n#### {title}\n\n| parameter | type | default | range | unit | description |\n"
+                  "|---|---|---|---|---|---|")
+            for r in config.describe(cls):
+                d = r["default"]
+                d = f"{d:.6g}" if isinstance(d, float) and math.isfinite(d) else d
+                desc = r["description"].replace("|", "\\|")  # a literal bar inside a markdown table cell
+                print(f"| `{r['name']}` | {r['type']} | {d} | {r['range']} | {r['unit']} | {desc} |")
     return 0
 
 

@@ -61,7 +61,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from udv_model.config import PARAMETER_ERROR_EXIT, SEED_MAX
+from udv_model.config import PARAMETER_ERROR_EXIT, SEED_MAX, ParameterError
 from udv_supervisor import dds_shm
 
 #: Start order: the recorder first (it must see everything), the clock owner last.
@@ -183,8 +183,10 @@ class LaunchError(ValueError):
     """A launch configuration that cannot run (a clear message, no traceback)."""
 
 
-def check(cfg: LaunchConfig) -> None:
-    """Reject a configuration that cannot work, saying why."""
+def check(cfg: LaunchConfig) -> list[str]:
+    """Reject a configuration that cannot work, saying why; what is worth saying about one that
+    can (a parameter file's sections for nodes the stack does not have:
+    ``param_files.check_file``, which also checks every name and value in the file)."""
     if not (cfg.sim or cfg.onboard):
         raise LaunchError("nothing to start: neither the onboard nodes nor the sim bridge")
     if not (cfg.sim and cfg.onboard) and not cfg.realtime:
@@ -215,6 +217,14 @@ def check(cfg: LaunchConfig) -> None:
         flag = "--compose" if cfg.compose else "--single-process"
         raise LaunchError(f"{flag} and --respawn do not go together: a composed process that dies takes "
                           "all its nodes along, and restarting it would restart the supervisor too")
+    if cfg.params_file is None:
+        return []
+    from udv_supervisor import param_files
+
+    try:
+        return param_files.check_file(cfg.params_file)
+    except ParameterError as exc:
+        raise LaunchError(str(exc)) from None
 
 
 #: The reliable writers' heartbeat period [s] (Fast DDS's default: 3 s). A reader acknowledges
@@ -484,6 +494,8 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
               f"observer_nodes:={','.join(OBSERVERS)}", f"expect_subscribers:={n_sub}", f"expect_humanoid_subscribers:={n_hum}", f"expect_clock_subscribers:={0 if cfg.realtime else n_clock}",
               f"wait_for_recorder:={str(cfg.record is not None and not cfg.realtime).lower()}", f"plant.seed:={cfg.seed}",
               f"plant.control_rate_hz:={cfg.control_rate_hz}", f"duration_s:={cfg.duration_s}"]
+        if not cfg.realtime:  # it makes the simulated time: a use_sim_time in the user's file would stall it
+            p += ["use_sim_time:=false"]
     else:
         p += [f"use_sim_time:={sim_time}"]
     if name == "udv_driver":
@@ -899,10 +911,12 @@ def cmd_sim_bridge(a) -> int:
                        onboard=False, driver_rate_hz=a.driver_rate)
     apply_dds_args(a, cfg)
     try:
-        check(cfg)
+        notes = check(cfg)
     except LaunchError as exc:
         print(f"udv sim-bridge: {exc}", file=sys.stderr)
         return 2
+    for note in notes:
+        print(f"udv sim-bridge: {note}", file=sys.stderr)
     print(f"udv sim-bridge {a.scenario}: the lower computer in real time, {a.rate:g} Hz, discovery "
           f"{cfg.discovery}" + (f", peers {', '.join(cfg.peers)}" if cfg.peers else ""), flush=True)
     res = launch(cfg)

@@ -45,7 +45,6 @@ the measured slider position with the default vehicle.
 from __future__ import annotations
 
 import html
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +56,7 @@ from udv_model import paper
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
 from udv_msgs_py.topics import BY_KEY, topic
+from udv_supervisor import json_out
 from udv_supervisor.bagtools import BagError, _reader
 
 
@@ -888,7 +888,7 @@ def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
     metrics["figures"] = [FIGURES[k][0] for k in made]
     metrics["figures_skipped"] = {FIGURES[k][0]: why for k, why in skipped.items()}
     metrics = _clean(metrics)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out / "metrics.json").write_text(json_out.dumps(metrics, indent=2) + "\n")
     (out / "index.html").write_text(render_html(metrics, made))
     return metrics
 

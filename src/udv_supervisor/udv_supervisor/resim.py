@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from udv_msgs_py.cdr import cdr_stamp_ns
+from udv_supervisor import json_out
 from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
 from udv_supervisor.replay import BagSource
 
@@ -701,8 +702,6 @@ def resim(bag: Path, node: str, params_file: Path | None = None, out: Path | Non
 
 def cmd_resim(a) -> int:
     """CLI entry (see :func:`udv_supervisor.cli.build_parser`)."""
-    import json
-
     from udv_model.config import ParameterError
 
     import threading
@@ -725,7 +724,7 @@ def cmd_resim(a) -> int:
     finally:
         if restore is not None:
             signal.signal(signal.SIGTERM, restore)
-    print(json.dumps(res.as_json()) if a.json else res.text())
+    print(json_out.dumps(res.as_json()) if a.json else res.text())
     return 0
 
 

@@ -52,6 +52,7 @@ import yaml
 
 from udv_model.params import DEFAULT_SLIDER
 from udv_sim_bridge import faults as faultlib
+from udv_supervisor import json_out as jsonlib
 from udv_supervisor.launcher import child_pid
 
 SENSOR_KINDS = ("silence", "nan", "range", "length", "backwards", "future")
@@ -559,10 +560,9 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     print()
     print(table(stats, wall))
     if json_out:
-        import json
         from dataclasses import asdict
 
-        Path(json_out).write_text(json.dumps({"wall_s": wall, "missions": [asdict(s) for s in stats]}, indent=1))
+        Path(json_out).write_text(jsonlib.dumps({"wall_s": wall, "missions": [asdict(s) for s in stats]}, indent=1))
     bad = any(getattr(s, k) for s in stats for k in MUST_BE_ZERO) or not all(s.ok for s in stats)
     return 1 if bad else 0
 

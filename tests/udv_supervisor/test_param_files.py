@@ -1,0 +1,85 @@
+"""Every node's parameters in one registry, and a parameter file checked against it before a launch."""
+
+import importlib
+from pathlib import Path
+
+import pytest
+import rclpy
+
+from udv_model.config import ParameterError
+from udv_supervisor import param_files
+from udv_supervisor.launcher import LaunchConfig, LaunchError, check
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "params"
+NODE_CLASSES = {"udv_supervisor": "udv_supervisor.node:SupervisorNode",
+                "udv_steering_ctrl": "udv_steering_ctrl.node:SteeringCtrlNode",
+                "udv_walking_ctrl": "udv_walking_ctrl.node:WalkingCtrlNode",
+                "udv_sim_bridge": "udv_sim_bridge.node:SimBridgeNode",
+                "udv_driver": "udv_sim_bridge.driver_node:DriverNode",
+                "udv_recorder": "udv_supervisor.recorder_node:RecorderNode",
+                "udv_foxglove": "udv_supervisor.foxglove_node:FoxgloveNode"}
+
+
+def test_the_registry_names_every_node():
+    assert set(NODE_CLASSES) == set(param_files.NODES)
+
+
+@pytest.mark.parametrize("name", sorted(NODE_CLASSES))
+def test_the_registry_is_what_each_node_declares(name, tmp_path):
+    """Built in this process, each node declares exactly the registry's parameters: a node
+    that gains a parameter class the registry lacks would have its file entries refused."""
+    module, _, cls = NODE_CLASSES[name].partition(":")
+    rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}", "-p", "port:=0"]
+               if name in ("udv_recorder", "udv_foxglove") else None)
+    try:
+        node = getattr(importlib.import_module(module), cls)()
+        try:
+            assert set(node._parameters) == param_files.declared(name)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def _file(tmp_path, text: str) -> Path:
+    f = tmp_path / "p.yaml"
+    f.write_text(text)
+    return f
+
+
+def test_the_shipped_parameter_files_pass(tmp_path):
+    files = sorted(DOCS.glob("*.yaml"))
+    assert files
+    for f in files:
+        assert param_files.check_file(f) == [], f
+
+
+@pytest.mark.parametrize("text, named", [
+    ("udv_steering_ctrl:\n  ros__parameters:\n    gains:\n      kp: 3.0\n", "udv_steering_ctrl: unknown parameter(s): gains.kp"),
+    ("/udv_walking_ctrl:\n  ros__parameters:\n    vufc_x:\n      k_e: -1.0\n", "vufc_x.k_e"),
+    ("udv_supervisor:\n  ros__parameters:\n    control_rate_hz: 0.5\n", "control_rate_hz"),
+    ("/**:\n  ros__parameters:\n    control_rat_hz: 500.0\n", "'/**': control_rat_hz is no parameter of any node"),
+    ("/**:\n  ros__parameters:\n    control_rate_hz: 0.5\n", "control_rate_hz': 0.5 is below"),
+    ("udv_driver:\n  ros__parameters:\n    use_sim_time: 1\n", "use_sim_time"),
+    ("udv_steering_ctrl:\n  ros__parameters: 5\n", "ros__parameters must be a mapping"),
+    ("udv_steering_ctrl: [1, 2\n", "not valid YAML"),
+])
+def test_a_bad_file_is_refused_naming_the_parameter(tmp_path, text, named):
+    with pytest.raises(ParameterError) as exc:
+        param_files.check_file(_file(tmp_path, text))
+    assert named in str(exc.value)
+    with pytest.raises(LaunchError, match="parameter file"):  # udv launch stops before starting anything
+        check(LaunchConfig("steady-turn", params_file=_file(tmp_path, text)))
+
+
+def test_a_file_for_every_node_and_other_nodes_too(tmp_path):
+    """``/**`` reaches the nodes that declare the name; a section of a node the stack does
+    not have is reported, not refused; a binary file is unreadable, said as such."""
+    f = _file(tmp_path, "/**:\n  ros__parameters:\n    control_rate_hz: 500.0\n    use_sim_time: true\n"
+                        "other_robot_node:\n  ros__parameters:\n    x: 1\n")
+    notes = param_files.check_file(f)
+    assert len(notes) == 1 and "'other_robot_node' is for no node of this stack" in notes[0]
+    assert check(LaunchConfig("steady-turn", params_file=f)) == notes
+    f.write_bytes(b"\x00\xff\xfe")
+    with pytest.raises(ParameterError, match="cannot be read"):
+        param_files.check_file(f)
