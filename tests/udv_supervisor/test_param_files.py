@@ -83,3 +83,20 @@ def test_a_file_for_every_node_and_other_nodes_too(tmp_path):
     f.write_bytes(b"\x00\xff\xfe")
     with pytest.raises(ParameterError, match="cannot be read"):
         param_files.check_file(f)
+
+
+def test_a_node_started_by_hand_names_what_it_ignores(tmp_path):
+    """Without the launcher's check, a node warns about given parameters it does not declare."""
+    from udv_msgs_py.node_tools import undeclared
+    from udv_sim_bridge.driver_node import DriverNode
+
+    f = _file(tmp_path, "udv_driver:\n  ros__parameters:\n    rate_hzz: 3.0\n    rate_hz: 50.0\n")
+    rclpy.init(args=["--ros-args", "--params-file", str(f), "-p", "scenari:=walk"])
+    try:
+        node = DriverNode()
+        try:
+            assert undeclared(node) == ["rate_hzz", "scenari"]
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

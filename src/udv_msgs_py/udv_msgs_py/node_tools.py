@@ -501,6 +501,21 @@ class CallbackTimes:
             json.dump(self.records, fh)
 
 
+def undeclared(node: Node) -> list[str]:
+    """Parameters given to ``node`` (a parameter file, ``-p``) that it does not declare, which
+    rclpy ignores: a misspelt name, or a ``/**`` entry meant for another node."""
+    return sorted(set(node._parameter_overrides) - set(node._parameters))
+
+
+def warn_undeclared(node: Node) -> None:
+    """Log :func:`undeclared` once at start-up (``udv launch`` refuses such a file before it
+    starts anything: ``udv_supervisor.param_files``; a node started by hand only says so)."""
+    names = undeclared(node)
+    if names:
+        node.get_logger().warning(f"parameter(s) given but not declared by this node, ignored: {', '.join(names)} "
+                                  "(misspelt? the node's parameters: udv params)")
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
     return run_nodes((factory,), args)
@@ -535,6 +550,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
             shared_readers.install(hub)
         for factory in factories:
             nodes.append(factory())
+            warn_undeclared(nodes[-1])
         if hub is not None:
             hub.share_clock(nodes)
         executor = make_executor()
