@@ -35,10 +35,10 @@ BAD_ARGS = [
     (["sim", "steering", "--duration", "2"], "--duration 2 s"),
     (["sim", "walking", "--compare", "--seeds", "0,-3"], "--seeds"),
     (["circular-test", "--seed", "-1"], "--seed"),
-    (["circular-test", "--plot", "/nonexistent/fig12.png"], "--plot"),
-    (["sim", "walking", "--plot", "/nonexistent/fig10.png"], "--plot"),
+    (["circular-test", "--plot", "{missing}/fig12.png"], "--plot"),
+    (["sim", "walking", "--plot", "{missing}/fig10.png"], "--plot"),
     (["levels", "train", "--samples", "100", "--seed", "-1", "--out", "/tmp/l.json"], "--seed"),
-    (["levels", "train", "--samples", "100", "--out", "/nonexistent/dir/l.json"], "--out"),
+    (["levels", "train", "--samples", "100", "--out", "{missing}/l.json"], "--out"),
     (["gait", "--cycles", "0"], "--cycles"),
     (["launch", "mission", "--seed", "-1"], "--seed"),
     (["launch", "mission", "--duration", "inf"], "duration"),
@@ -47,7 +47,8 @@ BAD_ARGS = [
 
 
 @pytest.mark.parametrize("argv, named", BAD_ARGS, ids=[" ".join(a) for a, _n in BAD_ARGS])
-def test_a_bad_argument_is_named_before_anything_runs(argv, named, capsys):
+def test_a_bad_argument_is_named_before_anything_runs(argv, named, capsys, tmp_path):
+    argv = [a.replace("{missing}", str(tmp_path / "no_such_dir")) for a in argv]
     try:
         code = cli.main(argv)
     except SystemExit as exc:  # argparse's refusal

@@ -208,6 +208,9 @@ def test_respawn_runs_over_udp_alone_on_the_loopback(tmp_path):
     (LaunchConfig("mission", discovery="internet"), "discovery"),
     (LaunchConfig("mission", domain_id=233), "domain ID"),
     (LaunchConfig("mission", peers=("a;b",)), "bad peer"),
+    (LaunchConfig("mission", realtime=True, peers=("robot.invalid",)), "does not resolve"),  # RFC 2606: never does
+    (LaunchConfig("mission", seed=-1), "seed must be in"),
+    (LaunchConfig("mission", duration_s=float("inf")), "duration must be finite"),
     (LaunchConfig("mission", control_rate_hz=0.0), "control rate"),
     (LaunchConfig("mission", lease_s=0.0), "lease"),
     (LaunchConfig("mission", realtime=True, driver_rate_hz=0.5), "driver rate"),

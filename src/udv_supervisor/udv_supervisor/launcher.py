@@ -183,6 +183,17 @@ class LaunchError(ValueError):
     """A launch configuration that cannot run (a clear message, no traceback)."""
 
 
+def unresolved(host: str) -> str | None:
+    """Why ``host`` (a name or an address) has no address here; None when it has one."""
+    import socket
+
+    try:
+        socket.getaddrinfo(host, None)
+    except (socket.gaierror, UnicodeError) as exc:
+        return str(exc)
+    return None
+
+
 def check(cfg: LaunchConfig) -> list[str]:
     """Reject a configuration that cannot work, saying why; what is worth saying about one that
     can (a parameter file's sections for nodes the stack does not have:
@@ -199,6 +210,11 @@ def check(cfg: LaunchConfig) -> list[str]:
     for peer in cfg.peers:
         if not peer or any(c in peer for c in "; \t"):
             raise LaunchError(f"bad peer {peer!r}: give host names or IP addresses, comma-separated")
+        if (why := unresolved(peer)) is not None:
+            # Fast DDS cannot create a participant with it: every node died at start-up, the
+            # reason in each log as an rmw error.
+            raise LaunchError(f"peer {peer!r} does not resolve to an address ({why}): every node would fail "
+                              f"to create its DDS participant")
     if not 0 < cfg.control_rate_hz <= 10000:
         raise LaunchError(f"control rate must be in (0, 10000] Hz, got {cfg.control_rate_hz:g}")
     if not 1 <= cfg.driver_rate_hz <= 10000:
