@@ -111,12 +111,14 @@ def test_killed_steering_controller_is_respawned_and_the_slider_holds_meanwhile(
 def test_a_node_stopped_by_a_parameter_error_is_not_respawned(tmp_path):
     """A bad parameter stops the node with exit 2 and a message naming it; with ``--respawn`` the
     launcher must stop the run instead of restarting the node (each restart reads the same value:
-    it once restarted the supervisor 55 times in a minute)."""
-    params = tmp_path / "bad.yaml"
-    params.write_text("udv_supervisor:\n  ros__parameters:\n    writer_check_s: 0.0\n")
-    udv = str(Path(sys.executable).parent / "udv")
-    proc = subprocess.Popen([udv, "launch", "steady-turn", "--respawn", "--no-record", "--rate", "200",
-                             "--duration", "60", "--params", str(params)],
+    it once restarted the supervisor 55 times in a minute). ``udv launch`` now refuses a bad
+    parameter file before it starts anything (``param_files``), so the bad value goes in as the
+    launcher's own override of the node, which nothing checks before the node does."""
+    code = ("import sys\nfrom udv_supervisor.launcher import LaunchConfig, launch\n"
+            "res = launch(LaunchConfig('steady-turn', respawn=True, record=None, control_rate_hz=200.0, "
+            "duration_s=60.0, extra={'udv_supervisor': ['writer_check_s:=0.0']}))\n"
+            "sys.exit(0 if res.ok else 1)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         out, _ = proc.communicate(timeout=120)

@@ -83,14 +83,23 @@ def check_file(path: str | Path) -> list[str]:
     notes = [f"parameter file {path}: section '{key}' is for no node of this stack ({', '.join(NODES)}); "
              f"not checked" for key in sections if key != "/**" and key.removeprefix("/") not in NODES]
     for node in NODES:
-        own = {**sections.get(node, {}), **sections.get("/" + node, {})}
-        mine = declared(node)
-        values = {**{k: v for k, v in every.items() if k in mine}, **own}
-        try:
-            check_values(node, values)
-        except ParameterError as exc:
-            raise ParameterError(f"parameter file {path}, {node}: {exc}") from None
+        _checked_view(sections, node, path)
     return notes
+
+
+def _checked_view(sections: dict, node: str, path) -> dict:
+    """``node``'s parameters in a file's ``sections``, as rcl hands them to it: ``/**`` and
+    its own section (``NAME`` or ``/NAME``), the own section winning; of ``/**`` only the
+    names the node declares (the rest are other nodes'). Checked (:func:`check_values`)."""
+    mine = declared(node)
+    values = {k: v for k, v in sections.get("/**", {}).items() if k in mine}
+    values.update(sections.get(node, {}))
+    values.update(sections.get("/" + node, {}))
+    try:
+        check_values(node, values)
+    except ParameterError as exc:
+        raise ParameterError(f"parameter file {path}, {node}: {exc}") from None
+    return values
 
 
 def node_values(params_file: str | Path | None, node: str) -> dict:
@@ -99,14 +108,7 @@ def node_values(params_file: str | Path | None, node: str) -> dict:
     :class:`ParameterError` naming the file and the parameter). None: no file, no values."""
     if params_file is None:
         return {}
-    mine = declared(node)
-    values = {k: v for k, v in config.load_yaml(params_file, node).items()
-              if k in mine or k not in config.load_sections(params_file).get("/**", {})}
-    try:
-        check_values(node, values)
-    except ParameterError as exc:
-        raise ParameterError(f"parameter file {params_file}, {node}: {exc}") from None
-    return values
+    return _checked_view(config.load_sections(params_file), node, params_file)
 
 
 def of_class(cls: type, values: dict, prefix: str = "", **overrides) -> object:

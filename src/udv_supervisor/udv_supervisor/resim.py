@@ -75,7 +75,6 @@ class NodeSpec:
     executable: str  # console script
     node_name: str  # ROS node name: parameter-file section, lifecycle services
     controller: str  # automaton.controller_for() name of the modes it runs in
-    params_cls: tuple[str, ...]  # "module:Class" of each parameter dataclass it declares
     inputs: tuple[str, ...]  # contract keys of the stamped per-step inputs
     outputs: tuple[str, ...]  # contract keys published exactly once per active step
     step_time_output: str | None  # output key whose data[0] is the step time [s]; None: pair by order
@@ -84,11 +83,9 @@ class NodeSpec:
 
 NODES: dict[str, NodeSpec] = {
     "steering": NodeSpec("steering", "udv_steering_ctrl", "udv_steering_ctrl", "steering",
-                         ("udv_steering_ctrl.controller:SteeringParams", "udv_steering_ctrl.node:SteeringNodeParams"),
                          ("imu", "wheels", "steering", "slider", "drive_status"),
                          ("steering_cmd", "steering_state"), "steering_state"),
     "walking": NodeSpec("walking", "udv_walking_ctrl", "udv_walking_ctrl", "walking",
-                        ("udv_walking_ctrl.controller:WalkingParams", "udv_walking_ctrl.node:WalkingNodeParams"),
                         ("load_cells", "slider", "gait_clock"), ("walking_cmd", "walking_state"), None,
                         ("zmp_desired", "zmp_measured")),
 }
@@ -98,24 +95,6 @@ def topic_name(key: str) -> str:
     from udv_msgs_py.topics import topic
 
     return topic(key).name
-
-
-def check_params(spec: NodeSpec, values: dict) -> None:
-    """Build the node's parameter dataclasses from a file's values; ParameterError names a bad one."""
-    import importlib
-
-    from udv_model import config
-    from udv_model.config import ParameterError
-
-    left = {k: v for k, v in values.items() if k != "use_sim_time"}
-    for ref in spec.params_cls:
-        mod, _, name = ref.partition(":")
-        cls = getattr(importlib.import_module(mod), name)
-        names = {n for n, _tp, _f in config.flat_fields(cls)}
-        config.build(cls, {k: v for k, v in left.items() if k in names})
-        left = {k: v for k, v in left.items() if k not in names}
-    if left:
-        raise ParameterError(f"unknown parameter(s) for {spec.node_name}: {', '.join(sorted(left))}")
 
 
 # -- the plan, from the bag (pure: rosbags only) -------------------------------
@@ -650,16 +629,13 @@ class ResimResult:
 def resim(bag: Path, node: str, params_file: Path | None = None, out: Path | None = None,
           domain_id: int | None = None) -> ResimResult:
     """Re-run ``node`` on ``bag``; raises BagError / ParameterError / ResimError / ValueError."""
-    from udv_model import config
-
     if node not in NODES:
         raise ValueError(f"--node must be one of {', '.join(NODES)}, not {node!r}")
     spec = NODES[node]
     bag = Path(bag)
-    file_values: dict = {}
-    if params_file is not None:
-        file_values = config.load_yaml(params_file, spec.node_name)
-        check_params(spec, file_values)
+    from udv_supervisor.param_files import node_values
+
+    file_values = node_values(params_file, spec.node_name)  # what the node reads of it, checked
     if out is not None:
         out = Path(out)
         if out.exists():
