@@ -62,3 +62,28 @@ def test_walking_runs_the_duration_asked_for(capsys):
     """``--duration 10`` was taken for 'not given' (the steering default) and ran 6 s of walking."""
     assert cli.main(["sim", "walking", "--controller", "pid", "--duration", "10"]) == 0
     assert "first 10.0 s" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["circular-test"], ["sim", "walking", "--tune", "pid", "--seeds", "0,1"]],
+                         ids=["circular-test", "tune-with-workers"])
+def test_ctrl_c_on_a_long_run_is_one_line_not_a_traceback(argv):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C: the command says it was
+    interrupted and exits 130; the tuner's worker processes print nothing either."""
+    import os
+    import signal
+    import time
+
+    udv = Path(sys.executable).parent / "udv"
+    p = subprocess.Popen([str(udv), *argv], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler))
+    try:
+        time.sleep(3.0)  # well into the run (the parser and imports take about 1 s)
+        os.killpg(p.pid, signal.SIGINT)
+        out, _ = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 130, out[-2000:]
+    assert "interrupted" in out and "Traceback" not in out and "KeyboardInterrupt" not in out, out[-2000:]

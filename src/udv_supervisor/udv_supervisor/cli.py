@@ -579,6 +579,12 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, FileNotFoundError, FileExistsError) as exc:
         print(f"udv {args.cmd}: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C on a long offline run (circular-test, levels train, --tune, a report): the run
+        # is given up; a traceback would say nothing the user does not know. (The commands that
+        # run nodes, launch and replay among them, stop on SIGINT by their own handlers.)
+        print(f"\nudv {args.cmd}: interrupted", file=sys.stderr)
+        return 130  # 128 + SIGINT
     except BrokenPipeError:
         # The reader went away (``udv topics | head``): not an error of ours. Point stdout at
         # /dev/null so that the interpreter's final flush does not raise again.

@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any, Callable
@@ -117,12 +118,19 @@ def tune(controller: str, seeds: tuple[int, ...] = (0, 1, 2), duration: float = 
             if progress is not None:
                 progress(i + 1, len(jobs))
     else:
-        with ProcessPoolExecutor(workers) as pool:
+        # The workers leave Ctrl-C to this process (a terminal sends it to all of them): it
+        # cancels what has not started and the pool ends, with no traceback from each worker.
+        pool = ProcessPoolExecutor(workers, initializer=_ignore_sigint)
+        try:
             results = []
             for i, r in enumerate(pool.map(_run, jobs)):
                 results.append(r)
                 if progress is not None:
                     progress(i + 1, len(jobs))
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     n = len(seeds)
     out = []
     for i, (pt, cfg) in enumerate(zip(points, configs)):
@@ -130,6 +138,10 @@ def tune(controller: str, seeds: tuple[int, ...] = (0, 1, 2), duration: float = 
         out.append(Point(pt, cfg, {k: float(np.mean([r[k] for r in rows])) for k in COLUMNS}))
     out.sort(key=lambda p: (math.isnan(p.score), p.score))
     return out
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def table(points: list[Point], top: int | None = None) -> str:
