@@ -235,15 +235,12 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
         return 2
     params, dist = walking_setup(a.params, a.controller)
     duration = WALKING_DURATION_S if a.duration is None else a.duration
-    if duration < params.dt:
-        print(f"udv sim walking: --duration {duration:g} s is shorter than one control period ({params.dt:g} s)",
-              file=sys.stderr)
+    if _too_short(duration, params.dt, ""):
         return 2
     tr = run_walking(a.controller, duration=duration, seed=a.seed,
                      dt=params.dt, params=params, disturbances=dist)
-    # NaN (e.g. the slider overshoot of the PID, which has no slider target) is null in JSON.
-    out = {k: (None if isinstance(tr.metrics[k], float) and math.isnan(tr.metrics[k]) else tr.metrics[k])
-           for k in WALK_KEYS}
+    # NaN (e.g. the slider overshoot of the PID, which has no slider target): null, and "-" below.
+    out = json_out.finite({k: tr.metrics[k] for k in WALK_KEYS})
     if a.plot:
         plot_walking(tr, a.plot)
     if a.plot_zmp:
@@ -259,6 +256,15 @@ def cmd_sim_walking(a: argparse.Namespace) -> int:
         text = "-" if v is None else f"{v:.4f}" if isinstance(v, float) else str(v)
         print(f"  {k:28s} {text:>10s}")
     return 0
+
+
+def _too_short(duration: float, dt: float, what: str) -> bool:
+    """A walk shorter than one control period has no step to evaluate: said, True."""
+    if duration >= dt:
+        return False
+    print(f"udv sim walking{what}: --duration {duration:g} s is shorter than one control period ({dt:g} s)",
+          file=sys.stderr)
+    return True
 
 
 def _seeds(text: str, what: str) -> tuple[int, ...] | None:
@@ -285,8 +291,7 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
         return 2
     duration = paper.WALK_EVAL_WINDOW_S if a.duration is None else a.duration
     params, dist = walking_setup(a.params, "vufc-adrc-kmeans")
-    if duration < params.dt:
-        print(f"udv sim walking --compare: --duration {duration:g} s is shorter than one control period", file=sys.stderr)
+    if _too_short(duration, params.dt, " --compare"):
         return 2
     res = walk_compare.compare(seeds, duration, params=params, disturbances=dist)
     if a.plot:
@@ -294,8 +299,7 @@ def cmd_walking_compare(a: argparse.Namespace) -> int:
     claims = res.claims()
     if a.json:
         print(json_out.dumps({"seeds": list(seeds), "duration_s": duration,
-                          "mean": {c: {k: (None if isinstance(v, float) and math.isnan(v) else v)
-                                       for k, v in m.items()} for c, m in res.mean.items()},
+                          "mean": res.mean,
                           "claims": [{"claim": c, "holds": h, "figures": f} for c, h, f in claims]}))
         return 0
     print(f"udv sim walking --compare: section 5.2, first {duration:g} s, seeds {a.seeds}")
@@ -326,8 +330,7 @@ def cmd_walking_tune(a: argparse.Namespace) -> int:
         return 2
     duration = paper.WALK_EVAL_WINDOW_S if a.duration is None else a.duration
     params, dist = walking_setup(a.params, a.tune)
-    if duration < params.dt:
-        print(f"udv sim walking --tune: --duration {duration:g} s is shorter than one control period", file=sys.stderr)
+    if _too_short(duration, params.dt, " --tune"):
         return 2
     grid = walk_tune.GRIDS[a.tune]
     n = math.prod(len(v) for v in grid.values()) * len(seeds)
