@@ -100,3 +100,18 @@ def test_a_node_started_by_hand_names_what_it_ignores(tmp_path):
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_markdown_tables_keep_their_columns(capsys):
+    """A literal bar in a description (``|front-wheel angle|``, ``|u| <= voltage limit``) split
+    its row into extra cells: ``udv params`` and ``udv topics`` escape it."""
+    import re
+
+    from udv_supervisor import cli
+
+    for cmd, cells in (("params", 6), ("topics", 9)):
+        assert cli.main([cmd]) == 0
+        rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ")]
+        assert rows
+        for row in rows:
+            assert len(re.split(r"(?<!\\)\|", row)) - 2 == cells, (cmd, row)

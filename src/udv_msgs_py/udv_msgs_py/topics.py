@@ -210,8 +210,9 @@ def markdown_table() -> str:
     head += "|---|---|---|---|---|---|---|---|---|\n"
     rows = []
     for t in TOPICS:
-        rows.append(f"| `{t.name}` | `{t.type_name}` | {t.qos} | {t.publisher} | {t.subscribers} | "
-                    f"{t.rate} | {t.frame} | {t.units} | {t.description} |")
+        cells = (f"`{t.name}`", f"`{t.type_name}`", t.qos, t.publisher, t.subscribers, t.rate, t.frame, t.units,
+                 t.description)
+        rows.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")  # a bar inside a cell
     qos = "\n\nQoS: " + "; ".join(
         f"**{k}** = {p.reliability.name.lower()}, {p.durability.name.lower()}, keep last {p.depth}"
         for k, p in QOS_NAMES.items())
