@@ -3,7 +3,8 @@
 Its timer callback busy-waits 20 ms and then publishes, back to back, so a stop signal
 almost always lands inside a callback. ``BUILD_S`` > 0: the node's constructor takes that
 long (a signal while the nodes are being built). Prints ``spinning`` at the first tick and,
-from ``close()``, whether the context was still valid when the node was closed."""
+from ``close()``, whether the context was still valid when the node was closed. A second
+argument ``hang``: ``close()`` then never returns (a teardown that hangs)."""
 
 import sys
 import time
@@ -15,6 +16,7 @@ from std_msgs.msg import Int32
 from udv_msgs_py.node_tools import run_nodes
 
 BUILD_S = float(sys.argv[1]) if len(sys.argv) > 1 else 0.0
+HANG = len(sys.argv) > 2 and sys.argv[2] == "hang"
 
 
 class Busy(Node):
@@ -37,6 +39,8 @@ class Busy(Node):
 
     def close(self) -> None:
         print(f"closed after {self.n} ticks, context valid: {rclpy.ok(context=self.context)}", flush=True)
+        while HANG:
+            time.sleep(1.0)
 
 
 if __name__ == "__main__":

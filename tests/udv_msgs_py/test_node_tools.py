@@ -228,14 +228,14 @@ def test_finish_outside_a_spin_raises_finished():
         finish()
 
 
-def _busy_node(kind: str, build_s: float = 0.0):
+def _busy_node(kind: str, build_s: float = 0.0, *extra: str, env: dict | None = None):
     import os
     import subprocess
     import sys
     from pathlib import Path
 
-    env = {**os.environ, "UDV_EXECUTOR": kind, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, str(Path(__file__).with_name("busy_node.py")), str(build_s)],
+    env = {**os.environ, "UDV_EXECUTOR": kind, "PYTHONUNBUFFERED": "1", **(env or {})}
+    return subprocess.Popen([sys.executable, str(Path(__file__).with_name("busy_node.py")), str(build_s), *extra],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
 
@@ -300,6 +300,29 @@ def test_a_stop_signal_while_the_nodes_are_built_stops_the_process_at_once():
         out, _ = proc.communicate(timeout=15)
         assert time.monotonic() - t0 < 10.0, out
         assert proc.returncode == 0 and "spinning" not in out and "Traceback" not in out, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def test_a_node_whose_teardown_hangs_says_where_and_exits():
+    """After the stop, a teardown that never ends (here the node's own ``close``; once in CI,
+    somewhere in a controller's) is bounded by the stop watchdog: every thread's stack goes to
+    the log, naming where it hung, and the process exits with 1, not at the launcher's kill
+    35 s later with nothing said."""
+    import signal
+    import time
+
+    proc = _busy_node("events", 0.0, "hang", env={"UDV_STOP_HANG_S": "2"})
+    try:
+        _wait_for_line(proc, "spinning")
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 1, out
+        assert time.monotonic() - t0 < 15.0, out
+        assert "Timeout" in out and "in close" in out, out
     finally:
         if proc.poll() is None:
             proc.kill()

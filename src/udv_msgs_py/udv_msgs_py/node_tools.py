@@ -378,6 +378,23 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+#: A node process still there this long after its stop began (a stop signal, or the end of
+#: its spin) writes every thread's Python stack to its log and exits with status 1
+#: (``faulthandler``, whose watchdog is a C thread: it works while a thread holds the GIL). Once
+#: in some hundreds of CI runs a controller never exited after the run's end, and the
+#: launcher killed it 35 s later (its grace) with nothing in its log to say where it hung:
+#: the middleware's teardown can deadlock (ros2/rclpy#456's futex waits). The stack says
+#: where; the run still fails, as it should. ``UDV_STOP_HANG_S`` sets it (tests).
+STOP_HANG_S = float(os.environ.get("UDV_STOP_HANG_S", "20"))
+
+
+def _arm_stop_watchdog() -> None:
+    """(Re)start the stop watchdog (:data:`STOP_HANG_S`)."""
+    import faulthandler
+
+    faulthandler.dump_traceback_later(STOP_HANG_S, exit=True, file=sys.stderr)
+
+
 def _on_stop_signal(signum: int, _frame) -> None:
     """SIGINT/SIGTERM in a node process (installed by :func:`run_nodes`).
 
@@ -390,6 +407,7 @@ def _on_stop_signal(signum: int, _frame) -> None:
     runs at 1 kHz, where the supervisor's 1 kHz watchdog keeps it in callbacks often). While
     the nodes are being built there is no spin to end: it raises ``KeyboardInterrupt`` as
     before, and ``run_nodes`` stops."""
+    _arm_stop_watchdog()
     if _FINISH is not None:
         if not _FINISH.done():
             _FINISH.set_result(True)
@@ -516,6 +534,14 @@ def warn_undeclared(node: Node) -> None:
                                   "(misspelt? the node's parameters: udv params)")
 
 
+def exit_process(code: int) -> None:
+    """A node process's last call, ``exit_process(run_node(...))``: :func:`sys.exit` with the stop
+    watchdog armed again (:data:`STOP_HANG_S`), since the interpreter's own exit (atexit
+    handlers, the middleware's destructors) can hang as well."""
+    _arm_stop_watchdog()
+    sys.exit(code)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
     return run_nodes((factory,), args)
@@ -594,6 +620,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         del exc
     finally:
         _CLEANING_UP = True
+        _arm_stop_watchdog()  # the teardown must end (STOP_HANG_S)
         if executor is not None:
             # rclpy's order: the executor first (it drops its half-run wait generator and its
             # nodes), then the nodes. A hang in destroy_node was seen once in the bench's probe,
@@ -616,4 +643,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _CLEANING_UP = False
+        import faulthandler
+
+        faulthandler.cancel_dump_traceback_later()
     return code

@@ -9,7 +9,6 @@ at the control rate on the wall clock.
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 
@@ -19,7 +18,7 @@ from udv_model.config import param
 from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.health import AWAIT_READERS_DESC
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, exit_process, run_node
 from udv_msgs_py.patched_bytes import DriveCmdBytes
 from udv_msgs_py.topics import topic
 from udv_sim_bridge.scenarios import SCENARIOS, by_name
@@ -83,7 +82,7 @@ class DriverNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(DriverNode, args))
+    exit_process(run_node(DriverNode, args))
 
 
 if __name__ == "__main__":

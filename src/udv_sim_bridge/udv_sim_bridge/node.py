@@ -53,7 +53,6 @@ cells and the gait clock (``udv_msgs_py.topics.GAIT_CLOCK_CONVENTION``).
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import replace
 
@@ -66,7 +65,7 @@ from udv_model.signals import HOLD, DriveCommand, SliderCommand
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import command_decoder
-from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, run_node
+from udv_msgs_py.node_tools import Diagnostics, Failed, PublisherWatch, declare_and_load, finish, exit_process, run_node
 from udv_msgs_py.patched_bytes import OdometryBytes, PointBytes
 from udv_msgs_py.timing import RealTimeFactor
 from udv_msgs_py.topics import topic
@@ -651,7 +650,7 @@ class SimBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(SimBridgeNode, args))
+    exit_process(run_node(SimBridgeNode, args))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ state (no integrator wound up on old data) once every topic is fresh.
 
 from __future__ import annotations
 
-import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 
@@ -26,7 +25,7 @@ from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, exit_process, run_node
 from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
@@ -98,7 +97,7 @@ class SteeringCtrlNode(ControllerNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(SteeringCtrlNode.configured, args))
+    exit_process(run_node(SteeringCtrlNode.configured, args))
 
 
 if __name__ == "__main__":

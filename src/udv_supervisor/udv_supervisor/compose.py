@@ -33,7 +33,7 @@ from typing import Callable
 from rclpy.node import Node
 
 from udv_model.config import PARAMETER_ERROR_EXIT
-from udv_msgs_py.node_tools import run_nodes
+from udv_msgs_py.node_tools import exit_process, run_nodes
 
 #: Node name -> (module, factory attribute path): the same factories as each node's own ``main``.
 FACTORIES: dict[str, tuple[str, str]] = {
@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as exc:
         print(f"udv_compose: {exc}", file=sys.stderr)
         sys.exit(PARAMETER_ERROR_EXIT)
-    sys.exit(run_nodes(factories, ["udv_compose", *ros_args], hub_name=hub))
+    exit_process(run_nodes(factories, ["udv_compose", *ros_args], hub_name=hub))
 
 
 if __name__ == "__main__":

@@ -36,7 +36,6 @@ Faults (issue 5):
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import deque
 from typing import Callable
@@ -52,7 +51,7 @@ from udv_msgs_py import convert, shared_readers, writers
 from udv_msgs_py.convert import BadMessage
 from udv_msgs_py.frames import FrameAssembler, command_decoder
 from udv_msgs_py.node_tools import (Diagnostics, Failed, PublisherWatch, declare_and_load,
-                                   hold_first_publish, run_node)
+                                   exit_process, hold_first_publish, run_node)
 from udv_msgs_py.patched_bytes import SliderCmdBytes
 from udv_msgs_py.topics import topic
 from udv_supervisor.automaton import controller_for
@@ -499,7 +498,7 @@ class SupervisorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(SupervisorNode, args))
+    exit_process(run_node(SupervisorNode, args))
 
 
 if __name__ == "__main__":

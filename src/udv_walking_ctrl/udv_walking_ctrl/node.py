@@ -22,7 +22,6 @@ exit code 2.
 
 from __future__ import annotations
 
-import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import State, TransitionCallbackReturn
@@ -32,7 +31,7 @@ from udv_model.signals import SliderCommand
 from udv_msgs_py import shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, run_node
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, exit_process, run_node
 from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
@@ -136,7 +135,7 @@ class WalkingCtrlNode(ControllerNode):
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_node(WalkingCtrlNode.configured, args))
+    exit_process(run_node(WalkingCtrlNode.configured, args))
 
 
 if __name__ == "__main__":
