@@ -64,10 +64,10 @@ def _positive(text: str) -> float:
 
 def _out_file(text: str) -> str:
     """A file to write: its directory must exist, checked before the run whose result it holds."""
-    parent = Path(text).expanduser().parent
-    if not parent.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: the directory {parent} does not exist")
-    return text
+    path = Path(text).expanduser()
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: the directory {path.parent} does not exist")
+    return str(path)
 
 
 # -- launch --------------------------------------------------------------------
