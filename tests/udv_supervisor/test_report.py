@@ -451,3 +451,21 @@ def test_levels_train_off_a_terminal_prints_no_bar(tmp_path, capsys):
     assert cli.main(["levels", "train", "--samples", "500", "--seed", "1", "--out", str(tmp_path / "l.json")]) == 0
     err = capsys.readouterr().err
     assert "simulating walkers" not in err
+
+
+def test_a_report_that_cannot_be_written_fails_before_the_bag_is_read(tmp_path, monkeypatch, capsys):
+    """Its directory is made first (a long bag takes a while to read); a bag that cannot be read
+    leaves no empty report directory behind."""
+    from udv_supervisor import report
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setattr(report, "read_bag", lambda *a, **k: (_ for _ in ()).throw(AssertionError("bag read")))
+    assert cli.main(["report", str(bag), "--out", str(blocker / "report")]) == 2
+    assert "cannot be created" in capsys.readouterr().err
+    monkeypatch.undo()
+    out = tmp_path / "new_report"
+    assert cli.main(["report", str(tmp_path / "no_bag"), "--out", str(out)]) == 2
+    assert not out.exists()

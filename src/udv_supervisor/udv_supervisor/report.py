@@ -834,11 +834,22 @@ def write_report(bag: Path, out: Path, progress: bool | None = None) -> dict:
         raise ReportError(f"{out}: inside the bag directory {bag}; a report never changes a bag")
     if out.exists() and not out.is_dir():
         raise ReportError(f"{out}: exists and is not a directory")
+    # Made before the bag is read (a long bag takes a while): a place the report cannot be
+    # written fails now, not after the reading. Removed again if the bag cannot be read.
+    made_out = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReportError(f"{out}: cannot be created: {exc}") from None
     bar = Progress(1, f"reading {bag.name}", unit=" messages", enabled=progress is not False)
-    with bar:
-        d = read_bag(bag, progress=bar)
+    try:
+        with bar:
+            d = read_bag(bag, progress=bar)
+    except BaseException:
+        if made_out and not any(out.iterdir()):
+            out.rmdir()
+        raise
     metrics, figs = build_metrics(d)
-    out.mkdir(parents=True, exist_ok=True)
     made: list[str] = []
     skipped: dict[str, str] = {}
 
