@@ -43,6 +43,9 @@ BAD_ARGS = [
     (["launch", "mission", "--seed", "-1"], "--seed"),
     (["launch", "mission", "--duration", "inf"], "duration"),
     (["sim-bridge", "--realtime", "--seed", "99999999999"], "seed"),
+    (["soak", "--minutes", "1", "--rate", "0"], "control rate"),
+    (["soak", "--minutes", "1", "--json", "{missing}/soak.json"], "--json"),  # written after the whole soak
+    (["kill-loop", "--minutes", "1", "--rate", "nan"], "control rate"),
 ]
 
 

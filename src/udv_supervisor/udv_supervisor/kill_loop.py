@@ -243,6 +243,13 @@ def main_args(minutes: float, transport: str, rate: float, seed: int, keep: str 
         print(f"udv kill-loop: --minutes must be in (0, {MAX_MINUTES:g}] (one launch, whose timeout is an hour)",
               file=sys.stderr)
         return 2
+    from udv_supervisor.launcher import LaunchConfig, LaunchError, check
+
+    try:  # the launch's settings, refused now rather than by the launch in the background
+        check(LaunchConfig("steady-turn", control_rate_hz=rate, respawn=True))
+    except LaunchError as exc:
+        print(f"udv kill-loop: {exc}", file=sys.stderr)
+        return 2
     work = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="udv_kill_loop_"))
     res = kill_loop(minutes, transport, rate, seed, work=work, out=lambda s: print(s, flush=True))
     bad = bool(res.failures or res.stalled or res.kills == 0 or res.conflicts)

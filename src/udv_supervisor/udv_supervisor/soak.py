@@ -544,6 +544,17 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     if faults < 0:
         print("udv soak: --faults must be >= 0", file=sys.stderr)
         return 2
+    from udv_supervisor.launcher import LaunchConfig, LaunchError, check
+
+    try:  # the missions' launch settings, refused now rather than by each mission
+        check(LaunchConfig("mission", control_rate_hz=rate, duration_s=mission_s))
+    except LaunchError as exc:
+        print(f"udv soak: {exc}", file=sys.stderr)
+        return 2
+    if json_out and not Path(json_out).expanduser().parent.is_dir():  # written at the end: checked first
+        print(f"udv soak: --json {json_out}: the directory {Path(json_out).expanduser().parent} does not exist",
+              file=sys.stderr)
+        return 2
     import signal
     import threading
 
