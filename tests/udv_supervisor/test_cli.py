@@ -90,3 +90,22 @@ def test_ctrl_c_on_a_long_run_is_one_line_not_a_traceback(argv):
             p.wait()
     assert p.returncode == 130, out[-2000:]
     assert "interrupted" in out and "Traceback" not in out and "KeyboardInterrupt" not in out, out[-2000:]
+
+
+def test_the_launch_summary_checks_the_scenarios_phases():
+    from types import SimpleNamespace
+
+    from udv_model.params import DEFAULT_VEHICLE
+    from udv_sim_bridge.scenarios import steady_turn
+
+    phases = list(steady_turn(DEFAULT_VEHICLE.L).segments)
+
+    def summary(changes):
+        return SimpleNamespace(mode_sequence=[4] + [m for _t, m in changes], mode_changes=changes,
+                               transitions=[], K_before=None, slider_x_min=0.0, slider_x_max=0.0,
+                               slider_x_final=0.0, counts={}, duration_s=9.0)
+    assert "Phases: each of the 3 ended in its mode" in cli.summary_text(summary([(0.2, 3), (3.21, 1)]), Path("b"),
+                                                                        phases)
+    text = cli.summary_text(summary([(0.2, 3)]), Path("b"), phases)  # Q1 never came
+    assert "Phases NOT as planned: turn, control on" in text
+    assert "Phases" not in cli.summary_text(summary([(0.2, 3)]), Path("b"))  # real time: not checked

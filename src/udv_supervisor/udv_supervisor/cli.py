@@ -120,14 +120,30 @@ def cmd_launch(a: argparse.Namespace) -> int:
         print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
     if record is not None and (record / "metadata.yaml").exists():
         s = bagtools.summarize(record)
-        print(summary_text(s, record))
+        phases = None
+        if not a.realtime:  # lockstep: the transitions are timed on the scenario's own clock
+            from udv_model.params import DEFAULT_VEHICLE
+            from udv_sim_bridge.scenarios import by_name
+
+            sc = by_name(a.scenario, DEFAULT_VEHICLE.L)
+            end = a.duration or sc.duration
+            phases = [seg for seg in sc.segments if seg.t1 <= end + 1e-9]  # those the run lasted through
+        print(summary_text(s, record, phases))
     return 0 if res.ok else 1
 
 
-def summary_text(s, bag: Path) -> str:
+def summary_text(s, bag: Path, phases: list | None = None) -> str:
+    """What ``udv launch`` prints of a recorded run; ``phases``: the scenario's segments the run
+    lasted through, checked against its transitions (``scenarios.segment_faults``)."""
+    from udv_sim_bridge.scenarios import segment_faults
+
     lines = ["", "Mode timeline: " + (" -> ".join(f"Q{m}" for m in s.mode_sequence))]
     for t in s.transitions:
         lines.append(f"  {t}")
+    if phases:
+        faults = segment_faults(tuple(phases), s.mode_sequence[0] if s.mode_sequence else 4, s.mode_changes)
+        lines.append(f"Phases: each of the {len(phases)} ended in its mode" if not faults
+                     else "Phases NOT as planned: " + "; ".join(faults))
     if s.K_before is not None:
         lines.append(f"Stability factor K (Q1): {s.K_before:.5f} -> {s.K_after:.5f} s^2/m^2 "
                      f"(target {paper.K_DESIRED}, paper Fig. 9: {paper.K_UNCONTROLLED} -> {paper.K_DESIRED})")
