@@ -508,3 +508,17 @@ def test_diagnostics_reach_a_typed_reader_with_every_value():
         node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_caught_exit_leaves_no_watchdog_running():
+    """``exit_process`` in a process that goes on (a test of a node's ``main`` catches its
+    ``SystemExit``) arms nothing: the watchdog waits for the interpreter's exit. Armed at once,
+    it killed the test session 20 s later, in the middle of another test."""
+    import subprocess
+    import sys
+
+    code = ("import sys, time\nfrom udv_msgs_py import node_tools\nnode_tools.STOP_HANG_S = 0.5\n"
+            "try:\n    node_tools.exit_process(0)\nexcept SystemExit:\n    pass\n"
+            "time.sleep(1.5)\nprint('still here', flush=True)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "still here" in out.stdout, out.stdout + out.stderr

@@ -535,10 +535,14 @@ def warn_undeclared(node: Node) -> None:
 
 
 def exit_process(code: int) -> None:
-    """A node process's last call, ``exit_process(run_node(...))``: :func:`sys.exit` with the stop
-    watchdog armed again (:data:`STOP_HANG_S`), since the interpreter's own exit (atexit
-    handlers, the middleware's destructors) can hang as well."""
-    _arm_stop_watchdog()
+    """A node process's last call, ``exit_process(run_node(...))``: :func:`sys.exit`, with the
+    stop watchdog (:data:`STOP_HANG_S`) armed again when the interpreter's exit begins (an
+    ``atexit`` handler), since that exit (the other atexit handlers, the middleware's
+    destructors) can hang as well. Armed at the exit itself, not here: a caller that catches
+    the ``SystemExit`` (a test of a node's ``main``) must not be killed 20 s later."""
+    import atexit
+
+    atexit.register(_arm_stop_watchdog)
     sys.exit(code)
 
 
@@ -621,29 +625,31 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
     finally:
         _CLEANING_UP = True
         _arm_stop_watchdog()  # the teardown must end (STOP_HANG_S)
-        if executor is not None:
-            # rclpy's order: the executor first (it drops its half-run wait generator and its
-            # nodes), then the nodes. A hang in destroy_node was seen once in the bench's probe,
-            # which skipped this; it was not reproduced, so this is the documented order, not a
-            # proven fix.
-            executor.shutdown(timeout_sec=1.0)
-        for node in reversed(nodes):
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-            node.destroy_node()
-        if hub is not None:
-            if hub.executor is not None:
-                print(f"[{hub.node.get_name()}] {hub.summary()}", file=sys.stderr, flush=True)
-            shared_readers.install(None)
-            hub.node.destroy_node()
-        rclpy.try_shutdown()
-        if timed is not None:
-            timed.write()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        _CLEANING_UP = False
-        import faulthandler
+        try:
+            if executor is not None:
+                # rclpy's order: the executor first (it drops its half-run wait generator and its
+                # nodes), then the nodes. A hang in destroy_node was seen once in the bench's probe,
+                # which skipped this; it was not reproduced, so this is the documented order, not a
+                # proven fix.
+                executor.shutdown(timeout_sec=1.0)
+            for node in reversed(nodes):
+                close = getattr(node, "close", None)
+                if callable(close):
+                    close()
+                node.destroy_node()
+            if hub is not None:
+                if hub.executor is not None:
+                    print(f"[{hub.node.get_name()}] {hub.summary()}", file=sys.stderr, flush=True)
+                shared_readers.install(None)
+                hub.node.destroy_node()
+            rclpy.try_shutdown()
+            if timed is not None:
+                timed.write()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        finally:
+            _CLEANING_UP = False
+            import faulthandler
 
-        faulthandler.cancel_dump_traceback_later()
+            faulthandler.cancel_dump_traceback_later()  # a process that goes on is never killed by it
     return code
