@@ -38,36 +38,7 @@ from udv_model.config import ParameterError
 from udv_supervisor import json_out
 
 
-# -- argument types: a bad value stops the command before it runs, naming the argument ----------
-
-def _seed(text: str) -> int:
-    """A run's seed: an integer in 0..SEED_MAX (the noise streams take no other)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 0 <= v <= config.SEED_MAX:
-        raise argparse.ArgumentTypeError(f"must be in 0..{config.SEED_MAX}, got {v}")
-    return v
-
-
-def _positive(text: str) -> float:
-    """A finite number > 0 (a duration, a count of cycles)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
-    return v
-
-
-def _out_file(text: str) -> str:
-    """A file to write: its directory must exist, checked before the run whose result it holds."""
-    path = Path(text).expanduser()
-    if not path.parent.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: the directory {path.parent} does not exist")
-    return str(path)
+from udv_supervisor.cli_args import out_file as _out_file, positive as _positive, seed as _seed
 
 
 # -- launch --------------------------------------------------------------------
@@ -286,15 +257,13 @@ def _too_short(duration: float, dt: float, what: str) -> bool:
 def _seeds(text: str, what: str) -> tuple[int, ...] | None:
     """``--seeds`` as a tuple, or None after printing why it is not one."""
     try:
-        seeds = tuple(int(x) for x in text.split(",") if x.strip())
-    except ValueError:
-        print(f"udv sim walking {what}: --seeds must be comma-separated integers, got {text!r}", file=sys.stderr)
+        seeds = tuple(_seed(x) for x in text.split(",") if x.strip())
+    except argparse.ArgumentTypeError as exc:
+        print(f"udv sim walking {what}: --seeds must be comma-separated integers in 0..{config.SEED_MAX}, "
+              f"got {text!r} ({exc})", file=sys.stderr)
         return None
     if not seeds:
         print(f"udv sim walking {what}: --seeds names no seed", file=sys.stderr)
-        return None
-    if (bad := [x for x in seeds if not 0 <= x <= config.SEED_MAX]):
-        print(f"udv sim walking {what}: --seeds must be in 0..{config.SEED_MAX}, got {bad[0]}", file=sys.stderr)
         return None
     return seeds
 

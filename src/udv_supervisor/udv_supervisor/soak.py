@@ -551,10 +551,6 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     except LaunchError as exc:
         print(f"udv soak: {exc}", file=sys.stderr)
         return 2
-    if json_out and not Path(json_out).expanduser().parent.is_dir():  # written at the end: checked first
-        print(f"udv soak: --json {json_out}: the directory {Path(json_out).expanduser().parent} does not exist",
-              file=sys.stderr)
-        return 2
     import signal
     import threading
 
@@ -587,5 +583,8 @@ def add_parser(sub) -> None:
     sp.add_argument("--mission-s", type=float, default=0.0, help="mission length [s]; 0 = the whole mission")
     sp.add_argument("--faults", type=int, default=6, help="faults per mission")
     sp.add_argument("--keep", help="directory for every mission's bag and logs (default: only failing ones kept)")
-    sp.add_argument("--json", help="write every mission's figures to this JSON file")
+    from udv_supervisor.cli_args import out_file
+
+    sp.add_argument("--json", type=out_file,  # written after the whole soak: its directory is checked first
+                    help="write every mission's figures to this JSON file")
     sp.set_defaults(func=lambda a: main_args(a.minutes, a.seed, a.rate, a.mission_s, a.faults, a.keep, a.json))
