@@ -76,3 +76,12 @@ def test_an_unreadable_or_misshapen_file_is_a_parameter_error(tmp_path):
                       (not_params, "ros__parameters must be a mapping")):
         with pytest.raises(config.ParameterError, match=why):
             config.load_yaml(path, "my_node")
+
+
+def test_an_instance_built_in_code_meets_the_declared_ranges():
+    """``config.check``: the same rule for an instance built in code as for a file's values."""
+    config.check(Outer())
+    for bad, named in ((Outer(rate=0.5), "'rate': 0.5 is below its minimum"), (Outer(n=True), "'n': expected an integer"),
+                       (Outer(inner=Inner(gain=11.0)), "'inner.gain'"), (Outer(inner=Inner(mode="c")), "'inner.mode'")):
+        with pytest.raises(ParameterError, match=named):
+            config.check(bad)

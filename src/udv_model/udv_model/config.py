@@ -127,6 +127,20 @@ def _coerce(name: str, tp: Any, value: Any, f: dataclasses.Field) -> Any:
     return out
 
 
+def check(inst: Any, prefix: str = "") -> None:
+    """The declared types, ranges and choices (:func:`param`) of an instance built in code, as
+    :func:`build` checks a file's values; :class:`ParameterError` naming the first bad field
+    (``prefix`` + its name; groups in turn). Cross-field checks stay with the class's
+    ``validate``."""
+    hints = _hints(type(inst))
+    for f in dataclasses.fields(inst):
+        tp, name, value = hints[f.name], prefix + f.name, getattr(inst, f.name)
+        if is_group(tp):
+            check(value, name + ".")
+        else:
+            _coerce(name, tp, value, f)
+
+
 def build(cls: type[T], values: Mapping[str, Any] | None = None) -> T:
     """Make ``cls`` from flat dotted ``values`` (missing ones take defaults).
 

@@ -43,9 +43,10 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
+from udv_model import config
 from udv_model.config import param
 
 __all__ = ["GRAVITY", "KEstimatorParams", "Reason", "KEstimate", "KEstimator", "k_from_steady_state"]
@@ -86,18 +87,9 @@ class KEstimatorParams:
     min_samples: int = param(5, "fewest samples a window must hold to be judged", lo=2, hi=1_000_000)
 
     def validate(self) -> "KEstimatorParams":
-        """Raise ``ValueError`` naming the first bad field; return ``self``."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"{f.name} must be finite, got {value!r}")
-            if f.name == "min_samples":
-                if not float(value).is_integer() or value < 2:
-                    raise ValueError(f"min_samples must be an integer >= 2, got {value!r}")
-            elif value <= 0.0:
-                raise ValueError(f"{f.name} must be > 0, got {value!r}")
+        """Raise ``ValueError`` (``ParameterError``) naming the first field outside its declared
+        type and range, the same rule a parameter file meets (``config.check``); return ``self``."""
+        config.check(self)
         return self
 
 
