@@ -444,6 +444,21 @@ def spin(executor) -> None:
         _FINISH = None
 
 
+def wrap_callbacks(nodes: typing.Iterable[Node], wrap: Callable[[Callable, str], Callable]) -> int:
+    """Replace the callback of every subscription and timer that ``nodes`` have now by
+    ``wrap(callback, label)`` (label ``node:/topic`` or ``node:timer<period in µs>``); how many.
+    The shared readers' guard and the callback timing both wrap this way."""
+    n = 0
+    for node in nodes:
+        for sub in list(node.subscriptions):
+            sub.callback = wrap(sub.callback, f"{node.get_name()}:{sub.topic_name}")
+            n += 1
+        for timer in list(node.timers):
+            timer.callback = wrap(timer.callback, f"{node.get_name()}:timer{timer.timer_period_ns // 1000}")
+            n += 1
+    return n
+
+
 class CallbackTimes:
     """Developer aid (``UDV_CALLBACK_TIMES=DIR``): every subscription and timer callback of the
     process's nodes timed, start and duration on the steady clock, written to
@@ -470,14 +485,9 @@ class CallbackTimes:
     def wrap(self, nodes: typing.Iterable[Node]) -> int:
         """Time every callback and every publisher's ``publish`` of ``nodes`` from now on (a
         publisher made later is not timed); how many were wrapped."""
-        n = 0
+        nodes = list(nodes)
+        n = wrap_callbacks(nodes, self._timed)
         for node in nodes:
-            for sub in list(node.subscriptions):
-                sub.callback = self._timed(sub.callback, f"{node.get_name()}:{sub.topic_name}")
-                n += 1
-            for timer in list(node.timers):
-                timer.callback = self._timed(timer.callback, f"{node.get_name()}:timer{timer.timer_period_ns // 1000}")
-                n += 1
             for pub in list(node.publishers):
                 name = f"{node.get_name()}:publish:{pub.topic_name}"
                 held = pub.publish

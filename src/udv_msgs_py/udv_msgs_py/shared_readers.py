@@ -186,11 +186,9 @@ class ReaderHub:
 
     def guard_nodes(self, nodes: list[Node]) -> None:
         """Guard the subscription and timer callbacks the member ``nodes`` have now (:meth:`guard`)."""
-        for node in nodes:
-            for sub in list(node.subscriptions):
-                sub.callback = self.guard(sub.callback)
-            for timer in list(node.timers):
-                timer.callback = self.guard(timer.callback)
+        from udv_msgs_py.node_tools import wrap_callbacks
+
+        wrap_callbacks(nodes, lambda callback, _label: self.guard(callback))
 
     def start(self, executor) -> None:
         """The executor is spinning the hub's node: queued messages can be handed on."""
