@@ -340,29 +340,28 @@ def _point_stamped(data: bytes) -> tuple[PointStamped, int]:
     return PointStamped(h, Point(*o.doubles(3)(data, pos))), pos + 24
 
 
-def _odometry_layout(data: bytes) -> tuple[Header, str, int, int, int]:
-    """A ``nav_msgs/Odometry``'s header, child frame, and the offsets of its pose (7 doubles and
-    36 of covariance) and twist (6 and 36), and its end."""
+def _odometry_layout(data: bytes) -> tuple[_Order, Header, str, int, int, int]:
+    """A ``nav_msgs/Odometry``'s byte order, header, child frame, and the offsets of its pose (7
+    doubles and 36 of covariance) and twist (6 and 36), and its end."""
     o = _order(data)
     h, pos = _header(o, data)
     child, pos = _string(o, data, pos)
     pose = _room(data, pos, 8, 8 * 43, "the pose with its covariance")
     twist = _room(data, pose + 8 * 43, 8, 8 * 42, "the twist with its covariance")
-    return h, child, pose, twist, twist + 8 * 42
+    return o, h, child, pose, twist, twist + 8 * 42
 
 
 def _odometry(data: bytes) -> tuple[tuple, int]:
     """The layout's fields (the writer's check; no reader takes odometry): header, child frame,
     the pose's and the twist's doubles, and the end."""
-    o = _order(data)
-    h, child, pose, twist, end = _odometry_layout(data)
+    o, h, child, pose, twist, end = _odometry_layout(data)
     return (h, child, o.doubles(43)(data, pose), o.doubles(42)(data, twist)), end
 
 
 def odometry_offsets(data: bytes) -> tuple[int, int]:
     """The offsets of an Odometry's ``pose.pose`` (position x, y, z; orientation x, y, z, w) and
     ``twist.twist`` (linear x, y, z; angular x, y, z) doubles."""
-    return _odometry_layout(data)[2:4]
+    return _odometry_layout(data)[3:5]
 
 
 def imu(data: bytes) -> Imu:
