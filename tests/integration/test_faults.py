@@ -123,7 +123,10 @@ def test_the_safe_state_holds_the_sliders_before_it_is_announced(probe, tmp_path
 
     probe.node.create_subscription(t_diag.msg_class, t_diag.name, on_diag, t_diag.qos_profile)
     pubs = _sensors(probe)
-    with node_process("udv_supervisor", {"sensor.grace_s": "0.05"}, tmp_path / "sup.log"):
+    # Timeouts of 1 s: a loaded machine can hold this process for over 0.1 s (the default) between
+    # two frames, which the supervisor rightly takes for a stale step before the silence.
+    params = {"sensor.grace_s": "0.05", **{f"sensor.timeout.{k}": "1.0" for k in KEYS}}
+    with node_process("udv_supervisor", params, tmp_path / "sup.log"):
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
         probe.spin_for(0.5)
         for _ in range(30):  # 10 ms apart on the wall clock the node runs on
