@@ -81,6 +81,21 @@ def test_zero_off_threshold_and_zero_debounce_are_valid():
     FlagThresholds(delta_off=0.0, debounce_s=0.0).validate()
 
 
+def test_the_supervisor_parameters_are_these_thresholds():
+    """``core.flags.*`` are FlagThresholds' own fields (declared once): a file's values reach the
+    detector, the range check names the parameter, and so does the cross-field check."""
+    from udv_model.config import ParameterError, build
+    from udv_supervisor.core import SupervisorCore, SupervisorParams
+
+    params = build(SupervisorParams, {"flags.delta_on": 0.01, "flags.debounce_s": 0.05})
+    core = SupervisorCore(params)
+    assert core.detector.thresholds == FlagThresholds(delta_on=0.01, debounce_s=0.05)
+    with pytest.raises(ParameterError, match=r"'flags.u_x_on': 11.0 is above its maximum 10.0"):
+        build(SupervisorParams, {"flags.u_x_on": 11.0})
+    with pytest.raises(ParameterError, match=r"flags: delta_off \(0.02\) must be < delta_on \(0.005\)"):
+        build(SupervisorParams, {"flags.delta_off": 0.02})
+
+
 # --------------------------------------------------------------------------
 # Hysteresis
 # --------------------------------------------------------------------------

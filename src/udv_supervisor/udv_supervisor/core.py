@@ -43,26 +43,8 @@ from udv_supervisor.modes import Mode
 
 
 @dataclass(frozen=True)
-class ThresholdParams:
-    delta_on: float = param(0.005, "STdelta goes to 1 above this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
-    delta_off: float = param(0.002, "STdelta goes back to 0 below this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
-    u_x_on: float = param(0.3, "STux goes to 1 above this |speed|", lo=0.0, hi=10.0, unit="m/s")
-    u_x_off: float = param(0.1, "STux goes back to 0 below this |speed|", lo=0.0, hi=10.0, unit="m/s")
-    theta_dot_on: float = param(0.05, "STthetadot goes to 1 above this max |leg joint speed|", lo=0.0, hi=10.0, unit="rad/s")
-    theta_dot_off: float = param(0.02, "STthetadot goes back to 0 below this", lo=0.0, hi=10.0, unit="rad/s")
-    debounce_s: float = param(0.2, "a raw flag change must persist this long", lo=0.0, hi=5.0, unit="s")
-
-    def validate(self) -> None:
-        self.to_thresholds().validate()
-
-    def to_thresholds(self) -> FlagThresholds:
-        return FlagThresholds(self.delta_on, self.delta_off, self.u_x_on, self.u_x_off,
-                              self.theta_dot_on, self.theta_dot_off, self.debounce_s)
-
-
-@dataclass(frozen=True)
 class SupervisorParams:
-    flags: ThresholdParams = field(default_factory=ThresholdParams)
+    flags: FlagThresholds = field(default_factory=FlagThresholds)
     wheel_radius: float = param(DEFAULT_VEHICLE.wheel_radius, "hub-motor wheel radius for u_x", lo=0.05, hi=1.0, unit="m")
     voltage_limit: float = param(DEFAULT_SLIDER.x.u_max, "slider voltage limit", lo=0.1, hi=100.0, unit="V")
 
@@ -86,7 +68,7 @@ class SupervisorCore:
     rejected: int = 0
 
     def __post_init__(self) -> None:
-        self.detector = FlagDetector(self.params.flags.to_thresholds())
+        self.detector = FlagDetector(self.params.flags)
         self.automaton = Automaton()
 
     @property

@@ -49,6 +49,8 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from typing import Optional, Union
 
+from udv_model.config import param
+
 __all__ = ["Flags", "FlagThresholds", "Signals", "FlagDetector"]
 
 
@@ -85,21 +87,21 @@ class Flags:
 
 @dataclass(frozen=True)
 class FlagThresholds:
-    """Hysteresis thresholds on ``|signal|`` and the debounce time.
+    """Hysteresis thresholds on ``|signal|`` and the debounce time; the supervisor's
+    ``core.flags.*`` parameters (declared here, once, with their ranges and units).
 
-    Units: delta [rad], u_x [m/s], theta_dot [rad/s], debounce [s].  The OFF
-    threshold must be strictly below the ON threshold; all values finite and
+    The OFF threshold must be strictly below the ON threshold; all values finite and
     ``>= 0``.  Call :meth:`validate` (the :class:`FlagDetector` does).
     """
 
-    delta_on: float = 0.005
-    delta_off: float = 0.002
-    u_x_on: float = 0.3
-    u_x_off: float = 0.1
-    theta_dot_on: float = 0.05
-    theta_dot_off: float = 0.02
+    delta_on: float = param(0.005, "STdelta goes to 1 above this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
+    delta_off: float = param(0.002, "STdelta goes back to 0 below this |front-wheel angle|", lo=0.0, hi=0.5, unit="rad")
+    u_x_on: float = param(0.3, "STux goes to 1 above this |speed|", lo=0.0, hi=10.0, unit="m/s")
+    u_x_off: float = param(0.1, "STux goes back to 0 below this |speed|", lo=0.0, hi=10.0, unit="m/s")
+    theta_dot_on: float = param(0.05, "STthetadot goes to 1 above this max |leg joint speed|", lo=0.0, hi=10.0, unit="rad/s")
+    theta_dot_off: float = param(0.02, "STthetadot goes back to 0 below this", lo=0.0, hi=10.0, unit="rad/s")
     #: Applied to all four flags, STydot included.
-    debounce_s: float = 0.2
+    debounce_s: float = param(0.2, "a raw flag change must persist this long", lo=0.0, hi=5.0, unit="s")
 
     def validate(self) -> "FlagThresholds":
         """Raise ``ValueError`` naming the first bad field; return ``self``."""
