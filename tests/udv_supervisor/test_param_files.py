@@ -85,6 +85,27 @@ def test_a_file_for_every_node_and_other_nodes_too(tmp_path):
         param_files.check_file(f)
 
 
+def test_the_library_loops_read_a_file_once(tmp_path, monkeypatch):
+    """``views`` gives each node's view of one reading (a loop standing in for three nodes
+    sees one version of the file), each what ``node_values`` gives that node alone."""
+    from udv_model import config
+    from udv_supervisor.loop import params_from_file
+
+    f = _file(tmp_path, "/**:\n  ros__parameters:\n    control_rate_hz: 500.0\n"
+                        "udv_supervisor:\n  ros__parameters:\n    core:\n      flags:\n        debounce_s: 0.3\n")
+    nodes = ("udv_steering_ctrl", "udv_supervisor", "udv_sim_bridge")
+    alone = [param_files.node_values(f, n) for n in nodes]
+    reads = []
+    real = config.load_sections
+    monkeypatch.setattr(config, "load_sections", lambda path: reads.append(path) or real(path))
+    assert list(param_files.views(f, *nodes)) == alone and len(reads) == 1
+    assert alone[0] == {"control_rate_hz": 500.0} and alone[1]["core.flags.debounce_s"] == 0.3
+    steering, supervisor, plant = params_from_file(str(f))
+    assert len(reads) == 2  # one more reading for the three nodes' parameters
+    assert steering.control_rate_hz == plant.control_rate_hz == 500.0 and supervisor.flags.debounce_s == 0.3
+    assert param_files.views(None, *nodes) == ({}, {}, {})
+
+
 def test_a_node_started_by_hand_names_what_it_ignores(tmp_path):
     """Without the launcher's check, a node warns about given parameters it does not declare."""
     from udv_msgs_py.node_tools import undeclared

@@ -153,11 +153,12 @@ def walking_setup(params_file: str | None, controller: str):
     ``udv_sim_bridge`` section for the disturbances, so that one file drives ``udv sim walking``
     and ``udv launch walk`` alike. ``controller`` overrides the file's."""
     from udv_sim_bridge.humanoid_plant import WalkDisturbances
-    from udv_supervisor.param_files import node_values, of_class
+    from udv_supervisor.param_files import of_class, views
     from udv_walking_ctrl.controller import WalkingParams
 
-    params = of_class(WalkingParams, node_values(params_file, "udv_walking_ctrl"), controller=controller)
-    dist = of_class(WalkDisturbances, node_values(params_file, "udv_sim_bridge"), "walk.")
+    ctrl, bridge = views(params_file, "udv_walking_ctrl", "udv_sim_bridge")  # one reading
+    params = of_class(WalkingParams, ctrl, controller=controller)
+    dist = of_class(WalkDisturbances, bridge, "walk.")
     return params, dist
 
 

@@ -59,18 +59,19 @@ class Trace:
 def params_from_file(params_file: str | None, seed: int = 0, control_rate_hz: float | None = None,
                      plant_overrides: dict | None = None, **steering) -> tuple:
     """``(SteeringParams, SupervisorParams, PlantParams)`` for the vehicular library loop from a
-    ROS 2 parameter file, read as the graph's nodes read it (``param_files.node_values``: each
+    ROS 2 parameter file, read once, as the graph's nodes read it (``param_files.views``: each
     node's section and ``/**``, its node-only parameters accepted and unused here): the steering
     controller's, the supervisor's ``core.*``, the sim bridge's ``plant.*``. ``seed``,
     ``control_rate_hz`` (default: the steering controller's) and ``steering`` (flat names)
     override the file's; ``plant_overrides``: more of the plant's (flat names)."""
-    from udv_supervisor.param_files import node_values, of_class
+    from udv_supervisor.param_files import of_class, views
 
     if control_rate_hz is not None:
         steering["control_rate_hz"] = control_rate_hz
-    s = of_class(SteeringParams, node_values(params_file, "udv_steering_ctrl"), **steering)
-    sup = of_class(SupervisorParams, node_values(params_file, "udv_supervisor"), "core.")
-    plant = of_class(PlantParams, node_values(params_file, "udv_sim_bridge"), "plant.",
+    ctrl, sup_v, bridge = views(params_file, "udv_steering_ctrl", "udv_supervisor", "udv_sim_bridge")
+    s = of_class(SteeringParams, ctrl, **steering)
+    sup = of_class(SupervisorParams, sup_v, "core.")
+    plant = of_class(PlantParams, bridge, "plant.",
                      **{"seed": seed, "control_rate_hz": s.control_rate_hz, **(plant_overrides or {})})
     return s, sup, plant
 

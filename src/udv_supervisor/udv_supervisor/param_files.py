@@ -106,9 +106,16 @@ def node_values(params_file: str | Path | None, node: str) -> dict:
     """``node``'s flat parameters in a parameter file, as the node reads them: its own section
     over ``/**``, of which only the names it declares apply; checked (:func:`check_values`,
     :class:`ParameterError` naming the file and the parameter). None: no file, no values."""
+    return views(params_file, node)[0]
+
+
+def views(params_file: str | Path | None, *nodes: str) -> tuple[dict, ...]:
+    """:func:`node_values` of each of ``nodes``, from one reading of the file (a library loop
+    that stands in for several nodes sees one version of it)."""
     if params_file is None:
-        return {}
-    return _checked_view(config.load_sections(params_file), node, params_file)
+        return tuple({} for _ in nodes)
+    sections = config.load_sections(params_file)
+    return tuple(_checked_view(sections, node, params_file) for node in nodes)
 
 
 def of_class(cls: type, values: dict, prefix: str = "", **overrides) -> object:
