@@ -529,6 +529,19 @@ class CallbackTimes:
             json.dump(self.records, fh)
 
 
+def take_queued(sub, limit: int) -> typing.Iterator[tuple[bytes, dict]]:
+    """``(raw, info)`` of what is queued on a raw subscription (``raw=True``) now, at most
+    ``limit`` messages, taken past the executor: one executor wake-up per message costs more
+    than what the recorder or the live view does with it. Raises what rclpy raises (an
+    ``InvalidHandle`` while shutting down); the callers decide."""
+    with sub.handle:
+        for _ in range(limit):
+            r = sub.handle.take_message(sub.msg_type, True)
+            if r is None:
+                return
+            yield r[0], r[1]
+
+
 def undeclared(node: Node) -> list[str]:
     """Parameters given to ``node`` (a parameter file, ``-p``) that it does not declare, which
     rclpy ignores: a misspelt name, or a ``/**`` entry meant for another node."""

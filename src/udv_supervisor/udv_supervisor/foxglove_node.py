@@ -48,7 +48,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, take_queued
 from udv_msgs_py.topics import TOPICS, Topic
 from udv_supervisor.mcap_bag import message_definition
 from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time
@@ -237,13 +237,9 @@ class FoxgloveNode(Node):
         n = 0
         for t, sub in self.subs:
             try:
-                with sub.handle:
-                    for _ in range(TAKE_BATCH):
-                        r = sub.handle.take_message(sub.msg_type, True)
-                        if r is None:
-                            break
-                        self._forward(t, r[0], r[1])
-                        n += 1
+                for raw, info in take_queued(sub, TAKE_BATCH):
+                    self._forward(t, raw, info)
+                    n += 1
             except Exception as exc:  # InvalidHandle while shutting down; never stop the live view
                 self.get_logger().warning(f"{t.name}: {exc}", throttle_duration_sec=10.0)
         return n

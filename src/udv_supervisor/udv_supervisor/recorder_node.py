@@ -62,7 +62,7 @@ from rclpy.node import Node
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, take_queued
 from udv_msgs_py.topics import RECORDER_PROGRESS_EVERY, TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
@@ -212,14 +212,9 @@ class RecorderNode(Node):
         self._record(t, raw, info)
         # Take what else is queued on this topic now: one executor wake-up per
         # message costs more than the recording itself.
-        sub = self.subs[t.name]
         try:
-            with sub.handle:
-                for _ in range(TAKE_BATCH):
-                    r = sub.handle.take_message(sub.msg_type, True)
-                    if r is None:
-                        break
-                    self._record(t, r[0], r[1])
+            for raw2, info2 in take_queued(self.subs[t.name], TAKE_BATCH):
+                self._record(t, raw2, info2)
         except Exception:  # InvalidHandle while shutting down
             pass
 
