@@ -11,6 +11,9 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -58,10 +61,32 @@ def test_a_pinned_domain_gives_each_worker_the_next(tmp_path):
 
 
 def test_a_pinned_domain_past_the_port_range_fails_the_session(tmp_path):
-    """gw1 would take 233: its conftest raises, and the session fails, though xdist, which
-    replaces a worker that fails to start, would end it with status 0 (xdist#814)."""
+    """gw1 would take 233: its conftest raises, and the session fails naming why (xdist reports
+    the failed start itself or, having replaced the worker, leaves it to the guard below)."""
     proc, seen = _run(tmp_path, UDV_TEST_DOMAIN_ID="232")
-    text = proc.stdout + proc.stderr
     assert proc.returncode != 0 and not any(w == "gw1" for w, _, _ in seen)
-    assert "gw1: RuntimeError: UDV_TEST_DOMAIN_ID=232 gives worker gw1 ROS_DOMAIN_ID 233, outside 0..232" in text
-    assert "test worker(s) crashed, the session fails" in text
+    assert "UDV_TEST_DOMAIN_ID=232 gives worker gw1 ROS_DOMAIN_ID 233, outside 0..232" in proc.stdout + proc.stderr
+
+
+def test_a_crashed_worker_fails_a_session_that_passed(request, monkeypatch, capsys):
+    """The guard against xdist#814 (a session whose workers crashed at start-up ending "no tests
+    ran" with status 0): the controller's record of a worker down with an error turns a passing
+    status into a failure, naming the worker and the error; a clean stop changes nothing."""
+    mod = next(p for p in request.config.pluginmanager.get_plugins()
+               if getattr(p, "__file__", None) == str(TESTS / "conftest.py"))
+    monkeypatch.setattr(mod, "_crashed", [])  # this worker's own session keeps its list
+    node = SimpleNamespace(gateway=SimpleNamespace(id="gw7"))
+    session = SimpleNamespace(exitstatus=pytest.ExitCode.OK)
+    mod.pytest_testnodedown(node, None)  # a worker that finished
+    mod.pytest_sessionfinish(session, session.exitstatus)
+    assert session.exitstatus == pytest.ExitCode.OK
+    error = ('Traceback (most recent call last):\n  File "x.py", line 1\nRuntimeError: no ID\n\n'
+             "The above exception was the direct cause of the following exception:\n\n"
+             "_pytest.config.PluginImportFailure: conftest\n")
+    mod.pytest_testnodedown(node, error)
+    mod.pytest_sessionfinish(session, session.exitstatus)
+    assert session.exitstatus == pytest.ExitCode.INTERNAL_ERROR
+    assert "1 test worker(s) crashed, the session fails:\n  gw7: RuntimeError: no ID" in capsys.readouterr().out
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED  # a failing status stays what it is
+    mod.pytest_sessionfinish(session, session.exitstatus)
+    assert session.exitstatus == pytest.ExitCode.TESTS_FAILED
