@@ -522,3 +522,28 @@ def test_a_caught_exit_leaves_no_watchdog_running():
             "time.sleep(1.5)\nprint('still here', flush=True)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "still here" in out.stdout, out.stdout + out.stderr
+
+
+def test_profiled_writes_a_profile_only_when_asked(tmp_path, monkeypatch):
+    """UDV_PROFILE_DIR (README, *Performance*): the call's stats in DIR/NAME.prof, also when it
+    raises; without it the call runs as it is and nothing is written."""
+    import pstats
+
+    from udv_msgs_py.node_tools import profiled
+
+    def work(n):
+        return sum(range(n))
+
+    monkeypatch.delenv("UDV_PROFILE_DIR", raising=False)
+    assert profiled("p", work, 10) == 45 and not list(tmp_path.iterdir())
+    monkeypatch.setenv("UDV_PROFILE_DIR", str(tmp_path / "prof"))
+    assert profiled("udv_a+udv_b", work, 1000) == 499500
+    stats = pstats.Stats(str(tmp_path / "prof" / "udv_a+udv_b.prof"))
+    assert any(fn[2] == "work" for fn in stats.stats)
+
+    def fails():
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError, match="stop"):
+        profiled("udv_recorder", fails)
+    assert (tmp_path / "prof" / "udv_recorder.prof").stat().st_size > 0

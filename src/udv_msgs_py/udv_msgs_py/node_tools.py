@@ -569,6 +569,22 @@ def exit_process(code: int) -> None:
     sys.exit(code)
 
 
+def profiled(name: str, fn: Callable, *args) -> Any:
+    """``fn(*args)``; with ``UDV_PROFILE_DIR`` set (a developer aid), under cProfile, the stats
+    written to ``DIR/NAME.prof`` when it returns or raises (README, *Performance*)."""
+    prof_dir = os.environ.get("UDV_PROFILE_DIR")
+    if not prof_dir:
+        return fn(*args)
+    import cProfile
+
+    prof = cProfile.Profile()
+    os.makedirs(prof_dir, exist_ok=True)
+    try:
+        return prof.runcall(fn, *args)  # the same loop as without profiling
+    finally:
+        prof.dump_stats(os.path.join(prof_dir, name + ".prof"))
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Common ``main``: init, build, spin, shut down cleanly; exit code."""
     return run_nodes((factory,), args)
@@ -615,18 +631,7 @@ def run_nodes(factories: typing.Sequence[Callable[[], Node]], args: list[str] | 
         # Developer aid: every callback and publish timed, written at exit (CallbackTimes).
         timed = CallbackTimes.from_env(([hub.node] if hub is not None else []) + nodes,
                                        "+".join(n.get_name() for n in nodes))
-        prof_dir = os.environ.get("UDV_PROFILE_DIR")
-        if prof_dir:  # developer aid: cProfile each process, stats written at exit
-            import cProfile
-
-            prof = cProfile.Profile()
-            os.makedirs(prof_dir, exist_ok=True)
-            try:
-                prof.runcall(spin, executor)  # the same loop as without profiling
-            finally:
-                prof.dump_stats(os.path.join(prof_dir, "+".join(n.get_name() for n in nodes) + ".prof"))
-        else:
-            spin(executor)
+        profiled("+".join(n.get_name() for n in nodes), spin, executor)
     except ParameterError as exc:
         # Raised while a node declares its parameters: name the node being built.
         where = factories[min(len(nodes), len(factories) - 1)]

@@ -62,7 +62,7 @@ from rclpy.node import Node
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, take_queued
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, profiled, take_queued
 from udv_msgs_py.topics import RECORDER_PROGRESS_EVERY, TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
@@ -405,13 +405,7 @@ def main(args: list[str] | None = None) -> None:
         # spin_once raises "SystemError: null argument to internal routine" (Jazzy 7.1.6).
         ex = SingleThreadedExecutor()
         ex.add_node(node)
-        while not stop:
-            ex.spin_once(timeout_sec=0.1)
-        node.stop_ns = stop[0]
-        node.last_msg_wall = time.monotonic()
-        t0 = time.monotonic()
-        while time.monotonic() - node.last_msg_wall < DRAIN_QUIET_S and time.monotonic() - t0 < DRAIN_MAX_S:
-            ex.spin_once(timeout_sec=0.02)
+        profiled("udv_recorder", _record_until_drained, node, ex, stop)
     except ParameterError as exc:
         print(f"[udv_recorder] parameter error: {exc}", file=sys.stderr)
         code = PARAMETER_ERROR_EXIT
@@ -423,6 +417,17 @@ def main(args: list[str] | None = None) -> None:
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
+
+
+def _record_until_drained(node: RecorderNode, ex, stop: list) -> None:
+    """Spin until a stop signal, then drain (``main``)."""
+    while not stop:
+        ex.spin_once(timeout_sec=0.1)
+    node.stop_ns = stop[0]
+    node.last_msg_wall = time.monotonic()
+    t0 = time.monotonic()
+    while time.monotonic() - node.last_msg_wall < DRAIN_QUIET_S and time.monotonic() - t0 < DRAIN_MAX_S:
+        ex.spin_once(timeout_sec=0.02)
 
 
 #: Drain on stop: until no message came for this long, at most DRAIN_MAX_S.
