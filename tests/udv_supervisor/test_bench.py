@@ -380,3 +380,13 @@ def test_a_late_reader_is_timed_from_the_lockstep_start() -> None:
                                    1_000_000.0)
     assert got["first_after_start_s"] == pytest.approx(2.5) and got["first_stamp_s"] == pytest.approx(12.0)
     assert first_sensor_after_start([], 1.0) == {"first_after_start_s": None, "first_stamp_s": None}
+
+
+def test_the_recorder_row_says_what_bounded_a_trial_without_loss() -> None:
+    """The recorder's lossless rate is bounded either by the rates tried or by the blaster
+    itself (on two cores it shares them with the recorder): the row says which."""
+    from udv_supervisor.bench.graph import blaster_limit
+
+    assert blaster_limit({"target_rate": 80000.0, "send_rate": 59467.0}) == (
+        "the blaster's own limit: 59467 of 80000 msgs/s asked for")
+    assert blaster_limit({"target_rate": 20000.0, "send_rate": 19991.0}) == "the highest rate tried: 19991 msgs/s"

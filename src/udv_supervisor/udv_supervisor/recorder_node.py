@@ -133,6 +133,8 @@ class RecorderParams:
                                         "(wall time and log time); bounds the loss on SIGKILL",
                                   lo=0.001, hi=10.0, unit="s")
     chunk_kib: int = param(64, "MCAP chunk size", lo=1, hi=65536, unit="KiB")
+    batch_s: float = param(0.005, "after a wake-up that took messages, wait this long for the next ones to "
+                           "gather (one executor wake-up a batch); 0: take each as it comes", lo=0.0, hi=0.02, unit="s")
     compression: str = param("none", "MCAP chunk compression", choices=("none", "zstd", "lz4"))
     stamp_future_tolerance_s: float = param(
         60.0, "a header stamp further ahead of the recorder's clock than this is not used as log time "
@@ -170,6 +172,8 @@ class RecorderNode(Node):
         self.future_stamps = 0
         self.last_msg_wall = time.monotonic()
         self.closed = False
+        self.took = False  # the last executor wake-up took a message
+        self.behind = False  # ... and left messages queued (a whole TAKE_BATCH on a topic)
         #: Why the bag cannot be written any more (None: it can); messages received since.
         self.write_error: str | None = None
         self.unrecorded = 0
@@ -210,13 +214,23 @@ class RecorderNode(Node):
 
     def _on_raw(self, t: Topic, raw: bytes, info: dict) -> None:
         self._record(t, raw, info)
-        # Take what else is queued on this topic now: one executor wake-up per
-        # message costs more than the recording itself.
-        try:
-            for raw2, info2 in take_queued(self.subs[t.name], TAKE_BATCH):
-                self._record(t, raw2, info2)
-        except Exception:  # InvalidHandle while shutting down
-            pass
+        self.took = True
+        self.drain()
+
+    def drain(self) -> None:
+        """Take and record what is queued on every topic now, at most TAKE_BATCH each: one
+        executor wake-up per message, or per topic, costs more than the recording itself. A
+        topic that gave a whole batch is behind: no ``batch_s`` wait then."""
+        for t in TOPICS:
+            n = 0
+            try:
+                for raw, info in take_queued(self.subs[t.name], TAKE_BATCH):
+                    self._record(t, raw, info)
+                    n += 1
+            except Exception:  # InvalidHandle while shutting down
+                pass
+            if n == TAKE_BATCH:
+                self.behind = True
 
     def _record(self, t: Topic, raw: bytes, info: dict) -> None:
         if self.closed:
@@ -419,15 +433,31 @@ def main(args: list[str] | None = None) -> None:
     sys.exit(code)
 
 
+def wait_after_wake(took: bool, behind: bool, batch_s: float) -> float:
+    """How long the recorder waits after an executor wake-up: ``batch_s`` after one that took
+    messages and emptied the queues (the next messages gather meanwhile, for one wake-up), none
+    after a timer's or one that left messages queued (the recorder is behind)."""
+    return batch_s if took and not behind else 0.0
+
+
 def _record_until_drained(node: RecorderNode, ex, stop: list) -> None:
-    """Spin until a stop signal, then drain (``main``)."""
+    """Spin until a stop signal, then drain (``main``). After a wake-up that took messages,
+    wait ``batch_s`` for the next batch to gather in the readers' histories, unless it left
+    messages queued (then the recorder is behind, and the next wake-up comes at once)."""
+    def spin_once(timeout_s: float) -> None:
+        node.took = node.behind = False
+        ex.spin_once(timeout_sec=timeout_s)
+        wait = wait_after_wake(node.took, node.behind, node.p.batch_s)
+        if wait > 0.0:
+            time.sleep(wait)
+
     while not stop:
-        ex.spin_once(timeout_sec=0.1)
+        spin_once(0.1)
     node.stop_ns = stop[0]
     node.last_msg_wall = time.monotonic()
     t0 = time.monotonic()
     while time.monotonic() - node.last_msg_wall < DRAIN_QUIET_S and time.monotonic() - t0 < DRAIN_MAX_S:
-        ex.spin_once(timeout_sec=0.02)
+        spin_once(0.02)
 
 
 #: Drain on stop: until no message came for this long, at most DRAIN_MAX_S.

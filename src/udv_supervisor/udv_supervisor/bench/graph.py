@@ -472,6 +472,14 @@ def _realtime_summary(runs: list[dict]) -> tuple[float, float, str]:
     return p99, p99_sp, note
 
 
+def blaster_limit(trial: dict) -> str:
+    """What bounded the recorder trials that lost nothing: the blaster (it sent below 90 % of
+    the last rate asked for, on the cores it shares with the recorder) or the rates tried."""
+    if trial["send_rate"] < 0.9 * trial.get("target_rate", trial["send_rate"]):
+        return f"the blaster's own limit: {trial['send_rate']:.0f} of {trial['target_rate']:.0f} msgs/s asked for"
+    return f"the highest rate tried: {trial['send_rate']:.0f} msgs/s"
+
+
 def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]:
     """Sections 3-5 (rows and raw data)."""
     from udv_supervisor.launcher import LaunchConfig, dds_env, use_run_profile_here
@@ -528,7 +536,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         rec_lock = lockstep_run(lock_s, record=rec_bag)
         rec_counts = _bag_counts(rec_bag)
         trials = []
-        for rate in ((2000, 8000) if quick else (2000, 5000, 10000, 20000)):
+        for rate in ((2000, 8000) if quick else (2000, 5000, 10000, 20000, 40000, 80000)):
             tr = recorder_trial(rate, 1.0 if quick else 2.0, work, env)
             trials.append(tr)
             if tr["lost"]:
@@ -675,7 +683,7 @@ def graph_rows(m: dict) -> list[Row]:
     best = max((t["send_rate"] for t in ok), default=0.0)
     failed = next((t for t in trials if t["lost"]), None)
     note = (f"first loss at {failed['send_rate']:.0f} msgs/s ({failed['lost']} of {failed['sent']} lost)" if failed
-            else f"no loss at any rate tried (the blaster's own limit: {trials[-1]['send_rate']:.0f} msgs/s)")
+            else f"no loss at any rate tried ({blaster_limit(trials[-1])})")
     rows.append(Row(5, "recorder alone: messages/s sustained without loss (5 sensor topics)", best, "msg/s", None,
                     note=note))
     from udv_sim_bridge.node import SENSOR_KEYS

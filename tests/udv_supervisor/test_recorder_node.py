@@ -1,0 +1,109 @@
+"""The recorder node in-process: one executor wake-up records what is queued on every topic."""
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rosbags.highlevel import AnyReader
+
+from udv_msgs_py.topics import topic
+from udv_supervisor import recorder_node
+from udv_supervisor.recorder_node import wait_after_wake
+
+
+def _queue_and_wake(tmp_path, sent: dict[str, int]):
+    """A recorder and a publisher in this process: ``sent[k]`` messages on topic ``k``, all in
+    the recorder's reader history, then spun to its first message callback. Yields the
+    recorder, the executor and the topics each wake-up was for."""
+    rec = recorder_node.RecorderNode()
+    pub_node = rclpy.create_node("udv_test_publisher")
+    pubs = {k: pub_node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in sent}
+    ex = SingleThreadedExecutor()
+    ex.add_node(rec)
+    for k, p in pubs.items():
+        for _ in range(200):  # the recorder's reader matched (discovery in this process)
+            if p.get_subscription_count() > 0:
+                break
+            ex.spin_once(timeout_sec=0.01)
+        assert p.get_subscription_count() > 0, k
+    for k, n in sent.items():
+        for i in range(n):
+            msg = topic(k).msg_class()
+            if k == "slider":
+                msg.name, msg.position = ["slider_x", "slider_y"], [0.001 * i, 0.0]
+            else:
+                msg.data = [1.0, 0.0, float(i)]
+            pubs[k].publish(msg)
+    for k, p in pubs.items():  # every message is in the recorder's reader history
+        assert p.wait_for_all_acked(Duration(seconds=10.0)), k
+    wakes = []
+    on_raw = rec._on_raw
+    rec._on_raw = lambda t, raw, info: (wakes.append(t.name), on_raw(t, raw, info))
+    for _ in range(100):  # until the first message callback (the recorder's timers run too)
+        rec.took = rec.behind = False
+        ex.spin_once(timeout_sec=0.05)
+        if wakes:
+            break
+    return rec, pub_node, ex, wakes
+
+
+def _close(rec, pub_node, ex) -> None:
+    rec.close()
+    ex.shutdown()
+    rec.destroy_node()
+    pub_node.destroy_node()
+
+
+def test_one_wake_up_records_what_is_queued_on_every_topic(tmp_path):
+    """An executor wake-up costs more than recording a message (a wait set of every
+    subscription and QoS event, built each time): the callback that one message wakes takes
+    what is queued on every topic, not only on its own, and nothing is lost or recorded twice."""
+    sent = {"slider": 5, "cmd_drive": 7}
+    rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
+    try:
+        rec, pub_node, ex, wakes = _queue_and_wake(tmp_path, sent)
+        assert len(wakes) == 1
+        assert {k: rec.counts[topic(k).name] for k in sent} == sent  # both topics, in that one callback
+        assert rec.took and not rec.behind
+        for _ in range(3):
+            ex.spin_once(timeout_sec=0.05)  # nothing left that a later wake-up would record again
+        assert {k: rec.counts[topic(k).name] for k in sent} == sent and len(wakes) == 1
+        _close(rec, pub_node, ex)
+    finally:
+        rclpy.try_shutdown()
+    with AnyReader([tmp_path / "bag"]) as r:
+        for k, n in sent.items():
+            conns = [c for c in r.connections if c.topic == topic(k).name]
+            msgs = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages(connections=conns)]
+            assert len(msgs) == n, k
+            if k == "cmd_drive":
+                assert [m.data[2] for m in msgs] == [float(i) for i in range(n)]  # in order, once each
+
+
+def test_a_wake_up_that_leaves_messages_queued_marks_the_recorder_behind(tmp_path, monkeypatch):
+    """At most TAKE_BATCH a topic per wake-up; a topic that gave that many may hold more, so
+    the recorder does not wait ``batch_s`` before the next wake-up, which takes the rest."""
+    monkeypatch.setattr(recorder_node, "TAKE_BATCH", 3)
+    rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
+    try:
+        rec, pub_node, ex, wakes = _queue_and_wake(tmp_path, {"slider": 5})
+        name = topic("slider").name
+        assert len(wakes) == 1 and rec.counts[name] == 4  # the callback's own message and a batch of 3
+        assert rec.took and rec.behind
+        assert wait_after_wake(rec.took, rec.behind, 0.005) == 0.0
+        rec.took = rec.behind = False
+        for _ in range(100):
+            ex.spin_once(timeout_sec=0.05)
+            if len(wakes) == 2:
+                break
+        assert rec.counts[name] == 5 and rec.took and not rec.behind
+        assert wait_after_wake(rec.took, rec.behind, 0.005) == 0.005
+        _close(rec, pub_node, ex)
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_the_recorder_waits_only_after_a_wake_up_that_emptied_the_queues():
+    assert wait_after_wake(took=True, behind=False, batch_s=0.005) == 0.005
+    assert wait_after_wake(took=False, behind=False, batch_s=0.005) == 0.0  # a timer's wake-up
+    assert wait_after_wake(took=True, behind=True, batch_s=0.005) == 0.0
+    assert wait_after_wake(took=True, behind=False, batch_s=0.0) == 0.0
