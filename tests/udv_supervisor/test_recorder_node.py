@@ -12,13 +12,19 @@ from udv_supervisor.recorder_node import wait_after_wake
 
 def _queue_and_wake(tmp_path, sent: dict[str, int]):
     """A recorder and a publisher in this process: ``sent[k]`` messages on topic ``k``, all in
-    the recorder's reader history, then spun to its first message callback. Yields the
-    recorder, the executor and the topics each wake-up was for."""
+    the recorder's reader history, then spun to the first wake-up that records one of them.
+    Returns the recorder, the publishing node and the executor."""
     rec = recorder_node.RecorderNode()
     pub_node = rclpy.create_node("udv_test_publisher")
     pubs = {k: pub_node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in sent}
     ex = SingleThreadedExecutor()
     ex.add_node(rec)
+    ready = topic("recorder_ready").name
+    for _ in range(200):  # the recorder's own ready message (its first timer tick) recorded first
+        ex.spin_once(timeout_sec=0.01)
+        if rec.counts[ready]:
+            break
+    assert rec.counts[ready] == 1
     for k, p in pubs.items():
         for _ in range(200):  # the recorder's reader matched (discovery in this process)
             if p.get_subscription_count() > 0:
@@ -35,15 +41,15 @@ def _queue_and_wake(tmp_path, sent: dict[str, int]):
             pubs[k].publish(msg)
     for k, p in pubs.items():  # every message is in the recorder's reader history
         assert p.wait_for_all_acked(Duration(seconds=10.0)), k
-    wakes = []
-    on_raw = rec._on_raw
-    rec._on_raw = lambda t, raw, info: (wakes.append(t.name), on_raw(t, raw, info))
-    for _ in range(100):  # until the first message callback (the recorder's timers run too)
+    # Spun until the first wake-up that records one of them (a message of another topic, the
+    # recorder's /diagnostics, may be the one that wakes it).
+    names = [topic(k).name for k in sent]
+    for _ in range(100):
         rec.took = rec.behind = False
         ex.spin_once(timeout_sec=0.05)
-        if wakes:
+        if any(rec.counts[n] for n in names):
             break
-    return rec, pub_node, ex, wakes
+    return rec, pub_node, ex
 
 
 def _close(rec, pub_node, ex) -> None:
@@ -60,13 +66,12 @@ def test_one_wake_up_records_what_is_queued_on_every_topic(tmp_path):
     sent = {"slider": 5, "cmd_drive": 7}
     rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
     try:
-        rec, pub_node, ex, wakes = _queue_and_wake(tmp_path, sent)
-        assert len(wakes) == 1
-        assert {k: rec.counts[topic(k).name] for k in sent} == sent  # both topics, in that one callback
+        rec, pub_node, ex = _queue_and_wake(tmp_path, sent)
+        assert {k: rec.counts[topic(k).name] for k in sent} == sent  # both topics, in that one wake-up
         assert rec.took and not rec.behind
         for _ in range(3):
             ex.spin_once(timeout_sec=0.05)  # nothing left that a later wake-up would record again
-        assert {k: rec.counts[topic(k).name] for k in sent} == sent and len(wakes) == 1
+        assert {k: rec.counts[topic(k).name] for k in sent} == sent
         _close(rec, pub_node, ex)
     finally:
         rclpy.try_shutdown()
@@ -85,17 +90,17 @@ def test_a_wake_up_that_leaves_messages_queued_marks_the_recorder_behind(tmp_pat
     monkeypatch.setattr(recorder_node, "TAKE_BATCH", 3)
     rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
     try:
-        rec, pub_node, ex, wakes = _queue_and_wake(tmp_path, {"slider": 5})
+        rec, pub_node, ex = _queue_and_wake(tmp_path, {"slider": 5})
         name = topic("slider").name
-        assert len(wakes) == 1 and rec.counts[name] == 4  # the callback's own message and a batch of 3
-        assert rec.took and rec.behind
+        # a batch of 3, and the message that woke the callback when it was the slider's
+        assert rec.counts[name] in (3, 4) and rec.took and rec.behind
         assert wait_after_wake(rec.took, rec.behind, 0.005) == 0.0
-        rec.took = rec.behind = False
         for _ in range(100):
+            rec.took = rec.behind = False
             ex.spin_once(timeout_sec=0.05)
-            if len(wakes) == 2:
+            if rec.counts[name] == 5:
                 break
-        assert rec.counts[name] == 5 and rec.took and not rec.behind
+        assert rec.counts[name] == 5 and rec.took and not rec.behind  # the rest, fewer than a batch
         assert wait_after_wake(rec.took, rec.behind, 0.005) == 0.005
         _close(rec, pub_node, ex)
     finally:
