@@ -245,7 +245,10 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
          "realtime_single": [{**rt, "latency_p99_s": 0.5e-3, "overrun_share": v, "overruns": n}
                              for v, n in ((0.0002, 1), (0.05, 5), (0.0001, 1))],
          "realtime_default_rate_composed": [rt] * 3,
-         "recorded_lockstep": {"sim_per_wall": 0.5, "sim_s": 3.0, "stepping_wall_s": 6.0}, "recorded_counts": {"/udv/imu": 3000},
+         "recorded_lockstep": [{"sim_per_wall": v, "sim_s": 3.0, "stepping_wall_s": w} for v, w in
+                               ((0.5, 6.0), (0.3, 10.0), (0.44, 7.0))],
+         "recorded_counts": [{"/udv/imu": 3000}, {"/udv/imu": 3000, "/udv/wheels/joint_states": 2000},
+                             {"/udv/imu": 3500}],
          "recorder_trials": [{"send_rate": 2000.0, "lost": 0, "sent": 4000}], "peak_rss_kib": {"udv_supervisor": 2048}}
     rows = graph_rows(m)
     sep, comp, one = [r for r in rows if r.section == 3]
@@ -261,7 +264,11 @@ def test_graph_rows_judge_the_lockstep_on_the_serialized_bound_and_quote_the_rig
     assert (sep.met, comp.met) == (False, True)  # 0.25 and 0.75 of the serialized bound
     rec = next(r for r in rows if r.item.startswith("recorded lockstep"))
     assert rec.peers[0].value == pytest.approx(0.55)
-    assert "missing from the bag: 12000 of 15000" in rec.note  # 3000 steps, 5 topics, one holds 3000
+    # 3000 steps, 5 topics a run: 12000 missing, 10000, 12000 (a topic with more adds nothing)
+    assert "missing from the bags: 34000 of 45000" in rec.note
+    assert rec.value == pytest.approx(500.0) and rec.spread == pytest.approx(0.0)  # 3000/6, 5000/10, 3500/7
+    # each recorded run against the unrecorded run of its round: 0.5/0.5, 0.3/0.6, 0.44/0.55
+    assert "sim s per wall s with recording 0.440 (runs 0.500, 0.300, 0.440), 0.80 of the unrecorded" in rec.note
     assert any(r.item == "peak memory (VmHWM) udv_supervisor" and r.value == 2.0 for r in rows)
     # 4: the paced ping-pong beside each rate; the 1 kHz rows judged, the 200 Hz ones not
     p99_1k = next(r for r in rows if r.item == "real time 1 kHz: sensor-to-command latency p99")

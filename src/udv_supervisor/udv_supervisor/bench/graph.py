@@ -29,11 +29,14 @@
    own executor took them, and beside them was the back-to-back ping-pong.)
 5. **Recording**: the recorder (``udv_recorder``, as the launcher starts it)
    alone with the ping-pong blaster publishing the five sensor topics at
-   rising rates; a rate is sustained when the bag holds every message sent
+   rising rates (to 80k msgs/s; on two cores the blaster stops short of that);
+   a rate is sustained when the bag holds every message sent
    (counted with :func:`udv_supervisor.bagtools.topic_counts`-style reading
    through ``udv bag info --json``, independent of the writer's internals).
-   Also one recorded lockstep mission (the ``make demo`` configuration):
-   lost messages and the rate it ran at. Peak memory (``VmHWM``) of every
+   Also the recorded lockstep mission (the ``make demo`` configuration), one
+   run in each round of section 3 (until session 27 one run after section 4):
+   lost messages and the rate it ran at, beside the unrecorded run of the
+   same round. Peak memory (``VmHWM``) of every
    process is sampled from ``/proc`` during all runs.
 
 Every lockstep and real-time run also records the machine's CPU steal over the
@@ -49,6 +52,7 @@ import math
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -512,13 +516,17 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
         # the same load (a shared machine's load drifts within minutes).
         # Each under the executor of the graph it bounds: the EventsExecutor, which
         # `udv launch` gives every run without respawn, lockstep and real time.
-        pps, pps_ser, locks, locks_c, locks_1 = [], [], [], [], []
-        for _ in range(reps):
+        pps, pps_ser, locks, locks_c, locks_1, rec_locks, rec_counts = [], [], [], [], [], [], []
+        for i in range(reps):
             pps.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}))
             pps_ser.append(pingpong(pp_steps, {**pp_env["lockstep"], "UDV_EXECUTOR": "events"}, serialized=True))
             locks.append(lockstep_run(lock_s))
             locks_c.append(lockstep_run(lock_s, compose=True))
             locks_1.append(lockstep_run(lock_s, single_process=True))
+            # 5. recorded (the `make demo` configuration), beside the unrecorded run of the same round
+            rec_bag = work / f"mission_bag_{i}"
+            rec_locks.append(lockstep_run(lock_s, record=rec_bag))
+            rec_counts.append(_bag_counts(rec_bag))
         # Each real-time run beside the serialized ping-pong paced at its rate, as a real-time
         # lower computer's timer would pace it: what the middleware alone gives at that rate.
         pps_rt, pps_rt_def, rts, rts_c, rts_1, rts_def, rts_def_c = [], [], [], [], [], [], []
@@ -532,9 +540,6 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
                                        period=1.0 / REALTIME_RATE_HZ))
             rts_def.append(realtime_run(rt_def_s, settle, rate_hz=REALTIME_RATE_HZ))
             rts_def_c.append(realtime_run(rt_def_s, settle, compose=True, rate_hz=REALTIME_RATE_HZ))
-        rec_bag = work / "mission_bag"
-        rec_lock = lockstep_run(lock_s, record=rec_bag)
-        rec_counts = _bag_counts(rec_bag)
         trials = []
         for rate in ((2000, 8000) if quick else (2000, 5000, 10000, 20000, 40000, 80000)):
             tr = recorder_trial(rate, 1.0 if quick else 2.0, work, env)
@@ -545,7 +550,7 @@ def bench_graph(quick: bool = False, repeats: int = 3) -> tuple[list[Row], dict]
              pingpong_realtime_default_rate=pps_rt_def, lockstep=locks, lockstep_composed=locks_c,
              lockstep_single=locks_1, realtime=rts, realtime_composed=rts_c, realtime_single=rts_1,
              realtime_default_rate=rts_def,
-             realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_lock, recorded_counts=rec_counts,
+             realtime_default_rate_composed=rts_def_c, recorded_lockstep=rec_locks, recorded_counts=rec_counts,
              recorder_trials=trials, peak_rss_kib=mem.peak_kib)
     for k, v in m.items():  # the round trips of every ping-pong step stay out of results.json
         raw[k] = [{f: x for f, x in p.items() if f != "rtt_s"} for p in v] if k.startswith("pingpong") else v
@@ -647,7 +652,7 @@ def graph_rows(m: dict) -> list[Row]:
     locks, locks_c = m["lockstep"], m["lockstep_composed"]
     rts, rts_c, rts_def, rts_def_c = (m["realtime"], m["realtime_composed"], m["realtime_default_rate"],
                                       m["realtime_default_rate_composed"])
-    rec_lock, rec_counts, trials = m["recorded_lockstep"], m["recorded_counts"], m["recorder_trials"]
+    rec_locks, rec_counts, trials = m["recorded_lockstep"], m["recorded_counts"], m["recorder_trials"]
     rows: list[Row] = []
     # 3. lockstep: two bounds, typed messages and serialized ones; the target is judged on the
     # tighter (serialized: what the middleware allows without rclpy's message conversion).
@@ -689,15 +694,24 @@ def graph_rows(m: dict) -> list[Row]:
     from udv_sim_bridge.node import SENSOR_KEYS
     from udv_msgs_py.topics import topic
 
-    steps = int(round(rec_lock.get("sim_s", 0.0) * 1000))
-    lost_demo = sum(max(0, steps - rec_counts.get(topic(k).name, 0)) for k in SENSOR_KEYS)
-    total = sum(rec_counts.values())
-    rows.append(Row(5, "recorded lockstep mission: messages/s recorded", total / rec_lock["stepping_wall_s"],
-                    "msg/s", None, [Peer("same mission without recording (sim s per wall s)",
-                                         median_spread([r["sim_per_wall"] for r in locks])[0], "x")],
-                    note=f"{total} messages; sensor messages missing from the bag: {lost_demo} of "
-                         f"{steps * len(SENSOR_KEYS)}; "
-                         f"sim s per wall s with recording {rec_lock['sim_per_wall']:.3f}"))
+    rates, missing, totals = [], [], []
+    for run, counts in zip(rec_locks, rec_counts):
+        steps = int(round(run.get("sim_s", 0.0) * 1000))
+        missing.append((sum(max(0, steps - counts.get(topic(k).name, 0)) for k in SENSOR_KEYS),
+                        steps * len(SENSOR_KEYS)))
+        totals.append(sum(counts.values()))
+        rates.append(totals[-1] / run["stepping_wall_s"])
+    rate, rate_sp = median_spread(rates)
+    rec_spw = [r["sim_per_wall"] for r in rec_locks]
+    share = median_spread([r["sim_per_wall"] / u["sim_per_wall"] for r, u in zip(rec_locks, locks)])[0]
+    rows.append(Row(5, "recorded lockstep mission: messages/s recorded", rate, "msg/s", rate_sp,
+                    [Peer("same mission without recording, the same rounds (sim s per wall s)",
+                          median_spread([r["sim_per_wall"] for r in locks])[0], "x")],
+                    note=f"{int(statistics.median(totals))} messages (median of {len(totals)} runs); sensor messages "
+                         f"missing from the bags: {sum(m for m, _ in missing)} of {sum(n for _, n in missing)}; "
+                         f"sim s per wall s with recording {median_spread(rec_spw)[0]:.3f} "
+                         f"(runs {', '.join(f'{v:.3f}' for v in rec_spw)}), {share:.2f} of the unrecorded run "
+                         f"of the same round (median)"))
     peak = m["peak_rss_kib"]
     for name in sorted(peak):
         if name.startswith("udv_") and " " not in name and "." not in name:
