@@ -708,7 +708,7 @@ def graph_rows(m: dict) -> list[Row]:
                     [Peer("same mission without recording, the same rounds (sim s per wall s)",
                           median_spread([r["sim_per_wall"] for r in locks])[0], "x")],
                     note=f"{int(statistics.median(totals))} messages (median of {len(totals)} runs); sensor messages "
-                         f"missing from the bags: {sum(m for m, _ in missing)} of {sum(n for _, n in missing)}; "
+                         f"missing from the bags: {sum(a for a, _ in missing)} of {sum(n for _, n in missing)}; "
                          f"sim s per wall s with recording {median_spread(rec_spw)[0]:.3f} "
                          f"(runs {', '.join(f'{v:.3f}' for v in rec_spw)}), {share:.2f} of the unrecorded run "
                          f"of the same round (median)"))
