@@ -10,11 +10,11 @@ from udv_supervisor import recorder_node
 from udv_supervisor.recorder_node import wait_after_wake
 
 
-def _queue_and_wake(tmp_path, sent: dict[str, int]):
+def _queue_and_wake(tmp_path, sent: dict[str, int], rec=None):
     """A recorder and a publisher in this process: ``sent[k]`` messages on topic ``k``, all in
     the recorder's reader history, then spun to the first wake-up that records one of them.
-    Returns the recorder, the publishing node and the executor."""
-    rec = recorder_node.RecorderNode()
+    Returns the recorder (``rec``, else a new one), the publishing node and the executor."""
+    rec = rec or recorder_node.RecorderNode()
     pub_node = rclpy.create_node("udv_test_publisher")
     pubs = {k: pub_node.create_publisher(topic(k).msg_class, topic(k).name, topic(k).pub_qos) for k in sent}
     ex = SingleThreadedExecutor()
@@ -112,3 +112,45 @@ def test_the_recorder_waits_only_after_a_wake_up_that_emptied_the_queues():
     assert wait_after_wake(took=False, behind=False, batch_s=0.005) == 0.0  # a timer's wake-up
     assert wait_after_wake(took=True, behind=True, batch_s=0.005) == 0.0
     assert wait_after_wake(took=True, behind=False, batch_s=0.0) == 0.0
+
+
+
+class _Log:
+    """A logger that keeps the recorder's errors."""
+
+    def __init__(self, logger) -> None:
+        self.errors: list[str] = []
+        self.warning, self.info = logger.warning, logger.info
+
+    def error(self, msg: str, **_kw) -> None:
+        self.errors.append(msg)
+
+
+def test_a_fault_in_the_recording_is_logged_and_the_other_topics_are_recorded(tmp_path):
+    """A message that raises in the recording is lost: the recorder says so (until session 27
+    it passed silently, and one raising in the callback's own call stopped the executor) and
+    records the other topics' queues and the rest of its own on the next wake-up."""
+    rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
+    try:
+        rec = recorder_node.RecorderNode()
+        log = _Log(rec.get_logger())
+        rec.get_logger = lambda: log
+        record, bad, faults = rec._record, topic("cmd_drive").name, []
+
+        def failing(t, raw, info):
+            if t.name == bad and not faults:  # its first message, whichever call takes it
+                faults.append(raw)
+                raise ValueError("injected")
+            record(t, raw, info)
+
+        rec._record = failing
+        rec, pub_node, ex = _queue_and_wake(tmp_path, {"slider": 5, "cmd_drive": 7}, rec)
+        for _ in range(100):
+            if rec.counts[bad] == 6:
+                break
+            ex.spin_once(timeout_sec=0.05)
+        assert rec.counts[topic("slider").name] == 5 and rec.counts[bad] == 6  # one of 7 lost, and said
+        assert len(faults) == 1 and len(log.errors) == 1 and "injected" in log.errors[0] and bad in log.errors[0]
+        _close(rec, pub_node, ex)
+    finally:
+        rclpy.try_shutdown()

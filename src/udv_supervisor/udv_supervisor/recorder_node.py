@@ -52,12 +52,14 @@ from __future__ import annotations
 import signal
 import sys
 import time
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
@@ -213,8 +215,8 @@ class RecorderNode(Node):
         return cid
 
     def _on_raw(self, t: Topic, raw: bytes, info: dict) -> None:
-        self._record(t, raw, info)
         self.took = True
+        self._record_all(t, ((raw, info),))
         self.drain()
 
     def drain(self) -> None:
@@ -222,15 +224,23 @@ class RecorderNode(Node):
         executor wake-up per message, or per topic, costs more than the recording itself. A
         topic that gave a whole batch is behind: no ``batch_s`` wait then."""
         for t in TOPICS:
-            n = 0
-            try:
-                for raw, info in take_queued(self.subs[t.name], TAKE_BATCH):
-                    self._record(t, raw, info)
-                    n += 1
-            except Exception:  # InvalidHandle while shutting down
-                pass
-            if n == TAKE_BATCH:
+            if self._record_all(t, take_queued(self.subs[t.name], TAKE_BATCH)) == TAKE_BATCH:
                 self.behind = True
+
+    def _record_all(self, t: Topic, items: typing.Iterable[tuple[bytes, dict]]) -> int:
+        """Record ``items`` of topic ``t``; the number taken. A fault in the recording loses the
+        message it was on and is logged (the rest of a queue waits for the next wake-up)."""
+        n = 0
+        try:
+            for raw, info in items:
+                n += 1
+                self._record(t, raw, info)
+        except InvalidHandle:  # shutting down
+            pass
+        except Exception as exc:
+            self.get_logger().error(f"{t.name}: a message could not be recorded ({exc!r}); the rest of the "
+                                    "queue is taken on the next wake-up", throttle_duration_sec=10.0)
+        return n
 
     def _record(self, t: Topic, raw: bytes, info: dict) -> None:
         if self.closed:
