@@ -547,3 +547,27 @@ def test_profiled_writes_a_profile_only_when_asked(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="stop"):
         profiled("udv_recorder", fails)
     assert (tmp_path / "prof" / "udv_recorder.prof").stat().st_size > 0
+
+
+def test_handle_each_counts_what_it_took_and_hands_a_fault_on():
+    """A fault ends the batch (the rest stays for the next call) and goes to ``on_error``."""
+    from udv_msgs_py.node_tools import handle_each
+
+    items = iter([(b"a", {}), (b"b", {}), (b"c", {}), (b"d", {})])
+    got, errors = [], []
+
+    def handle(raw, _info):
+        if raw == b"b":
+            raise ValueError("bad")
+        got.append(raw)
+
+    assert handle_each(items, handle, errors.append) == 2  # a, and b on which it failed
+    assert got == [b"a"] and [str(e) for e in errors] == ["bad"]
+    assert handle_each(items, handle, errors.append) == 2 and got == [b"a", b"c", b"d"]  # the rest
+    assert len(errors) == 1
+
+    def failing_take():
+        yield b"x", {}
+        raise RuntimeError("InvalidHandle")
+
+    assert handle_each(failing_take(), handle, errors.append) == 1 and str(errors[-1]) == "InvalidHandle"

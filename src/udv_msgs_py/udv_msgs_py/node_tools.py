@@ -542,6 +542,21 @@ def take_queued(sub, limit: int) -> typing.Iterator[tuple[bytes, dict]]:
             yield r[0], r[1]
 
 
+def handle_each(items: typing.Iterable[tuple[bytes, dict]], handle: Callable[[bytes, dict], None],
+                on_error: Callable[[Exception], None]) -> int:
+    """``handle(raw, info)`` for each of ``items`` (:func:`take_queued`'s, say); how many were
+    taken. An exception, from the take or from ``handle``, ends the batch and goes to
+    ``on_error``: the message it was on is lost, the rest stays queued for the next call."""
+    n = 0
+    try:
+        for raw, info in items:
+            n += 1
+            handle(raw, info)
+    except Exception as exc:
+        on_error(exc)
+    return n
+
+
 def undeclared(node: Node) -> list[str]:
     """Parameters given to ``node`` (a parameter file, ``-p``) that it does not declare, which
     rclpy ignores: a misspelt name, or a ``/**`` entry meant for another node."""

@@ -48,7 +48,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, take_queued
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, handle_each, take_queued
 from udv_msgs_py.topics import TOPICS, Topic
 from udv_supervisor.mcap_bag import message_definition
 from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time
@@ -233,15 +233,11 @@ class FoxgloveNode(Node):
 
     # -- messages ------------------------------------------------------------
     def poll(self) -> int:
-        """Take and forward everything queued on every topic; the number of messages."""
+        """Take and forward everything queued on every topic; the number of messages taken."""
         n = 0
-        for t, sub in self.subs:
-            try:
-                for raw, info in take_queued(sub, TAKE_BATCH):
-                    self._forward(t, raw, info)
-                    n += 1
-            except Exception as exc:  # InvalidHandle while shutting down; never stop the live view
-                self.get_logger().warning(f"{t.name}: {exc}", throttle_duration_sec=10.0)
+        for t, sub in self.subs:  # InvalidHandle while shutting down; never stop the live view
+            n += handle_each(take_queued(sub, TAKE_BATCH), lambda raw, info, t=t: self._forward(t, raw, info),
+                             lambda exc, t=t: self.get_logger().warning(f"{t.name}: {exc}", throttle_duration_sec=10.0))
         return n
 
     def _forward(self, t: Topic, raw: bytes, info: dict | None) -> None:

@@ -52,7 +52,6 @@ from __future__ import annotations
 import signal
 import sys
 import time
-import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -64,7 +63,7 @@ from rclpy.node import Node
 
 from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError, param
 from udv_msgs_py.cdr import cdr_stamp_ns
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, profiled, take_queued
+from udv_msgs_py.node_tools import Diagnostics, declare_and_load, handle_each, profiled, take_queued
 from udv_msgs_py.topics import RECORDER_PROGRESS_EVERY, TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
@@ -216,7 +215,7 @@ class RecorderNode(Node):
 
     def _on_raw(self, t: Topic, raw: bytes, info: dict) -> None:
         self.took = True
-        self._record_all(t, ((raw, info),))
+        handle_each(((raw, info),), lambda r, i: self._record(t, r, i), lambda exc: self._not_recorded(t, exc))
         self.drain()
 
     def drain(self) -> None:
@@ -224,23 +223,17 @@ class RecorderNode(Node):
         executor wake-up per message, or per topic, costs more than the recording itself. A
         topic that gave a whole batch is behind: no ``batch_s`` wait then."""
         for t in TOPICS:
-            if self._record_all(t, take_queued(self.subs[t.name], TAKE_BATCH)) == TAKE_BATCH:
+            n = handle_each(take_queued(self.subs[t.name], TAKE_BATCH), lambda r, i, t=t: self._record(t, r, i),
+                            lambda exc, t=t: self._not_recorded(t, exc))
+            if n == TAKE_BATCH:
                 self.behind = True
 
-    def _record_all(self, t: Topic, items: typing.Iterable[tuple[bytes, dict]]) -> int:
-        """Record ``items`` of topic ``t``; the number taken. A fault in the recording loses the
-        message it was on and is logged (the rest of a queue waits for the next wake-up)."""
-        n = 0
-        try:
-            for raw, info in items:
-                n += 1
-                self._record(t, raw, info)
-        except InvalidHandle:  # shutting down
-            pass
-        except Exception as exc:
+    def _not_recorded(self, t: Topic, exc: Exception) -> None:
+        """A fault in the recording loses the message it was on: logged (the rest of a queue
+        waits for the next wake-up). InvalidHandle: shutting down, nothing to say."""
+        if not isinstance(exc, InvalidHandle):
             self.get_logger().error(f"{t.name}: a message could not be recorded ({exc!r}); the rest of the "
                                     "queue is taken on the next wake-up", throttle_duration_sec=10.0)
-        return n
 
     def _record(self, t: Topic, raw: bytes, info: dict) -> None:
         if self.closed:
