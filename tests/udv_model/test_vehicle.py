@@ -127,6 +127,22 @@ def test_state_space_is_eq5():
     assert abs(r_printed / r_eq7 - 1) > 0.05
 
 
+def test_eq7_middle_form_has_m_over_L_squared():
+    """Eq. 7's middle form prints ``m/L (a/k2 - b/k1)`` where Eq. 8 has ``m/L**2``: with ``m/L``
+    the term has units s^2/m, not K's s^2/m^2, and the gain it gives is not the state space's
+    steady state (docs/parameters.md, section 8). ``m/L**2`` is."""
+    u, y, delta = 25.0, -0.15, 0.01  # K u^2 about 0.8: the factor L (1.2 m) shows in the gain
+    a, b = vehicle.axle_distances(y)
+    k1, k2 = -V.C1, -V.C2
+    _, r = vehicle.steady_state(u, delta, y)
+    as_eq8 = V.m / V.L ** 2 * (a / k2 - b / k1)
+    as_printed = V.m / V.L * (a / k2 - b / k1)
+    assert as_eq8 == pytest.approx(vehicle.stability_factor(y), rel=1e-12)
+    assert r == pytest.approx((u / V.L) / (1 + as_eq8 * u * u) * delta, rel=1e-10)
+    assert as_printed / as_eq8 == pytest.approx(V.L) and abs(V.L - 1.0) > 0.1
+    assert abs(((u / V.L) / (1 + as_printed * u * u) * delta) / r - 1) > 0.05
+
+
 def test_linear_model_stable_when_understeering():
     for u in SPEEDS:
         A, _ = vehicle.state_space(u, 0.0)
