@@ -54,6 +54,7 @@ def _hints(cls: type) -> dict[str, Any]:
 
 
 def is_group(tp: Any) -> bool:
+    """True when ``tp`` is a dataclass type: a group of nested parameters."""
     return dataclasses.is_dataclass(tp) and isinstance(tp, type)
 
 

@@ -34,9 +34,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 from functools import cached_property
+from os import PathLike
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
+from numpy.typing import ArrayLike
 
 from udv_model import humanoid, paper
 from udv_model.humanoid import DEFAULT_HUMANOID, HumanoidParams
@@ -135,7 +137,8 @@ DEFAULT_GAIT = GaitParams()
 # --------------------------------------------------------------------------
 # Timing
 # --------------------------------------------------------------------------
-def phases(t, gait: GaitParams = DEFAULT_GAIT):
+def phases(t: ArrayLike, gait: GaitParams = DEFAULT_GAIT,
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Vectorised phase: ``(support, progress, segment, cycle)`` for times ``t``.
 
     ``support``: array of ``'left' | 'right' | 'double'``; ``progress`` in
@@ -168,7 +171,7 @@ def phase(t: float, gait: GaitParams = DEFAULT_GAIT) -> tuple[str, float]:
 _S = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0])  # 10u^3 - 15u^4 + 6u^5
 
 
-def quintic_blend(u):
+def quintic_blend(u: ArrayLike) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
     """Fifth-degree displacement polynomial ``S(u) = 10u^3 - 15u^4 + 6u^5`` and
     its first two derivatives in ``u``: ``S(0)=0, S(1)=1``, ``S'`` and ``S''``
     vanish at both ends. ``u`` is clipped to ``[0, 1]``."""
@@ -179,7 +182,8 @@ def quintic_blend(u):
     return s, ds, dds
 
 
-def swing_height(u, step_height: float = paper.WALK_STEP_HEIGHT):
+def swing_height(u: ArrayLike, step_height: float = paper.WALK_STEP_HEIGHT,
+                 ) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
     """Swing-foot lift ``z(u)`` and its ``u``-derivatives over a swing ``u in [0, 1]``:
     two fifth-degree pieces, up to ``step_height`` at ``u = 0.5`` and back down,
     with zero velocity and acceleration at lift-off, apex and touch-down."""
@@ -199,8 +203,9 @@ def _foot_y(params: HumanoidParams) -> tuple[float, float]:
     return -w, w  # right, left
 
 
-def foot_trajectories(t, gait: GaitParams = DEFAULT_GAIT,
-                      params: HumanoidParams = DEFAULT_HUMANOID):
+def foot_trajectories(t: ArrayLike, gait: GaitParams = DEFAULT_GAIT,
+                      params: HumanoidParams = DEFAULT_HUMANOID,
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ankle positions, velocities and accelerations of both feet.
 
     Returns ``(pos, vel, acc)``, each ``(N, 2, 3)`` with foot index 0 = right,
@@ -334,7 +339,7 @@ def _local(t, gait):
     return seg, tau, np.asarray(t, float) - cyc * gait.cycle
 
 
-def zmp_reference(t, gait: GaitParams = DEFAULT_GAIT,
+def zmp_reference(t: ArrayLike, gait: GaitParams = DEFAULT_GAIT,
                   params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     """``(N, 2)`` reference ZMP: on the stance sole centre in single support
     (plus the optional heel-to-toe travel and inset), along the straight
@@ -347,7 +352,8 @@ def zmp_reference(t, gait: GaitParams = DEFAULT_GAIT,
     return np.stack([x, y], axis=-1)
 
 
-def lipm_com(t, gait: GaitParams = DEFAULT_GAIT, params: HumanoidParams = DEFAULT_HUMANOID):
+def lipm_com(t: ArrayLike, gait: GaitParams = DEFAULT_GAIT, params: HumanoidParams = DEFAULT_HUMANOID,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """COM of the linear inverted pendulum driven by :func:`zmp_reference`.
 
     The bounded (steady-walking) solution of ``c'' = omega^2 (c - p)`` per
@@ -376,7 +382,7 @@ def lipm_com(t, gait: GaitParams = DEFAULT_GAIT, params: HumanoidParams = DEFAUL
     return pos, vel, acc
 
 
-def lipm_zmp(com, com_acc, com_height: float = paper.WALK_COM_HEIGHT,
+def lipm_zmp(com: ArrayLike, com_acc: ArrayLike, com_height: float = paper.WALK_COM_HEIGHT,
              g: float = paper.GRAVITY) -> np.ndarray:
     """LIPM ZMP ``p = c - (z_c / g) c''`` on the horizontal axes, ``(..., 2)``."""
     c = np.asarray(com, float)[..., :2]
@@ -533,7 +539,7 @@ def _convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def support_polygon(support: str, ankle_right_xy, ankle_left_xy,
+def support_polygon(support: str, ankle_right_xy: ArrayLike, ankle_left_xy: ArrayLike,
                     params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     """Counter-clockwise vertices ``(k, 2)`` of the support polygon: the stance
     sole's rectangle in single support, the convex hull of both soles in double
@@ -571,7 +577,7 @@ def _margin(points, poly):
     return d.min(axis=1)
 
 
-def zmp_support_margin(p: GaitPlan, zmp=None) -> np.ndarray:
+def zmp_support_margin(p: GaitPlan, zmp: ArrayLike | None = None) -> np.ndarray:
     """``(N,)`` smallest inward distance of the ZMP from the support polygon's
     edges [m]: positive inside, negative outside. ``zmp`` defaults to
     ``p.zmp_desired``."""
@@ -584,7 +590,7 @@ def zmp_support_margin(p: GaitPlan, zmp=None) -> np.ndarray:
     return out
 
 
-def zmp_in_support(p: GaitPlan, zmp=None, margin: float = 0.0) -> bool:
+def zmp_in_support(p: GaitPlan, zmp: ArrayLike | None = None, margin: float = 0.0) -> bool:
     """True when the ZMP (default the plan's desired ZMP) stays at least
     ``margin`` inside the support polygon at every sample."""
     return bool(np.all(zmp_support_margin(p, zmp) >= margin))
@@ -593,7 +599,8 @@ def zmp_in_support(p: GaitPlan, zmp=None, margin: float = 0.0) -> bool:
 # --------------------------------------------------------------------------
 # Fig. 5
 # --------------------------------------------------------------------------
-def plot_joint_trajectories(p: GaitPlan, path, cycles: float = 2.0):
+def plot_joint_trajectories(p: GaitPlan, path: str | PathLike[str], cycles: float = 2.0,
+                            ) -> str | PathLike[str]:
     """Fig. 5: hip, knee and ankle pitch of both legs over ``cycles`` gait
     cycles [deg], single-support phases shaded; written as PNG to ``path``."""
     import matplotlib

@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from udv_model import paper, single_track, vehicle
 from udv_model.params import DEFAULT_VEHICLE, VehicleParams
@@ -56,28 +57,30 @@ __all__ = [
 DEG = paper.DEG_PER_RAD_EQ40
 
 
-def turn_radius(u_x, yaw_rate):
+def turn_radius(u_x: ArrayLike, yaw_rate: ArrayLike) -> np.ndarray | float:
     """Eq. 38: ``R = u_x/omega_r`` [m]."""
     return np.asarray(u_x, float) / np.asarray(yaw_rate, float)
 
 
-def lateral_acceleration(u_x, yaw_rate):
+def lateral_acceleration(u_x: ArrayLike, yaw_rate: ArrayLike) -> np.ndarray | float:
     """Eq. 39: ``a_y = u_x omega_r`` [m/s^2]."""
     return np.asarray(u_x, float) * np.asarray(yaw_rate, float)
 
 
-def slip_angle_difference_deg(R, R0, L):
+def slip_angle_difference_deg(R: ArrayLike, R0: ArrayLike, L: float) -> np.ndarray | float:
     """Eq. 40: ``alpha1 - alpha2 = 57.3 L (1/R0 - 1/R)`` [deg]."""
     return DEG * L * (1.0 / np.asarray(R0, float) - 1.0 / np.asarray(R, float))
 
 
-def stability_factor_eq41_as_printed(alpha_diff, lateral_accel, L):
+def stability_factor_eq41_as_printed(alpha_diff: ArrayLike, lateral_accel: ArrayLike,
+                                     L: float) -> np.ndarray | float:
     """Eq. 41 literally, ``(alpha1 - alpha2)/(a_y L)``. With Eq. 40's degrees
     this is 57.3 times the stability factor; kept for comparison only."""
     return np.asarray(alpha_diff, float) / (np.asarray(lateral_accel, float) * L)
 
 
-def stability_factor_from_slip_difference(alpha_diff_deg, lateral_accel, L):
+def stability_factor_from_slip_difference(alpha_diff_deg: ArrayLike, lateral_accel: ArrayLike,
+                                          L: float) -> np.ndarray | float:
     """Corrected Eq. 41: ``K = (alpha1 - alpha2)[deg]/(57.3 a_y L)`` [s^2/m^2]."""
     return np.asarray(alpha_diff_deg, float) / (DEG * np.asarray(lateral_accel, float) * L)
 
@@ -91,7 +94,7 @@ class StabilityFit:
     n_points: int  #: points used (|a_y| below the limit)
 
 
-def fit_stability_factor(alpha_diff_deg, lateral_accel, L, *,
+def fit_stability_factor(alpha_diff_deg: ArrayLike, lateral_accel: ArrayLike, L: float, *,
                          max_lateral_accel: float | None = None,
                          fit_intercept: bool = True) -> StabilityFit:
     """Fit ``K`` over the points with ``|a_y| < max_lateral_accel`` (default

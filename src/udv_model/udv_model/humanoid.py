@@ -38,6 +38,7 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from udv_model import paper
 from udv_model.params import DEFAULT_SLIDER, DEFAULT_VEHICLE
@@ -261,22 +262,22 @@ def _rot(axis: int, theta) -> np.ndarray:
     return R
 
 
-def rot_x(theta) -> np.ndarray:
+def rot_x(theta: ArrayLike) -> np.ndarray:
     """Elementary rotation about X, ``(..., 3, 3)``."""
     return _rot(0, theta)
 
 
-def rot_y(theta) -> np.ndarray:
+def rot_y(theta: ArrayLike) -> np.ndarray:
     """Elementary rotation about Y, ``(..., 3, 3)``."""
     return _rot(1, theta)
 
 
-def rot_z(theta) -> np.ndarray:
+def rot_z(theta: ArrayLike) -> np.ndarray:
     """Elementary rotation about Z, ``(..., 3, 3)``."""
     return _rot(2, theta)
 
 
-def rotation(theta_x, theta_y, theta_z) -> np.ndarray:
+def rotation(theta_x: ArrayLike, theta_y: ArrayLike, theta_z: ArrayLike) -> np.ndarray:
     """Corrected Eq. 9 rotation block, ``Rx(theta_x) Ry(theta_y) Rz(theta_z)``,
     written out entry by entry (``docs/parameters.md``, section 11)."""
     tx, ty, tz = np.broadcast_arrays(*(np.asarray(a, float) for a in (theta_x, theta_y, theta_z)))
@@ -296,7 +297,8 @@ def rotation(theta_x, theta_y, theta_z) -> np.ndarray:
     return R
 
 
-def transform(theta_x, theta_y, theta_z, translation) -> np.ndarray:
+def transform(theta_x: ArrayLike, theta_y: ArrayLike, theta_z: ArrayLike,
+              translation: ArrayLike) -> np.ndarray:
     """Eq. 9: ``(..., 4, 4)`` transform of frame ``i`` in frame ``i-1``.
 
     Rotation ``Rx(theta_x) Ry(theta_y) Rz(theta_z)`` and translation
@@ -313,7 +315,7 @@ def transform(theta_x, theta_y, theta_z, translation) -> np.ndarray:
     return T
 
 
-def compose(*transforms) -> np.ndarray:
+def compose(*transforms: ArrayLike) -> np.ndarray:
     """Eq. 10: ``0_T_i = 0_T_1 @ 1_T_2 @ ... @ (i-1)_T_i`` (broadcasting)."""
     if not transforms:
         raise ValueError("compose needs at least one transform")
@@ -323,7 +325,7 @@ def compose(*transforms) -> np.ndarray:
     return out
 
 
-def link_com_in_base(T, c) -> np.ndarray:
+def link_com_in_base(T: ArrayLike, c: ArrayLike) -> np.ndarray:
     """Eq. 11: COM ``c`` (in the link frame) expressed in the base frame,
     ``(T @ [c, 1])[:3]``; ``T`` is ``(..., 4, 4)``, ``c`` is ``(..., 3)``."""
     T = np.asarray(T, float)
@@ -337,7 +339,8 @@ def link_com_in_base(T, c) -> np.ndarray:
 _REACH_TOL = 1e-12
 
 
-def eq16_angles(hip_xz, ankle_xz, params: HumanoidParams = DEFAULT_HUMANOID):
+def eq16_angles(hip_xz: ArrayLike, ankle_xz: ArrayLike, params: HumanoidParams = DEFAULT_HUMANOID,
+                ) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
     """Corrected Eq. 16 in the paper's own angle definitions, one leg.
 
     ``hip_xz``, ``ankle_xz``: ``(..., 2)`` positions ``(x, z)`` of the hip and
@@ -389,7 +392,8 @@ def eq16_angles(hip_xz, ankle_xz, params: HumanoidParams = DEFAULT_HUMANOID):
     return theta_ankle, theta_knee, theta_hip
 
 
-def leg_ik(hip_xz, ankle_xz, params: HumanoidParams = DEFAULT_HUMANOID):
+def leg_ik(hip_xz: ArrayLike, ankle_xz: ArrayLike, params: HumanoidParams = DEFAULT_HUMANOID,
+           ) -> tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float]:
     """Sagittal inverse kinematics by Eq. 16 (corrected), either leg.
 
     Returns the joint angles ``(hip, knee, ankle)`` [rad] in the joint
@@ -401,7 +405,7 @@ def leg_ik(hip_xz, ankle_xz, params: HumanoidParams = DEFAULT_HUMANOID):
     return -th_h, math.pi + th_k, -th_a
 
 
-def leg_fk(angles, params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
+def leg_fk(angles: ArrayLike, params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     """Sagittal forward kinematics, either leg: ankle ``(x, z)`` relative to the
     hip joint for ``angles = (hip, knee, ankle)`` (``(..., 3)`` or a 3-tuple of
     arrays). The ankle angle only sets the foot's pitch."""
@@ -420,7 +424,8 @@ def leg_fk(angles, params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     return np.stack([x, z], axis=-1)
 
 
-def leg_ik_3d(hip_xyz, ankle_xyz, params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
+def leg_ik_3d(hip_xyz: ArrayLike, ankle_xyz: ArrayLike,
+              params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     """6-DOF joint vector placing the ankle at ``ankle_xyz`` with the foot flat.
 
     ``hip_xyz`` is this leg's hip joint (not the pelvis centre). Hip yaw is 0;
@@ -457,7 +462,8 @@ def _leg_transforms(joints, params: HumanoidParams):
     return T_thigh, T_calf, T_foot
 
 
-def leg_fk_3d(joints, params: HumanoidParams = DEFAULT_HUMANOID, *, frame: bool = False):
+def leg_fk_3d(joints: ArrayLike, params: HumanoidParams = DEFAULT_HUMANOID, *,
+              frame: bool = False) -> np.ndarray:
     """Ankle position relative to the hip joint for a 6-DOF joint vector
     ``(..., 6)``, by the Eq. 9/10 chain. With ``frame=True`` returns the full
     ``(..., 4, 4)`` foot frame instead."""
@@ -475,8 +481,9 @@ def link_masses(params: HumanoidParams = DEFAULT_HUMANOID) -> np.ndarray:
     return np.array([p.pelvis_mass, p.torso_mass, p.slider_mass] + leg + leg)
 
 
-def link_com_positions(hip_xyz, joints_right, joints_left, params: HumanoidParams = DEFAULT_HUMANOID,
-                       slider_xy=None) -> np.ndarray:
+def link_com_positions(hip_xyz: ArrayLike, joints_right: ArrayLike, joints_left: ArrayLike,
+                       params: HumanoidParams = DEFAULT_HUMANOID,
+                       slider_xy: ArrayLike | None = None) -> np.ndarray:
     """Eq. 11 for every link: ``(..., 9, 3)`` COM positions in the world frame.
 
     ``hip_xyz`` ``(..., 3)``: pelvis centre (midpoint of the hip joints);
@@ -512,14 +519,15 @@ def link_com_positions(hip_xyz, joints_right, joints_left, params: HumanoidParam
     return out
 
 
-def whole_body_com(positions, masses) -> np.ndarray:
+def whole_body_com(positions: ArrayLike, masses: ArrayLike) -> np.ndarray:
     """Eq. 14: ``(..., 3)`` mass-weighted mean of ``positions`` ``(..., n, 3)``."""
     m = np.asarray(masses, float)
     x = np.asarray(positions, float)
     return np.einsum("...ij,i->...j", x, m) / m.sum()
 
 
-def zmp(positions, accelerations, masses, g: float = paper.GRAVITY) -> np.ndarray:
+def zmp(positions: ArrayLike, accelerations: ArrayLike, masses: ArrayLike,
+        g: float = paper.GRAVITY) -> np.ndarray:
     """Eq. 15: ``(..., 2)`` ZMP ``(x, y)`` on the ground ``z = 0`` of point
     masses at ``positions`` ``(..., n, 3)`` with ``accelerations`` ``(..., n, 3)``."""
     m = np.asarray(masses, float)
@@ -535,7 +543,7 @@ def zmp(positions, accelerations, masses, g: float = paper.GRAVITY) -> np.ndarra
     return np.stack([zx, zy], axis=-1)
 
 
-def second_derivative(x, t) -> np.ndarray:
+def second_derivative(x: ArrayLike, t: ArrayLike) -> np.ndarray:
     """Second time derivative of samples ``x`` (time on axis 0) at times ``t``.
 
     Three-point formula for non-uniform grids (exact for quadratics); the two
@@ -562,8 +570,9 @@ class BodySeries(NamedTuple):
     zmp: np.ndarray  #: (N, 2) multi-body ZMP (Eq. 15) [m]
 
 
-def zmp_series(t, hip_xyz, joints_right, joints_left, params: HumanoidParams = DEFAULT_HUMANOID,
-               slider_xy=None, accelerations=None) -> BodySeries:
+def zmp_series(t: ArrayLike, hip_xyz: ArrayLike, joints_right: ArrayLike, joints_left: ArrayLike,
+               params: HumanoidParams = DEFAULT_HUMANOID, slider_xy: ArrayLike | None = None,
+               accelerations: ArrayLike | None = None) -> BodySeries:
     """Link COMs (Eq. 11), whole-body COM (Eq. 14) and ZMP (Eq. 15) over time.
 
     ``t`` ``(N,)``; ``hip_xyz`` ``(N, 3)`` pelvis centre; joints ``(N, 6)``;
@@ -577,7 +586,8 @@ def zmp_series(t, hip_xyz, joints_right, joints_left, params: HumanoidParams = D
     return BodySeries(pos, acc, whole_body_com(pos, m), zmp(pos, acc, m, params.g))
 
 
-def standing_posture(params: HumanoidParams = DEFAULT_HUMANOID, hip_height: float | None = None):
+def standing_posture(params: HumanoidParams = DEFAULT_HUMANOID, hip_height: float | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nominal posture: feet flat under the hip joints, torso upright.
 
     Returns ``(hip_xyz, joints_right, joints_left)`` with the pelvis at
@@ -595,7 +605,8 @@ def standing_posture(params: HumanoidParams = DEFAULT_HUMANOID, hip_height: floa
 
 
 
-def slider_zmp_transfer(s, params: HumanoidParams = DEFAULT_HUMANOID, hip_height: float | None = None):
+def slider_zmp_transfer(s: ArrayLike, params: HumanoidParams = DEFAULT_HUMANOID,
+                        hip_height: float | None = None) -> np.ndarray | float | complex:
     """ZMP shift per slider displacement, ``G(s) = dZMP / d(slider)``, the rest
     of the body still (Laplace variable ``s``, complex or real, [1/s]).
 

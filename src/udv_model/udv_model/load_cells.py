@@ -20,6 +20,7 @@ measured at the polygon's edge.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,8 @@ CELL_NAMES = ("left_toe_out", "left_toe_in", "left_heel_out", "left_heel_in",
 
 @dataclass(frozen=True)
 class Sole:
+    """Load-cell layout of one sole: spacing of its four corner cells [m]."""
+
     length: float = 0.24  # m, heel to toe cell spacing
     width: float = 0.12  # m, inner to outer cell spacing
 
@@ -89,7 +92,9 @@ def cell_positions(left: tuple[float, float], right: tuple[float, float], sole: 
     return np.array(cell_coordinates(left, right, sole))
 
 
-def centre_of_pressure(forces, positions, min_total: float = 20.0) -> tuple[float, float]:
+def centre_of_pressure(forces: Sequence[float] | np.ndarray,
+                       positions: Sequence[Sequence[float]] | np.ndarray,
+                       min_total: float = 20.0) -> tuple[float, float]:
     """COP of the cell forces at ``positions`` (eight ``(x, y)``: an ``(8, 2)`` array or pairs);
     ValueError when the robot is not on the ground.
 

@@ -210,7 +210,7 @@ def make_vehicle(
     K0: float = paper.K_UNCONTROLLED,
     K1: float = paper.K_DESIRED,
     y1: float = paper.SLIDER_X_AT_K_DESIRED,
-    **overrides,
+    **overrides: float,
 ) -> VehicleParams:
     """Vehicle whose ``C1 = C2 = C``, ``a0``, ``b0`` satisfy ``K(0) = K0``,
     ``K(y1) = K1`` exactly; ``Iz = m*a0*b0`` unless overridden."""
@@ -305,7 +305,7 @@ def make_slider_axis(
     payload_mass: float = SLIDER_MASS,
     Bz: float = VISCOUS_DAMPING,
     Kt: float = TORQUE_CONSTANT,
-    **overrides,
+    **overrides: float,
 ) -> SliderAxisParams:
     """Axis whose ``Ka`` is solved so that its ``b0`` equals the given one."""
     r_g = lead / (2.0 * math.pi)
@@ -327,9 +327,12 @@ class SliderParams:
 
     @property
     def axes(self) -> tuple[SliderAxisParams, SliderAxisParams]:
+        """``(x, y)``: the axes in slider index order."""
         return (self.x, self.y)
 
     def validate(self) -> None:
+        """Raise ``TypeError`` for an axis that is no :class:`SliderAxisParams`,
+        ``ValueError`` naming the axis and its first non-physical field."""
         for name in ("x", "y"):
             v = getattr(self, name)
             if not isinstance(v, SliderAxisParams):

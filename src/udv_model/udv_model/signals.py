@@ -38,6 +38,7 @@ class ImuReading:
     accel_z: float = 9.81
 
     def check(self) -> None:
+        """Raise ``ValueError`` when a field is not finite."""
         _finite("imu", self.stamp, self.yaw_rate, self.accel_x, self.accel_y,
                 self.roll_rate, self.pitch_rate, self.accel_z)
 
@@ -51,6 +52,7 @@ class WheelReading:
     velocity: tuple[float, float, float, float]
 
     def check(self) -> None:
+        """Raise ``ValueError`` unless there are 4 positions and 4 velocities and all values are finite."""
         if len(self.position) != 4 or len(self.velocity) != 4:
             raise ValueError("wheels: expected 4 positions and 4 velocities")
         _finite("wheels", self.stamp, *self.position, *self.velocity)
@@ -68,6 +70,7 @@ class SteeringReading:
     angle: float
 
     def check(self) -> None:
+        """Raise ``ValueError`` when the stamp or the angle is not finite."""
         _finite("steering", self.stamp, self.angle)
 
 
@@ -80,6 +83,7 @@ class SliderReading:
     velocity: tuple[float, float]
 
     def check(self) -> None:
+        """Raise ``ValueError`` unless there are 2 positions and 2 velocities and all values are finite."""
         if len(self.position) != 2 or len(self.velocity) != 2:
             raise ValueError("slider: expected 2 positions and 2 velocities")
         _finite("slider", self.stamp, *self.position, *self.velocity)
@@ -103,6 +107,7 @@ class DriveStatus:
     stopping: bool = False
 
     def check(self) -> None:
+        """Raise ``ValueError`` when the stamp or an applied voltage is not finite."""
         _finite("drive_status", self.stamp, *self.applied_voltage)
 
 
@@ -118,6 +123,7 @@ class SensorFrame:
     drive: DriveStatus
 
     def check(self) -> None:
+        """Check every reading in turn; ``ValueError`` from the first bad one."""
         for part in (self.imu, self.wheels, self.steering, self.slider, self.drive):
             part.check()
 
@@ -129,6 +135,7 @@ class SliderCommand:
     voltage: tuple[float, float] = (0.0, 0.0)
 
     def check(self, limit: float) -> None:
+        """Raise ``ValueError`` unless there are 2 finite voltages within ``+-limit`` [V]."""
         if len(self.voltage) != 2:
             raise ValueError(f"slider command: expected 2 voltages, got {len(self.voltage)}")
         _finite("slider command", *self.voltage)
@@ -149,4 +156,5 @@ class DriveCommand:
     slider_enable: bool = False
 
     def check(self) -> None:
+        """Raise ``ValueError`` when the speed or the front-wheel angle is not finite."""
         _finite("drive command", self.speed, self.front_wheel_angle)

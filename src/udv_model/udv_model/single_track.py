@@ -26,9 +26,11 @@ loop, and lateral load transfer is not modelled (single track).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from udv_model import tyre, vehicle
 from udv_model.params import DEFAULT_VEHICLE, VehicleParams
@@ -79,7 +81,8 @@ def _slip_speed(u_x, params: VehicleParams):
     return np.maximum(u_x, params.min_slip_speed)
 
 
-def slip_angles(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE):
+def slip_angles(state: ArrayLike, inputs: Inputs,
+                params: VehicleParams = DEFAULT_VEHICLE) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Axle slip angles ``(alpha1, alpha2)`` [rad], Eq. 5 sign convention."""
     s = np.asarray(state, float)
     a, b = vehicle.axle_distances(inputs.slider_x, params)
@@ -90,7 +93,8 @@ def slip_angles(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE):
     return alpha1, alpha2
 
 
-def axle_forces(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE):
+def axle_forces(state: ArrayLike, inputs: Inputs,
+                params: VehicleParams = DEFAULT_VEHICLE) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Lateral axle forces ``(F1, F2)`` [N] in the wheel frames (+y = left)."""
     alpha1, alpha2 = slip_angles(state, inputs, params)
     Fz1, Fz2 = vehicle.axle_loads(inputs.slider_x, params)
@@ -100,7 +104,7 @@ def axle_forces(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE):
     return F1, F2
 
 
-def derivatives(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray:
+def derivatives(state: ArrayLike, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray:
     """Time derivative of the state (same shape as ``state``)."""
     s = np.asarray(state, float)
     ux, vy, r, psi = s[..., UX], s[..., VY], s[..., R], s[..., PSI]
@@ -119,7 +123,7 @@ def derivatives(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE) 
     return np.stack(out, axis=-1)
 
 
-def step(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray:
+def step(state: ArrayLike, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray:
     """One classic RK4 step of ``dt`` seconds with the inputs held.
 
     With ``speed_time_constant == 0`` the speed is set to the command first.
@@ -139,7 +143,8 @@ def step(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHIC
 # six-element arrays was most of its step (263 us of RK4 against about 25 us here). These are
 # the functions above, term for term, on a state tuple (tests hold them to the array versions).
 
-def derivatives_one(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
+def derivatives_one(state: Sequence[float], inputs: Inputs,
+                    params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
     """:func:`derivatives` of one state ``(u_x, v_y, r, psi, X, Y)``, as a tuple."""
     ux, vy, r, psi = state[0], state[1], state[2], state[3]
     d = params.slider_ratio * inputs.slider_x
@@ -161,7 +166,8 @@ def derivatives_one(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHIC
     return (ux_dot, vy_dot, r_dot, r, ux * cp - vy * sp, ux * sp + vy * cp)
 
 
-def step_one(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
+def step_one(state: Sequence[float], inputs: Inputs, dt: float,
+             params: VehicleParams = DEFAULT_VEHICLE) -> tuple[float, ...]:
     """:func:`step` (classic RK4) of one state, as a tuple."""
     s = tuple(float(v) for v in state)
     if params.speed_time_constant == 0:
@@ -175,8 +181,9 @@ def step_one(state, inputs: Inputs, dt: float, params: VehicleParams = DEFAULT_V
     return tuple(x + c * (q1 + 2.0 * q2 + 2.0 * q3 + q4) for x, q1, q2, q3, q4 in zip(s, k1, k2, k3, k4))
 
 
-def imu_accelerations_one(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE,
-                          lever_arm=(0.0, 0.0)) -> tuple[float, float]:
+def imu_accelerations_one(state: Sequence[float], inputs: Inputs,
+                          params: VehicleParams = DEFAULT_VEHICLE,
+                          lever_arm: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
     """:func:`imu_accelerations` of one state."""
     d = derivatives_one(state, inputs, params)
     ux, vy, r = state[0], state[1], state[2]
@@ -186,8 +193,9 @@ def imu_accelerations_one(state, inputs: Inputs, params: VehicleParams = DEFAULT
             d[VY] + ux * r + r_dot * px - r * r * py)
 
 
-def simulate(state, inputs: Inputs, duration: float, dt: float,
-             params: VehicleParams = DEFAULT_VEHICLE, *, record: bool = False):
+def simulate(state: ArrayLike, inputs: Inputs, duration: float, dt: float,
+             params: VehicleParams = DEFAULT_VEHICLE, *,
+             record: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Integrate ``duration`` seconds with constant inputs.
 
     Returns the final state, or ``(times, states)`` with ``record=True``.
@@ -204,15 +212,17 @@ def simulate(state, inputs: Inputs, duration: float, dt: float,
     return s
 
 
-def lateral_acceleration(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE):
+def lateral_acceleration(state: ArrayLike, inputs: Inputs,
+                         params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray | float:
     """``a_y = v_y' + u_x r`` at the COM [m/s^2]."""
     s = np.asarray(state, float)
     d = derivatives(s, inputs, params)
     return d[..., VY] + s[..., UX] * s[..., R]
 
 
-def imu_accelerations(state, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE,
-                      lever_arm=(0.0, 0.0)):
+def imu_accelerations(state: ArrayLike, inputs: Inputs, params: VehicleParams = DEFAULT_VEHICLE,
+                      lever_arm: tuple[float, float] = (0.0, 0.0),
+                      ) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Body-frame horizontal accelerations ``(a_x, a_y)`` [m/s^2] an IMU at
     ``lever_arm = (x, y)`` from the COM (x forward, y left) measures.
 

@@ -15,6 +15,7 @@ pure continuous-time Eq. 4 (with voltage saturation, without end stops).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from udv_model.params import SliderAxisParams, SliderParams
 
@@ -45,7 +46,7 @@ def axis_constants(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
             np.array([p.u_max for p in axes]), np.array([p.hard_stop for p in axes]))
 
 
-def saturate(u, params: Params) -> np.ndarray:
+def saturate(u: ArrayLike, params: Params) -> np.ndarray | float:
     """Clip the voltage to ``+-u_max`` (per axis)."""
     _, _, u_max, _ = axis_constants(params)
     return np.clip(np.asarray(u, float), -u_max, u_max)
@@ -83,7 +84,7 @@ def zoh_matrices(params: SliderAxisParams, dt: float) -> tuple[np.ndarray, np.nd
     return Ad, Bd
 
 
-def derivatives(state, u, params: Params) -> np.ndarray:
+def derivatives(state: ArrayLike, u: ArrayLike, params: Params) -> np.ndarray:
     """``[y', y'']`` of Eq. 4 with the voltage saturated (no end stops).
 
     ``state``: ``(..., 2)`` for one axis, ``(2, 2)`` for both axes.
@@ -110,7 +111,8 @@ class ZohStepper:
         cols = [np.atleast_1d(c) for c in (self.u_max, self.b0, self.hard, self.phi1, self.phi2, self.e)]
         self._one = tuple(tuple(float(c[i]) for c in cols) for i in range(len(cols[0])))
 
-    def step(self, state, u) -> np.ndarray:
+    def step(self, state: ArrayLike, u: ArrayLike) -> np.ndarray:
+        """:func:`step` with this stepper's ``dt`` and constants: ``[y, y']`` after ``dt`` (Eq. 4)."""
         s = np.asarray(state, float)
         u_sat = np.clip(np.asarray(u, float), -self.u_max, self.u_max)
         b0, hard = self.b0, self.hard
@@ -139,7 +141,7 @@ class ZohStepper:
         return y_new, v_new
 
 
-def step(state, u, dt: float, params: Params) -> np.ndarray:
+def step(state: ArrayLike, u: ArrayLike, dt: float, params: Params) -> np.ndarray:
     """Advance ``dt`` seconds with ``u`` held (ZOH), saturated, with end stops.
 
     Exact for Eq. 4 while the slider stays off the stops. A position beyond

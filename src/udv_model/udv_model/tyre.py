@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["cornering_stiffness", "lateral_force", "lateral_force_one", "slip_angle_for_force"]
 
@@ -40,7 +41,8 @@ def _limits(C, Fz, mu, linear_fraction):
     return C, F_lin, dF, F_lin / C
 
 
-def lateral_force(alpha, C, Fz, mu, linear_fraction):
+def lateral_force(alpha: ArrayLike, C: ArrayLike, Fz: ArrayLike, mu: float,
+                  linear_fraction: float) -> np.ndarray | float:
     """Lateral axle force [N] along body +y for slip angle ``alpha`` [rad]."""
     C, F_lin, dF, alpha_lin = _limits(C, Fz, mu, linear_fraction)
     alpha = np.asarray(alpha, float)
@@ -74,7 +76,8 @@ def lateral_force_one(alpha: float, C: float, Fz: float, mu: float, linear_fract
     return -0.0 if alpha == 0 else math.nan  # -0.0 as -sign(0)*0 in lateral_force
 
 
-def cornering_stiffness(alpha, C, Fz, mu, linear_fraction):
+def cornering_stiffness(alpha: ArrayLike, C: ArrayLike, Fz: ArrayLike, mu: float,
+                        linear_fraction: float) -> np.ndarray | float:
     """Local slope ``-dF/dalpha`` [N/rad] (``C`` in the linear range)."""
     C, _, dF, alpha_lin = _limits(C, Fz, mu, linear_fraction)
     mag = np.abs(np.asarray(alpha, float))
@@ -82,7 +85,8 @@ def cornering_stiffness(alpha, C, Fz, mu, linear_fraction):
     return np.where(mag <= alpha_lin, C, C * np.exp(-C * excess / dF)) * np.ones_like(mag)
 
 
-def slip_angle_for_force(F, C, Fz, mu, linear_fraction):
+def slip_angle_for_force(F: ArrayLike, C: ArrayLike, Fz: ArrayLike, mu: float,
+                         linear_fraction: float) -> np.ndarray | float:
     """Inverse of :func:`lateral_force`: slip angle [rad] producing ``F`` [N].
 
     ``nan`` where ``|F| >= mu*Fz`` (beyond the friction limit).

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from udv_model.params import DEFAULT_VEHICLE, VehicleParams
 
@@ -43,12 +44,13 @@ __all__ = [
 ]
 
 
-def com_shift(y_x, params: VehicleParams = DEFAULT_VEHICLE):
+def com_shift(y_x: ArrayLike, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray | float:
     """Forward COM displacement caused by the X slider at ``y_x`` [m]."""
     return -params.slider_ratio * np.asarray(y_x, float)
 
 
-def axle_distances(y_x, params: VehicleParams = DEFAULT_VEHICLE):
+def axle_distances(y_x: ArrayLike,
+                   params: VehicleParams = DEFAULT_VEHICLE) -> tuple[np.ndarray | float, np.ndarray | float]:
     """``(a, b)``: COM to front and rear axle with the X slider at ``y_x`` [m]."""
     # A float stays a float (the steering controller's per-step call; numpy's scalar path took
     # a few µs), an array stays an array: the same arithmetic either way.
@@ -56,27 +58,30 @@ def axle_distances(y_x, params: VehicleParams = DEFAULT_VEHICLE):
     return params.a0 + d, params.b0 - d
 
 
-def axle_loads(y_x, params: VehicleParams = DEFAULT_VEHICLE):
+def axle_loads(y_x: ArrayLike,
+               params: VehicleParams = DEFAULT_VEHICLE) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Static axle loads ``(Fz1, Fz2) = (m g b/L, m g a/L)`` [N]."""
     a, b = axle_distances(y_x, params)
     w = params.m * params.g / params.L
     return w * b, w * a
 
 
-def stability_factor_from_geometry(m, L, a, b, C1, C2):
+def stability_factor_from_geometry(m: float, L: float, a: ArrayLike, b: ArrayLike,
+                                   C1: float, C2: float) -> np.ndarray | float:
     """Eq. 8 with positive stiffnesses: ``K = m/L**2 (b/C1 - a/C2)`` [s^2/m^2]."""
     if type(a) is float and type(b) is float:
         return m / (L * L) * (b / C1 - a / C2)
     return m / (L * L) * (np.asarray(b, float) / C1 - np.asarray(a, float) / C2)
 
 
-def stability_factor(y_x, params: VehicleParams = DEFAULT_VEHICLE):
+def stability_factor(y_x: ArrayLike, params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray | float:
     """Stability factor ``K`` (Eq. 8) with the X slider at ``y_x`` [s^2/m^2]."""
     a, b = axle_distances(y_x, params)
     return stability_factor_from_geometry(params.m, params.L, a, b, params.C1, params.C2)
 
 
-def slider_for_stability_factor(K, params: VehicleParams = DEFAULT_VEHICLE):
+def slider_for_stability_factor(K: ArrayLike,
+                                params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray | float:
     """Inverse of :func:`stability_factor`: the slider X position giving ``K`` [m].
 
     ``K(y) = K(0) - (m_s/L**2) (1/C1 + 1/C2) y``. The result is not clipped
@@ -86,40 +91,41 @@ def slider_for_stability_factor(K, params: VehicleParams = DEFAULT_VEHICLE):
     return (np.asarray(K, float) - stability_factor(0.0, params)) / slope
 
 
-def yaw_rate_gain(u_x, K, L):
+def yaw_rate_gain(u_x: ArrayLike, K: float, L: float) -> np.ndarray | float:
     """Steady-state yaw rate gain ``r/delta = (u/L)/(1 + K u**2)`` [1/s] (Eq. 7)."""
     u = np.asarray(u_x, float)
     return (u / L) / (1.0 + K * u * u)
 
 
-def characteristic_speed(K) -> float:
+def characteristic_speed(K: float) -> float:
     """``sqrt(1/K)`` [m/s], where the yaw rate gain peaks (understeer, K > 0)."""
     if not K > 0:
         raise ValueError(f"characteristic speed needs K > 0 (understeer), got {K!r}")
     return math.sqrt(1.0 / K)
 
 
-def critical_speed(K) -> float:
+def critical_speed(K: float) -> float:
     """``sqrt(-1/K)`` [m/s], where the yaw rate gain diverges (oversteer, K < 0)."""
     if not K < 0:
         raise ValueError(f"critical speed needs K < 0 (oversteer), got {K!r}")
     return math.sqrt(-1.0 / K)
 
 
-def steer_from_curvature(curvature, u_x, K, L):
+def steer_from_curvature(curvature: ArrayLike, u_x: ArrayLike, K: float, L: float) -> np.ndarray | float:
     """Steady-state front wheel angle for path curvature ``1/R`` at ``u_x``:
     ``delta = L/R (1 + K u**2)`` [rad]."""
     u = np.asarray(u_x, float)
     return L * np.asarray(curvature, float) * (1.0 + K * u * u)
 
 
-def curvature_from_steer(delta, u_x, K, L):
+def curvature_from_steer(delta: ArrayLike, u_x: ArrayLike, K: float, L: float) -> np.ndarray | float:
     """Inverse of :func:`steer_from_curvature`: ``1/R`` [1/m]."""
     u = np.asarray(u_x, float)
     return np.asarray(delta, float) / (L * (1.0 + K * u * u))
 
 
-def steady_state_steer(u_x, K, L, *, radius=None, lateral_accel=None):
+def steady_state_steer(u_x: ArrayLike, K: float, L: float, *, radius: ArrayLike | None = None,
+                       lateral_accel: ArrayLike | None = None) -> np.ndarray | float:
     """Steady-state front wheel angle [rad] at speed ``u_x`` on a circle of
     ``radius`` or at ``lateral_accel``: ``delta = L/R + K L a_y``."""
     if (radius is None) == (lateral_accel is None):
@@ -133,7 +139,8 @@ def steady_state_steer(u_x, K, L, *, radius=None, lateral_accel=None):
     return L * ay / (u * u) + K * L * ay
 
 
-def steady_slip_angles(lateral_accel, y_x, params: VehicleParams = DEFAULT_VEHICLE):
+def steady_slip_angles(lateral_accel: ArrayLike, y_x: ArrayLike, params: VehicleParams = DEFAULT_VEHICLE,
+                       ) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Linear steady-state axle slip angles ``(alpha1, alpha2)`` [rad] in the
     Eq. 5 sign convention (negative in a left turn): ``alpha1 = -m a_y b/(L C1)``,
     ``alpha2 = -m a_y a/(L C2)``. ``alpha2 - alpha1 = K L a_y``."""
@@ -143,7 +150,8 @@ def steady_slip_angles(lateral_accel, y_x, params: VehicleParams = DEFAULT_VEHIC
             -params.m * ay * a / (params.L * params.C2))
 
 
-def state_space(u_x: float, y_x: float = 0.0, params: VehicleParams = DEFAULT_VEHICLE):
+def state_space(u_x: float, y_x: float = 0.0,
+                params: VehicleParams = DEFAULT_VEHICLE) -> tuple[np.ndarray, np.ndarray]:
     """Continuous ``x' = A x + B delta`` of Eq. 5, ``x = [v_y, r]``."""
     if not u_x > 0:
         raise ValueError(f"u_x must be > 0, got {u_x!r}")
@@ -157,7 +165,7 @@ def state_space(u_x: float, y_x: float = 0.0, params: VehicleParams = DEFAULT_VE
     return A, B
 
 
-def discretize(A, B, dt: float):
+def discretize(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation ``(Ad, Bd)`` via the augmented matrix exponential."""
     A = np.asarray(A, float)
     B = np.asarray(B, float)
@@ -179,7 +187,8 @@ def steady_state(u_x: float, delta: float, y_x: float = 0.0,
     return np.linalg.solve(A, -B[:, 0] * delta)
 
 
-def sideslip_gain(u_x, y_x: float = 0.0, params: VehicleParams = DEFAULT_VEHICLE):
+def sideslip_gain(u_x: ArrayLike, y_x: float = 0.0,
+                  params: VehicleParams = DEFAULT_VEHICLE) -> np.ndarray | float:
     """Steady-state ``beta/delta`` with ``beta = v_y/u_x`` (closed form):
     ``(b/L - m a u**2/(L**2 C2)) / (1 + K u**2)``."""
     a, b = axle_distances(y_x, params)

@@ -106,10 +106,13 @@ class DeformablePlant:
     # -- time ----------------------------------------------------------------
     @property
     def time_ns(self) -> int:
+        """Plant time [ns]: steps taken times ``step_ns``."""
         return self.k * self.step_ns
 
     @property
     def interventions(self) -> dict[str, int]:
+        """The lower computer's interventions: the vehicular plant's, then the humanoid plant's
+        with a ``walking.`` prefix (a new dict)."""
         out = dict(self.vehicle.interventions)
         if self.humanoid is not None:
             for k, v in self.humanoid.interventions.items():
@@ -117,6 +120,7 @@ class DeformablePlant:
         return out
 
     def phase(self, k: int | None = None) -> str:
+        """The phase (:data:`PHASES`, module docstring) at step ``k`` (None: the current step)."""
         k = self.k if k is None else k
         if self.schedule is None or k < self.k_humanoid:
             return "vehicle"
@@ -159,6 +163,10 @@ class DeformablePlant:
         return frame, HumanoidObservation(ph, wf.joints, qd, wf.load_cells, walking, plan_ns, wf)
 
     def step(self, command: SliderCommand, drive: DriveCommand) -> None:
+        """Apply the command for one control period and advance time: to the humanoid plant
+        while walking or stopped (0 V with the switch off), the slider centring loop instead of
+        ``command`` while standing with the switch on, else to the vehicular plant; the
+        vehicular plant steps in every phase. The gait's first step hands the sliders over."""
         ph = self.phase()
         if ph in ("walking", "stopped"):
             h = self.humanoid
@@ -181,6 +189,8 @@ class DeformablePlant:
             self.humanoid.take_sliders(self.vehicle.s)
 
     def truth(self) -> PlantTruth:
+        """The vehicular plant's truth, with the humanoid plant's sliders and applied voltages
+        while walking or stopped."""
         tr = self.vehicle.truth()
         if self.phase() in ("walking", "stopped"):
             s = self.humanoid.s

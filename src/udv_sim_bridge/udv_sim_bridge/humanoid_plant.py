@@ -45,6 +45,9 @@ SLIDER_ZMP_MODELS = ("dynamic", "displacement")
 
 @dataclass(frozen=True)
 class WalkDisturbances:
+    """Disturbances and sensor noise of :class:`HumanoidPlant` (module docstring); the sim bridge's
+    ``walk.*`` parameters."""
+
     push_rate_hz: float = param(0.6, "mean rate of pushes on the torso (Poisson)", lo=0.0, hi=20.0, unit="1/s")
     push_force_n: float = param(40.0, "largest push force (uniform in [0.3, 1] of it)", lo=0.0, hi=2000.0, unit="N")
     push_duration_s: float = param(0.15, "duration of a push pulse", lo=0.001, hi=2.0, unit="s")
@@ -75,7 +78,7 @@ class WalkDisturbances:
                        drift_force_n=self.drift_force_n * k)
 
 
-def slow_disturbances(d: WalkDisturbances, rng: np.random.Generator, t: np.ndarray):
+def slow_disturbances(d: WalkDisturbances, rng: np.random.Generator, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The quasi-static disturbances, drawn after the fast ones: a torso COM
     offset ``(2,)`` [m] and a drift force ``(len(t), 2)`` [N] (three random
     sinusoids per axis below ``drift_max_hz``, amplitude ``drift_force_n``)."""
@@ -88,6 +91,9 @@ def slow_disturbances(d: WalkDisturbances, rng: np.random.Generator, t: np.ndarr
 
 @dataclass(frozen=True)
 class WalkFrame:
+    """One :meth:`HumanoidPlant.observe`: time [s] since the walk's first sample, the sensors (load
+    cells [N], slider encoders [m, m/s], joints [rad]), the true and desired ZMP [m] and the support."""
+
     t: float
     load_cells: np.ndarray  # (8,) N, load_cells.CELL_NAMES order
     cell_positions: np.ndarray  # (8, 2) m, where the plan puts the cells
@@ -306,6 +312,9 @@ class HumanoidPlant:
         self.s = state
 
     def observe(self) -> WalkFrame:
+        """The frame at the current plan sample: the true ZMP by Eq. 15, load cells with noise
+        on the loaded ones. Once per step: each call appends to Eq. 15's finite-difference
+        history and draws noise."""
         k = min(self.k, self.n - 1)
         zmp, F = self._true_zmp(k)
         left, right = self._feet(k)
@@ -320,6 +329,9 @@ class HumanoidPlant:
                          self.q.copy(), zmp, (zd[0], zd[1]), self._support[k])
 
     def step(self, u: tuple[float, float]) -> None:
+        """Apply slider voltages ``(X, Y)`` [V] for one period ``dt``: non-finite ones as 0, clamped
+        to ``u_max`` and through the rail guard (each counted in ``interventions``), Eq. 4 under a
+        zero-order hold; the joints move on to the next plan sample."""
         out = []
         for i, (v, ax) in enumerate(zip(u, self.sliders.axes)):
             if not math.isfinite(v):

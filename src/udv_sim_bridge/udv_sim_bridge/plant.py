@@ -33,6 +33,8 @@ from udv_model.signals import (DriveCommand, DriveStatus, ImuReading, SensorFram
 
 @dataclass(frozen=True)
 class NoiseParams:
+    """Sensor noise of :class:`SimulatedPlant` (1 sigma each); the sim bridge's ``plant.noise.*`` parameters."""
+
     yaw_rate: float = param(0.002, "IMU yaw-rate noise (1 sigma)", lo=0.0, hi=1.0, unit="rad/s")
     accel: float = param(0.02, "IMU acceleration noise (1 sigma)", lo=0.0, hi=10.0, unit="m/s^2")
     wheel_speed: float = param(0.02, "wheel-encoder speed noise (1 sigma)", lo=0.0, hi=10.0, unit="rad/s")
@@ -43,6 +45,8 @@ class NoiseParams:
 
 @dataclass(frozen=True)
 class PlantParams:
+    """Parameters of :class:`SimulatedPlant`; the sim bridge's ``plant.*`` parameters."""
+
     control_rate_hz: float = param(1000.0, "step rate: sensors out, commands in", lo=1.0, hi=10000.0, unit="Hz")
     substeps: int = param(1, "integration substeps per control step", lo=1, hi=100)
     seed: int = param(0, "seed of the sensor noise", lo=0, hi=SEED_MAX)
@@ -54,6 +58,9 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class PlantTruth:
+    """The true state at one step, noise-free: time [s], single-track state, sliders [m, m/s],
+    front-wheel angle [rad] and the voltages [V] applied after the lower computer's limits."""
+
     t: float
     state: tuple[float, ...]  # single-track [u_x, v_y, r, psi, X, Y]
     slider_position: tuple[float, float]
@@ -70,7 +77,9 @@ class PlantBackend(ABC):
     interventions: dict[str, int]
 
     @abstractmethod
-    def reset(self, seed: int | None = None, initial_speed: float = 0.0) -> None: ...
+    def reset(self, seed: int | None = None, initial_speed: float = 0.0) -> None:
+        """Back to time 0, noise seeded with ``seed`` (None: the configured one), the vehicle at
+        ``initial_speed`` [m/s]."""
 
     @abstractmethod
     def observe(self) -> SensorFrame:
@@ -81,17 +90,22 @@ class PlantBackend(ABC):
         """Apply the command for one control period and advance time."""
 
     @abstractmethod
-    def truth(self) -> PlantTruth: ...
+    def truth(self) -> PlantTruth:
+        """The true state at the current time (no noise), for evaluation."""
 
     def close(self) -> None:  # pragma: no cover - nothing to release in simulation
+        """Release the backend's resources (nothing in simulation)."""
         pass
 
     @property
     @abstractmethod
-    def time_ns(self) -> int: ...
+    def time_ns(self) -> int:
+        """Plant time [ns]: steps taken times ``step_ns``."""
 
 
 class SimulatedPlant(PlantBackend):
+    """The vehicular-state plant (module docstring), stepped at ``control_rate_hz``."""
+
     def __init__(self, params: PlantParams = PlantParams(), vehicle: VehicleParams = DEFAULT_VEHICLE,
                  sliders: SliderParams = DEFAULT_SLIDER) -> None:
         self.p = params
@@ -108,6 +122,9 @@ class SimulatedPlant(PlantBackend):
         return self._k * self.step_ns
 
     def reset(self, seed: int | None = None, initial_speed: float = 0.0) -> None:
+        """Back to time 0: noise seeded with ``seed`` (None: ``params.seed``), the vehicle at
+        ``initial_speed`` [m/s] straight ahead, sliders centred at rest, the slider drive
+        disabled. :attr:`interventions` keeps its counts."""
         self.rng = np.random.default_rng(self.p.seed if seed is None else seed)
         self._k = 0
         self.x = single_track.initial_state(speed=initial_speed)

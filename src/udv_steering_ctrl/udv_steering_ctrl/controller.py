@@ -31,6 +31,8 @@ STATE_LABELS = ("t", "K", "K_d", "Ke", "Kec", "kp", "ki", "kd", "u_x", "K_measur
 
 @dataclass(frozen=True)
 class GainParams:
+    """Fuzzy-PID gains and quantisation factors (section 4.2-2, Table 2); the ``gains.*`` parameters."""
+
     kp0: float = param(paper.FPID_KP0, "initial proportional gain kp0 (section 4.2-2)", lo=0.0, hi=1e3)
     ki0: float = param(paper.FPID_KI0, "initial integral gain ki0 (section 4.2-2)", lo=0.0, hi=1e3, unit="1/s")
     kd0: float = param(paper.FPID_KD0, "initial derivative gain kd0 (section 4.2-2)", lo=0.0, hi=1e3, unit="s")
@@ -44,6 +46,8 @@ class GainParams:
 
 @dataclass(frozen=True)
 class SteeringParams:
+    """Parameters of :class:`SteeringController`; the steering node's parameters."""
+
     control_rate_hz: float = param(1000.0, "control rate (lockstep: the sim step)", lo=1.0, hi=10000.0, unit="Hz")
     controller: str = param("fuzzy-pid", "control law", choices=("fuzzy-pid", "pid"))
     k_desired: float = param(paper.K_DESIRED, "desired stability factor K_d (section 5.1)", lo=0.0, hi=0.05, unit="s^2/m^2")
@@ -92,6 +96,7 @@ class SteeringController:
         self._n = 0
 
     def reset(self) -> None:
+        """Forget the PID's and the estimator's past (on activation: no bump from old state)."""
         self.pid.reset()
         self.estimator.reset()
         self.last = None
@@ -99,6 +104,9 @@ class SteeringController:
         self._n = 0
 
     def feedback_K(self, frame: SensorFrame) -> float:
+        """K fed back [s^2/m^2]: the model's K(y_x) (Eq. 8), or with ``k_source: measured`` the
+        last steady estimate (Eq. 7) while there is one. Feeds the estimator every
+        ``estimator_decimation``-th call."""
         K_model = stability_factor(frame.slider.position[0], self.vehicle)
         if self._n % self._decim == 0:
             est = self.estimator.update(frame.stamp, frame.imu.yaw_rate,
@@ -110,6 +118,9 @@ class SteeringController:
         return K_model
 
     def step(self, frame: SensorFrame) -> SliderCommand:
+        """One control period: the X voltage [V] of the Fuzzy-PID on e = K - K_d, zero if it is
+        not finite or would push the slider further out past its soft limit, clamped to
+        +-voltage_limit; Y gets 0."""
         K = self.feedback_K(frame)
         self.last_K = K
         out = self.pid.step(K - self.p.k_desired)

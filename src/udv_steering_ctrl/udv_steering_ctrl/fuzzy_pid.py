@@ -39,6 +39,8 @@ from udv_model import paper
 
 @dataclass(frozen=True)
 class FuzzyPidGains:
+    """Gains of the Fuzzy-PID: kp0, ki0, kd0 (section 4.2-2), quantisation, limits, Table 2 on or off."""
+
     kp0: float = paper.FPID_KP0
     ki0: float = paper.FPID_KI0
     kd0: float = paper.FPID_KD0
@@ -56,6 +58,8 @@ class FuzzyPidGains:
 
 @dataclass(frozen=True)
 class PidOutput:
+    """One :meth:`FuzzyPid.step`: voltage u [V], the quantised Ke and Kec, the gains used, saturation."""
+
     u: float
     ke: float
     kec: float

@@ -130,6 +130,7 @@ class KEstimate:
 
     @property
     def steady(self) -> bool:
+        """Whether the update gave an estimate (``k`` is not ``None``)."""
         return self.k is not None
 
 
@@ -161,10 +162,12 @@ class KEstimator:
 
     @property
     def wheelbase(self) -> float:
+        """Wheelbase L used in Eq. 7 [m]."""
         return self._L
 
     @property
     def params(self) -> KEstimatorParams:
+        """The validated parameters."""
         return self._p
 
     @property

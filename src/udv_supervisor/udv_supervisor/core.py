@@ -44,6 +44,8 @@ from udv_supervisor.modes import Mode
 
 @dataclass(frozen=True)
 class SupervisorParams:
+    """Parameters of :class:`SupervisorCore`; the supervisor's ``core.*`` parameters."""
+
     flags: FlagThresholds = field(default_factory=FlagThresholds)
     wheel_radius: float = param(DEFAULT_VEHICLE.wheel_radius, "hub-motor wheel radius for u_x", lo=0.05, hi=1.0, unit="m")
     voltage_limit: float = param(DEFAULT_SLIDER.x.u_max, "slider voltage limit", lo=0.1, hi=100.0, unit="V")
@@ -51,6 +53,8 @@ class SupervisorParams:
 
 @dataclass(frozen=True)
 class Decision:
+    """One step's :meth:`SupervisorCore.decide`: time [s], flags U, mode and transition (section 4.1)."""
+
     t: float
     flags: Flags
     mode: Mode
@@ -63,6 +67,11 @@ class Decision:
 
 @dataclass
 class SupervisorCore:
+    """The supervisor's pure step (module docstring): flags, automaton H (section 4.1), arbiter.
+
+    ``conflicts`` counts commands from a controller that was not the expected one,
+    ``rejected`` the expected controller's commands that were not two finite voltages within the limit."""
+
     params: SupervisorParams = field(default_factory=SupervisorParams)
     conflicts: int = 0
     rejected: int = 0
@@ -73,14 +82,18 @@ class SupervisorCore:
 
     @property
     def mode(self) -> Mode:
+        """The automaton's current mode."""
         return self.automaton.mode
 
     def signals(self, frame: SensorFrame, theta_dot: float = 0.0) -> Signals:
+        """The signals the flags are derived from: front-wheel angle [rad], wheel speed u_x [m/s],
+        ``theta_dot`` (the leg joint speed [rad/s], not in the frame) and the slider drive's state."""
         return Signals(delta=frame.steering.angle, u_x=frame.wheels.speed(self.params.wheel_radius),
                        theta_dot=theta_dot, slider_enabled=frame.drive.enabled,
                        slider_healthy=not frame.drive.fault)
 
     def decide(self, frame: SensorFrame, theta_dot: float = 0.0) -> Decision:
+        """Step 1 (module docstring): the flags U from the frame, then at most one transition of H."""
         expected = controller_for(self.automaton.mode)
         flags = self.detector.update(frame.stamp, self.signals(frame, theta_dot))
         tr = self.automaton.step(frame.stamp, flags)

@@ -198,6 +198,7 @@ class FlagDetector:
 
     @property
     def thresholds(self) -> FlagThresholds:
+        """The validated thresholds."""
         return self._th
 
     @property

@@ -146,6 +146,7 @@ class AdrcParams:
                          lo=1e-5, hi=1.0, unit="s")
 
     def validate(self) -> None:
+        """Raise ``ValueError`` unless every gain and TD factor is positive and finite."""
         for name in ("omega_o", "omega_c", "b0", "td_r", "td_h0"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -275,6 +276,7 @@ class TrackingDifferentiator:
         self.rd2 = 0.0
 
     def reset(self, y0: float = 0.0, v0: float = 0.0) -> None:
+        """Restart the tracking signal at ``rd1 = y0`` [m] and its derivative at ``rd2 = v0`` [m/s]."""
         self.rd1 = float(y0)
         self.rd2 = float(v0)
 
@@ -355,6 +357,10 @@ class Adrc:
         self._u = u
 
     def step(self, y_desired: float, y_measured: float) -> AdrcOutput:
+        """One control period: TD on ``y_desired`` [m] (Eq. 27-28), ESO corrected with ``y_measured``
+        [m] (module docstring), SEF voltage (Eq. 29) saturated to ``+-u_max`` [V] (0 if NaN). The
+        observer's next prediction uses that voltage unless :meth:`notify_applied` reports another.
+        ``ValueError`` on non-finite input."""
         y_desired = float(y_desired)
         y = float(y_measured)
         if not (math.isfinite(y_desired) and math.isfinite(y)):

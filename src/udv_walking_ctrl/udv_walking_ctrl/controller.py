@@ -109,6 +109,8 @@ class PidParams:
 
 @dataclass(frozen=True)
 class WalkingParams:
+    """Parameters of :class:`WalkingController`; the walking node's parameters."""
+
     control_rate_hz: float = param(1000.0, "control rate (lockstep: the sim step)", lo=1.0, hi=10000.0, unit="Hz")
     controller: str = param("vufc-adrc-kmeans", "control law: pid, vufc-adrc (fixed universes) or "
                             "vufc-adrc-kmeans (universes scaled by the K-means level)", choices=CONTROLLERS)
@@ -138,9 +140,14 @@ class WalkingParams:
 
     @property
     def dt(self) -> float:
+        """Control period [s]."""
         return 1.0 / self.control_rate_hz
 
     def validate(self) -> None:
+        """Raise ``ValueError`` on an unknown controller, a non-positive rate, a target margin that
+        leaves no travel, a VUFC ``k_y`` whose largest output (``k_y`` times the top of the scaling
+        universe, 1.5) passes ``soft_limit - target_margin``, invalid VUFC or ADRC parameters, or a
+        TD ``h0`` below the control period."""
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if not (math.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
@@ -231,6 +238,7 @@ class WalkingController:
 
     @property
     def controller(self) -> str:
+        """The control law, one of :data:`CONTROLLERS`."""
         return self.p.controller
 
     def reset(self) -> None:

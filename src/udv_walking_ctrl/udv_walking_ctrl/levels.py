@@ -136,6 +136,7 @@ class Levels:
 
     @property
     def n_levels(self) -> int:
+        """Number of levels (centres per axis)."""
         return len(self.x)
 
     def centres(self, axis: str | int) -> np.ndarray:
@@ -173,6 +174,7 @@ class Levels:
         return np.argmin(d2, axis=1) + 1
 
     def to_dict(self) -> dict[str, Any]:
+        """The levels-file layout (module docstring) that :meth:`from_dict` reads back."""
         return {"schema": SCHEMA, "version": SCHEMA_VERSION,
                 "weights": list(self.weights),
                 "x": [list(c) for c in self.x], "y": [list(c) for c in self.y],

@@ -24,7 +24,10 @@ on is always finite and within the limit.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from udv_model import gait, load_cells
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
@@ -68,6 +71,9 @@ class GaitReference:
 
 @dataclass
 class StepResult:
+    """One :meth:`WalkingStepper.step`: voltages (X, Y) [V], whether walking and ok, the ZMPs [m],
+    why it held (``error``) and the controller's telemetry."""
+
     u: tuple[float, float]
     walking: bool
     ok: bool
@@ -97,13 +103,21 @@ class WalkingStepper:
         self.walking = False
 
     def reset(self) -> None:
+        """Reset the controller; the next walking step counts as the gait's start."""
         self.ctrl.reset()
         self.walking = False
 
     def hold(self, why: str, walking: bool = False) -> StepResult:
+        """A held step: 0 V, not ok, ``why`` as the error; the controller is not touched."""
         return StepResult((0.0, 0.0), walking, False, error=why)
 
-    def step(self, walking: bool, plan_time: float, forces, slider_pos, slider_vel=None) -> StepResult:
+    def step(self, walking: bool, plan_time: float, forces: Sequence[float] | np.ndarray,
+             slider_pos: Sequence[float] | np.ndarray,
+             slider_vel: Sequence[float] | np.ndarray | None = None) -> StepResult:
+        """One step (module docstring): gait clock ``walking`` and ``plan_time`` [s], the eight
+        load-cell ``forces`` [N], slider encoder position ``(x, y)`` [m] and velocity [m/s]
+        (``None``: at rest). 0 V and ok while not walking; invalid input holds at 0 V with the
+        reason in ``error``."""
         if not walking:
             self.walking = False
             return StepResult((0.0, 0.0), False, True)

@@ -92,6 +92,7 @@ class VufcParams:
                        "soft limit)", lo=0.0, hi=1.0, unit="m")
 
     def validate(self) -> None:
+        """Raise ``ValueError`` unless ``k_e`` and ``k_ec`` are positive and ``k_y`` non-negative, all finite."""
         for name in ("k_e", "k_ec", "k_y"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0) or (name != "k_y" and v == 0.0):
