@@ -82,3 +82,19 @@ def test_a_non_finite_position_is_refused_even_under_an_unloaded_cell():
     pos[7][1] = np.inf
     with pytest.raises(ValueError, match="non-finite"):
         centre_of_pressure([100.0] * 7 + [0.0], pos)
+
+
+def test_the_default_sole_is_the_humanoid_models_and_its_cells_are_its_load_cell_positions():
+    """``Sole()`` is ``Sole.of(DEFAULT_HUMANOID)``; a sole centred on the foot frame's sole centre
+    has its cells where ``HumanoidParams.load_cell_positions`` puts them (that property lists them
+    toe-left, toe-right, heel-right, heel-left; CELL_NAMES orders them toe, toe, heel, heel with
+    the outer one first)."""
+    from udv_model.humanoid import DEFAULT_HUMANOID as H, HumanoidParams
+
+    assert Sole() == Sole.of(H)
+    assert Sole().length == pytest.approx(0.25) and Sole().width == pytest.approx(0.13)
+    wide = HumanoidParams(foot_width=0.2)
+    assert Sole.of(wide).width == pytest.approx(0.2 - 2 * wide.load_cell_inset)
+    left = np.array(Sole().corners(H.sole_offset_x, 0.0, +1))
+    expect = H.load_cell_positions  # TL, TR, HR, HL
+    np.testing.assert_allclose(left, expect[[0, 1, 3, 2]], atol=1e-15)

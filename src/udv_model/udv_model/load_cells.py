@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from udv_model.humanoid import DEFAULT_HUMANOID, HumanoidParams
+
 #: Cell order on each sole: (front, outer), (front, inner), (rear, outer), (rear, inner)
 #: as names; positions are given in the sole frame.
 CELL_NAMES = ("left_toe_out", "left_toe_in", "left_heel_out", "left_heel_in",
@@ -33,10 +35,18 @@ CELL_NAMES = ("left_toe_out", "left_toe_in", "left_heel_out", "left_heel_in",
 
 @dataclass(frozen=True)
 class Sole:
-    """Load-cell layout of one sole: spacing of its four corner cells [m]."""
+    """Load-cell layout of one sole: spacing of its four corner cells [m]. The default is the
+    humanoid model's (:meth:`of` ``DEFAULT_HUMANOID``: 0.25 m by 0.13 m)."""
 
-    length: float = 0.24  # m, heel to toe cell spacing
-    width: float = 0.12  # m, inner to outer cell spacing
+    length: float = DEFAULT_HUMANOID.foot_length - 2 * DEFAULT_HUMANOID.load_cell_inset  # m, heel to toe cells
+    width: float = DEFAULT_HUMANOID.foot_width - 2 * DEFAULT_HUMANOID.load_cell_inset  # m, inner to outer cells
+
+    @classmethod
+    def of(cls, hp: HumanoidParams) -> "Sole":
+        """The cells of ``hp``'s soles: at the corners, ``load_cell_inset`` inside each edge (as on
+        the prototype, section 6.1)."""
+        inset = 2 * hp.load_cell_inset
+        return cls(hp.foot_length - inset, hp.foot_width - inset)
 
     def corners(self, cx: float, cy: float, side: int) -> tuple[tuple[float, float], ...]:
         """Cell positions, four ``(x, y)`` of a sole centred at (cx, cy); side +1 left, -1 right."""

@@ -3,7 +3,7 @@
 What the sim bridge plays in walking mode (section 3.2, 5.2, 6.1):
 
 * the legs follow the gait plan (``udv_model.gait``) through a joint servo
-  model: a first-order lag of ``servo_tau`` plus a seeded, slowly varying
+  model: the plan ``servo_delay_s`` late plus a seeded, slowly varying
   tracking error (``joint_error``);
 * the X and Y sliders follow Eq. 4 (``udv_model.slider``) with the rail
   guard and voltage limit of the lower computer;
@@ -153,9 +153,7 @@ class HumanoidPlant:
         self.q = self._joint_targets(self.k0)
         self.applied = (0.0, 0.0)
         self.interventions: dict[str, int] = {}
-        # The cells sit at the sole's corners, load_cell_inset from its edges.
-        inset = 2 * self.hp.load_cell_inset
-        self.sole = load_cells.Sole(self.hp.foot_length - inset, self.hp.foot_width - inset)
+        self.sole = load_cells.Sole.of(self.hp)
 
     # -- disturbances ------------------------------------------------------
     def _make_disturbances(self, duration: float) -> None:
@@ -347,7 +345,7 @@ class HumanoidPlant:
         self.applied = (out[0], out[1])
         # ZohStepper.step's arithmetic in plain floats, one axis at a time (the same numbers).
         self.s = np.array([self._zoh.step_one(float(self.s[i, 0]), float(self.s[i, 1]), out[i], i) for i in (0, 1)])
-        # Joint servo: lag toward the plan plus a slowly varying tracking error.
+        # Joint servo: the plan servo_delay_s late plus a slowly varying tracking error.
         self.k += 1
         k = min(self.k, self.n - 1)
         self.q = self._joint_targets(k)

@@ -46,9 +46,7 @@ class GaitReference:
         self.dt = dt
         self.plan = plan if plan is not None else gait.plan(horizon_s, dt)
         hp = self.plan.params
-        # As the humanoid plant (and the prototype): cells load_cell_inset inside the sole's edges.
-        inset = 2 * hp.load_cell_inset
-        self.sole = load_cells.Sole(hp.foot_length - inset, hp.foot_width - inset)
+        self.sole = load_cells.Sole.of(hp)  # the humanoid plant's cells
         self.n = len(self.plan.t)
 
     def index(self, plan_time: float) -> int:
