@@ -20,14 +20,24 @@ Quantisation and output (the paper gives only the universes):
     EC = k_ec * ec     (ec = de/dt, m/s)         clipped to [-xi, xi]
     y_d = k_y * y_n    (m of slider displacement, in ZMP-axis direction)
 
-Chosen quantisation factors put the initial universe's edge just beyond
-Table 1's L5 ("destabilised") centre, so that with fixed universes the
-whole graded range is resolved and only errors worse than L5 saturate:
-X: ``k_e = 8 1/m`` (full scale 0.125 m; L5 |ZMP_ex| = 0.1149 m),
-``k_ec = 16 s/m`` (0.0625 m/s; L5 0.0586); Y: ``k_e = 16 1/m`` (0.0625 m;
-L5 0.0607), ``k_ec = 18 s/m`` (0.0556 m/s; L5 0.0506). ``k_y = 0.2 m`` keeps
-``k_y * 1.5`` (largest gamma of the universe times the largest basis output)
-inside the 0.33 m soft limit; the controller clips ``y_d`` as well.
+The chosen ``k_e`` put the initial universe's edge just beyond Table 1's L5
+("destabilised") centre, so that with fixed universes the whole graded range
+of the error is resolved and only errors worse than L5 saturate:
+X: ``k_e = 8 1/m`` (full scale 0.125 m; L5 |ZMP_ex| = 0.1149 m), Y:
+``k_e = 16 1/m`` (0.0625 m; L5 0.0607). ``k_ec`` is not derived that way:
+X ``16 s/m`` (full scale 0.0625 m/s), Y ``18 s/m`` (0.0556 m/s). These
+were once argued as "beyond L5 0.0586 / 0.0506", but Table 1's ZMP_ec is a
+change per 0.06 s (:mod:`udv_walking_ctrl.levels`), so L5 is about 0.98 and
+0.84 m/s; at 16 and 18 s/m the rate input is beyond even the widest
+universe (xi = 1.5) in 43 % (X) and 50 % (Y) of the steps of the default 6 s
+walk (seed 0, K-means variant), and the basis works mostly on the sign of
+``ec``. Full scales just beyond L5 in m/s (``k_ec`` 1.0 and 1.1 s/m) tracked
+the X ZMP worse in ``udv sim walking --compare --params FILE`` (RMS: VUFC-ADRC
+0.0171 against 0.0156 m, with K-means 0.0174 against 0.0165; Y within 0.0001;
+seeds 0-2), so the values stay as tuned choices (``udv sim walking --tune`` scales ``k_e`` and ``k_ec`` together).
+``k_y = 0.2 m`` keeps ``k_y * 1.5`` (largest gamma of the universe times the
+largest basis output) inside the 0.33 m soft limit; the controller clips
+``y_d`` as well.
 
 Sign convention
 ---------------
@@ -86,7 +96,8 @@ class VufcParams:
 
     k_e: float = param(8.0, "quantisation factor of ZMP_e = ZMP - ZMP_d (full scale 1/k_e = 0.125 m, "
                        "just beyond Table 1's L5 |ZMP_ex| = 0.1149 m)", lo=1e-3, hi=1e6, unit="1/m")
-    k_ec: float = param(16.0, "quantisation factor of ZMP_ec (full scale 0.0625 m/s, beyond L5 0.0586)",
+    k_ec: float = param(16.0, "quantisation factor of the ZMP_e rate (full scale 0.0625 m/s; a tuned "
+                        "choice, module docstring)",
                         lo=1e-3, hi=1e6, unit="s/m")
     k_y: float = param(0.2, "output factor: slider displacement per unit of y_d (k_y * 1.5 within the "
                        "soft limit)", lo=0.0, hi=1.0, unit="m")
@@ -96,7 +107,8 @@ class VufcParams:
         for name in ("k_e", "k_ec", "k_y"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0) or (name != "k_y" and v == 0.0):
-                raise ValueError(f"{type(self).__name__}.{name} must be positive and finite, got {v!r}")
+                need = "non-negative" if name == "k_y" else "positive"
+                raise ValueError(f"{type(self).__name__}.{name} must be {need} and finite, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -105,7 +117,8 @@ class VufcParamsY(VufcParams):
 
     k_e: float = param(16.0, "quantisation factor of ZMP_e (full scale 0.0625 m, just beyond Table 1's "
                        "L5 |ZMP_ey| = 0.0607 m)", lo=1e-3, hi=1e6, unit="1/m")
-    k_ec: float = param(18.0, "quantisation factor of ZMP_ec (full scale 0.0556 m/s, beyond L5 0.0506)",
+    k_ec: float = param(18.0, "quantisation factor of the ZMP_e rate (full scale 0.0556 m/s; a tuned "
+                        "choice, module docstring)",
                         lo=1e-3, hi=1e6, unit="s/m")
 
 
