@@ -83,7 +83,6 @@ class DeformablePlant:
         self.k = 0
         self.humanoid: HumanoidPlant | None = None
         self.applied = (0.0, 0.0)
-        self._walk_interventions: dict[str, int] = {}
         hp = humanoid.DEFAULT_HUMANOID
         _, qr, ql = humanoid.standing_posture(hp)
         self.q_park = np.concatenate([qr, ql])

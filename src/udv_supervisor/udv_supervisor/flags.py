@@ -29,8 +29,9 @@ controlled modes would be unreachable.  The faithful reading is therefore:
 
     ``STydot = 1`` means "slider motion under control is demanded and
     possible": the slider drive is enabled (the operator's stability-control
-    switch is on) AND the slider drive is healthy (its encoder is fresh and it
-    is not at a hard-stop fault).
+    switch is on) AND the slider drive is healthy (it reports no fault:
+    ``DriveStatus.fault``, a hard stop; a stale encoder never gets this far,
+    the supervisor node's safe state takes over first).
 
 It is passed in as two booleans (:attr:`Signals.slider_enabled`,
 :attr:`Signals.slider_healthy`), not thresholded; the detector still applies
@@ -130,7 +131,7 @@ class Signals:
     ``theta_dot`` is either one joint speed or the speeds of all leg joints
     (the flag uses ``max_i |theta_dot_i|``).  ``slider_enabled`` is the
     operator's stability-control switch; ``slider_healthy`` says the slider
-    drive's encoder is fresh and the drive is not at a hard-stop fault.
+    drive reports no fault (``SupervisorCore.signals``: ``not drive.fault``).
     """
 
     delta: float = 0.0

@@ -134,7 +134,8 @@ class AdrcParams:
 
     omega_o: float = param(paper.ADRC_X_OMEGA_O, "ESO bandwidth w0 (section 5.2)",
                            lo=1.0, hi=1e5, unit="rad/s")
-    omega_c: float = param(paper.ADRC_X_OMEGA_C, "controller bandwidth wc: kp = wc^2, kd = 2 wc (Eq. 37)",
+    omega_c: float = param(paper.ADRC_X_OMEGA_C, "controller bandwidth wc: the sampled loop's two poles at "
+                           "exp(-wc dt) (sef_gains; kp = wc^2, kd = 2 wc of Eq. 37 as dt -> 0)",
                            lo=0.1, hi=1e4, unit="rad/s")
     b0: float = param(paper.SLIDER_B0, "input coefficient b0 = Ka Kt rg / J (Eq. 19, section 5.2)",
                       lo=1e-6, hi=1e3, unit="m/(s^2 V)")
@@ -159,7 +160,8 @@ class AdrcParamsY(AdrcParams):
 
     omega_o: float = param(paper.ADRC_Y_OMEGA_O, "ESO bandwidth w0 (section 5.2)",
                            lo=1.0, hi=1e5, unit="rad/s")
-    omega_c: float = param(paper.ADRC_Y_OMEGA_C, "controller bandwidth wc: kp = wc^2, kd = 2 wc (Eq. 37)",
+    omega_c: float = param(paper.ADRC_Y_OMEGA_C, "controller bandwidth wc: the sampled loop's two poles at "
+                           "exp(-wc dt) (sef_gains; kp = wc^2, kd = 2 wc of Eq. 37 as dt -> 0)",
                            lo=0.1, hi=1e4, unit="rad/s")
 
 
@@ -172,7 +174,7 @@ class AdrcOutput(NamedTuple):
     z1: float  #: estimated displacement [m]
     z2: float  #: estimated velocity [m/s]
     z3: float  #: estimated total disturbance f [m/s^2]
-    saturated: bool  #: the unsaturated u0 exceeded +-u_max
+    saturated: bool  #: the unsaturated u0 exceeded +-u_max, or was not finite (then u = 0)
 
 
 # ---------------------------------------------------------------------------
