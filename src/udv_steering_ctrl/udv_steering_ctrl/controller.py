@@ -100,6 +100,7 @@ class SteeringController:
         self.pid.reset()
         self.estimator.reset()
         self.last = None
+        self.last_K = math.nan
         self.last_K_measured = None
         self._n = 0
 

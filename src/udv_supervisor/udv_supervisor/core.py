@@ -32,6 +32,7 @@ steering controller restarts from a reset state).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from udv_model.config import param
@@ -85,14 +86,14 @@ class SupervisorCore:
         """The automaton's current mode."""
         return self.automaton.mode
 
-    def signals(self, frame: SensorFrame, theta_dot: float = 0.0) -> Signals:
+    def signals(self, frame: SensorFrame, theta_dot: float | Sequence[float] = 0.0) -> Signals:
         """The signals the flags are derived from: front-wheel angle [rad], wheel speed u_x [m/s],
-        ``theta_dot`` (the leg joint speed [rad/s], not in the frame) and the slider drive's state."""
+        ``theta_dot`` (the leg joint speeds [rad/s], or one, not in the frame) and the slider drive's state."""
         return Signals(delta=frame.steering.angle, u_x=frame.wheels.speed(self.params.wheel_radius),
                        theta_dot=theta_dot, slider_enabled=frame.drive.enabled,
                        slider_healthy=not frame.drive.fault)
 
-    def decide(self, frame: SensorFrame, theta_dot: float = 0.0) -> Decision:
+    def decide(self, frame: SensorFrame, theta_dot: float | Sequence[float] = 0.0) -> Decision:
         """Step 1 (module docstring): the flags U from the frame, then at most one transition of H."""
         expected = controller_for(self.automaton.mode)
         flags = self.detector.update(frame.stamp, self.signals(frame, theta_dot))
