@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import struct
 from collections import namedtuple
-from typing import Callable
+from typing import Callable, Sequence
 
 __all__ = ["CdrError", "NotPlainCdr", "DECODERS", "imu", "joint_state", "diagnostic_array", "time_reference",
            "float64_multi_array"]
@@ -509,7 +509,8 @@ def _put_string(out: bytearray, s: str) -> None:
     out += e
 
 
-def diagnostic_array_bytes(stamp_ns: int, statuses, frame_id: str = "") -> bytes:
+def diagnostic_array_bytes(stamp_ns: int, statuses: Sequence[tuple[int, str, str, str, Sequence[tuple[str, str]]]],
+                           frame_id: str = "") -> bytes:
     """A ``diagnostic_msgs/DiagnosticArray`` serialized (little-endian plain CDR), as rclpy's
     ``serialize_message`` would (no padding after the last field): ``statuses`` are ``(level, name,
     message, hardware_id, values)`` with ``values`` ``(key, value)`` string pairs.

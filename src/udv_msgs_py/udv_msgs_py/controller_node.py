@@ -42,12 +42,17 @@ assembler when it configures.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.lifecycle import Node as LifecycleNode
 from lifecycle_msgs.msg import Transition
 from rclpy.lifecycle import State, TransitionCallbackReturn
 
 from rclpy._rclpy_pybind11 import RCLError
+
+if TYPE_CHECKING:
+    from udv_msgs_py.frames import PartsAssembler
 
 #: Transition id -> the state it leads to (lifecycle_msgs), for requests that are already done.
 GOAL_STATE = {Transition.TRANSITION_ACTIVATE: "active", Transition.TRANSITION_DEACTIVATE: "inactive",
@@ -57,6 +62,9 @@ from udv_msgs_py.topics import topic
 
 
 class ControllerNode(LifecycleNode):
+    """A slider controller's lifecycle node (module docstring): a subclass gives the input
+    assembler, the control law and its command topic."""
+
     ACTIVATED = "activated"
     HOLDING = "the sliders"
 
@@ -78,9 +86,11 @@ class ControllerNode(LifecycleNode):
         return node
 
     def reset_controller(self) -> None:
+        """Restart the control law from a reset state (on activation, and when the inputs are
+        fresh again after a stale topic); each subclass implements it."""
         raise NotImplementedError
 
-    def attach_inputs(self, assembler) -> None:
+    def attach_inputs(self, assembler: PartsAssembler) -> None:
         """The node's input assembler (a ``PartsAssembler``): passive while the node is inactive."""
         self.assembler = assembler
         assembler.set_passive(not self.active)

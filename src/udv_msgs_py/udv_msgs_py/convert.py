@@ -12,7 +12,7 @@ import math
 import re
 from array import array
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -26,6 +26,9 @@ from udv_model.load_cells import CELL_NAMES
 from udv_model.signals import (SLIDER_NAMES, STEER_NAMES, WHEEL_NAMES, DriveCommand,
                                DriveStatus, ImuReading, SensorFrame, SliderCommand,
                                SliderReading, SteeringReading, WheelReading)
+
+if TYPE_CHECKING:
+    from nav_msgs.msg import Odometry
 
 
 class BadMessage(ValueError):
@@ -62,14 +65,17 @@ def _in_range(what: str, key: str, values: Sequence[float]) -> None:
 # -- time --------------------------------------------------------------------
 
 def ns_to_time(ns: int) -> Time:
+    """``ns`` [ns] as a ``builtin_interfaces/Time``."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def time_to_ns(t: Time) -> int:
+    """A ``builtin_interfaces/Time`` in ns."""
     return int(t.sec) * 1_000_000_000 + int(t.nanosec)
 
 
 def ns_to_s(ns: int) -> float:
+    """``ns`` [ns] in seconds."""
     return ns * 1e-9
 
 
@@ -79,6 +85,7 @@ def set_stamp(stamp: Time, ns: int) -> None:
 
 
 def clock_msg(ns: int) -> Clock:
+    """``/clock`` at ``ns`` [ns]."""
     return Clock(clock=ns_to_time(ns))
 
 
@@ -127,34 +134,44 @@ def _check_joint_state(what: str, msg: JointState, names: Sequence[str], need_ve
 
 
 def wheels_to_msg(ns: int, r: WheelReading) -> JointState:
+    """``/udv/wheels/joint_states`` stamped ``ns``: WHEEL_NAMES, position [rad], velocity [rad/s]."""
     return fill_wheels(_joint_state(WHEEL_NAMES), ns, r)
 
 
 def fill_wheels(msg: JointState, ns: int, r: WheelReading) -> JointState:
+    """Stamp and readings of a :func:`wheels_to_msg` message, in place."""
     return fill_joint_state(msg, ns, r.position, r.velocity)
 
 
 def wheels_from_msg(msg: JointState) -> WheelReading:
+    """The wheel encoders; :class:`BadMessage` on wrong names or lengths, a non-finite value or a
+    speed outside the sensor range."""
     _check_joint_state("wheels", msg, WHEEL_NAMES, True)
     _in_range("wheels", "wheels.velocity", msg.velocity)
     return WheelReading(ns_to_s(time_to_ns(msg.header.stamp)), tuple(msg.position), tuple(msg.velocity))
 
 
 def steering_to_msg(ns: int, r: SteeringReading) -> JointState:
+    """``/udv/steering/joint_states`` stamped ``ns``: STEER_NAMES, the front-wheel angle [rad]."""
     return fill_steering(_joint_state(STEER_NAMES), ns, r)
 
 
 def fill_steering(msg: JointState, ns: int, r: SteeringReading) -> JointState:
+    """Stamp and angle of a :func:`steering_to_msg` message, in place."""
     return fill_joint_state(msg, ns, (float(r.angle),))
 
 
 def steering_from_msg(msg: JointState) -> SteeringReading:
+    """The front-wheel angle; :class:`BadMessage` on a wrong name or length, a non-finite value or
+    an angle outside the sensor range."""
     _check_joint_state("steering", msg, STEER_NAMES, False)
     _in_range("steering", "steering.position", msg.position)
     return SteeringReading(ns_to_s(time_to_ns(msg.header.stamp)), float(msg.position[0]))
 
 
 def slider_to_msg(ns: int, r: SliderReading, applied: Sequence[float] = ()) -> JointState:
+    """``/udv/slider/joint_states`` stamped ``ns``: SLIDER_NAMES, position [m], velocity [m/s] and
+    the ``applied`` voltage [V] as effort (:func:`fill_slider`)."""
     return fill_slider(_joint_state(SLIDER_NAMES), ns, r, applied)
 
 
@@ -164,6 +181,8 @@ def fill_slider(msg: JointState, ns: int, r: SliderReading, applied: Sequence[fl
 
 
 def slider_from_msg(msg: JointState) -> SliderReading:
+    """The slider encoders; :class:`BadMessage` on wrong names or lengths, a non-finite value or a
+    position or speed outside the sensor range."""
     _check_joint_state("slider", msg, SLIDER_NAMES, True)
     _in_range("slider", "slider.position", msg.position)
     _in_range("slider", "slider.velocity", msg.velocity)
@@ -173,6 +192,8 @@ def slider_from_msg(msg: JointState) -> SliderReading:
 # -- IMU -------------------------------------------------------------------------
 
 def imu_to_msg(ns: int, r: ImuReading, frame: str = "base_link") -> Imu:
+    """``/udv/imu`` stamped ``ns`` in ``frame``: rates [rad/s] and accelerations [m/s^2], no
+    orientation (``orientation_covariance[0] = -1``)."""
     msg = Imu()
     msg.header.frame_id = frame
     msg.orientation_covariance[0] = -1.0  # no orientation estimate (REP-145)
@@ -189,6 +210,8 @@ def fill_imu(msg: Imu, ns: int, r: ImuReading) -> Imu:
 
 
 def imu_from_msg(msg: Imu) -> ImuReading:
+    """The IMU's rates [rad/s] and accelerations [m/s^2]; :class:`BadMessage` on a non-finite value
+    or one outside the sensor range (the orientation is not read)."""
     w, a = msg.angular_velocity, msg.linear_acceleration
     _finite("imu", (w.x, w.y, w.z, a.x, a.y, a.z))
     _in_range("imu", "imu.angular_velocity", (w.x, w.y, w.z))
@@ -204,6 +227,8 @@ def drive_status_level(s: DriveStatus) -> bytes:
 
 
 def drive_status_to_msg(ns: int, s: DriveStatus) -> DiagnosticArray:
+    """``/udv/slider/drive_status`` stamped ``ns``: one status ``slider_drive`` with the keys
+    enabled, fault and stopping (:func:`fill_drive_status`)."""
     arr = DiagnosticArray()
     st = DiagnosticStatus()
     st.name = "slider_drive"
@@ -228,6 +253,8 @@ def fill_drive_status(arr: DiagnosticArray, ns: int, s: DriveStatus) -> Diagnost
 
 
 def drive_status_from_msg(msg: DiagnosticArray) -> DriveStatus:
+    """The status named ``slider_drive``; :class:`BadMessage` when there is none, or when
+    enabled or fault (or stopping, which may be left out: false) is not 'true' or 'false'."""
     for st in msg.status:
         if st.name == "slider_drive":
             kv = {k.key: k.value for k in st.values}
@@ -255,6 +282,7 @@ DRIVE_CMD_LABEL = "speed,front_wheel_angle,slider_enable"
 
 
 def slider_cmd_to_msg(c: SliderCommand) -> Float64MultiArray:
+    """A slider command: the voltages ``[u_x, u_y]`` [V], dim label SLIDER_CMD_LABEL."""
     return _array(c.voltage, SLIDER_CMD_LABEL)
 
 
@@ -276,10 +304,13 @@ def drive_cmd_values(c: DriveCommand) -> tuple[float, float, float]:
 
 
 def drive_cmd_to_msg(c: DriveCommand) -> Float64MultiArray:
+    """``/udv/cmd_drive``: :func:`drive_cmd_values`, dim label DRIVE_CMD_LABEL."""
     return _array(drive_cmd_values(c), DRIVE_CMD_LABEL)
 
 
 def drive_cmd_from_msg(msg: Float64MultiArray, max_speed: float, max_angle: float) -> DriveCommand:
+    """Validate a driver command: 3 finite values, speed within +-max_speed [m/s], angle within
+    +-max_angle [rad], the switch 0 or 1."""
     data = list(msg.data)
     if len(data) != 3:
         raise BadMessage(f"drive command: expected 3 values [speed, angle, enable], got {len(data)}")
@@ -303,6 +334,7 @@ def float_array(values: Sequence[float], labels: Sequence[str]) -> Float64MultiA
 
 
 def mode_msg(mode: int) -> UInt8:
+    """``/udv/mode``: the automaton's mode as a ``UInt8``."""
     return UInt8(data=int(mode))
 
 
@@ -338,6 +370,7 @@ def transition_from_text(text: str) -> TransitionRecord:
 
 def frame_from_parts(imu: ImuReading, wheels: WheelReading, steering: SteeringReading,
                      slider: SliderReading, drive: DriveStatus) -> SensorFrame:
+    """One step's readings as a :class:`SensorFrame`, stamped with the IMU's stamp."""
     return SensorFrame(imu.stamp, imu, wheels, steering, slider, drive)
 
 
@@ -378,14 +411,18 @@ class GaitClock:
 
 
 def legs_to_msg(ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointState:
+    """``/udv/legs/joint_states`` stamped ``ns``: LEG_JOINT_NAMES, position [rad], velocity [rad/s]."""
     return fill_legs(_joint_state(LEG_JOINT_NAMES), ns, position, velocity)
 
 
 def fill_legs(msg: JointState, ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointState:
+    """Stamp and readings of a :func:`legs_to_msg` message, in place."""
     return fill_joint_state(msg, ns, position, velocity)
 
 
 def legs_from_msg(msg: JointState) -> LegReading:
+    """The leg encoders; :class:`BadMessage` on wrong names or lengths, a non-finite value or an
+    angle or speed outside the sensor range."""
     _check_joint_state("legs", msg, LEG_JOINT_NAMES, True)
     _in_range("legs", "legs.position", msg.position)
     _in_range("legs", "legs.velocity", msg.velocity)
@@ -398,10 +435,13 @@ def load_cells_to_msg(ns: int, forces: Sequence[float]) -> JointState:
 
 
 def fill_load_cells(msg: JointState, ns: int, forces: Sequence[float]) -> JointState:
+    """Stamp and forces [N] of a :func:`load_cells_to_msg` message, in place."""
     return fill_joint_state(msg, ns, (), (), forces)
 
 
 def load_cells_from_msg(msg: JointState) -> LoadCellReading:
+    """The load cells [N]; :class:`BadMessage` on wrong names or count, a non-finite value, or a
+    force outside the sensor range or below LOAD_CELL_MIN."""
     what = "load_cells"
     if list(msg.name) != list(CELL_NAMES):
         raise BadMessage(f"{what}: cell names {list(msg.name)} != expected {list(CELL_NAMES)}")
@@ -416,6 +456,7 @@ def load_cells_from_msg(msg: JointState) -> LoadCellReading:
 
 
 def gait_clock_to_msg(ns: int, walking: bool, plan_time_ns: int = 0) -> TimeReference:
+    """``/udv/gait/clock`` stamped ``ns`` (:func:`fill_gait_clock`)."""
     return fill_gait_clock(TimeReference(), ns, walking, plan_time_ns)
 
 
@@ -428,6 +469,8 @@ def fill_gait_clock(msg: TimeReference, ns: int, walking: bool, plan_time_ns: in
 
 
 def gait_clock_from_msg(msg: TimeReference) -> GaitClock:
+    """The gait clock, plan time [s] (0 while idle); :class:`BadMessage` on another source or
+    an invalid ``time_ref``."""
     if msg.source not in (GAIT_WALKING, GAIT_IDLE):
         raise BadMessage(f"gait_clock: source must be '{GAIT_WALKING}' or '{GAIT_IDLE}', got {msg.source!r}")
     if msg.time_ref.nanosec >= 1_000_000_000 or msg.time_ref.sec < 0:
@@ -438,6 +481,7 @@ def gait_clock_from_msg(msg: TimeReference) -> GaitClock:
 
 
 def zmp_to_msg(ns: int, xy: Sequence[float], frame: str = "odom") -> PointStamped:
+    """A ZMP ``xy`` [m] stamped ``ns`` in ``frame``, z = 0."""
     msg = PointStamped()
     msg.header.stamp = ns_to_time(ns)
     msg.header.frame_id = frame
@@ -445,7 +489,8 @@ def zmp_to_msg(ns: int, xy: Sequence[float], frame: str = "odom") -> PointStampe
     return msg
 
 
-def odometry_to_msg(ns: int, state: Sequence[float], frame: str = "odom", child: str = "base_link"):
+def odometry_to_msg(ns: int, state: Sequence[float], frame: str = "odom",
+                    child: str = "base_link") -> Odometry:
     """The sim bridge's ground truth (``nav_msgs/Odometry``, ``frame`` -> ``child``) from the
     single-track state ``[u_x, v_y, r, psi, X, Y]``: position X, Y; yaw psi as a quaternion
     about z; body velocities u_x, v_y and yaw rate r. The covariances stay zero."""
@@ -467,5 +512,6 @@ def odometry_to_msg(ns: int, state: Sequence[float], frame: str = "odom", child:
 
 
 def zmp_from_msg(msg: PointStamped) -> tuple[float, float]:
+    """A ZMP's ``(x, y)`` [m]; :class:`BadMessage` on a non-finite coordinate."""
     _finite("zmp", (msg.point.x, msg.point.y, msg.point.z))
     return float(msg.point.x), float(msg.point.y)

@@ -58,6 +58,7 @@ class SensorTimeouts:
     gait_clock: float = param(0.1, f"/udv/gait/clock stale after this ({_T})", lo=0.001, hi=60.0, unit="s")
 
     def of(self, key: str) -> float:
+        """The timeout of the topic ``key`` [s]."""
         return float(getattr(self, key))
 
 
@@ -115,6 +116,9 @@ class StepGrouper:
         self._rescan = False
 
     def add(self, key: str, stamp_ns: int, value: Any, now: float) -> bool:
+        """Store ``value`` as ``key``'s part of step ``stamp_ns`` at steady time ``now`` [s], and
+        complete the step once it has every key not silent; False (nothing stored) for a stamp not
+        newer than the last completed step."""
         if key in self.silent:  # it speaks again (even late): wait for it from the next step on
             self.silent.discard(key)
             # A step needs more keys now; but with every key silent none could complete, and

@@ -21,16 +21,18 @@ import signal
 import sys
 import time
 import typing
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 from rclpy.task import Future
 
 from udv_model import config
@@ -38,6 +40,9 @@ from udv_model.config import PARAMETER_ERROR_EXIT, ParameterError
 from udv_msgs_py import cdr
 from udv_msgs_py.timing import LatencyStats, LoopStats
 from udv_msgs_py.writers import UNKNOWN_NODE
+
+if TYPE_CHECKING:
+    from udv_msgs_py.shared_readers import LocalPublisher
 
 
 def _ptype(tp: Any) -> int:
@@ -108,6 +113,8 @@ class StepSync:
         self.late = 0
 
     def add(self, key: str, stamp_ns: int, value: Any) -> None:
+        """Store ``value`` as ``key``'s part of step ``stamp_ns``; ``on_complete`` runs once the step
+        has every key. A stamp not newer than the last completed step is counted late and dropped."""
         if self.last_done is not None and stamp_ns <= self.last_done:
             self.late += 1
             return
@@ -147,11 +154,15 @@ class StepTiming:
         self.latency = LatencyStats(window)
 
     def step(self, stamp_ns: int | None = None) -> None:
+        """One handled step, its command out now; ``stamp_ns``: its sensor stamp [ns], for the
+        latency (real time only)."""
         self.loop.tick(time.monotonic())
         if self.realtime and stamp_ns is not None:
             self.latency.add((time.time_ns() - stamp_ns) * 1e-9)
 
     def values(self) -> dict[str, str]:
+        """The figures as ``/diagnostics`` key-values: the clock, the loop period and, in real time
+        with ``latency``, the sensor-to-command latency."""
         vals = {"timing.clock": "wall" if self.realtime else "lockstep"}
         vals.update(self.loop.as_values("loop_period"))
         if self.realtime and self.with_latency:
@@ -187,13 +198,18 @@ class Diagnostics:
         return self.step_timing
 
     def reject(self, what: str, why: str) -> None:
+        """Count a rejected input of kind ``what``, log why (its 1st, 10th, 100th, 1000th and every
+        10000th time) and publish a WARN report saying so."""
         self.rejected[what] = self.rejected.get(what, 0) + 1
         self.last_reject = f"{what}: {why}"
         if self.rejected[what] in (1, 10, 100, 1000) or self.rejected[what] % 10000 == 0:
             self.node.get_logger().warning(f"rejected {what} (#{self.rejected[what]}): {why}")
         self.publish(DiagnosticStatus.WARN, f"rejected {what}: {why}")
 
-    def publish(self, level: int | None = None, message: str | None = None) -> None:
+    def publish(self, level: int | bytes | None = None, message: str | None = None) -> None:
+        """Publish a report: :attr:`values`, the timing and the rejection counts, at ``level`` with
+        ``message`` (default :attr:`level` and :attr:`message`), stamped by ``stamp_ns`` (default the
+        node's clock)."""
         vals = dict(self.values)
         if self.step_timing is not None:
             vals.update(self.step_timing.values())
@@ -269,7 +285,7 @@ class PublisherWatch:
         return infos
 
 
-def readers_unmatched(node: Node, pub, infos: list | None = None) -> int:
+def readers_unmatched(node: Node, pub: Publisher | LocalPublisher, infos: list | None = None) -> int:
     """How many readers of ``pub``'s topic the ROS graph knows of that ``pub`` has not matched yet
     (``infos``: the topic's subscriptions, if already fetched).
 
@@ -282,7 +298,8 @@ def readers_unmatched(node: Node, pub, infos: list | None = None) -> int:
     return max(0, len(infos) - pub.get_subscription_count())
 
 
-def hold_first_publish(node: Node, pub, timeout_s: float = 5.0, readers: str = "") -> None:
+def hold_first_publish(node: Node, pub: Publisher | LocalPublisher, timeout_s: float = 5.0,
+                       readers: str = "") -> None:
     """Make ``pub``'s first message wait until every known reader has matched ``pub``.
 
     For lockstep: a run's first messages are sent milliseconds after the
@@ -354,7 +371,7 @@ class Failed(Exception):
     error and the process exits with 1 (a run that never started is not a run that finished)."""
 
 
-def make_executor():
+def make_executor() -> Executor:
     """The nodes' executor: the SingleThreadedExecutor, or rclpy's
     EventsExecutor (``rclpy.experimental``) with ``UDV_EXECUTOR=events``.
 
@@ -419,7 +436,7 @@ def _on_stop_signal(signum: int, _frame) -> None:
 _CLEANING_UP = False
 
 
-def spin(executor) -> None:
+def spin(executor: Executor) -> None:
     """Spin until shutdown, or until a callback calls :func:`finish`. The
     EventsExecutor's own ``spin()`` on Jazzy 7.1.6 never fires timers and
     ignores SIGINT (on 7.1.5 it also ignores ``shutdown()``).
@@ -523,13 +540,14 @@ class CallbackTimes:
         return timed
 
     def write(self, path: str | None = None) -> None:
+        """Write the records as JSON to ``path`` (default :attr:`path`)."""
         import json
 
         with open(path or self.path, "w") as fh:
             json.dump(self.records, fh)
 
 
-def take_queued(sub, limit: int) -> typing.Iterator[tuple[bytes, dict]]:
+def take_queued(sub: Subscription, limit: int) -> typing.Iterator[tuple[bytes, dict]]:
     """``(raw, info)`` of what is queued on a raw subscription (``raw=True``) now, at most
     ``limit`` messages, taken past the executor: one executor wake-up per message costs more
     than what the recorder or the live view does with it. Raises what rclpy raises (an
@@ -584,7 +602,7 @@ def exit_process(code: int) -> None:
     sys.exit(code)
 
 
-def profiled(name: str, fn: Callable, *args) -> Any:
+def profiled(name: str, fn: Callable, *args: Any) -> Any:
     """``fn(*args)``; with ``UDV_PROFILE_DIR`` set (a developer aid), under cProfile, the stats
     written to ``DIR/NAME.prof`` when it returns or raises (README, *Performance*)."""
     prof_dir = os.environ.get("UDV_PROFILE_DIR")

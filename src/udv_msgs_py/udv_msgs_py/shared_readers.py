@@ -71,7 +71,9 @@ from collections import deque
 from typing import Callable
 
 from rclpy.clock import ClockType, ROSClock
+from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 
@@ -190,7 +192,7 @@ class ReaderHub:
 
         wrap_callbacks(nodes, lambda callback, _label: self.guard(callback))
 
-    def start(self, executor) -> None:
+    def start(self, executor: Executor) -> None:
         """The executor is spinning the hub's node: queued messages can be handed on."""
         self.executor = executor
         if self.queue:
@@ -245,7 +247,9 @@ class LocalPublisher:
         self._pub, self._hub, self._name = pub, hub, name
         self._count = pub.handle.get_subscription_count
 
-    def publish(self, msg) -> None:
+    def publish(self, msg: object) -> None:
+        """Hand ``msg`` (serialized bytes) to the hub's readers while the hub's reader is the
+        topic's only matched one; else publish it (bytes or a typed message)."""
         entry = self._hub.readers.get(self._name)
         if entry is not None and type(msg) is bytes and self._hub.local and self._count() == 1:
             self._hub.deliver(entry[1], msg)
@@ -259,7 +263,7 @@ class LocalPublisher:
         return getattr(self._pub, name)
 
 
-def publisher(node: Node, t: Topic):
+def publisher(node: Node, t: Topic) -> LocalPublisher | Publisher:
     """A publisher of ``t`` for ``node``: a :class:`LocalPublisher` where a hub is installed, else
     the node's own rclpy publisher."""
     pub = Node.create_publisher(node, t.msg_class, t.name, t.pub_qos)  # never a lifecycle publisher

@@ -119,9 +119,13 @@ class LoopStats:
         self.last = None
 
     def summary(self) -> Summary:
+        """Statistics of the periods in the window [s]."""
         return _summary(self.w)
 
     def as_values(self, prefix: str = "loop_period") -> dict[str, str]:
+        """The period's figures as ``/diagnostics`` key-values under ``prefix``
+        (:meth:`Summary.as_ms`), with the nominal period [ms] and the overruns (total and
+        percent of the periods)."""
         s = self.summary()
         vals = s.as_ms(prefix)
         vals[f"{prefix}.nominal_ms"] = f"{1e3 * self.period_s:.3f}"
@@ -141,13 +145,17 @@ class LatencyStats:
         self.w = _Window(window)
 
     def add(self, latency_s: float) -> None:
+        """One latency [s]; a non-finite one is left out."""
         if math.isfinite(latency_s):
             self.w.add(latency_s)
 
     def summary(self) -> Summary:
+        """Statistics of the latencies in the window [s]."""
         return _summary(self.w)
 
     def as_values(self, prefix: str = "latency") -> dict[str, str]:
+        """The latency's figures as ``/diagnostics`` key-values under ``prefix``
+        (:meth:`Summary.as_ms`)."""
         return self.summary().as_ms(prefix)
 
 

@@ -63,6 +63,7 @@ class Topic:
 
     @property
     def qos_profile(self) -> QoSProfile:
+        """The topic's contract QoS (``QOS_NAMES[qos]``), the readers'."""
         return QOS_NAMES[self.qos]
 
     @property
@@ -83,6 +84,7 @@ class Topic:
 
     @property
     def msg_class(self) -> type:
+        """The message class that ``type_name`` names (its package's ``msg`` module imported)."""
         pkg, _, cls = self.type_name.split("/")
         module = __import__(f"{pkg}.msg", fromlist=[cls])
         return getattr(module, cls)
@@ -201,6 +203,7 @@ BY_NAME = {t.name: t for t in TOPICS}
 
 
 def topic(key: str) -> Topic:
+    """The contract's row for ``key`` (KeyError for a key not in TOPICS)."""
     return BY_KEY[key]
 
 

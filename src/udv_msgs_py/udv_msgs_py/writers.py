@@ -14,13 +14,13 @@ Pure (no rclpy): the callers hand these the endpoint list that
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Any, Iterable
 
 #: The node name the ROS graph gives an endpoint whose node it does not know yet.
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
-def gid_of(info) -> bytes:
+def gid_of(info: Any) -> bytes:
     """An endpoint's GID (rmw gives 24 bytes; Fast DDS fills the first 16)."""
     return bytes(info.endpoint_gid[:16])
 
@@ -50,7 +50,7 @@ class Writers:
     lingering: tuple[str, ...] = ()
 
 
-def full_name(info) -> str:
+def full_name(info: Any) -> str:
     """An endpoint's node as ``namespace/name`` (``/udv_supervisor``)."""
     return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 

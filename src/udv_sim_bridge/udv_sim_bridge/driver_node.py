@@ -26,6 +26,8 @@ from udv_sim_bridge.scenarios import SCENARIOS, by_name
 
 @dataclass(frozen=True)
 class DriverParams:
+    """The driver node's parameters."""
+
     scenario: str = param("mission", "scenario to drive", choices=SCENARIOS)
     realtime: bool = param(False, "publish on the wall clock instead of answering /clock")
     rate_hz: float = param(100.0, "real time: publish rate (an operator's link sends 50-100 Hz; udv launch gives "
@@ -34,6 +36,8 @@ class DriverParams:
 
 
 class DriverNode(Node):
+    """The scenario driver node ``udv_driver`` (module docstring)."""
+
     def __init__(self) -> None:
         super().__init__("udv_driver")
         self.p: DriverParams = declare_and_load(self, DriverParams)
@@ -82,6 +86,7 @@ class DriverNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    """The ``udv_driver`` process: the node spun until shutdown; exits with :func:`run_node`'s code."""
     exit_process(run_node(DriverNode, args))
 
 

@@ -36,15 +36,20 @@ class FaultSpecError(ValueError):
 
 @dataclass(frozen=True)
 class Fault:
+    """One entry of the ``faults`` parameter (module docstring): ``kind`` on the sensor topic key
+    ``topic`` from ``start_s`` for ``duration_s`` [s, simulation time]."""
+
     kind: str
     topic: str
     start_s: float
     duration_s: float
 
     def active(self, t: float) -> bool:
+        """Whether the fault is active at simulation time ``t`` [s]: ``start_s <= t < start_s + duration_s``."""
         return self.start_s <= t < self.start_s + self.duration_s
 
     def spec(self) -> str:
+        """The fault as a ``KIND:TOPIC:START_S:DURATION_S`` entry (what :func:`parse` reads)."""
         return f"{self.kind}:{self.topic}:{self.start_s:g}:{self.duration_s:g}"
 
 

@@ -147,6 +147,9 @@ class CommandWriters:
 
 
 class SimBridgeNode(Node):
+    """The sim bridge node ``udv_sim_bridge``: a plant backend behind the topic contract (module
+    docstring)."""
+
     def __init__(self) -> None:
         super().__init__("udv_sim_bridge")
         self.p: SimBridgeParams = declare_and_load(self, SimBridgeParams)
@@ -650,6 +653,7 @@ class SimBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    """The ``udv_sim_bridge`` process: the node spun until shutdown; exits with :func:`run_node`'s code."""
     exit_process(run_node(SimBridgeNode, args))
 
 

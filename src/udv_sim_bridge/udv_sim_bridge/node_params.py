@@ -14,6 +14,9 @@ from udv_sim_bridge.scenarios import SCENARIOS
 
 @dataclass(frozen=True)
 class SimBridgeParams:
+    """The sim bridge's parameters (:mod:`udv_sim_bridge.node`), with the plant's as ``plant.*``
+    and the walk's disturbances as ``walk.*``."""
+
     scenario: str = param("mission", "scenario (initial speed and duration)", choices=SCENARIOS)
     duration_s: float = param(0.0, "run length; 0 = the scenario's own", lo=0.0, hi=1e6, unit="s")
     realtime: bool = param(False, "step on the wall clock instead of lockstep")

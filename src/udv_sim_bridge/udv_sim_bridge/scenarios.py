@@ -98,19 +98,25 @@ class WalkSchedule:
 
     @property
     def t_gait(self) -> float:
+        """When the gait plan starts playing [s]: the end of the gait initiation."""
         return self.t_init + self.init_duration
 
     @property
     def t_stop(self) -> float:
+        """When the legs stop [s]: the end of the walk."""
         return self.t_gait + self.walk_duration
 
     def validate(self) -> None:
+        """Raise ValueError unless ``0 <= t_humanoid <= t_init`` and both durations are positive."""
         if not (0.0 <= self.t_humanoid <= self.t_init and self.init_duration > 0.0 and self.walk_duration > 0.0):
             raise ValueError(f"walk schedule needs 0 <= t_humanoid <= t_init and positive durations, got {self}")
 
 
 @dataclass(frozen=True)
 class Scenario:
+    """A scenario (module docstring): the driver's input ``drive(t)`` over ``duration`` [s] from
+    ``initial_speed`` [m/s], and the segments its mode timeline must keep."""
+
     name: str
     duration: float
     drive: Callable[[float], DriveCommand]
@@ -249,6 +255,8 @@ def circular_test(L: float, K_plan: float = paper.K_UNCONTROLLED, t_step: float 
 
 
 def by_name(name: str, L: float) -> Scenario:
+    """The scenario ``name`` (one of SCENARIOS) with its defaults, for the wheelbase ``L`` [m];
+    ValueError for another name."""
     table = {"steady-turn": steady_turn, "mission": mission, "circular-test": circular_test, "walk": walk}
     if name not in table:
         raise ValueError(f"unknown scenario {name!r}; choose one of {', '.join(table)}")

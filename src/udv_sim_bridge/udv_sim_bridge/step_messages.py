@@ -21,6 +21,7 @@ import struct
 from typing import Sequence
 
 import numpy as np
+from rosgraph_msgs.msg import Clock
 
 from udv_model.signals import DriveStatus, ImuReading, SliderReading, SteeringReading, WheelReading
 from udv_msgs_py import cdr, convert
@@ -49,7 +50,7 @@ class StepMessages:
         self.load_cells = convert.load_cells_to_msg(zero, (0.0,) * n_cells)
         self.gait_clock = convert.gait_clock_to_msg(zero, False)
 
-    def clock_at(self, ns: int):
+    def clock_at(self, ns: int) -> Clock:
         """``/clock`` at ``ns`` (the same object each step)."""
         convert.set_stamp(self.clock.clock, ns)
         return self.clock
@@ -114,6 +115,7 @@ class StepBytes:
             raise RuntimeError("rclpy serialized a step message other than little-endian CDR")
 
     def clock_at(self, ns: int) -> bytes:
+        """``/clock`` at ``ns``, serialized (a new bytes object each call)."""
         _STAMP(self._clock, 4, *divmod(ns, 1_000_000_000))
         return bytes(self._clock)
 

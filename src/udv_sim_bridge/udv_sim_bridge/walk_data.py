@@ -12,6 +12,7 @@ randomised disturbance level, simulated side by side as numpy arrays so that
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -21,8 +22,9 @@ from udv_sim_bridge.humanoid_plant import TORSO, WalkDisturbances, slow_disturba
 
 def training_data(n_steps: int = paper.KMEANS_STEPS, samples_per_step: int = paper.KMEANS_SAMPLES_PER_STEP,
                   seed: int = 0, dt: float = 0.005, steps_per_walker: int = 20,
-                  disturbances: WalkDisturbances = WalkDisturbances(), scale_range=(0.3, 2.0),
-                  chunk: int = 50, progress=None) -> tuple[np.ndarray, np.ndarray]:
+                  disturbances: WalkDisturbances = WalkDisturbances(),
+                  scale_range: tuple[float, float] = (0.3, 2.0), chunk: int = 50,
+                  progress: Callable[[int, int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(e, ec)``, each ``(n_steps * samples_per_step, 2)`` (columns X, Y) [m,
     m per sampling interval ``step / samples_per_step``]."""
     if n_steps < 1 or samples_per_step < 1:

@@ -33,6 +33,8 @@ from udv_steering_ctrl.node_params import SteeringNodeParams
 
 
 class SteeringCtrlNode(ControllerNode):
+    """The Q1 controller node ``udv_steering_ctrl`` (module docstring)."""
+
     ACTIVATED = "activated (Q1): driving the X slider"
     HOLDING = "the slider"
 
@@ -63,6 +65,7 @@ class SteeringCtrlNode(ControllerNode):
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
+        """Reset the :class:`SteeringController` (its PID and K estimator)."""
         self.ctrl.reset()
 
     # -- control step ----------------------------------------------------
@@ -97,6 +100,8 @@ class SteeringCtrlNode(ControllerNode):
 
 
 def main(args: list[str] | None = None) -> None:
+    """The ``udv_steering_ctrl`` process: the node configured (inactive) and spun until shutdown;
+    exits with :func:`run_node`'s code."""
     exit_process(run_node(SteeringCtrlNode.configured, args))
 
 

@@ -11,5 +11,8 @@ from udv_msgs_py.health import AWAIT_READERS_DESC, SensorHealthParams
 
 @dataclass(frozen=True)
 class SteeringNodeParams:
+    """The steering node's own parameters (module docstring): the sensor health checks and
+    the lockstep ``await_readers``."""
+
     sensor: SensorHealthParams = field(default_factory=SensorHealthParams)
     await_readers: str = param("", AWAIT_READERS_DESC)

@@ -73,6 +73,7 @@ def read_topics(path: Path, topics: Iterable[str]) -> dict[str, list[tuple[int, 
 
 
 def topic_counts(path: Path) -> dict[str, int]:
+    """``{topic: message count}`` of the bag, from its metadata."""
     with _reader(path) as reader:
         return {c.topic: c.msgcount for c in reader.connections}
 
@@ -96,6 +97,7 @@ def info(path: Path) -> dict:
 
 
 def info_text(d: dict) -> str:
+    """The text ``udv bag info`` prints of an :func:`info` dict: topic table, then mode timeline."""
     lines = [f"bag:       {d['path']}", f"duration:  {d['duration_s']:.3f} s", f"messages:  {d['messages']}",
              "", f"{'topic':34s} {'type':38s} {'count':>8s} {'rate Hz':>9s}"]
     for t in d["topics"]:
@@ -107,6 +109,9 @@ def info_text(d: dict) -> str:
 
 @dataclass
 class RunSummary:
+    """What :func:`summarize` reads of a recorded run: its transitions and modes, the steering
+    gain ``K`` (first, last and its series), the X slider's range [m] and the counts per topic."""
+
     transitions: list[str]
     mode_sequence: list[int]
     #: ``(t, target mode)`` of each transition, ``t`` the supervisor's step time [s] (sim time in
@@ -124,6 +129,7 @@ class RunSummary:
 
 
 def summarize(path: Path) -> RunSummary:
+    """The :class:`RunSummary` of a recorded run (what ``udv launch`` prints after it)."""
     data = read_topics(path, ["/udv/mode_transitions", "/udv/steering_ctrl/state",
                               "/udv/slider/joint_states", "/udv/mode"])
     transitions = [m.data for _ns, m in data["/udv/mode_transitions"]]

@@ -28,6 +28,9 @@ from udv_supervisor.progress import Progress
 
 @dataclass
 class CircularPoint:
+    """One speed step's averages: direction (+1 left, -1 right), run number (from 1), speed
+    [m/s], yaw rate [rad/s], front-wheel angle [rad], R [m], a_y [m/s^2], alpha1 - alpha2 [deg]."""
+
     controlled: bool
     direction: int
     run: int
@@ -41,6 +44,9 @@ class CircularPoint:
 
 @dataclass
 class CircularResult:
+    """The evaluated test: every point, K before and after control [s^2/m^2], the X slider at the
+    end of the last controlled run [m] and the mode faults."""
+
     points: list[CircularPoint] = field(default_factory=list)
     K_before: float = math.nan
     K_after: float = math.nan
@@ -51,6 +57,7 @@ class CircularResult:
 
     @property
     def runs_per_direction(self) -> int:
+        """The most runs in one direction (0 without points)."""
         return max((p.run for p in self.points), default=0)
 
     def _sel(self, controlled: bool) -> list[CircularPoint]:
@@ -58,9 +65,11 @@ class CircularResult:
 
     @staticmethod
     def kmh(K: float) -> float:
+        """The characteristic speed 1/sqrt(K) [km/h] (inf where K <= 0)."""
         return math.sqrt(1.0 / K) * 3.6 if K > 0 else math.inf
 
     def as_json(self) -> dict:
+        """The result as a JSON-ready dict (points without and with control apart)."""
         def pts(c: bool) -> list[dict]:
             return [{"direction": p.direction, "run": p.run, "speed_mps": p.speed, "yaw_rate": p.yaw_rate,
                      "radius_m": p.radius, "lateral_accel": p.lateral_accel, "alpha_diff_deg": p.alpha_diff_deg,
@@ -72,6 +81,7 @@ class CircularResult:
                 "points_before": pts(False), "points_after": pts(True)}
 
     def text(self) -> str:
+        """The summary ``udv circular-test`` prints: K and u_ch against the paper's."""
         j = self.as_json()
         return "\n".join([
             "udv circular-test: section 6.2, fixed front-wheel angle, R0 = 15 m, a_y up to 5 m/s^2,",

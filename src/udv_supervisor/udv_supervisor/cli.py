@@ -32,6 +32,7 @@ import math
 import sys
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from udv_model import config, paper
 from udv_model.config import ParameterError
@@ -40,10 +41,19 @@ from udv_supervisor import json_out
 
 from udv_supervisor.cli_args import out_file as _out_file, positive as _positive, seed as _seed
 
+if TYPE_CHECKING:  # for the annotations only: building the parser loads none of them (test_startup_imports)
+    from udv_sim_bridge.humanoid_plant import WalkDisturbances
+    from udv_supervisor.bagtools import RunSummary
+    from udv_supervisor.loop import Trace
+    from udv_supervisor.metrics import StepMetrics
+    from udv_supervisor.walk_loop import WalkTrace
+    from udv_walking_ctrl.controller import WalkingParams
+
 
 # -- launch --------------------------------------------------------------------
 
 def cmd_launch(a: argparse.Namespace) -> int:
+    """``udv launch SCENARIO``: run it through the node graph; the recorded run's summary after it."""
     from udv_supervisor import bagtools
     from udv_supervisor.launcher import (LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ, LaunchConfig, LaunchError,
                                          apply_dds_args, check, default_bag_dir, launch,
@@ -103,7 +113,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
-def summary_text(s, bag: Path, phases: list | None = None) -> str:
+def summary_text(s: RunSummary, bag: Path, phases: list | None = None) -> str:
     """What ``udv launch`` prints of a recorded run; ``phases``: the scenario's segments the run
     lasted through, checked against its transitions (``scenarios.segment_faults``)."""
     from udv_sim_bridge.scenarios import segment_faults
@@ -129,8 +139,9 @@ def summary_text(s, bag: Path, phases: list | None = None) -> str:
 
 # -- library loop --------------------------------------------------------------------
 
-def run_steering(controller: str, seed: int = 0, params_file: str | None = None, duration: float = 10.0):
-    """The section 5.1 steady turn in the library loop; returns (trace, metrics)."""
+def run_steering(controller: str, seed: int = 0, params_file: str | None = None,
+                 duration: float = 10.0) -> tuple[Trace, StepMetrics, float]:
+    """The section 5.1 steady turn in the library loop: (trace, step metrics, the time Q1 began [s])."""
     from udv_model.params import DEFAULT_VEHICLE
     from udv_sim_bridge.scenarios import steady_turn
     from udv_supervisor.loop import params_from_file, run
@@ -146,7 +157,7 @@ def run_steering(controller: str, seed: int = 0, params_file: str | None = None,
     return tr, m, q1[0]
 
 
-def walking_setup(params_file: str | None, controller: str):
+def walking_setup(params_file: str | None, controller: str) -> tuple[WalkingParams, WalkDisturbances]:
     """``(WalkingParams, WalkDisturbances)`` for the walking library loop from a ROS 2 parameter
     file, read as the graph reads it: the ``udv_walking_ctrl`` section for the controller (its
     node-only parameters are accepted and unused here) and the ``walk.*`` parameters of the
@@ -163,6 +174,8 @@ def walking_setup(params_file: str | None, controller: str):
 
 
 def cmd_sim(a: argparse.Namespace) -> int:
+    """``udv sim steering``: the steady turn in the library loop, its metrics beside Table 5's
+    (``udv sim walking``: :func:`cmd_sim_walking`)."""
     if a.what == "walking":
         return cmd_sim_walking(a)
     if a.controller not in ("pid", "fuzzy-pid"):
@@ -208,6 +221,8 @@ WALK_KEYS = ("controller", "zmp_x_max_error_m", "zmp_y_max_error_m", "zmp_x_over
 
 
 def cmd_sim_walking(a: argparse.Namespace) -> int:
+    """``udv sim walking``: one controller's walk in the library loop and its metrics (or
+    ``--compare``, ``--tune``)."""
     from udv_supervisor.walk_loop import run_walking
     from udv_walking_ctrl.controller import CONTROLLERS
 
@@ -270,6 +285,7 @@ def _seeds(text: str, what: str) -> tuple[int, ...] | None:
 
 
 def cmd_walking_compare(a: argparse.Namespace) -> int:
+    """``udv sim walking --compare``: every controller on --seeds, a table and the paper's claims."""
     from udv_supervisor import walk_compare
 
     seeds = _seeds(a.seeds, "--compare")
@@ -341,7 +357,7 @@ def cmd_walking_tune(a: argparse.Namespace) -> int:
     return 0
 
 
-def plot_walking(tr, path: str) -> None:
+def plot_walking(tr: WalkTrace, path: str) -> None:
     """Fig. 10 of a library-loop trace (the same figure ``udv report`` draws from a bag)."""
     from udv_supervisor.report import fig10_walking
 
@@ -349,6 +365,7 @@ def plot_walking(tr, path: str) -> None:
 
 
 def plot_steering(runs: dict, path: str) -> None:
+    """K and the X slider of library-loop ``runs`` (name -> ``(trace, t_on)``), as paper Fig. 9, to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -374,6 +391,7 @@ def plot_steering(runs: dict, path: str) -> None:
 
 
 def cmd_circular(a: argparse.Namespace) -> int:
+    """``udv circular-test``: the section 6.2 fixed-steering-angle test in the library loop."""
     from udv_supervisor.circular import run_circular_test, plot_circular
 
     res = run_circular_test(seed=a.seed, params_file=a.params, progress=not a.json and sys.stderr.isatty())
@@ -416,6 +434,7 @@ def cmd_levels(a: argparse.Namespace) -> int:
 
 
 def cmd_bag(a: argparse.Namespace) -> int:
+    """``udv bag info DIR`` (or ``--json``) and ``udv bag repair DIR``."""
     from udv_supervisor import bagtools
 
     if a.what == "repair":
@@ -442,6 +461,7 @@ def _cmd_report(a: argparse.Namespace) -> int:
 
 
 def cmd_topics(_a: argparse.Namespace) -> int:
+    """``udv topics``: the topic contract as a markdown table."""
     from udv_msgs_py.topics import markdown_table
 
     print(markdown_table())
@@ -449,6 +469,7 @@ def cmd_topics(_a: argparse.Namespace) -> int:
 
 
 def cmd_params(_a: argparse.Namespace) -> int:
+    """``udv params``: every node's parameters as markdown tables."""
     from udv_supervisor.param_files import NODES, param_classes
 
     for node in NODES:
@@ -465,6 +486,7 @@ def cmd_params(_a: argparse.Namespace) -> int:
 
 
 def cmd_gait(a: argparse.Namespace) -> int:
+    """``udv gait``: the gait plan in one line and, with ``--plot``, Fig. 5's joint trajectories."""
     from udv_model import gait
 
     p = gait.plan(a.cycles * paper.WALK_CYCLE_S, 1e-3)
@@ -478,6 +500,7 @@ def cmd_gait(a: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``udv`` argument parser, every subcommand with its handler (``func``)."""
     from udv_supervisor.launcher import LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ
 
     p = argparse.ArgumentParser(prog="udv", description="UDV stability stack: launch, simulate, inspect.")
@@ -560,6 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``udv`` command ``argv`` (default ``sys.argv[1:]``); its exit status."""
     args = build_parser().parse_args(argv)
     if getattr(args, "what", None) in ("steering", "walking") and args.controller is None:
         args.controller = "fuzzy-pid" if args.what == "steering" else "vufc-adrc-kmeans"

@@ -57,6 +57,8 @@ def factory(name: str) -> Callable[[], Node]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``udv_compose``: the named nodes in this process (``node_tools.run_nodes``); exits with its
+    code, :data:`PARAMETER_ERROR_EXIT` for a bad command line."""
     argv = list(sys.argv[1:] if argv is None else argv)
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     names, ros_args = argv[:cut], argv[cut:]

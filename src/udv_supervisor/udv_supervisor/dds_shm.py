@@ -33,6 +33,7 @@ No rclpy import: it looks at files only.
 
 from __future__ import annotations
 
+import argparse
 import fcntl
 import os
 import re
@@ -142,7 +143,7 @@ def after_run(shm_dir: Path = SHM_DIR) -> str | None:
             f"({c.freed_bytes / 2**20:.1f} MiB, udv_supervisor.dds_shm)")
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: "argparse._SubParsersAction") -> None:
     """``udv shm-clean``."""
     p = sub.add_parser("shm-clean", help="remove the Fast DDS shared-memory segments of killed processes "
                                          "from /dev/shm (what `fastdds shm clean` does)")

@@ -42,6 +42,7 @@ import time
 from collections import deque
 from copy import copy
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -53,6 +54,9 @@ from udv_msgs_py.topics import TOPICS, Topic
 from udv_supervisor.mcap_bag import message_definition
 from udv_supervisor.recorder_node import TAKE_BATCH, UNSET_STAMP_AFTER_NS, leads_with_time
 
+if TYPE_CHECKING:
+    import foxglove
+
 #: What a Foxglove ROS 2 channel carries (foxglove_bridge and rosbag2 MCAP use the same).
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
@@ -61,6 +65,8 @@ DEFAULT_PORT = 8765
 
 @dataclass(frozen=True)
 class FoxgloveParams:
+    """Parameters of :class:`FoxgloveNode`; the ``udv_foxglove`` node's parameters."""
+
     host: str = param("127.0.0.1", "address the WebSocket server binds to (127.0.0.1: this machine only)")
     port: int = param(DEFAULT_PORT, "WebSocket port (0: any free port, printed at start)", lo=0, hi=65535)
     depth: int = param(100, "reader history per topic (keep last) between two polls; older samples are dropped, "
@@ -101,7 +107,7 @@ def reader_qos(t: Topic, depth: int) -> QoSProfile:
     return q
 
 
-def make_channels(context=None) -> dict[str, object]:
+def make_channels(context: foxglove.Context | None = None) -> dict[str, object]:
     """One foxglove-sdk channel per contract topic: ROS 2 schema, CDR messages."""
     import foxglove
 
@@ -171,6 +177,8 @@ class SimClockMap:
         self.keep = keep
 
     def add(self, wall_ns: int, sim_ns: int) -> None:
+        """Note a ``/clock`` of sim time ``sim_ns`` published at wall time ``wall_ns`` [ns]; one out of
+        order is ignored."""
         if self.wall and wall_ns < self.wall[-1]:
             return  # out of order (a second clock publisher): keep the map monotonic
         self.wall.append(wall_ns)
@@ -186,6 +194,7 @@ class SimClockMap:
         return self.sim[i - 1] if i else None
 
     def latest(self) -> int:
+        """Sim time of the latest clock [ns]; 0 before the first."""
         return self.sim[-1] if self.sim else 0
 
 
@@ -286,6 +295,7 @@ class FoxgloveNode(Node):
         return self.clock_map.latest() if self.sim_time else time.time_ns()
 
     def tick_time(self) -> None:
+        """Resend the latched state to new subscribers and tell clients the current time; never raises."""
         try:
             self._resend_latched()
             self.server.broadcast_time(self._now_ns())
@@ -293,6 +303,7 @@ class FoxgloveNode(Node):
             self.get_logger().warning(f"live view: {exc}", throttle_duration_sec=10.0)
 
     def tick_diag(self) -> None:
+        """Publish health on ``/diagnostics``: clients, subscriptions, messages received and forwarded [1/s]."""
         from diagnostic_msgs.msg import DiagnosticStatus
 
         clients, nsubs, seen = self.listener.snapshot()

@@ -28,6 +28,6 @@ def finite(obj: Any) -> Any:
     return obj
 
 
-def dumps(obj: Any, **kwargs) -> str:
+def dumps(obj: Any, **kwargs: Any) -> str:
     """:func:`json.dumps` of :func:`finite` ``(obj)``; raises rather than write a NaN."""
     return json.dumps(finite(obj), allow_nan=False, **kwargs)

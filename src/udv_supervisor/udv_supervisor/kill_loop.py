@@ -18,6 +18,7 @@ never matched again; with UDP alone (``--transport udp``, the default with
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import random
@@ -28,6 +29,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from udv_supervisor.launcher import child_pid
 
@@ -44,6 +46,8 @@ CONFLICT = "unexpected publisher"
 
 @dataclass
 class KillLoopResult:
+    """What :func:`kill_loop` counted: kills, re-activations, failures, the supervisor's log lines, a stall."""
+
     transport: str
     kills: int = 0
     reactivated: int = 0
@@ -61,6 +65,7 @@ class KillLoopResult:
     log_dir: Path | None = None
 
     def summary(self) -> str:
+        """The lines ``udv kill-loop`` prints at the end."""
         back = sorted(self.back_s)
         med = back[len(back) // 2] if back else math.nan
         worst = back[-1] if back else math.nan
@@ -125,7 +130,7 @@ MAX_MINUTES = 50.0
 
 def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, seed: int = 0,
               reactivate_s: float = 20.0, stall_s: float = 150.0, work: Path | None = None,
-              out=print) -> KillLoopResult:
+              out: Callable[[str], object] = print) -> KillLoopResult:
     """Kill and respawn the steering controller for ``minutes`` (at most :data:`MAX_MINUTES`)
     from the turn's start, at least once (module docstring). The run's bag and logs go to
     ``work`` (default: a new temporary directory)."""
@@ -236,6 +241,9 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
 
 
 def main_args(minutes: float, transport: str, rate: float, seed: int, keep: str | None) -> int:
+    """``udv kill-loop``: the options checked, the loop run, its summary printed; 1 when a new
+    process was never re-activated, the run stalled, nothing was killed or a second publisher
+    was reported, else 0 (2: bad options)."""
     import shutil
     import tempfile
 
@@ -260,7 +268,7 @@ def main_args(minutes: float, transport: str, rate: float, seed: int, keep: str 
     return 1 if bad else 0
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: "argparse._SubParsersAction") -> None:
     """Register ``udv kill-loop`` on the CLI's subparsers."""
     from udv_supervisor.launcher import TRANSPORTS
 

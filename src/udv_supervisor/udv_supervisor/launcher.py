@@ -48,6 +48,7 @@ DDS's shared memory, which can lose a respawned process's traffic for good.
 
 from __future__ import annotations
 
+import argparse
 import datetime as _dt
 import contextlib
 import math
@@ -109,6 +110,7 @@ RECORDER_READY_TOPICS = ("/udv/cmd_drive", "/udv/slider/voltage_cmd", "/udv/mode
 
 
 def repo_root() -> Path:
+    """The repository this module runs from (the first parent with a Makefile and ``src/``), else the cwd."""
     here = Path(__file__).resolve()
     for p in here.parents:
         if (p / "Makefile").exists() and (p / "src").is_dir():
@@ -117,6 +119,7 @@ def repo_root() -> Path:
 
 
 def default_bag_dir(scenario: str) -> Path:
+    """``bags/<time>_<scenario>`` in the repository: where ``udv launch`` records by default."""
     stamp = _dt.datetime.now().strftime("%Y%m%d_%H%M%S")
     return repo_root() / "bags" / f"{stamp}_{scenario}"
 
@@ -134,6 +137,9 @@ def executable(name: str) -> str:
 
 @dataclass
 class LaunchConfig:
+    """What ``udv launch`` starts: the scenario, its run (clock, rate, length, recording), the
+    nodes and processes, and the DDS settings (:func:`check` says what cannot run)."""
+
     scenario: str
     params_file: Path | None = None
     seed: int = 0
@@ -168,6 +174,9 @@ class LaunchConfig:
 
 @dataclass
 class LaunchResult:
+    """How a :func:`launch` ended: the bag, every process's exit code, wall time, log directory,
+    whether it went well, restarts."""
+
     bag: Path | None
     returncodes: dict[str, int]
     wall_s: float
@@ -726,6 +735,9 @@ def stop_group(proc: subprocess.Popen, grace: float = 10.0, sig: int = signal.SI
 
 
 def launch(cfg: LaunchConfig) -> LaunchResult:
+    """Run ``cfg``: :func:`check` it, start its processes and wait for the sim bridge to end
+    (onboard only: for the duration), the timeout or Ctrl-C / SIGTERM; a node that exits early
+    stops the run unless it is respawned (``respawn``). Then stop them all."""
     check(cfg)
     groups = processes(cfg)
     if cfg.record is not None:
@@ -859,7 +871,7 @@ def _wait_for_line(path: Path, needle: str, proc: subprocess.Popen, timeout: flo
 
 # -- command line (registered in cli.py) -------------------------------------------------
 
-def add_dds_args(p) -> None:
+def add_dds_args(p: argparse.ArgumentParser) -> None:
     """Options shared by ``udv launch`` and ``udv sim-bridge``: domain and discovery."""
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID of every node (default: the environment's, else 0)")
@@ -876,14 +888,15 @@ def add_dds_args(p) -> None:
                         "good), else shm")
 
 
-def apply_dds_args(a, cfg: LaunchConfig) -> None:
+def apply_dds_args(a: argparse.Namespace, cfg: LaunchConfig) -> None:
+    """Set ``cfg``'s domain, discovery, peers and transport from :func:`add_dds_args`'s options."""
     cfg.domain_id = a.domain_id
     cfg.discovery = a.discovery
     cfg.peers = tuple(x.strip() for x in a.peers.split(",") if x.strip())
     cfg.transport = a.transport
 
 
-def add_split_args(la) -> None:
+def add_split_args(la: argparse.ArgumentParser) -> None:
     """``udv launch``'s options for the split and for respawning."""
     la.add_argument("--no-sim", action="store_true",
                     help="real time: start only the onboard nodes (supervisor, controllers, recorder); a lower "
@@ -902,13 +915,14 @@ def add_split_args(la) -> None:
     add_dds_args(la)
 
 
-def add_driver_rate_arg(parser) -> None:
+def add_driver_rate_arg(parser: argparse.ArgumentParser) -> None:
+    """The ``--driver-rate`` option (:data:`DRIVER_RATE_HZ`)."""
     parser.add_argument("--driver-rate", type=float, default=DRIVER_RATE_HZ,
                         help=f"real time: the scenario driver's command rate [Hz], at most the control rate "
                              f"(default {DRIVER_RATE_HZ:g}, an operator's link); lockstep answers every step")
 
 
-def cmd_sim_bridge(a) -> int:
+def cmd_sim_bridge(a: argparse.Namespace) -> int:
     """``udv sim-bridge --realtime``: the lower computer alone (sim bridge and scenario driver)."""
     from udv_sim_bridge.scenarios import SCENARIOS
 
@@ -942,7 +956,8 @@ def cmd_sim_bridge(a) -> int:
     return 0 if res.ok else 1
 
 
-def add_sim_bridge_parser(sub) -> None:
+def add_sim_bridge_parser(sub: "argparse._SubParsersAction") -> None:
+    """Register ``udv sim-bridge`` on the CLI's subparsers."""
     sb = sub.add_parser("sim-bridge", help="the lower computer alone: sim bridge and driver, real time")
     sb.add_argument("--realtime", action="store_true", help="required: the sim bridge alone steps on the wall clock")
     sb.add_argument("--scenario", default="mission")

@@ -44,12 +44,14 @@ class Trace:
     transitions: list = field(default_factory=list)  # (t, name, src, dst)
 
     def finish(self) -> "Trace":
+        """This trace, its per-step lists turned into float arrays (``transitions`` kept a list)."""
         for k, v in self.__dict__.items():
             if k != "transitions":
                 setattr(self, k, np.asarray(v, float))
         return self
 
     def mode_sequence(self) -> list[int]:
+        """The first mode, then the target of each transition."""
         seq = [int(self.mode[0])] if len(self.mode) else []
         for _t, _n, _s, dst in self.transitions:
             seq.append(int(dst))
@@ -57,7 +59,7 @@ class Trace:
 
 
 def params_from_file(params_file: str | None, seed: int = 0, control_rate_hz: float | None = None,
-                     plant_overrides: dict | None = None, **steering) -> tuple:
+                     plant_overrides: dict | None = None, **steering: object) -> tuple:
     """``(SteeringParams, SupervisorParams, PlantParams)`` for the vehicular library loop from a
     ROS 2 parameter file, read once, as the graph's nodes read it (``param_files.views``: each
     node's section and ``/**``, its node-only parameters accepted and unused here): the steering

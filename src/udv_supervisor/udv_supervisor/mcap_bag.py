@@ -112,6 +112,7 @@ def qos_yaml(profiles: list[dict]) -> str:
 
 
 def parse_qos_yaml(text: str) -> list[dict]:
+    """The profiles of an ``offered_qos_profiles`` string; ``[]`` when empty or not a YAML list."""
     if not text:
         return []
     try:
@@ -197,6 +198,7 @@ class BagWriter:
         return self.add_channel(topic, type_name, "ros2msg", msgdef.encode(), "cdr", md)
 
     def channel_id(self, topic: str) -> int | None:
+        """The channel id of ``topic``; None before it is added."""
         return self._by_topic.get(topic)
 
     # messages
@@ -236,9 +238,11 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
+        """Messages written so far, all channels."""
         return sum(c.count for c in self.channels.values())
 
     def counts(self) -> dict[str, int]:
+        """``{topic: messages written}``."""
         return {c.topic: c.count for c in self.channels.values()}
 
     def metadata(self, custom_data: dict[str, str] | None = None) -> dict:
@@ -479,6 +483,8 @@ def scan_mcap(path: Path) -> ScanResult:
 
 @dataclass
 class RepairReport:
+    """What :func:`repair` did: the source, the repaired bag, each file's scan and the counts per topic."""
+
     source: Path
     output: Path  # the directory that is now a valid bag
     mcap: Path
@@ -489,6 +495,7 @@ class RepairReport:
     end_ns: int | None
 
     def text(self) -> str:
+        """What ``udv bag repair`` prints: each file's state, the messages recovered per topic."""
         lines = [f"repaired {self.source} -> {self.mcap} (+ {self.output / 'metadata.yaml'})"]
         for f in self.files:
             state = "complete (had a footer)" if f.complete else (

@@ -22,6 +22,9 @@ import numpy as np
 
 @dataclass(frozen=True)
 class StepMetrics:
+    """Table 5's figures of one response: steady-state error and overshoot [%], rise and settling
+    time [s] (NaN where not reached), the value at t_on and the mean over the tail."""
+
     steady_state_error_pct: float
     overshoot_pct: float
     rise_time_s: float
@@ -30,11 +33,14 @@ class StepMetrics:
     final: float
 
     def as_dict(self) -> dict:
+        """The fields as a dict."""
         return asdict(self)
 
 
 def step_metrics(t: np.ndarray, y: np.ndarray, target: float, t_on: float,
                  tail_s: float = 1.0, band: float = 0.02) -> StepMetrics:
+    """The :class:`StepMetrics` of ``y(t)`` stepping to ``target`` from ``t_on`` [s] (see the module
+    doc); ``tail_s`` [s] and ``band`` (share of the step) for the steady state and settling."""
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     if t.shape != y.shape or t.ndim != 1 or len(t) < 3:

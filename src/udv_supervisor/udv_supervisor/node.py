@@ -64,6 +64,9 @@ CONTROLLERS = {"steering": ("udv_steering_ctrl", "steering_cmd"),
 
 
 class SupervisorNode(Node):
+    """The supervisor node ``udv_supervisor``: the automaton and the slider arbiter (module
+    docstring)."""
+
     def __init__(self) -> None:
         super().__init__("udv_supervisor")
         self.p: SupervisorNodeParams = declare_and_load(self, SupervisorNodeParams)
@@ -498,6 +501,7 @@ class SupervisorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    """Run the supervisor node until it stops; exits the process with its code."""
     exit_process(run_node(SupervisorNode, args))
 
 

@@ -13,6 +13,8 @@ from udv_supervisor.core import SupervisorParams
 
 @dataclass(frozen=True)
 class SupervisorNodeParams:
+    """Parameters of :class:`udv_supervisor.node.SupervisorNode`, its core's under ``core``."""
+
     core: SupervisorParams = field(default_factory=SupervisorParams)
     await_readers: str = param("", AWAIT_READERS_DESC)
     command_wait_s: float = param(3.0, "longest wait for the active controller's command of a step; then hold "

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
+from typing import Any
 
 from udv_model import config
 from udv_model.config import ParameterError
@@ -118,7 +119,7 @@ def views(params_file: str | Path | None, *nodes: str) -> tuple[dict, ...]:
     return tuple(_checked_view(sections, node, params_file) for node in nodes)
 
 
-def of_class(cls: type, values: dict, prefix: str = "", **overrides) -> object:
+def of_class(cls: type, values: dict, prefix: str = "", **overrides: Any) -> object:
     """``cls`` built from the ``values`` under ``prefix`` (``"plant."``: the sim bridge's plant
     group) and ``overrides`` (flat names), names of other classes left out."""
     names = {n for n, _tp, _f in config.flat_fields(cls)}

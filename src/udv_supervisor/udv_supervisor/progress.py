@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import IO, Callable
+from typing import IO, Any, Callable
 
 
 class Progress:
@@ -109,6 +109,6 @@ def _num(x: float) -> str:
     return str(int(x)) if float(x).is_integer() else f"{x:.1f}"
 
 
-def progress(total: float, label: str = "", stream: IO[str] | None = None, **kw) -> Progress:
+def progress(total: float, label: str = "", stream: IO[str] | None = None, **kw: Any) -> Progress:
     """A :class:`Progress` on ``stream`` (stderr by default)."""
     return Progress(total, label, stream, **kw)

@@ -54,6 +54,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -67,6 +68,9 @@ from udv_msgs_py.node_tools import Diagnostics, declare_and_load, handle_each, p
 from udv_msgs_py.topics import RECORDER_PROGRESS_EVERY, TOPICS, Topic, topic
 from udv_supervisor.mcap_bag import BagWriter, qos_profile_dict
 from udv_supervisor.seqtrack import SequenceTracker
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
 def leads_with_time(msg_class: type) -> bool:
     """Whether a message type's first field is a Header or a builtin_interfaces/Time."""
@@ -83,7 +87,7 @@ def _dur_ns(d) -> int:
     return 0 if ns >= _INFINITE_NS or ns < 0 else ns
 
 
-def offered_qos(profile, contract: Topic) -> dict:
+def offered_qos(profile: QoSProfile, contract: Topic) -> dict:
     """A discovered publisher's QoS as rosbag2 stores it.
 
     DDS discovery carries reliability, durability, liveliness and the
@@ -116,7 +120,7 @@ RECORDER_DEPTH = 20000
 TAKE_BATCH = 500
 
 
-def recorder_qos(t: Topic):
+def recorder_qos(t: Topic) -> QoSProfile:
     """The contract's QoS with a deep reader history."""
     from copy import copy
 
@@ -127,6 +131,8 @@ def recorder_qos(t: Topic):
 
 @dataclass(frozen=True)
 class RecorderParams:
+    """Parameters of :class:`RecorderNode`; the ``udv_recorder`` node's parameters."""
+
     output: str = param("", "bag directory to create (must not exist)")
     ready_topics: str = param("", "comma-separated topics that must have a matched publisher before "
                                   "/udv/recorder/ready is published")
@@ -145,6 +151,8 @@ class RecorderParams:
 
 
 class RecorderNode(Node):
+    """Raw readers of every contract topic, written to the bag as they are taken."""
+
     def __init__(self) -> None:
         super().__init__("udv_recorder")
         self.p: RecorderParams = declare_and_load(self, RecorderParams)
@@ -370,6 +378,8 @@ class RecorderNode(Node):
             self.diag.publish(DiagnosticStatus.OK, "recording, nothing lost")
 
     def close(self) -> None:
+        """Finish the bag once: every contract topic listed, summary and ``metadata.yaml`` with the
+        accounting written; after a write error only what stopped it is said (on stderr)."""
         if not self.closed:
             self.closed = True
             if self.write_error is not None:

@@ -33,6 +33,7 @@ The bag is opened read-only; nothing in its directory is changed.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import signal
 import sys
@@ -40,9 +41,12 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
+
+if TYPE_CHECKING:  # the parser imports this module, and no rosbags with it (test_startup_imports)
+    from rosbags.interfaces import Connection
 
 CLOCK_TOPIC = "/clock"
 #: At the end, the longest wait for the readers' acknowledgements.
@@ -95,6 +99,7 @@ class BagSource:
         self.end_ns = int(self.reader.end_time) - 1
 
     def topics(self) -> list[str]:
+        """The bag's topic names, sorted."""
         return sorted({c.topic for c in self.connections})
 
     def messages(self, topics: set[str] | None = None, start_ns: int | None = None,
@@ -117,6 +122,7 @@ class BagSource:
             yield item
 
     def close(self) -> None:
+        """Close the reader; an error closing it is ignored."""
         with contextlib.suppress(Exception):
             self.reader.close()
 
@@ -127,7 +133,7 @@ class BagSource:
         self.close()
 
 
-def qos_for(conn) -> object:
+def qos_for(conn: Connection) -> object:
     """The rclpy QoSProfile a player offers for ``conn``'s topic (see module doc)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -160,6 +166,8 @@ def msg_class(type_name: str) -> type:
 
 @dataclass
 class ReplayOptions:
+    """What ``udv replay`` plays and how (its options; module docstring)."""
+
     bag: Path
     rate: float = 1.0
     loop: bool = False
@@ -175,6 +183,8 @@ class ReplayOptions:
 
 @dataclass
 class ReplayStats:
+    """What a :func:`replay` did: messages published, loops, wall time, whether interrupted, lateness."""
+
     published: int = 0
     loops: int = 0
     wall_s: float = 0.0
@@ -182,6 +192,7 @@ class ReplayStats:
     lateness_s: list[float] = field(default_factory=list)  # publish time minus schedule, per message
 
     def lateness_text(self) -> str:
+        """The publish lateness against the schedule: median, p99 and max [ms] ("no messages" if none)."""
         if not self.lateness_s:
             return "no messages"
         import numpy as np
@@ -191,6 +202,7 @@ class ReplayStats:
 
 
 def validate(opts: ReplayOptions) -> None:
+    """ValueError, naming the option, when one of ``opts`` is out of range."""
     if not (opts.rate > 0.0) or opts.rate > 1e6:
         raise ValueError(f"--rate must be > 0, not {opts.rate}")
     if opts.start_s < 0.0:
@@ -332,7 +344,7 @@ def replay(opts: ReplayOptions) -> ReplayStats:
     return stats
 
 
-def cmd_replay(a) -> int:
+def cmd_replay(a: argparse.Namespace) -> int:
     """CLI entry (see :func:`udv_supervisor.cli.build_parser`)."""
     opts = ReplayOptions(Path(a.dir), rate=a.rate, loop=a.loop, topics=a.topics or None, start_s=a.start,
                          duration_s=a.duration, delay_s=a.delay, clock_hz=a.clock_hz,
@@ -349,7 +361,7 @@ def cmd_replay(a) -> int:
     return 0
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: "argparse._SubParsersAction") -> None:
     """Register ``udv replay`` on the CLI's subparsers."""
     p = sub.add_parser("replay", help="republish a bag with its timing and QoS, publishing /clock")
     p.add_argument("dir", help="rosbag2 directory")

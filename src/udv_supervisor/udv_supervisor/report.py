@@ -48,7 +48,7 @@ import html
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -58,6 +58,12 @@ from udv_msgs_py import convert
 from udv_msgs_py.topics import BY_KEY, topic
 from udv_supervisor import json_out
 from udv_supervisor.bagtools import BagError, _reader
+
+if TYPE_CHECKING:
+    import argparse
+
+    from udv_supervisor.circular import CircularPoint
+    from udv_supervisor.walk_loop import WalkTrace
 
 
 def _name(key: str, default: str) -> str:
@@ -111,6 +117,7 @@ class Series:
     labels: tuple[str, ...] = ()
 
     def col(self, name: str) -> np.ndarray:
+        """The values of the column labelled ``name``, one per sample."""
         return self.v[:, self.labels.index(name)]
 
     def between(self, t0: float, t1: float) -> "Series":
@@ -313,7 +320,7 @@ def _constant_windows(cmd: Series, tol: float = 1e-9) -> list[tuple[float, float
 
 
 def steady_points(d: BagData, timeline: list[dict], t_measure: float = 1.0, min_window: float = 2.0,
-                  steady_rel: float = 0.03):
+                  steady_rel: float = 0.03) -> tuple[list[CircularPoint], list[CircularPoint], float, float]:
     """Steady cornering points and, per run of a fixed angle, Eq. 38-41.
 
     A point is the mean of speed, yaw rate and wheel angle over the last
@@ -467,7 +474,7 @@ def contract_walking_telemetry(d: BagData) -> tuple[str, Series] | None:
     return T_ZMP_M, s
 
 
-def walk_trace(d: BagData, tel: Series, t0: float, t1: float):
+def walk_trace(d: BagData, tel: Series, t0: float, t1: float) -> tuple[WalkTrace, str]:
     """The segment's telemetry as a :class:`udv_supervisor.walk_loop.WalkTrace`."""
     from udv_model import gait
     from udv_supervisor.walk_loop import WalkTrace
@@ -501,7 +508,7 @@ def walk_trace(d: BagData, tel: Series, t0: float, t1: float):
     return tr, source
 
 
-def walking_segment(tr, controller: str = "recorded") -> dict:
+def walking_segment(tr: WalkTrace, controller: str = "recorded") -> dict:
     """walk_loop's measures of one walking trace, plus the level histogram."""
     from udv_supervisor.walk_loop import walking_metrics
 
@@ -651,7 +658,7 @@ def fig9_steering(path: Path, t_K: np.ndarray, K: np.ndarray, t_slider: np.ndarr
     plt.close(fig)
 
 
-def fig10_walking(tr, path, title: str | None = None) -> None:
+def fig10_walking(tr: WalkTrace, path: str | Path, title: str | None = None) -> None:
     """Fig. 10 from a :class:`~udv_supervisor.walk_loop.WalkTrace`: ZMP, levels, sliders (X left, Y right)."""
     plt = _plt()
     fig, ax = plt.subplots(3, 2, figsize=(12, 8.5), sharex=True)
@@ -681,7 +688,7 @@ def fig10_walking(tr, path, title: str | None = None) -> None:
     plt.close(fig)
 
 
-def fig13_zmp(tr, path, title: str | None = None) -> None:
+def fig13_zmp(tr: WalkTrace, path: str | Path, title: str | None = None) -> None:
     """Fig. 13: measured ZMP (load-cell COP) against the simulated ZMP, and the levels."""
     plt = _plt()
     fig, ax = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True)
@@ -707,7 +714,7 @@ def fig13_zmp(tr, path, title: str | None = None) -> None:
     plt.close(fig)
 
 
-def fig12_steady_state(path, run_points: list, gain_points: list, K_before: float, K_after: float,
+def fig12_steady_state(path: str | Path, run_points: list, gain_points: list, K_before: float, K_after: float,
                        K_label: str = "fitted", L: float = DEFAULT_VEHICLE.L) -> None:
     """Fig. 12: (a) alpha1 - alpha2 against a_y (if any run has 2+ points), (b) yaw-rate gain against speed.
 
@@ -983,7 +990,7 @@ def _img(fig: tuple[str, str]) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def cmd_report(a) -> int:
+def cmd_report(a: argparse.Namespace) -> int:
     """``udv report DIR --out OUT``."""
     import sys
 

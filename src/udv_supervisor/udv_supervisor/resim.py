@@ -48,6 +48,7 @@ The recorded bag is only read.
 
 from __future__ import annotations
 
+import argparse
 import bisect
 import math
 import os
@@ -58,6 +59,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from udv_msgs_py.cdr import cdr_stamp_ns
 from udv_supervisor import json_out
@@ -92,6 +94,7 @@ NODES: dict[str, NodeSpec] = {
 
 
 def topic_name(key: str) -> str:
+    """The topic name of contract key ``key``."""
     from udv_msgs_py.topics import topic
 
     return topic(key).name
@@ -274,7 +277,7 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
                 activity_mismatch=mismatch, recorded_answers=n_rec, warnings=warnings)
 
 
-def stamped_values(msg) -> list[float]:
+def stamped_values(msg: Any) -> list[float]:
     """The compared values of a stamped output (PointStamped: x, y, z)."""
     p = msg.point
     return [float(p.x), float(p.y), float(p.z)]
@@ -292,6 +295,8 @@ def _initial_from(src: BagSource, store, tr_t: str) -> int:
 
 @dataclass
 class TopicDiff:
+    """How one output topic's resim values differ from the recorded ones (:func:`compare`)."""
+
     topic: str
     compared: int  # steps present in both
     only_recorded: int
@@ -302,6 +307,7 @@ class TopicDiff:
 
     @property
     def identical(self) -> bool:
+        """Some steps compared, every value equal, and no step on one side only."""
         return self.compared > 0 and self.max_abs == 0.0 and not self.only_recorded and not self.only_resim
 
 
@@ -356,6 +362,8 @@ RESIM_OVERRIDES = {"sensor.grace_s": 60.0}
 
 
 def node_args(spec: NodeSpec, params_file: Path | None, rate_hz: float, file_values: dict) -> list[str]:
+    """The controller process's command line: sim time, the parameter file, and the control rate
+    and :data:`RESIM_OVERRIDES` where the file (``file_values``) does not set them."""
     from udv_supervisor.launcher import executable
 
     args = [executable(spec.executable), "--ros-args"]
@@ -571,6 +579,7 @@ def _rosbags_qos(p):
 
 
 def default_out(bag: Path, node: str) -> Path:
+    """``DIR_resim_NODE`` beside ``bag``, numbered (``_2``, ``_3``, ...) if taken."""
     base = bag.parent / f"{bag.name}_resim_{node}"
     out, k = base, 2
     while out.exists():
@@ -583,6 +592,8 @@ def default_out(bag: Path, node: str) -> Path:
 
 @dataclass
 class ResimResult:
+    """What :func:`resim` did: the new bag, the plan, the per-topic differences, messages written, wall time."""
+
     out: Path
     plan: Plan
     diffs: list[TopicDiff]
@@ -590,6 +601,7 @@ class ResimResult:
     wall_s: float
 
     def as_json(self) -> dict:
+        """The result for ``udv resim --json``."""
         p = self.plan
         return {"out": str(self.out), "steps": len(p.steps), "active_steps": sum(p.active),
                 "control_rate_hz": p.control_rate_hz, "incomplete_steps": p.incomplete_steps,
@@ -602,6 +614,7 @@ class ResimResult:
                            for d in self.diffs}}
 
     def text(self) -> str:
+        """The report ``udv resim`` prints: the run, warnings, and a table of the differences per topic."""
         p = self.plan
         lines = [f"resim: {sum(p.active)} of {len(p.steps)} steps with the controller on, "
                  f"{p.control_rate_hz:g} Hz, {self.wall_s:.1f} s wall; new bag {self.out} "
@@ -676,7 +689,7 @@ def resim(bag: Path, node: str, params_file: Path | None = None, out: Path | Non
     return ResimResult(out, plan, diffs, written, time.monotonic() - t0)
 
 
-def cmd_resim(a) -> int:
+def cmd_resim(a: argparse.Namespace) -> int:
     """CLI entry (see :func:`udv_supervisor.cli.build_parser`)."""
     from udv_model.config import ParameterError
 
@@ -704,7 +717,7 @@ def cmd_resim(a) -> int:
     return 0
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: "argparse._SubParsersAction") -> None:
     """Register ``udv resim`` on the CLI's subparsers."""
     p = sub.add_parser("resim", help="re-run a controller on a recorded bag, compare its outputs")
     p.add_argument("dir", help="recorded rosbag2 directory")

@@ -27,6 +27,8 @@ from typing import Callable
 
 @dataclass
 class TopicAccount:
+    """The counts of one topic; ``tails``: the last number of each stream."""
+
     received: int = 0
     lost: int = 0  # gaps inside a publisher's sequence
     before_join: int = 0  # numbers before the first one seen from a publisher met mid-run
@@ -79,7 +81,9 @@ class SequenceTracker:
         return gap
 
     def lost_total(self) -> int:
+        """Messages found lost, all topics."""
         return sum(a.lost for a in self.topics.values())
 
     def account(self, topic: str) -> TopicAccount:
+        """The counts of ``topic`` (zero before its first message)."""
         return self.topics.setdefault(topic, TopicAccount())

@@ -38,6 +38,7 @@ window of simulation time alone can pass between two looks.
 
 from __future__ import annotations
 
+import argparse
 import math
 import random
 import shutil
@@ -47,6 +48,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import yaml
 
@@ -91,6 +93,8 @@ MIN_WALL_S = 0.3
 
 @dataclass(frozen=True)
 class RogueEvent:
+    """A fault this process plays (a rogue writer or ``kill_controller``): its window of simulation time [s]."""
+
     kind: str
     start_s: float
     duration_s: float
@@ -98,6 +102,8 @@ class RogueEvent:
 
 @dataclass
 class MissionPlan:
+    """One mission of the soak: its index, seed, length [s], sensor faults, rogues and walk disturbances."""
+
     index: int
     seed: int
     duration_s: float
@@ -106,6 +112,7 @@ class MissionPlan:
     disturbances: dict[str, str]
 
     def kinds(self) -> list[str]:
+        """The kind of every fault and rogue of the plan, one per injection."""
         return [f.kind for f in self.faults] + [r.kind for r in self.rogues]
 
 
@@ -290,6 +297,8 @@ class Rogue(threading.Thread):
 
 @dataclass
 class MissionStats:
+    """What :func:`analyse` found of one mission: what was injected, the outcomes, the notes."""
+
     index: int
     seed: int
     ok: bool = False
@@ -425,6 +434,7 @@ def analyse(plan: MissionPlan, bag: Path, log_dir: Path, returncodes: dict[str, 
 
 
 def run_mission(plan: MissionPlan, work: Path, rate_hz: float) -> tuple[MissionStats, Path]:
+    """Launch ``plan``'s mission, recorded in ``work``, with its rogues; its :func:`analyse` and its bag."""
     from udv_supervisor.launcher import LaunchConfig, launch
 
     bag = work / f"mission_{plan.index:03d}"
@@ -497,7 +507,8 @@ def table(stats: list[MissionStats], wall_s: float) -> str:
 
 
 def soak(minutes: float, seed: int = 0, rate_hz: float = 200.0, mission_s: float = 0.0,
-         faults_per_mission: int = 6, keep: Path | None = None, out=print) -> tuple[list[MissionStats], float]:
+         faults_per_mission: int = 6, keep: Path | None = None,
+         out: Callable[[str], object] = print) -> tuple[list[MissionStats], float]:
     """Missions until ``minutes`` of wall time are used (at least one)."""
     from udv_sim_bridge.scenarios import by_name
 
@@ -538,6 +549,9 @@ def soak(minutes: float, seed: int = 0, rate_hz: float = 200.0, mission_s: float
 
 def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: int, keep: str | None,
               json_out: str | None) -> int:
+    """``udv soak``: the options checked, the soak run, its table printed (every mission's figures
+    written to ``json_out`` as JSON); 1 when a mission did not complete or a must-be-zero count is
+    not 0, else 0 (2: bad options)."""
     if not (minutes > 0 and math.isfinite(minutes)):
         print("udv soak: --minutes must be > 0", file=sys.stderr)
         return 2
@@ -574,7 +588,7 @@ def main_args(minutes: float, seed: int, rate: float, mission_s: float, faults: 
     return 1 if bad else 0
 
 
-def add_parser(sub) -> None:
+def add_parser(sub: "argparse._SubParsersAction") -> None:
     """Register ``udv soak`` on the CLI's subparsers."""
     sp = sub.add_parser("soak", help="lockstep missions back to back with random faults; a table of outcomes")
     sp.add_argument("--minutes", type=float, required=True, help="wall-clock budget (at least one mission runs)")

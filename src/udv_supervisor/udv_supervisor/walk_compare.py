@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -39,6 +40,9 @@ WORST = ("level_max_x", "level_max_y")
 
 @dataclass
 class Comparison:
+    """The comparison's result: the seeds, the run length [s], each controller's metrics over the
+    seeds (:data:`AVERAGED`: means, :data:`WORST`: worst) and its trace of the first seed."""
+
     seeds: tuple[int, ...]
     duration: float
     mean: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
@@ -110,7 +114,7 @@ def extra_metrics(tr: WalkTrace) -> dict[str, float]:
 
 
 def compare(seeds: tuple[int, ...] = (0, 1, 2), duration: float = paper.WALK_EVAL_WINDOW_S,
-            progress=None, params: WalkingParams | None = None,
+            progress: Callable[[int, int], None] | None = None, params: WalkingParams | None = None,
             disturbances: WalkDisturbances = WalkDisturbances()) -> Comparison:
     """Run every controller on every seed; ``progress(done, total)`` if given. ``params``:
     the walking parameters (their ``controller`` is replaced by each in turn; default the

@@ -34,6 +34,10 @@ from udv_walking_ctrl.controller import WalkingController, WalkingParams
 
 @dataclass
 class WalkTrace:
+    """Per-step record of a walking run: time [s]; measured (COP), true and desired ZMP, slider and
+    its target [m], stability levels, voltages [V], each ``(N, 2)``; the support phase of each
+    step; ``metrics``: :func:`walking_metrics` once computed."""
+
     t: np.ndarray
     zmp: np.ndarray  # (N, 2) measured (COP)
     zmp_true: np.ndarray
@@ -49,6 +53,8 @@ class WalkTrace:
 def run_walking(controller: str, duration: float = 6.0, seed: int = 0, dt: float = 1e-3,
                 params: WalkingParams | None = None,
                 disturbances: WalkDisturbances = WalkDisturbances()) -> WalkTrace:
+    """Run ``controller`` for ``duration`` [s] at step ``dt`` [s] on the humanoid plant; the trace
+    with its metrics. ``params``: the walking parameters (default: the defaults for ``controller``)."""
     params = params or WalkingParams(controller=controller, control_rate_hz=1.0 / dt)
     ctrl = WalkingController(params)
     plant = HumanoidPlant(duration, dt, seed, disturbances)
@@ -81,6 +87,7 @@ def run_walking(controller: str, duration: float = 6.0, seed: int = 0, dt: float
 
 
 def walking_metrics(tr: WalkTrace, controller: str) -> dict:
+    """The measures of the module doc for one trace, with ``controller`` named."""
     out: dict = {"controller": controller}
     err = tr.zmp - tr.zmp_d
     change = np.nonzero(tr.support[1:] != tr.support[:-1])[0] + 1

@@ -42,6 +42,8 @@ INPUT_KEYS = ("load_cells", "slider", "gait_clock")
 
 
 class WalkingCtrlNode(ControllerNode):
+    """The Q2 controller node ``udv_walking_ctrl`` (module docstring)."""
+
     ACTIVATED = "activated (Q2): driving the X and Y sliders"
     HOLDING = "the sliders"
 
@@ -80,6 +82,8 @@ class WalkingCtrlNode(ControllerNode):
         return TransitionCallbackReturn.SUCCESS
 
     def reset_controller(self) -> None:
+        """Reset the walking stepper: the next walking step restarts the controller
+        from scratch."""
         self.stepper.reset()  # the next walking step starts the controller from scratch
 
     # -- control step ----------------------------------------------------
@@ -135,6 +139,8 @@ class WalkingCtrlNode(ControllerNode):
 
 
 def main(args: list[str] | None = None) -> None:
+    """The ``udv_walking_ctrl`` process: the node configured (inactive) and spun until shutdown;
+    exits with :func:`run_node`'s code."""
     exit_process(run_node(WalkingCtrlNode.configured, args))
 
 

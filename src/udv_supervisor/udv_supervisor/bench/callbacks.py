@@ -41,6 +41,7 @@ def summary(records: list, skip_s: float = 0.0) -> tuple[float, list[dict]]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line; prints the table, exit code 0 (1: no callbacks kept, 2: unreadable file)."""
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.callbacks", description=__doc__.split("\n\n")[0])
     ap.add_argument("file")
     ap.add_argument("--skip", type=float, default=0.0, help="leave out the first S seconds (start-up)")

@@ -102,6 +102,7 @@ class MemorySampler:
             self._stop.wait(self.period)
 
     def sample(self, parent: int) -> None:
+        """Read the peak RSS of each child process of ``parent`` now, keeping each name's largest [KiB]."""
         for d in Path("/proc").iterdir():
             if not d.name.isdigit():
                 continue

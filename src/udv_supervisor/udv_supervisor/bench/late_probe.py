@@ -13,6 +13,7 @@ import time
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line: ``ready``, then the JSON line of the first message; exit code 0."""
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.late_probe", description=__doc__.split("\n\n")[0])
     ap.add_argument("--timeout", type=float, default=120.0)
     a = ap.parse_args(argv)

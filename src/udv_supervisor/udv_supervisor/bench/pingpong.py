@@ -450,6 +450,7 @@ def timer_cost(timers: int, period: float, seconds: float) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line: runs the chosen role; its exit code."""
     ap = argparse.ArgumentParser(prog="python -m udv_supervisor.bench.pingpong", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="role", required=True)
     ec = sub.add_parser("echo")

@@ -1,12 +1,13 @@
-"""A meta-test, as python-control has: every public class, function and method of the pure
-core (the models, the control laws, the estimators, the automaton and the plants behind the sim
-bridge) says what it is in a docstring and has type hints on every parameter and its return.
+"""A meta-test, as python-control has: every public class, function and method of the six
+packages (the pure core, the models, control laws, estimators, automaton and plants, as much as
+the nodes, the tools and the command line) says what it is in a docstring and has type hints on
+every parameter and its return.
 
 Public: a name without a leading underscore, defined in the module itself (not imported into
 it); methods and properties defined in the class's own body, dunders left out. A method that
 overrides a documented one may leave its docstring to the base (``inspect.getdoc`` looks it
-up). A dataclass without a docstring of its own gets one from ``dataclasses`` (its signature),
-which does not count.
+up); a class may not (a node would pass on rclpy's ``Node`` docstring). A dataclass without a
+docstring of its own gets one from ``dataclasses`` (its signature), which does not count.
 """
 
 from __future__ import annotations
@@ -14,27 +15,37 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import inspect
+from pathlib import Path
 
 import pytest
 
-CORE = {
-    "udv_model": ["config", "fuzzy", "gait", "handling", "humanoid", "load_cells", "paper", "params",
-                  "rulebases", "signals", "single_track", "slider", "tyre", "vehicle"],
-    "udv_steering_ctrl": ["controller", "fuzzy_pid", "k_estimator"],
-    "udv_walking_ctrl": ["adrc", "controller", "levels", "stepper", "vufc"],
-    "udv_supervisor": ["automaton", "core", "modes", "flags"],
-    "udv_sim_bridge": ["plant", "humanoid_plant", "deformable"],
-}
-MODULES = [f"{pkg}.{m}" for pkg, mods in CORE.items() for m in mods]
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("udv_model", "udv_msgs_py", "udv_steering_ctrl", "udv_walking_ctrl", "udv_sim_bridge", "udv_supervisor")
 
 
-def _own_doc(obj: object) -> str | None:
-    doc = inspect.getdoc(obj)
-    if inspect.isclass(obj) and dataclasses.is_dataclass(obj):
-        own = vars(obj).get("__doc__")
-        if own is None or own.startswith(f"{obj.__name__}("):  # dataclasses' generated signature
-            return None
-    return doc or None
+def package_modules() -> list[str]:
+    """Every module of the six packages but ``__init__`` and ``__main__``."""
+    out = []
+    for pkg in PACKAGES:
+        src = ROOT / "src" / pkg
+        for f in sorted((src / pkg).rglob("*.py")):
+            if f.stem not in ("__init__", "__main__"):
+                out.append(".".join(f.relative_to(src).with_suffix("").parts))
+    return out
+
+
+MODULES = package_modules()
+
+
+def _own_doc(cls: type) -> str | None:
+    """The class's own docstring: not a base's (rclpy's Node has one), nor the signature that
+    dataclasses writes for a dataclass without one."""
+    own = vars(cls).get("__doc__")
+    if not own or not own.strip():
+        return None
+    if dataclasses.is_dataclass(cls) and own.startswith(f"{cls.__name__}("):
+        return None
+    return own
 
 
 def _signature_gaps(fn, name: str, is_method: bool) -> list[str]:
@@ -122,6 +133,9 @@ class Base:
         """One step."""
         return u
 
+class Undocumented(Base):
+    pass
+
 class Child(Base):
     """A child."""
     def step(self, u: float) -> float:
@@ -140,11 +154,18 @@ class Child(Base):
     assert "no_hints: no return type hint" in gaps
     assert "Params: no docstring" in gaps
     assert not any(g.startswith("Child.step") for g in gaps)  # the base's docstring stands
+    assert "Undocumented: no docstring" in gaps  # a class's does not
     assert "Child.value: no docstring" in gaps and "Child.value: no return type hint" in gaps
     assert not any("_private" in g for g in gaps)
 
 
+def test_every_package_module_is_checked():
+    assert len(MODULES) > 80
+    assert {"udv_model.vehicle", "udv_walking_ctrl.adrc", "udv_supervisor.cli", "udv_msgs_py.convert",
+            "udv_supervisor.bench.graph"} <= set(MODULES)
+
+
 @pytest.mark.parametrize("name", MODULES)
-def test_the_core_is_documented_and_typed(name: str):
+def test_every_module_is_documented_and_typed(name: str):
     gaps = gaps_of_module(importlib.import_module(name))
     assert not gaps, f"{name}:\n  " + "\n  ".join(gaps)
