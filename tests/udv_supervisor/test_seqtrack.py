@@ -41,3 +41,17 @@ def test_publisher_met_mid_run_is_not_a_loss_and_missing_numbers_are_untracked()
     assert (a.lost, a.before_join, a.sent) == (0, 39, 41)
     assert s.add("/b", None) == 0 and s.account("/b").untracked == 1
     assert s.add("/a", 40, lambda: 2) == 0 and s.account("/a").duplicates == 1
+
+
+def test_a_first_number_delivered_twice_is_a_duplicate_unless_a_publisher_is_new():
+    s = SequenceTracker()
+    s.add("/a", 1)
+    assert s.add("/a", 1) == 0  # one publisher, 1 again: a re-delivery, not a second stream
+    assert s.add("/a", 2) == 0
+    a = s.account("/a")
+    assert (a.received, a.duplicates, a.sent, a.tails) == (3, 1, 2, [2])
+    s.add("/b", 1, lambda: 2)
+    s.add("/b", 1, lambda: 2)  # two publishers, both at their first: two streams
+    assert s.account("/b").tails == [1, 1] and s.account("/b").duplicates == 0
+    s.add("/b", 1, lambda: 2)  # a third 1 with two publishers: a duplicate
+    assert s.account("/b").duplicates == 1

@@ -11,8 +11,10 @@ publishers (``/diagnostics``: one per node) is split into *streams*: a
 number continues the stream that ended just before it; a number nobody
 continues starts a stream when it is 1 (a new publisher) or when there are
 fewer streams than matched publishers (a publisher met mid-run: its earlier
-numbers count as ``before_join``, not as lost); otherwise it continues the
-highest stream below it and the difference is counted as lost. With one
+numbers count as ``before_join``, not as lost); a number that ends a stream
+already is a duplicate (a re-delivery) when every matched publisher has its
+stream; otherwise a number continues the highest stream below it and the
+difference is counted as lost. With one
 publisher per topic, as in the contract's control topics, this is exact.
 With several it is an estimate: a gap can be found a few messages late or
 in another publisher's stream, and it can be missed when the writers'
@@ -60,15 +62,15 @@ class SequenceTracker:
             if t == seq - 1:
                 tails[i] = seq
                 return 0
+        if seq in tails and len(tails) >= max(1, publishers()):  # no publisher left to be new
+            a.duplicates += 1
+            return 0
         if seq == 1:
             tails.append(seq)
             return 0
         if len(tails) < max(1, publishers()):
             tails.append(seq)
             a.before_join += seq - 1
-            return 0
-        if seq in tails:
-            a.duplicates += 1
             return 0
         below = [i for i, t in enumerate(tails) if t < seq]
         if not below:
