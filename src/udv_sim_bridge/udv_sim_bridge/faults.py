@@ -8,11 +8,16 @@ step's message of ``TOPIC`` (a sensor topic key of the contract) is:
 * ``silence``: not published at all (a dead sensor or a cut cable);
 * ``nan``: published with a NaN reading;
 * ``range``: published with a reading far outside the physical range;
-* ``length``: published with one array element missing (for the IMU and
-  the gait clock, which have no arrays: a malformed field instead);
+* ``length``: published with one array element missing (the JointState
+  topics; the IMU, the gait clock and the drive status have no arrays:
+  the IMU's yaw rate is then infinite, the gait clock's source unknown);
 * ``backwards``: published as usual, plus a copy stamped 5 ms before the
   step (a stamp going backwards);
 * ``future``: published as usual, plus a copy stamped 1000 s ahead.
+
+The drive status has one bad form for ``nan``, ``range`` and ``length``
+alike: its ``enabled`` value reads ``maybe``. The gait clock's ``nan`` is
+its unknown source too, its ``range`` a negative plan time.
 
 The onboard nodes must reject every bad message, count it, report it, and
 hold the sliders; they never see which fault it was.

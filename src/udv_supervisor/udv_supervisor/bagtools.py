@@ -147,7 +147,7 @@ def summarize(path: Path) -> RunSummary:
     K_t = np.array([m.data[it] for _ns, m in st])
     K = np.array([m.data[iK] for _ns, m in st])
     xs = np.array([m.position[0] for _ns, m in data["/udv/slider/joint_states"]])
-    times = [ns for _ns, _m in data["/udv/slider/joint_states"] for ns in [_ns]]
+    times = [ns for ns, _m in data["/udv/slider/joint_states"]]
     return RunSummary(transitions, seq, [(r.t, r.target) for r in records], float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
                       float(xs.min()) if len(xs) else 0.0, float(xs.max()) if len(xs) else 0.0,
                       float(xs[-1]) if len(xs) else 0.0,

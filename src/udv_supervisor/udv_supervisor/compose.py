@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import importlib
 import sys
-from typing import Callable
+from typing import Callable, NoReturn
 
 from rclpy.node import Node
 
@@ -56,7 +56,7 @@ def factory(name: str) -> Callable[[], Node]:
     return obj
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> NoReturn:
     """``udv_compose``: the named nodes in this process (``node_tools.run_nodes``); exits with its
     code, :data:`PARAMETER_ERROR_EXIT` for a bad command line."""
     argv = list(sys.argv[1:] if argv is None else argv)

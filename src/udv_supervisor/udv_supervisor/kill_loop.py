@@ -148,8 +148,9 @@ def kill_loop(minutes: float, transport: str = "udp", rate_hz: float = 200.0, se
            transport, "--rate", f"{rate_hz:g}",
            # Long enough for the budget (a lockstep steady turn runs about 1 sim s per wall s here).
            "--duration", f"{minutes * 60 * 5 + 60:.0f}", "--record", str(bag)]
-    launcher = subprocess.Popen(cmd, stdout=open(work / "launch.log", "w"), stderr=subprocess.STDOUT,
-                                start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    with open(work / "launch.log", "w") as log:  # the child has its own copy of the descriptor
+        launcher = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                    start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     try:
         clock = _Clock()
     except BaseException:

@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, Iterator
 from udv_supervisor.mcap_bag import BagError  # bagtools re-exports it; this spares its imports (scipy)
 
 if TYPE_CHECKING:  # the parser imports this module, and no rosbags with it (test_startup_imports)
+    from rclpy.qos import QoSProfile
     from rosbags.interfaces import Connection
 
 CLOCK_TOPIC = "/clock"
@@ -133,7 +134,7 @@ class BagSource:
         self.close()
 
 
-def qos_for(conn: Connection) -> object:
+def qos_for(conn: Connection) -> QoSProfile:
     """The rclpy QoSProfile a player offers for ``conn``'s topic (see module doc)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 

@@ -45,7 +45,7 @@ class Comparison:
 
     seeds: tuple[int, ...]
     duration: float
-    mean: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
+    mean: dict[str, dict[str, float | int]] = field(default_factory=dict)  # controller -> metric -> value
     traces: dict[str, WalkTrace] = field(default_factory=dict)  # controller -> trace of seeds[0]
 
     def claims(self) -> list[tuple[str, bool, str]]:
