@@ -71,7 +71,7 @@ def gaps_of_class(cls: type, prefix: str) -> list[str]:
         if isinstance(raw, property):
             if raw.fget is None:
                 continue
-            if not inspect.getdoc(getattr(cls, attr, None)) and not _inherited_doc(cls, attr):
+            if not inspect.getdoc(raw) and not _inherited_doc(cls, attr):
                 out.append(f"{name}: no docstring")
             out += _signature_gaps(raw.fget, name, True)
             continue
