@@ -173,3 +173,19 @@ def test_zoh_float_path_equals_array_path(dt):
             ref = slider.step(np.array([[y, v], [y, v]]), np.array([u, u]), dt, params)[axis]
             assert both.step_one(float(y), float(v), float(u), axis) == tuple(ref)
         assert one.step_one(float(y), float(v), float(u)) == tuple(slider.step([y, v], u, dt, AX))
+
+
+def test_limit_voltage_is_the_lower_computers_last_line_in_order():
+    ax = DEFAULT_SLIDER.x
+    assert slider.limit_voltage(0.0, 0.0, 3.0, ax) == (3.0, ())
+    assert slider.limit_voltage(0.0, 0.0, math.nan, ax) == (0.0, ("non_finite_voltage",))
+    assert slider.limit_voltage(0.0, 0.0, -math.inf, ax) == (0.0, ("non_finite_voltage",))
+    assert slider.limit_voltage(0.0, 0.0, 1e3, ax) == (ax.u_max, ("voltage_clamped",))
+    assert slider.limit_voltage(0.0, 0.0, -1e3, ax) == (-ax.u_max, ("voltage_clamped",))
+    # The switch off applies nothing and is no intervention; the rail guard still brakes.
+    assert slider.limit_voltage(0.0, 0.0, 5.0, ax, enabled=False) == (0.0, ())
+    fast = (ax.soft_limit - 0.01, 1.0)  # 1 m/s toward the rail end, 1 cm from the soft limit
+    assert slider.limit_voltage(*fast, 0.0, ax, enabled=False) == (-ax.u_max, ("rail_brake",))
+    assert slider.limit_voltage(*fast, 1e3, ax) == (-ax.u_max, ("voltage_clamped", "rail_brake"))
+    assert slider.limit_voltage(ax.soft_limit, 0.0, 2.0, ax) == (0.0, ("soft_limit",))
+    assert slider.limit_voltage(ax.soft_limit, 0.0, -2.0, ax) == (-2.0, ())  # back inside: allowed

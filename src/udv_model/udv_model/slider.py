@@ -14,6 +14,8 @@ pure continuous-time Eq. 4 (with voltage saturation, without end stops).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -22,6 +24,8 @@ from udv_model.params import SliderAxisParams, SliderParams
 __all__ = [
     "axis_constants",
     "derivatives",
+    "limit_voltage",
+    "rail_guard",
     "saturate",
     "state_space",
     "step",
@@ -173,3 +177,25 @@ def rail_guard(position: float, velocity: float, u: float, axis: SliderAxisParam
     if (position >= axis.soft_limit and u > 0) or (position <= -axis.soft_limit and u < 0):
         return 0.0, "soft_limit"
     return u, None
+
+
+def limit_voltage(position: float, velocity: float, u: float, axis: SliderAxisParams,
+                  enabled: bool = True) -> tuple[float, tuple[str, ...]]:
+    """The lower computer's last line of defence on one axis's voltage command: ``(u, reasons)``.
+
+    A non-finite ``u`` becomes 0, one beyond ``u_max`` is clamped to it; with the stability
+    switch off (``enabled`` False) no control voltage is applied; then :func:`rail_guard`, which
+    brakes even with the switch off. ``reasons`` names each intervention in that order
+    (``non_finite_voltage``, ``voltage_clamped``, ``rail_brake`` / ``soft_limit``), empty when
+    ``u`` passed unchanged (the switch off is no intervention)."""
+    why: tuple[str, ...] = ()
+    if not math.isfinite(u):
+        u, why = 0.0, ("non_finite_voltage",)
+    elif abs(u) > axis.u_max:
+        u, why = math.copysign(axis.u_max, u), ("voltage_clamped",)
+    if not enabled:
+        u = 0.0
+    u, guard = rail_guard(position, velocity, u, axis)
+    if guard is not None:
+        why += (guard,)
+    return u, why

@@ -332,15 +332,9 @@ class HumanoidPlant:
         zero-order hold; the joints move on to the next plan sample."""
         out = []
         for i, (v, ax) in enumerate(zip(u, self.sliders.axes)):
-            if not math.isfinite(v):
-                self._count("non_finite_voltage")
-                v = 0.0
-            if abs(v) > ax.u_max:
-                self._count("voltage_clamped")
-                v = math.copysign(ax.u_max, v)
-            v, why = slider.rail_guard(float(self.s[i, 0]), float(self.s[i, 1]), v, ax)
-            if why:
-                self._count(why)
+            v, why = slider.limit_voltage(float(self.s[i, 0]), float(self.s[i, 1]), v, ax)
+            for w in why:
+                self._count(w)
             out.append(v)
         self.applied = (out[0], out[1])
         # ZohStepper.step's arithmetic in plain floats, one axis at a time (the same numbers).

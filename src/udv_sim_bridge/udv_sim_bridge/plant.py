@@ -182,17 +182,10 @@ class SimulatedPlant(PlantBackend):
         out = []
         state = self.s.tolist()
         for i, (u, ax) in enumerate(zip(command.voltage, self.sliders.axes)):
-            if not math.isfinite(u):
-                self._count("non_finite_voltage")
-                u = 0.0
-            if abs(u) > ax.u_max:
-                self._count("voltage_clamped")
-                u = math.copysign(ax.u_max, u)
-            if not self.enabled:
-                u = 0.0  # switch off: no control voltage, but the rail guard still brakes
-            u, why = slider.rail_guard(state[i][0], state[i][1], u, ax)
-            if why is not None:
-                self._count(why)
+            # switch off: no control voltage, but the rail guard still brakes
+            u, why = slider.limit_voltage(state[i][0], state[i][1], u, ax, self.enabled)
+            for w in why:
+                self._count(w)
             out.append(u)
         return out[0], out[1]
 
