@@ -78,15 +78,58 @@ def topic_counts(path: Path) -> dict[str, int]:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
+def topic_spans(path: Path) -> dict[str, tuple[int, int]]:
+    """``{topic: (first, last)}`` log times [ns] of each topic's messages in the bag's MCAP files
+    (those ``metadata.yaml`` lists), read through the files' chunk indexes: the first and the
+    last message of each topic, not the whole bag. Empty when a file has no summary to seek with
+    (then nothing is known per topic)."""
+    import yaml
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    spans: dict[str, tuple[int, int]] = {}
+    for name in meta.get("relative_file_paths", []):
+        with open(path / name, "rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            if summary is None or not summary.chunk_indexes:
+                return {}
+            for topic in sorted({c.topic for c in summary.channels.values()}):
+                first = next(reader.iter_messages(topics=[topic]), None)
+                last = next(reader.iter_messages(topics=[topic], reverse=True), None)
+                if first is None or last is None:
+                    continue
+                a, b = first[2].log_time, last[2].log_time
+                if topic in spans:
+                    a, b = min(a, spans[topic][0]), max(b, spans[topic][1])
+                spans[topic] = (a, b)
+    return spans
+
+
 def info(path: Path) -> dict:
-    """What ``udv bag info`` prints: topics, types, counts, rates, duration, modes."""
+    """What ``udv bag info`` prints: topics, types, counts, when each topic was published and at
+    what rate (its count over its own first-to-last span: a topic of one phase shows the rate it
+    ran at, not its share of the whole bag), duration, modes."""
     path = Path(path)
     with _reader(path) as reader:
         start, end = reader.start_time, reader.end_time
         dur = max(end - start, 0) * 1e-9
-        topics = [{"topic": c.topic, "type": c.msgtype, "count": c.msgcount,
-                   "rate_hz": (c.msgcount / dur) if dur > 0 else 0.0} for c in reader.connections]
+        conns = [(c.topic, c.msgtype, c.msgcount) for c in reader.connections]
         storage = reader.metadata.get("storage_identifier", "") if hasattr(reader, "metadata") else ""
+    try:
+        spans = topic_spans(path)
+    except Exception:  # rosbags read it: the counts stand, the spans are unknown
+        spans = {}
+    topics = []
+    for topic, msgtype, count in conns:
+        t = {"topic": topic, "type": msgtype, "count": count, "first_s": None, "last_s": None,
+             "rate_hz": (count / dur) if dur > 0 else 0.0}  # without its span: over the whole bag
+        if topic in spans:
+            a, b = spans[topic]
+            t["first_s"], t["last_s"] = (a - start) * 1e-9, (b - start) * 1e-9
+            t["rate_hz"] = (count - 1) / ((b - a) * 1e-9) if count > 1 and b > a else 0.0
+        topics.append(t)
     timeline = []
     data = read_topics(path, ["/udv/mode_transitions"])
     for ns, m in data["/udv/mode_transitions"]:
@@ -99,9 +142,11 @@ def info(path: Path) -> dict:
 def info_text(d: dict) -> str:
     """The text ``udv bag info`` prints of an :func:`info` dict: topic table, then mode timeline."""
     lines = [f"bag:       {d['path']}", f"duration:  {d['duration_s']:.3f} s", f"messages:  {d['messages']}",
-             "", f"{'topic':34s} {'type':38s} {'count':>8s} {'rate Hz':>9s}"]
+             "", f"{'topic':34s} {'type':38s} {'count':>8s} {'rate Hz':>9s} {'from s':>8s} {'to s':>8s}"]
     for t in d["topics"]:
-        lines.append(f"{t['topic']:34s} {t['type']:38s} {t['count']:8d} {t['rate_hz']:9.1f}")
+        span = (f" {t['first_s']:8.3f} {t['last_s']:8.3f}" if t.get("first_s") is not None else f" {'-':>8s} {'-':>8s}")
+        lines.append(f"{t['topic']:34s} {t['type']:38s} {t['count']:8d} {t['rate_hz']:9.1f}{span}")
+    lines.append("(rate: a topic's messages over its own first-to-last span)")
     lines += ["", "mode timeline:"]
     lines += [f"  {e['t_s']:9.3f} s  {e['transition']}" for e in d["mode_timeline"]] or ["  (no transitions)"]
     return "\n".join(lines)
