@@ -377,7 +377,8 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
 def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp_path):
     """Real time: the silence after a step whose drive status says ``stopping`` holds the sliders
     as any silence does, but is reported as the planned end (OK, no ERROR); once steps come
-    again the announcement is void, and the next silence is a fault again."""
+    again the announcement is void (the topics count from the new run, so a part late in its
+    first step is no fault), and the next silence is a fault again."""
     out = probe.collect(topic("voltage_cmd"))
     diags = probe.collect(topic("diagnostics"))
     pubs = _sensors(probe)
@@ -401,8 +402,13 @@ def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp
         stopped = next(s for s in sup() if s.message.startswith("lower computer stopped"))
         assert stopped.level == DiagnosticStatus.OK and f"t={(base + 5 * MS) * 1e-9:.3f} s" in stopped.message
         # A new run of the lower computer: back, and its silence without an announcement is a fault.
+        # Its first step's parts after the IMU come 20 ms late, past the 5 ms grace (one CI run on
+        # a loaded machine did so): a part late in the new run is not stale by the planned silence.
         base = time.time_ns()
-        _steps(probe, pubs, out, [base + k * MS for k in range(1, 6)], enabled=False)
+        _frame(pubs, base + MS, enabled=False, skip=tuple(k for k in KEYS if k != "imu"))
+        probe.spin_for(0.02)
+        _frame(pubs, base + MS, enabled=False, skip=("imu",))
+        _steps(probe, pubs, out, [base + k * MS for k in range(2, 6)], enabled=False)
         assert probe.spin_until(lambda: any(s.message.startswith("lower computer back") for s in sup()), 5)
         assert probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR
                                             and s.message.startswith("safe state: stale") for s in sup()), 5)

@@ -1,5 +1,7 @@
 """Sensor health logic: steps without a silent topic, ages on step stamps, stamp checks."""
 
+import pytest
+
 from udv_msgs_py.health import SensorTimeouts, StepGrouper, TopicAges, future_reason, silent_topics
 
 MS = 1_000_000
@@ -44,6 +46,26 @@ def test_ages_on_step_stamps_and_recovery():
     assert list(stale) == ["b"] and abs(stale["b"] - 0.006) < 1e-12
     assert ages.update(8 * MS, {"a"}) and ages.stale_events == {"b": 1}
     assert ages.update(9 * MS, {"a", "b"}) == {}
+
+
+def test_ages_restart_after_a_planned_stop_for_the_topics_fresh_at_it():
+    """A new run after an announced stop: a part late in its first step is not stale by the
+    length of the planned silence (it counts from that step, as at start-up); a topic that was
+    already stale at the stop stays stale; without the announcement the silence counts."""
+    def make():
+        ages = TopicAges(("a", "b", "c"), SensorTimeouts(imu=0.1))
+        ages.timeouts = type("T", (), {"of": staticmethod(lambda k: 0.005)})()
+        for k in range(1, 11):
+            ages.update(k * MS, {"a", "b"})  # c dead from the start: stale from 6 ms on
+        return ages
+    ages = make()
+    ages.planned_stop(10 * MS)
+    back = 5_000 * MS  # five seconds of planned silence
+    assert ages.update(back, {"a"}) == {"c": pytest.approx(4.999)}  # b late: not stale; c still
+    assert ages.update(back + 5 * MS, {"a"}).keys() == {"c"}  # b within its timeout of the new run
+    assert ages.update(back + 6 * MS, {"a"}).keys() == {"b", "c"}  # ... and beyond it
+    unplanned = make()
+    assert unplanned.update(back, {"a"}).keys() == {"b", "c"}  # a silence without announcement
 
 
 def test_future_and_silence():

@@ -190,7 +190,13 @@ class StepGrouper:
 
 
 class TopicAges:
-    """Each topic's age on the step stamps, and which are stale."""
+    """Each topic's age on the step stamps, and which are stale.
+
+    A topic never good counts from the first step (start-up). After a step that announced the
+    lower computer's stop (:meth:`planned_stop`), the next step begins a new run: a topic that
+    was good in the announced step counts from that next step, as at start-up, so a part late
+    in the new run's first step is not stale by the length of the planned silence; a topic
+    already stale at the stop stays stale."""
 
     def __init__(self, keys: tuple[str, ...], timeouts: SensorTimeouts) -> None:
         self.keys = tuple(keys)
@@ -200,11 +206,23 @@ class TopicAges:
         self.stale: dict[str, float] = {}
         #: How often each topic went stale (an entry, not a step count).
         self.stale_events: dict[str, int] = {}
+        #: The stamp of a step that announced the stop, until the next step (:meth:`planned_stop`).
+        self.stop_ns: int | None = None
+
+    def planned_stop(self, stamp_ns: int) -> None:
+        """The step at ``stamp_ns`` announced the lower computer's stop: the silence after it is
+        planned, and the topics good in it restart their ages at the next step."""
+        self.stop_ns = stamp_ns
 
     def update(self, stamp_ns: int, good: set[str]) -> dict[str, float]:
         """Record the topics good at ``stamp_ns``; return the stale ones with their ages [s]."""
         if self.first_ns is None:
             self.first_ns = stamp_ns
+        if self.stop_ns is not None and stamp_ns > self.stop_ns:
+            for k, last in self.last_good.items():
+                if last == self.stop_ns:  # fresh when the run stopped: its age restarts now
+                    self.last_good[k] = stamp_ns
+            self.stop_ns = None
         for k in good:
             self.last_good[k] = stamp_ns
         stale: dict[str, float] = {}

@@ -177,6 +177,7 @@ class SupervisorNode(Node):
                 self.get_logger().info(f"the lower computer stops after step t={stamp_ns * 1e-9:.3f} s "
                                        f"(its drive status says so): the silence after it is the planned end")
             self.stop_announced_ns = stamp_ns
+            self.frames.ages.planned_stop(stamp_ns)  # a next step begins a new run
         else:
             self.stop_announced_ns = None
 
