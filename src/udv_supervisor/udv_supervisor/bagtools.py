@@ -22,7 +22,7 @@ from udv_steering_ctrl.controller import STATE_LABELS
 
 from udv_supervisor.mcap_bag import BagError, RepairReport, repair as _repair
 
-__all__ = ["BagError", "info", "info_text", "read_topics", "repair", "summarize", "topic_counts"]
+__all__ = ["BagError", "bag_metadata", "info", "info_text", "read_topics", "repair", "summarize", "topic_counts"]
 
 
 @contextlib.contextmanager
@@ -78,18 +78,29 @@ def topic_counts(path: Path) -> dict[str, int]:
         return {c.topic: c.msgcount for c in reader.connections}
 
 
+def bag_metadata(path: Path) -> dict:
+    """The ``rosbag2_bagfile_information`` of the bag's ``metadata.yaml``, or {} when there is
+    none or it cannot be read."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load((Path(path) / "metadata.yaml").read_text())
+        info = meta["rosbag2_bagfile_information"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
 def topic_spans(path: Path) -> dict[str, tuple[int, int]]:
     """``{topic: (first, last)}`` log times [ns] of each topic's messages in the bag's MCAP files
     (those ``metadata.yaml`` lists), read through the files' chunk indexes: the first and the
     last message of each topic, not the whole bag. Empty when a file has no summary to seek with
     (then nothing is known per topic)."""
-    import yaml
     from mcap.reader import make_reader
 
     path = Path(path)
-    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     spans: dict[str, tuple[int, int]] = {}
-    for name in meta.get("relative_file_paths", []):
+    for name in bag_metadata(path).get("relative_file_paths") or []:
         with open(path / name, "rb") as fh:
             reader = make_reader(fh)
             summary = reader.get_summary()

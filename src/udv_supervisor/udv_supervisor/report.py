@@ -57,7 +57,7 @@ from udv_model.params import DEFAULT_VEHICLE
 from udv_msgs_py import convert
 from udv_msgs_py.topics import BY_KEY, topic
 from udv_supervisor import json_out
-from udv_supervisor.bagtools import BagError, _reader
+from udv_supervisor.bagtools import BagError, _reader, bag_metadata
 
 if TYPE_CHECKING:
     import argparse
@@ -545,13 +545,7 @@ def _lost_keys(vals: dict[str, str]) -> tuple[dict[str, int], int | None]:
 
 def custom_data(path: Path) -> dict[str, str]:
     """``custom_data`` of the bag's metadata.yaml (the recorder's final accounting), or {}."""
-    import yaml
-
-    try:
-        meta = yaml.safe_load((Path(path) / "metadata.yaml").read_text())
-        cd = meta["rosbag2_bagfile_information"].get("custom_data") or {}
-    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
-        return {}
+    cd = bag_metadata(path).get("custom_data") or {}
     return {str(k): str(v) for k, v in cd.items()} if isinstance(cd, dict) else {}
 
 

@@ -30,11 +30,13 @@ were once argued as "beyond L5 0.0586 / 0.0506", but Table 1's ZMP_ec is a
 change per 0.06 s (:mod:`udv_walking_ctrl.levels`), so L5 is about 0.98 and
 0.84 m/s; at 16 and 18 s/m the rate input is beyond even the widest
 universe (xi = 1.5) in 43 % (X) and 50 % (Y) of the steps of the default 6 s
-walk (seed 0, K-means variant), and the basis works mostly on the sign of
-``ec``. Full scales just beyond L5 in m/s (``k_ec`` 1.0 and 1.1 s/m) tracked
+walk (seed 0, K-means variant; the script in docs/parameters.md), and the
+basis works mostly on the sign of ``ec``. Full scales just beyond L5 in m/s
+(a parameter file with ``vufc_x.k_ec: 1.0`` and ``vufc_y.k_ec: 1.1``) tracked
 the X ZMP worse in ``udv sim walking --compare --params FILE`` (RMS: VUFC-ADRC
 0.0171 against 0.0156 m, with K-means 0.0174 against 0.0165; Y within 0.0001;
-seeds 0-2), so the values stay as tuned choices (``udv sim walking --tune`` scales ``k_e`` and ``k_ec`` together).
+seeds 0-2), so the values stay as tuned choices (``udv sim walking --tune``
+scales ``k_e`` and ``k_ec`` together).
 ``k_y = 0.2 m`` keeps ``k_y * 1.5`` (largest gamma of the universe times the
 largest basis output) inside the 0.33 m soft limit; the controller clips
 ``y_d`` as well.
