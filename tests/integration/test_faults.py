@@ -384,7 +384,11 @@ def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp
     pubs = _sensors(probe)
     log = tmp_path / "sup.log"
     sup = lambda: _status(diags, "udv_supervisor")  # noqa: E731
-    with node_process("udv_supervisor", {"sensor.grace_s": "0.005"}, log):
+    # Timeouts of 1 s, as in the test above: a CI run on a loaded machine held this process 0.155 s
+    # between two of the first steps, which the default 0.1 s rightly took for a silence (an ERROR
+    # before the stop). The planned silence below lasts well over 1 s of the lower computer's clock.
+    params = {"sensor.grace_s": "0.005", **{f"sensor.timeout.{k}": "1.0" for k in KEYS}}
+    with node_process("udv_supervisor", params, log):
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1, 30)
         probe.spin_for(0.5)
         base = time.time_ns()
