@@ -375,8 +375,9 @@ def test_real_time_silence_and_stale_commands(probe, tmp_path):
 
 
 def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp_path):
-    """Real time: the silence after a step whose drive status says ``stopping`` holds the sliders
-    as any silence does, but is reported as the planned end (OK, no ERROR); once steps come
+    """Real time: the silence after a step whose drive status says ``stopping`` (here late, after
+    the rest of its step) holds the sliders as any silence does, but is reported as the planned
+    end (OK, no ERROR); once steps come
     again the announcement is void (the topics count from the new run, so a part late in its
     first step is no fault), and the next silence is a fault again."""
     out = probe.collect(topic("voltage_cmd"))
@@ -393,7 +394,14 @@ def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp
         probe.spin_for(0.5)
         base = time.time_ns()
         _steps(probe, pubs, out, [base + k * MS for k in range(1, 5)], enabled=False)
-        _steps(probe, pubs, out, [base + 5 * MS], enabled=False, stopping=True)
+        # The announcing step's drive status comes 20 ms after the rest, past the grace (a CI run
+        # on a loaded machine split this step so): the step completes without it, and the late
+        # part still announces the stop.
+        n = len(out)
+        _frame(pubs, base + 5 * MS, enabled=False, stopping=True, skip=("drive_status",))
+        probe.spin_for(0.02)
+        _frame(pubs, base + 5 * MS, enabled=False, stopping=True, skip=tuple(k for k in KEYS if k != "drive_status"))
+        assert probe.spin_until(lambda: len(out) > n, 10), "no command for the announcing step"
         n = len(out)
         assert probe.spin_until(lambda: any(s.message.startswith("lower computer stopped as announced")
                                             for s in sup()), 5), [s.message for s in sup()]

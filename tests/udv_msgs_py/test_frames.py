@@ -91,6 +91,52 @@ def test_the_next_message_completes_a_step_that_has_waited_its_grace(assembler, 
     assert diag.rejected["legs.missing"] == 3
 
 
+def test_a_late_good_part_reaches_on_late_and_counts_for_its_age(assembler, monkeypatch):
+    """A part that comes after its step completed without it (the step waited its grace) is
+    counted late; a good one goes to ``on_late`` (the supervisor reads the stop announcement
+    there) and keeps the topic from going stale; a bad one does neither. ``good_part`` gives
+    the parts of a step that completed without some other part."""
+    asm, done, diag = assembler
+    from udv_msgs_py.convert import BadMessage
+
+    late: list[tuple[str, int, object]] = []
+    asm.on_late = lambda key, stamp, reading: late.append((key, stamp, reading))
+    steady = [10.0]
+    monkeypatch.setattr(frames.time, "monotonic", lambda: steady[0])
+    asm._on_msg("imu", _msg(1 * MS))
+    asm._on_msg("legs", _msg(1 * MS))
+    assert asm.good_part("legs") == "legs" and asm.good_part("imu") == "imu"
+    # Step 2: legs stalls past the grace, the step completes without it, then legs comes.
+    asm._on_msg("imu", _msg(2 * MS))
+    steady[0] += asm.health.grace_s * 1.1
+    asm._flush()
+    assert done[-1] == (2 * MS, (), ("legs: no message for this step",))  # a step with errors: no parts
+    assert asm.good_part("imu") == "imu" and asm.good_part("legs") is None
+    asm._on_msg("legs", _msg(2 * MS))
+    assert late == [("legs", 2 * MS, "legs")] and diag.rejected["legs.late"] == 1
+    assert asm.ages.last_good["legs"] == 2 * MS
+    # 12 ms later (legs' timeout is 10 ms) legs is not stale: its last good message is step 2's.
+    asm._on_msg("imu", _msg(12 * MS))
+    asm._on_msg("legs", _msg(12 * MS))
+    assert "legs" not in asm.stale
+    # Without the late part counting, the same ages would have called it stale (11 ms).
+    ages = frames.TopicAges(("imu", "legs"), asm.health.timeout)
+    ages.update(1 * MS, {"imu", "legs"})
+    ages.update(2 * MS, {"imu"})
+    assert "legs" in ages.update(12 * MS, {"imu"})
+
+    def bad_legs(_m):
+        raise BadMessage("legs: 11 positions, expected 12")
+
+    monkeypatch.setattr(frames, "_PARSERS", {"imu": lambda m: "imu", "legs": bad_legs})
+    asm._on_msg("imu", _msg(13 * MS))
+    steady[0] += asm.health.grace_s * 1.1
+    asm._flush()
+    asm._on_msg("legs", _msg(13 * MS))  # late and bad: counted, not handed on
+    assert diag.rejected["legs.late"] == 2 and diag.rejected["legs"] == 1
+    assert len(late) == 1 and asm.ages.last_good["legs"] == 12 * MS
+
+
 def test_backwards_stamps_are_rejected_and_do_not_count_as_speaking(assembler):
     asm, done, diag = assembler
     asm._on_msg("imu", _msg(10 * MS))

@@ -148,6 +148,14 @@ class PartsAssembler:
     ``sensor.timeout.<topic>`` on the step stamps. A stamp going backwards
     or too far ahead of the node's clock is rejected and counted.
 
+    A part that comes after its step has completed without it (*late*: the
+    step waited its grace) is counted as ``<topic>.late``; when it is good it
+    still counts for the topic's age, and :attr:`on_late` gets it: a node
+    that must not lose what a part says (the supervisor: the lower
+    computer's announced stop in the drive status) reads it there.
+    :meth:`good_part` gives a part of the last completed step, also of a
+    step that completed without some other part.
+
     Passive (:meth:`set_passive`; an inactive controller, which answers no
     step): a message updates :attr:`newest_part_ns` (after the future check)
     and the topic's arrival time, but is not grouped into steps. Made
@@ -179,6 +187,11 @@ class PartsAssembler:
         #: Stale topics of the last completed step -> age [s]; missing parts of it.
         self.stale: dict[str, float] = {}
         self.missing: tuple[str, ...] = ()
+        #: The parts of the last completed step (readings, or the reasons they failed).
+        self.parts: dict = {}
+        #: Called as ``on_late(key, stamp_ns, reading)`` with a good part of the last completed
+        #: step that came after the step had completed without it; None: only counted.
+        self.on_late: Callable[[str, int, object], None] | None = None
         self.last_rx: dict[str, float] = {}
         self.listen_since = time.monotonic()
         self.subs = []
@@ -272,6 +285,10 @@ class PartsAssembler:
             # grouper now waits for it from the next step on; counted, not
             # logged (it is the normal end of a silence).
             self.diag.rejected[f"{key}.late"] = self.diag.rejected.get(f"{key}.late", 0) + 1
+            if not isinstance(value, _Bad):  # good, though late: the topic is not stale by it
+                self.ages.good_late(key, stamp)
+                if self.on_late is not None:
+                    self.on_late(key, stamp, value)
 
     def _parse(self, key: str, msg):
         """The reading, or a ``_Bad`` holding why the message failed validation (counted).
@@ -315,6 +332,11 @@ class PartsAssembler:
         while self.sync.flush_overdue(now):
             pass
 
+    def good_part(self, key: str) -> object | None:
+        """The last completed step's reading of ``key``; None when it did not come or was bad."""
+        value = self.parts.get(key)
+        return None if isinstance(value, _Bad) else value
+
     def silent(self) -> dict[str, float]:
         """Topics with no message at all for longer than their timeout (steady clock)."""
         return silent_topics(self.last_rx, self.keys, self.health.timeout, time.monotonic(),
@@ -322,6 +344,7 @@ class PartsAssembler:
 
     def _complete(self, stamp_ns: int, parts: dict, missing: tuple[str, ...]) -> None:
         self.last_stamp_ns = stamp_ns
+        self.parts = parts
         good = {k for k, v in parts.items() if not isinstance(v, _Bad)}
         self.stale = self.ages.update(stamp_ns, good)
         self.missing = missing

@@ -214,6 +214,13 @@ class TopicAges:
         planned, and the topics good in it restart their ages at the next step."""
         self.stop_ns = stamp_ns
 
+    def good_late(self, key: str, stamp_ns: int) -> None:
+        """A good message of ``key`` for the step at ``stamp_ns``, which completed without it: the
+        topic's last good message is that one from now on (its staleness is judged at the next
+        step; a late part of a step that announced the stop restarts its age with the others)."""
+        if stamp_ns > self.last_good.get(key, -1):
+            self.last_good[key] = stamp_ns
+
     def update(self, stamp_ns: int, good: set[str]) -> dict[str, float]:
         """Record the topics good at ``stamp_ns``; return the stale ones with their ages [s]."""
         if self.first_ns is None:

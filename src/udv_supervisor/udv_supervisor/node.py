@@ -80,6 +80,7 @@ class SupervisorNode(Node):
         #: stop (``DriveStatus.stopping``), else None: the silence after it is the planned end.
         #: (A step voids it, and its hold with it: SafeHold.update, so a planned hold always has it.)
         self.stop_announced_ns: int | None = None
+        self.frames.on_late = self._on_late_part
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.last_frame_wall = time.monotonic()
         #: Per controller: its node publishes its request topic; unexpected writers there.
@@ -149,7 +150,7 @@ class SupervisorNode(Node):
             self._watchdog()  # a step still waiting past command_wait_s is released first
         decision: Decision | None = None
         self.last_frame_wall = time.monotonic()
-        self._note_stop(stamp_ns, frame)
+        self._note_stop(stamp_ns)
         ev = self._safe_update(self.frames.stale)
         if frame is not None and not self.safe.active:
             legs = self.frames.extra.get("legs")
@@ -170,16 +171,29 @@ class SupervisorNode(Node):
             self._refresh_values()
         return ev
 
-    def _note_stop(self, stamp_ns: int, frame: SensorFrame | None) -> None:
-        """Whether this newest step announced the lower computer's stop (logged once)."""
-        if frame is not None and frame.drive.stopping:
-            if self.stop_announced_ns is None:
-                self.get_logger().info(f"the lower computer stops after step t={stamp_ns * 1e-9:.3f} s "
-                                       f"(its drive status says so): the silence after it is the planned end")
-            self.stop_announced_ns = stamp_ns
-            self.frames.ages.planned_stop(stamp_ns)  # a next step begins a new run
+    def _note_stop(self, stamp_ns: int) -> None:
+        """Whether this newest step announced the lower computer's stop (logged once): its drive
+        status says so, whether or not the rest of the step came and was good."""
+        drive = self.frames.good_part("drive_status")
+        if drive is not None and drive.stopping:
+            self._stop_announced(stamp_ns)
         else:
             self.stop_announced_ns = None
+
+    def _stop_announced(self, stamp_ns: int) -> None:
+        if self.stop_announced_ns is None:
+            self.get_logger().info(f"the lower computer stops after step t={stamp_ns * 1e-9:.3f} s "
+                                   f"(its drive status says so): the silence after it is the planned end")
+        self.stop_announced_ns = stamp_ns
+        self.frames.ages.planned_stop(stamp_ns)  # a next step begins a new run
+
+    def _on_late_part(self, key: str, stamp_ns: int, reading: object) -> None:
+        """A good part of the newest step that came after the step had completed without it (it
+        waited ``sensor.grace_s``): a drive status announcing the stop still announces it. The
+        lower computer publishes it last, so a step split by a stall on either side (seen in CI,
+        at the 5 ms grace) loses it first; the silence after it would be taken for a fault."""
+        if key == "drive_status" and reading.stopping:
+            self._stop_announced(stamp_ns)
 
     def _announce_safe(self, ev: str | None) -> None:
         if ev == "enter":
