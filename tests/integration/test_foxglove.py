@@ -32,6 +32,7 @@ from udv_supervisor.launcher import executable, stop_group
 from udv_supervisor.recorder_node import leads_with_time
 
 #: What the SDK's server accepts (0.30 speaks foxglove.sdk.v1; the app offers both).
+MS = 1_000_000
 SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
 
 
@@ -165,6 +166,13 @@ def count(got, name: str) -> int:
     return sum(1 for n, _, _ in got if n == name)
 
 
+def _mode(raw: bytes) -> int:
+    """The mode number in a ``/udv/mode`` message's CDR."""
+    from std_msgs.msg import UInt8
+
+    return deserialize_message(raw, UInt8).data
+
+
 def check_decodes(got) -> None:
     """Every payload is the contract type's CDR; a header stamp equals the message's log time."""
     for name, log_time, raw in got:
@@ -243,12 +251,26 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         c1.close_abruptly()  # mid-run, no close frame
 
         # Second client after the first one vanished: the latched mode is sent at subscription.
+        # It reads the mode alone until Q1 (the steering controller's topics exist only from then
+        # on), then the rest. Subscribed to everything from the start, a client that reads slower
+        # than the graph publishes falls behind by what the sockets hold: under load this Python
+        # client got the first steering state 10-29 s after subscribing, 620 steps of every other
+        # topic later, and once not within 40 s.
         c2 = WsClient(port, timeout=10.0)
         chans2 = handshake(c2, 10.0)
-        subs2 = subscribe_all(c2, chans2)
-        want = [topic(k).name for k in ("clock", "imu", "slider", "steering", "wheels", "mode", "diagnostics",
+        mode_name = topic("mode").name
+        mode_id = next(cid for cid, ch in chans2.items() if ch["topic"] == mode_name)
+        c2.send_json({"op": "subscribe", "subscriptions": [{"id": mode_id, "channelId": mode_id}]})
+        modes = collect(c2, {mode_id: mode_name}, lambda g: len(g) >= 1, 10.0)
+        assert modes, "the latched mode was not sent at subscription"
+        modes += collect(c2, {mode_id: mode_name}, lambda g: any(_mode(raw) == 1 for _, _, raw in modes + g), 120.0)
+        assert any(_mode(raw) == 1 for _, _, raw in modes), [_mode(raw) for _, _, raw in modes]
+        want = [topic(k).name for k in ("clock", "imu", "slider", "steering", "wheels", "diagnostics",
                                         "steering_state", "voltage_cmd")]
-        got2 = collect(c2, subs2, lambda g: all(count(g, n) for n in want), 40.0)
+        rest = [{"id": cid, "channelId": cid} for cid, ch in chans2.items() if cid != mode_id]
+        c2.send_json({"op": "subscribe", "subscriptions": rest})
+        subs2 = {cid: ch["topic"] for cid, ch in chans2.items()}
+        got2 = modes + collect(c2, subs2, lambda g: all(count(g, n) for n in want), 40.0)
         missing = [n for n in want if not count(got2, n)]
         assert not missing, f"no message on {missing} (got {sorted({n for n, _, _ in got2})})"
         check_decodes(got1 + got2)
@@ -305,6 +327,46 @@ def test_latched_mode_reaches_a_client_that_joins_later(tmp_path: Path, probe):
             assert deserialize_message(raw, UInt8).data == 3
             assert abs(log_time - t_pub) < 60 * 10**9  # wall time (no header: the node's clock)
         assert proc.poll() is None, "the live view died when a client went away"
+
+
+def test_max_rate_thins_each_topic_evenly_on_log_time_and_never_the_latched_ones(tmp_path: Path, probe):
+    """``max_rate_hz`` 100: of an IMU stamped every millisecond a client gets messages at least
+    10 ms of log time apart (the header stamps), the latched mode all the same, and the node
+    counts what it held back."""
+    from rosutil import diag_values
+    from std_msgs.msg import UInt8
+
+    from udv_model.signals import ImuReading
+    from udv_msgs_py import convert
+
+    port = free_port()
+    imu, mode = topic("imu"), topic("mode")
+    diags = probe.collect(topic("diagnostics"))
+    with node_process("udv_foxglove", {"port": str(port), "max_rate_hz": "100.0"}, tmp_path / "fg.log"):
+        assert _wait_port(port), "the live view never listened"
+        pub = probe.pub(imu)
+        assert probe.spin_until(lambda: probe.node.count_subscribers(imu.name) >= 1, 30)
+        c = WsClient(port, timeout=30.0)
+        subs = subscribe_all(c, handshake(c, 30.0))
+        probe.spin_for(0.5)  # the subscription is the server's before anything is published
+        base = time.time_ns()
+        for k in range(200):
+            pub.publish(convert.imu_to_msg(base + k * MS, ImuReading((base + k * MS) * 1e-9, 0.2, 0.0, 2.9)))
+            if k % 10 == 9:
+                probe.spin_for(0.005)  # within the reader's 100-deep history between two polls
+        probe.pub(mode).publish(UInt8(data=3))
+        got = collect(c, subs, lambda g: count(g, mode.name) >= 1 and count(g, imu.name) >= 5, 20.0)
+        probe.spin_for(1.5)
+        got += collect(c, subs, lambda g: False, 1.0)
+        c.close_abruptly()
+        assert probe.spin_until(lambda: int(diag_values(diags, "udv_foxglove").get("thinned", "0")) > 0, 5)
+        thinned = int(diag_values(diags, "udv_foxglove")["thinned"])
+    check_decodes(got)
+    stamps = [lt for n, lt, _ in got if n == imu.name]
+    assert count(got, mode.name) >= 1, "the latched mode was thinned"
+    assert 5 <= len(stamps) <= 20, stamps
+    assert all(b - a >= 10 * MS for a, b in zip(stamps, stamps[1:])), [(b - a) / MS for a, b in zip(stamps, stamps[1:])]
+    assert thinned >= 200 - 20 - 100  # held back: all but one in ten, less what DDS may have dropped
 
 
 def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):

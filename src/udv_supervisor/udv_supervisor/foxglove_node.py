@@ -18,6 +18,13 @@ advertises the ``time`` capability and broadcasts that clock, so the app's
 timeline follows sim time in lockstep. A client that subscribes to a
 latched topic (mode, transitions) gets its current state at once.
 
+A client that reads slower than the graph publishes falls behind by what
+the sockets hold (then the server's ``backlog`` drops the oldest): a
+Python client on a loaded 2-core machine got a lockstep run's messages
+10-29 s late. ``max_rate_hz`` thins each topic evenly on log time for such
+a client or a slow link (:class:`Thinning`); latched topics are never
+thinned.
+
 Never in the lockstep's way: the readers of control data are best-effort,
 keep-last (``depth``), so a slow live view loses samples instead of holding
 a writer back (a keep-last reliable writer never waits for a reader
@@ -77,6 +84,10 @@ class FoxgloveParams:
                                      lo=0.1, hi=1000.0, unit="Hz")
     backlog: int = param(1024, "outgoing messages buffered per client; the oldest is dropped when full",
                          lo=16, hi=1_000_000)
+    max_rate_hz: float = param(0.0, "at most this many messages a second of log time (sim time in lockstep) per "
+                               "topic go to the clients, evenly spaced (0: every message); for a slow client or "
+                               "link, which otherwise falls behind by what the sockets hold; latched topics are "
+                               "never thinned", lo=0.0, hi=1_000_000.0, unit="Hz")
 
 
 def port_problem(host: str, port: int) -> str | None:
@@ -198,6 +209,29 @@ class SimClockMap:
         return self.sim[-1] if self.sim else 0
 
 
+class Thinning:
+    """At most one message per topic every ``1 / max_rate_hz`` of log time (0: every message):
+    a client sees each topic evenly spaced on its timeline, whatever the graph's rate. A log time
+    going back (a new run; a replay started again) starts the topic afresh."""
+
+    def __init__(self, max_rate_hz: float) -> None:
+        self.period_ns = int(round(1e9 / max_rate_hz)) if max_rate_hz > 0 else 0
+        self.last: dict[str, int] = {}
+        #: Messages held back, in all.
+        self.skipped = 0
+
+    def admit(self, name: str, log_ns: int) -> bool:
+        """Whether the message of topic ``name`` at log time ``log_ns`` goes to the clients."""
+        if not self.period_ns:
+            return True
+        last = self.last.get(name)
+        if last is not None and last <= log_ns < last + self.period_ns:
+            self.skipped += 1
+            return False
+        self.last[name] = log_ns
+        return True
+
+
 class FoxgloveNode(Node):
     """Readers of every contract topic, polled (no executor), and the foxglove-sdk server."""
 
@@ -228,6 +262,7 @@ class FoxgloveNode(Node):
         self.by_channel = {ch.id(): name for name, ch in self.channels.items()}
         self.received = 0
         self.forwarded = 0
+        self.thinning = Thinning(self.p.max_rate_hz)
         self.last_ns = 0
         self.diag = Diagnostics(self, "udv_foxglove", stamp_ns=self._now_ns)
         self.subs = []
@@ -267,7 +302,7 @@ class FoxgloveNode(Node):
         self.last_ns = max(self.last_ns, ns)
         if latched is not None:
             latched.append((raw, ns))
-        if live:
+        if live and (latched is not None or self.thinning.admit(t.name, ns)):
             ch.log(raw, log_time=ns)
             self.forwarded += 1
 
@@ -303,7 +338,8 @@ class FoxgloveNode(Node):
             self.get_logger().warning(f"live view: {exc}", throttle_duration_sec=10.0)
 
     def tick_diag(self) -> None:
-        """Publish health on ``/diagnostics``: clients, subscriptions, messages received and forwarded [1/s]."""
+        """Publish health on ``/diagnostics``: clients, subscriptions, messages received, forwarded and
+        thinned, and the rates [1/s]."""
         from diagnostic_msgs.msg import DiagnosticStatus
 
         clients, nsubs, seen = self.listener.snapshot()
@@ -314,7 +350,8 @@ class FoxgloveNode(Node):
         self.diag.values.update({
             "url": f"ws://{self.p.host}:{self.server.port}", "clients_subscribed": str(clients),
             "subscriptions": str(nsubs), "clients_seen": str(seen), "received": str(self.received),
-            "forwarded": str(self.forwarded), "received_per_s": f"{(self.received - r0) / dt:.0f}",
+            "forwarded": str(self.forwarded), "thinned": str(self.thinning.skipped),
+            "received_per_s": f"{(self.received - r0) / dt:.0f}",
             "forwarded_per_s": f"{(self.forwarded - f0) / dt:.0f}"})
         self.diag.publish(DiagnosticStatus.OK, f"serving, {clients} client(s)")
 
