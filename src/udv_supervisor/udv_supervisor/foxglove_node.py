@@ -18,10 +18,10 @@ advertises the ``time`` capability and broadcasts that clock, so the app's
 timeline follows sim time in lockstep. A client that subscribes to a
 latched topic (mode, transitions) gets its current state at once.
 
-A client that reads slower than the graph publishes falls behind by what
-the sockets hold (then the server's ``backlog`` drops the oldest): a
-Python client on a loaded 2-core machine got a lockstep run's messages
-10-29 s late. ``max_rate_hz`` thins each topic evenly on log time for such
+A client that reads slower than the graph publishes falls behind (what it
+has not read waits in the sockets and in the server's ``backlog``, which
+drops the oldest when full): a Python client on a loaded 2-core machine got
+a lockstep run's messages 10-29 s late. ``max_rate_hz`` thins each topic evenly on log time for such
 a client or a slow link (:class:`Thinning`); latched topics are never
 thinned.
 
@@ -86,8 +86,7 @@ class FoxgloveParams:
                          lo=16, hi=1_000_000)
     max_rate_hz: float = param(0.0, "at most this many messages a second of log time (sim time in lockstep) per "
                                "topic go to the clients, evenly spaced (0: every message); for a slow client or "
-                               "link, which otherwise falls behind by what the sockets hold; latched topics are "
-                               "never thinned", lo=0.0, hi=1_000_000.0, unit="Hz")
+                               "link, which otherwise falls behind; latched topics are never thinned", lo=0.0, hi=1_000_000.0, unit="Hz")
 
 
 def port_problem(host: str, port: int) -> str | None:
