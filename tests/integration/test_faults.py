@@ -400,7 +400,8 @@ def test_real_time_silence_after_an_announced_stop_is_the_planned_end(probe, tmp
         n = len(out)
         _frame(pubs, base + 5 * MS, enabled=False, stopping=True, skip=("drive_status",))
         probe.spin_for(0.02)
-        _frame(pubs, base + 5 * MS, enabled=False, stopping=True, skip=tuple(k for k in KEYS if k != "drive_status"))
+        _frame(pubs, base + 5 * MS, enabled=False, stopping=True,
+               skip=tuple(k for k in KEYS if k != "drive_status"))
         assert probe.spin_until(lambda: len(out) > n, 10), "no command for the announcing step"
         n = len(out)
         assert probe.spin_until(lambda: any(s.message.startswith("lower computer stopped as announced")

@@ -86,7 +86,8 @@ class FoxgloveParams:
                          lo=16, hi=1_000_000)
     max_rate_hz: float = param(0.0, "at most this many messages a second of log time (sim time in lockstep) per "
                                "topic go to the clients, evenly spaced (0: every message); for a slow client or "
-                               "link, which otherwise falls behind; latched topics are never thinned", lo=0.0, hi=1_000_000.0, unit="Hz")
+                               "link, which otherwise falls behind; latched topics are never thinned",
+                               lo=0.0, hi=1_000_000.0, unit="Hz")
 
 
 def port_problem(host: str, port: int) -> str | None:
