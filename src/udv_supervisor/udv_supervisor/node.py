@@ -190,8 +190,9 @@ class SupervisorNode(Node):
     def _on_late_part(self, key: str, stamp_ns: int, reading: object) -> None:
         """A good part of the newest step that came after the step had completed without it (it
         waited ``sensor.grace_s``): a drive status announcing the stop still announces it. The
-        lower computer publishes it last, so a step split by a stall on either side (seen in CI,
-        at the 5 ms grace) loses it first; the silence after it would be taken for a fault."""
+        sim bridge publishes it after the other vehicular parts, so a step split by a stall (seen
+        in CI, at the 5 ms grace) loses it first of them; the silence after it would otherwise be
+        taken for a fault."""
         if key == "drive_status" and reading.stopping:
             self._stop_announced(stamp_ns)
 
