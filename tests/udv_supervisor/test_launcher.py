@@ -217,6 +217,8 @@ def test_respawn_runs_over_udp_alone_on_the_loopback(tmp_path):
     (LaunchConfig("mission", compose=True, respawn=True), "--compose and --respawn"),
     (LaunchConfig("mission", single_process=True, respawn=True), "--single-process and --respawn"),
     (LaunchConfig("mission", compose=True, single_process=True), "two process layouts"),
+    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=-1.0), "max rate"),
+    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=float("nan")), "max rate"),
 ])
 def test_bad_configurations_are_clear_errors(cfg, match):
     with pytest.raises(LaunchError, match=match):
@@ -232,6 +234,22 @@ def test_cli_rejects_the_split_in_lockstep_and_bad_options(capsys):
     assert "unknown scenario" in capsys.readouterr().err
     assert cli.main(["launch", "mission", "--realtime", "--no-record", "--domain-id", "999"]) == 2
     assert "domain ID" in capsys.readouterr().err
+    assert cli.main(["launch", "mission", "--no-record", "--foxglove-max-rate", "50"]) == 2
+    assert "add --foxglove" in capsys.readouterr().err
+
+
+def test_the_live_views_max_rate_reaches_it_only_when_given():
+    """``--foxglove-max-rate HZ`` becomes udv_foxglove's ``max_rate_hz`` (a float); without it the
+    node keeps its own value (0, or a parameter file's), which a -p would override."""
+    def foxglove_params(cfg):
+        args = _node_args("udv_foxglove", cfg)
+        return [args[i + 1] for i, a in enumerate(args) if a == "-p"]
+
+    given = LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=50)
+    assert "max_rate_hz:=50.0" in foxglove_params(given) and "port:=8765" in foxglove_params(given)
+    assert not any(p.startswith("max_rate_hz") for p in foxglove_params(LaunchConfig("mission", foxglove_port=8765)))
+    a = cli.build_parser().parse_args(["launch", "mission", "--foxglove", "--foxglove-max-rate", "20"])
+    assert a.foxglove_max_rate == 20.0
 
 
 def test_the_driver_sends_at_an_operators_rate_in_real_time_at_most_the_control_rate():

@@ -1,7 +1,7 @@
 """The ``udv`` command line.
 
   udv launch SCENARIO [--params FILE] [--seed N] [--realtime] [--record DIR | --no-record]
-             [--foxglove [--foxglove-port 8765]]   live view on a Foxglove WebSocket
+             [--foxglove [--foxglove-port 8765] [--foxglove-max-rate HZ]]   live view on a Foxglove WebSocket
              [--no-sim] [--respawn] [--compose | --single-process] [--domain-id N] [--discovery {localhost,subnet}] [--peers H1,H2]
              [--driver-rate HZ]   real time: the scenario driver's command rate (100 Hz, at most the control rate)
   udv sim-bridge --realtime [--scenario S] [--rate HZ] [--driver-rate HZ] [--duration S] [--domain-id N] [--peers H]
@@ -71,6 +71,9 @@ def cmd_launch(a: argparse.Namespace) -> int:
         a.rate = REALTIME_RATE_HZ if a.realtime else LOCKSTEP_RATE_HZ
     cfg = LaunchConfig(a.scenario, Path(a.params) if a.params else None, a.seed, a.realtime, record,
                        a.rate, a.duration, driver_rate_hz=a.driver_rate)
+    if a.foxglove_max_rate is not None and not a.foxglove:
+        print("udv launch: --foxglove-max-rate is for the live view: add --foxglove", file=sys.stderr)
+        return 2
     if a.foxglove:
         from udv_supervisor.foxglove_node import port_problem
 
@@ -78,6 +81,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
             print(f"udv launch: --foxglove-port: {why}", file=sys.stderr)
             return 2
         cfg.foxglove_port = a.foxglove_port
+        cfg.foxglove_max_rate_hz = a.foxglove_max_rate
     cfg.sim, cfg.respawn, cfg.compose, cfg.single_process = not a.no_sim, a.respawn, a.compose, a.single_process
     apply_dds_args(a, cfg)
     try:
@@ -518,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--foxglove", action="store_true",
                     help="serve every topic live on a Foxglove WebSocket (ws://localhost:PORT)")
     la.add_argument("--foxglove-port", type=int, default=8765, help="port of --foxglove (default 8765)")
+    la.add_argument("--foxglove-max-rate", type=float, default=None, metavar="HZ",
+                    help="with --foxglove: at most HZ messages a second of log time per topic to the clients, "
+                         "for a slow client or link (udv_foxglove's max_rate_hz; 0: every message, the default)")
     from udv_supervisor.launcher import add_sim_bridge_parser, add_split_args
 
     add_split_args(la)

@@ -152,6 +152,7 @@ class LaunchConfig:
     extra: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p overrides
     quiet: bool = True
     foxglove_port: int | None = None  # serve the live view (udv_foxglove) on this port; None: no live view
+    foxglove_max_rate_hz: float | None = None  # the live view's max_rate_hz; None: its own (0, or a file's)
     sim: bool = True  # start the sim bridge and the driver (False: onboard nodes only, real time)
     onboard: bool = True  # start the onboard nodes (False: the lower computer only, real time)
     respawn: bool = False  # restart a node that exits early
@@ -236,6 +237,9 @@ def check(cfg: LaunchConfig) -> list[str]:
         raise LaunchError(f"duration must be finite and not negative, got {cfg.duration_s:g}")
     if not 0 <= cfg.seed <= SEED_MAX:
         raise LaunchError(f"seed must be in 0..{SEED_MAX}, got {cfg.seed}")
+    if cfg.foxglove_max_rate_hz is not None and not (0 <= cfg.foxglove_max_rate_hz <= 1e6):
+        raise LaunchError(f"the live view's max rate must be in [0, 1e6] Hz (0: every message), "
+                          f"got {cfg.foxglove_max_rate_hz:g}")
     if cfg.compose and cfg.single_process:
         raise LaunchError("--compose and --single-process are two process layouts: give one")
     if (cfg.compose or cfg.single_process) and cfg.respawn:
@@ -549,6 +553,8 @@ def _overrides(name: str, cfg: LaunchConfig) -> list[str]:
         p += [f"output:={cfg.record}", f"ready_topics:={','.join(RECORDER_READY_TOPICS)}"]
     if name == "udv_foxglove":
         p += [f"port:={cfg.foxglove_port}"]
+        if cfg.foxglove_max_rate_hz is not None:
+            p += [f"max_rate_hz:={float(cfg.foxglove_max_rate_hz)!r}"]
     p += cfg.extra.get(name, [])
     # rcl refuses "-p key:=" (no value); "''" is YAML for the empty string.
     return [item if item.partition(":=")[2] != "" else f"{item.partition(':=')[0]}:=''" for item in p]
