@@ -20,8 +20,8 @@ latched topic (mode, transitions) gets its current state at once.
 
 A client that reads slower than the graph publishes falls behind (what it
 has not read waits in the sockets and in the server's ``backlog``, which
-drops the oldest when full): a Python client on a loaded 2-core machine got
-a lockstep run's messages 10-29 s late. ``max_rate_hz`` thins each topic
+drops the oldest when full), as a Python client on a loaded 2-core machine
+did by tens of seconds. ``max_rate_hz`` thins each topic
 evenly on log time for such a client or a slow link (:class:`Thinning`);
 latched topics are never thinned.
 
