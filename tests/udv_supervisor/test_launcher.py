@@ -217,8 +217,8 @@ def test_respawn_runs_over_udp_alone_on_the_loopback(tmp_path):
     (LaunchConfig("mission", compose=True, respawn=True), "--compose and --respawn"),
     (LaunchConfig("mission", single_process=True, respawn=True), "--single-process and --respawn"),
     (LaunchConfig("mission", compose=True, single_process=True), "two process layouts"),
-    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=-1.0), "max rate"),
-    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=float("nan")), "max rate"),
+    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=-1.0), "max rate.*below its minimum"),
+    (LaunchConfig("mission", foxglove_port=8765, foxglove_max_rate_hz=float("nan")), "max rate.*finite"),
 ])
 def test_bad_configurations_are_clear_errors(cfg, match):
     with pytest.raises(LaunchError, match=match):

@@ -21,9 +21,9 @@ latched topic (mode, transitions) gets its current state at once.
 A client that reads slower than the graph publishes falls behind (what it
 has not read waits in the sockets and in the server's ``backlog``, which
 drops the oldest when full), as a Python client on a loaded 2-core machine
-did by tens of seconds. ``max_rate_hz`` thins each topic
-evenly on log time for such a client or a slow link (:class:`Thinning`);
-latched topics are never thinned.
+did by tens of seconds. ``max_rate_hz`` thins each topic evenly on log time
+for such a client or a slow link (:class:`Thinning`); latched topics are
+never thinned.
 
 Never in the lockstep's way: the readers of control data are best-effort,
 keep-last (``depth``), so a slow live view loses samples instead of holding

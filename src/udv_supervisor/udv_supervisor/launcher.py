@@ -237,9 +237,14 @@ def check(cfg: LaunchConfig) -> list[str]:
         raise LaunchError(f"duration must be finite and not negative, got {cfg.duration_s:g}")
     if not 0 <= cfg.seed <= SEED_MAX:
         raise LaunchError(f"seed must be in 0..{SEED_MAX}, got {cfg.seed}")
-    if cfg.foxglove_max_rate_hz is not None and not (0 <= cfg.foxglove_max_rate_hz <= 1e6):
-        raise LaunchError(f"the live view's max rate must be in [0, 1e6] Hz (0: every message), "
-                          f"got {cfg.foxglove_max_rate_hz:g}")
+    if cfg.foxglove_max_rate_hz is not None:  # checked against the node's own declaration
+        from udv_model.config import build
+        from udv_supervisor.foxglove_node import FoxgloveParams
+
+        try:
+            build(FoxgloveParams, {"max_rate_hz": float(cfg.foxglove_max_rate_hz)})
+        except ParameterError as exc:
+            raise LaunchError(f"the live view's max rate (udv_foxglove): {exc}") from None
     if cfg.compose and cfg.single_process:
         raise LaunchError("--compose and --single-process are two process layouts: give one")
     if (cfg.compose or cfg.single_process) and cfg.respawn:
