@@ -125,7 +125,13 @@ def steering_bag(tmp_path_factory):
     diag = DiagnosticArray()
     diag.status = [DiagnosticStatus(name="udv_recorder", message="ok",
                                     values=[KeyValue(key="dropped_total", value="7"),
-                                            KeyValue(key="rejected_total", value="0")])]
+                                            KeyValue(key="rejected_total", value="0")]),
+                   DiagnosticStatus(name="udv_supervisor", message="mode Q1",
+                                    values=[KeyValue(key="rejected_total", value="5"),
+                                            KeyValue(key="rejected.drive_status.missing", value="3"),
+                                            KeyValue(key="rejected.drive_status.late", value="2"),
+                                            KeyValue(key="rejected.imu.future_stamp", value="0"),
+                                            KeyValue(key="rejected.bogus", value="n/a")])]
     b.write("diagnostics", 9.5, diag)
     bad = convert.slider_to_msg(int(9.7 * NS), SliderReading(9.7, (0.1, 0.0), (0.0, 0.0)))
     bad.name, bad.position = ["slider_x"], [0.1]  # one position: skipped and counted, not a crash
@@ -174,7 +180,9 @@ def test_steady_point_yaw_rate_gain_and_drops(steering_report):
     assert m["steady_state_points"]["K_fit_before"] is None  # single points: no Eq. 41 fit
     d = m["message_drops"]
     assert d["reported"] and d["total"] == 7 and d["by_node"] == {"udv_recorder": {"dropped_total": 7}}
-    assert d["rejected_inputs"] == {"udv_recorder": 0}
+    assert d["rejected_inputs"] == {"udv_recorder": 0, "udv_supervisor": 5}
+    # By reason: the non-zero counts, the "rejected." taken off; an unreadable value left out.
+    assert d["rejected_by_reason"] == {"udv_supervisor": {"drive_status.late": 2, "drive_status.missing": 3}}
     assert m["malformed_messages"] == {"/udv/slider/joint_states": 1}
 
 

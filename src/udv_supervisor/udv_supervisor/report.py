@@ -555,16 +555,31 @@ def message_drops(d: BagData) -> dict:
     The recorder's final accounting in metadata.yaml's ``custom_data``
     (``udv_recorder.*``) where the bag has it, else each node's last values
     on ``/diagnostics``. Only non-zero per-topic counts are listed.
+    ``rejected_by_reason`` breaks each node's rejected inputs down by the
+    reasons its diagnostics count (``rejected.<reason>``, e.g.
+    ``drive_status.missing``, ``drive_status.late``), the non-zero ones.
     """
     last: dict[str, dict[str, str]] = {}
     for _t, name, _lvl, _msg, values in d.diagnostics:
         last.setdefault(name, {}).update(values)
     rejected = {}
+    reasons: dict[str, dict[str, int]] = {}
     for name, vals in last.items():
         try:
             rejected[name] = int(float(vals["rejected_total"]))
         except (KeyError, ValueError):
             pass
+        found = {}
+        for k, v in vals.items():
+            if k.startswith("rejected."):
+                try:
+                    n = int(float(v))
+                except ValueError:
+                    continue
+                if n:
+                    found[k[len("rejected."):]] = n
+        if found:
+            reasons[name] = dict(sorted(found.items()))
     cd = custom_data(d.path)
     by_node: dict[str, dict[str, int]] = {}
     totals: list[int] = []
@@ -584,7 +599,8 @@ def message_drops(d: BagData) -> dict:
                 by_node[name] = {k: n for k, n in found.items() if n or k.endswith("_total")}
                 totals.append(total)
     out = {"reported": bool(by_node), "source": source if by_node else None, "by_node": by_node,
-           "total": sum(totals) if by_node else None, "rejected_inputs": rejected}
+           "total": sum(totals) if by_node else None, "rejected_inputs": rejected,
+           "rejected_by_reason": reasons}
     if not by_node:
         out["note"] = ("no node reported drops on /diagnostics" if d.diagnostics
                        else "the bag has no /diagnostics")
