@@ -522,6 +522,18 @@ def walking_segment(tr: WalkTrace, controller: str = "recorded") -> dict:
 
 # -- diagnostics ------------------------------------------------------------------------
 
+def _counts(vals: dict[str, str], keep: Callable[[str], bool]) -> dict[str, int]:
+    """The values of the keys ``keep`` selects that read as counts; the others left out."""
+    found: dict[str, int] = {}
+    for k, v in vals.items():
+        if keep(k):
+            try:
+                found[k] = int(float(v))
+            except ValueError:
+                continue
+    return found
+
+
 def _lost_keys(vals: dict[str, str]) -> tuple[dict[str, int], int | None]:
     """The drop counts among diagnostic / custom-data values: per key, and their total.
 
@@ -529,14 +541,7 @@ def _lost_keys(vals: dict[str, str]) -> tuple[dict[str, int], int | None]:
     recorder reports ``lost.<topic>``, ``lost_total``, ``dds_lost.<topic>``,
     ``dds_lost_total``); without them the total is the sum of the rest.
     """
-    found: dict[str, int] = {}
-    for k, v in vals.items():
-        kl = k.lower()
-        if "lost" in kl or "drop" in kl:
-            try:
-                found[k] = int(float(v))
-            except ValueError:
-                continue
+    found = _counts(vals, lambda k: "lost" in k.lower() or "drop" in k.lower())
     totals = [n for k, n in found.items() if k.lower().endswith("_total")]
     if not found:
         return found, None
@@ -569,15 +574,7 @@ def message_drops(d: BagData) -> dict:
             rejected[name] = int(float(vals["rejected_total"]))
         except (KeyError, ValueError):
             pass
-        found = {}
-        for k, v in vals.items():
-            if k.startswith("rejected."):
-                try:
-                    n = int(float(v))
-                except ValueError:
-                    continue
-                if n:
-                    found[k[len("rejected."):]] = n
+        found = {k[len("rejected."):]: n for k, n in _counts(vals, lambda k: k.startswith("rejected.")).items() if n}
         if found:
             reasons[name] = dict(sorted(found.items()))
     cd = custom_data(d.path)
