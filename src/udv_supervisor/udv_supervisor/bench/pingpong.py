@@ -127,7 +127,12 @@ def _wait(executor, cond, timeout: float) -> bool:
 
 def echo(serialized: bool = False) -> int:
     """Answer each complete step (``/clock`` and the sensor messages, one stamp) with both commands
-    (``serialized``: taken raw, answered with bytes)."""
+    (``serialized``: taken raw, answered with bytes).
+
+    A step that completes before both command writers have matched a reader is answered once they
+    have (a 10 ms timer checks, cancelled then): the ping's readers can have matched these writers
+    while these writers have not matched them yet, and a volatile answer published then is lost
+    (a CI run's ping waited for step 0 in vain). Once matched, a step is answered at once."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -148,6 +153,22 @@ def echo(serialized: bool = False) -> int:
 
         volt, drive = serialize_message(volt), serialize_message(drive)
     pending: dict[int, int] = {}
+    held = [0]  # complete steps not answered yet: the writers had no reader when they completed
+    ready = [False]
+
+    def answer() -> None:
+        pubs["voltage_cmd"].publish(volt)
+        pubs["cmd_drive"].publish(drive)
+
+    def release() -> None:
+        if not ready[0] and all(p.get_subscription_count() > 0 for p in pubs.values()):
+            ready[0] = True
+            gate.cancel()
+            for _ in range(held[0]):
+                answer()
+            held[0] = 0
+
+    gate = node.create_timer(0.01, release)
 
     def cb(key: str):
         def f(msg) -> None:
@@ -159,8 +180,12 @@ def echo(serialized: bool = False) -> int:
             c = pending.get(ns, 0) + 1
             if c == 1 + len(SENSOR_KEYS):
                 pending.pop(ns, None)
-                pubs["voltage_cmd"].publish(volt)
-                pubs["cmd_drive"].publish(drive)
+                if not ready[0]:
+                    release()
+                if ready[0]:
+                    answer()
+                else:
+                    held[0] += 1
             else:
                 pending[ns] = c
         return f
