@@ -332,6 +332,39 @@ def test_a_lockstep_run_does_not_start_on_a_writer_it_would_not_obey(probe, tmp_
     del keep
 
 
+def test_a_lockstep_run_that_meets_another_graphs_supervisor_says_so(probe, tmp_path):
+    """Two graphs on one domain (two demos on one machine): the sim bridge sees two
+    /udv_supervisor writers and does not start; its reason says what that likely is and names
+    the domain, which ``udv launch`` prints when the run fails (``failure_reasons``)."""
+    import os
+
+    from rosutil import Probe
+
+    for k in ("imu", "wheels", "steering", "slider", "drive_status"):
+        probe.collect(topic(k))
+    drive = probe.pub(topic("cmd_drive"))
+    sups = [Probe("udv_supervisor") for _ in range(2)]
+    try:
+        cmds = [s.node.create_publisher(topic("voltage_cmd").msg_class, topic("voltage_cmd").name,
+                                        topic("voltage_cmd").qos_profile) for s in sups]
+        log = tmp_path / "sim.log"
+        with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
+                                             "start_timeout_s": 3.0, "drive_writer": PROBE}, log) as proc:
+            assert probe.spin_until(lambda: proc.poll() is not None, 60)
+    finally:
+        for s in sups:
+            s.close()
+    text = log.read_text()
+    assert proc.returncode == 1, text
+    reason = [ln for ln in text.splitlines() if ln.startswith("[udv_sim_bridge] failed: ")]
+    assert reason, text
+    assert f"on ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}: waiting for /udv/slider/voltage_cmd (not obeyed: 2 writers" \
+        in reason[-1], text
+    assert "/udv_supervisor twice: another graph on this DDS domain" in reason[-1], text
+    assert "/udv/cmd_drive" not in reason[-1], text  # the probe is its one obeyed writer
+    del cmds, drive
+
+
 def test_real_time_silence_and_stale_commands(probe, tmp_path):
     """Real time: the supervisor holds on the steady clock when every sensor stops; the lower computer
     zeroes a command older than its timeout, and stopped by SIGINT mid-scenario it publishes one

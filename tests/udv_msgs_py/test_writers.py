@@ -141,3 +141,16 @@ def test_an_unnamed_writer_is_told_from_a_named_one():
     assert not unnamed_writer([ep("udv_replay", 4)], matched=1)
     assert not unnamed_writer([ep("udv_supervisor", 1), ep("udv_test_probe", 2)], matched=2)
     assert not unnamed_writer([], matched=0) and not unnamed_writer([ep("udv_supervisor", 1)])
+
+
+def test_two_writers_of_one_node_name_say_what_they_likely_are():
+    """Two /udv_supervisor writers: another graph on the domain (or a killed instance not yet
+    expired), said in the reason; two different nodes get no such hint."""
+    why = command_writer_fault([ep("udv_supervisor", 1), ep("udv_supervisor", 2)], SUP)
+    assert why.startswith("2 writers (/udv_supervisor gid=")
+    assert "; /udv_supervisor twice: another graph on this DDS domain" in why and "lease" in why
+    # Only a repeated name gets the hint, and a repeated unknown node is no name.
+    for infos in ([ep("udv_supervisor", 1), ep("udv_test_probe", 2)],
+                  [ep(UNKNOWN_NODE, 1, ns="_NODE_NAMESPACE_UNKNOWN_"), ep(UNKNOWN_NODE, 2, ns="_NODE_NAMESPACE_UNKNOWN_")],
+                  [ep("udv_supervisor", 1), ep("udv_supervisor", 2, ns="/robot2")]):
+        assert "twice" not in command_writer_fault(infos, SUP)

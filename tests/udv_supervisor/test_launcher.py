@@ -466,3 +466,30 @@ def test_a_users_file_with_sim_time_for_every_node_runs(tmp_path):
     f.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n")
     res = launch(LaunchConfig("steady-turn", params_file=f, duration_s=0.3, record=None, timeout_s=60.0))
     assert res.ok, f"{res.returncodes}, logs in {res.log_dir}"
+
+
+def test_a_failed_run_says_why_from_each_failed_process_log(tmp_path):
+    """``failure_reasons``: a failed process's own ``failed:`` / ``parameter error:`` line (the
+    last one, not a ROS log line that mentions a failure), else its log's last line; processes
+    that exited 0 are left out."""
+    from udv_supervisor.launcher import LaunchResult, failure_reasons
+
+    (tmp_path / "udv_sim_bridge.log").write_text(
+        "[ERROR] [1.0] [udv_sim_bridge]: graph not matched ...; giving up\n"
+        "[udv_sim_bridge] failed: an older reason\n"
+        "[udv_sim_bridge] failed: graph not matched within start_timeout_s (3 s) on ROS_DOMAIN_ID 7\n"
+        "Traceback (most recent call last):\n  File x\n")
+    (tmp_path / "udv_supervisor.log").write_text("[udv_supervisor] parameter error: parameter 'core.k': bad\n")
+    (tmp_path / "udv_walking_ctrl.log").write_text("starting\nSegmentation fault\n\n")
+    (tmp_path / "udv_driver.log").write_text("[udv_driver] failed: not this one, it exited 0\n")
+    res = LaunchResult(None, {"udv_sim_bridge": 1, "udv_supervisor": 3, "udv_walking_ctrl": -11,
+                              "udv_driver": 0, "udv_steering_ctrl": -9}, 1.0, tmp_path, False)
+    assert failure_reasons(res) == {
+        "udv_sim_bridge": "[udv_sim_bridge] failed: graph not matched within start_timeout_s (3 s) on ROS_DOMAIN_ID 7",
+        "udv_supervisor": "[udv_supervisor] parameter error: parameter 'core.k': bad",
+        "udv_walking_ctrl": "Segmentation fault",
+        "udv_steering_ctrl": "(no log)",
+    }
+    (tmp_path / "udv_sim_bridge.log").write_text("[udv_sim_bridge] failed: " + "x" * 2000 + "\n")
+    why = failure_reasons(res, max_chars=100)["udv_sim_bridge"]
+    assert len(why) == 104 and why.endswith(" ...")

@@ -77,10 +77,10 @@ def command_writer_fault(infos: Iterable, expected: str, matched: int | None = N
     hold. No writer is no fault (there is no command to obey). ``matched``: the writers the
     command reader has matched (its ``get_publisher_count``): more than the graph lists is a
     writer the graph does not list yet, unknown as well. Empty ``expected``: any single
-    writer."""
+    writer. Writers of which two have one node name get a hint at what they likely are."""
     infos = list(infos)
     if len(infos) > 1:
-        return f"{len(infos)} writers ({', '.join(sorted(_describe(i) for i in infos))})"
+        return f"{len(infos)} writers ({', '.join(sorted(_describe(i) for i in infos))})" + _same_name_hint(infos)
     if not expected:
         return None
     if matched is not None and matched > len(infos):
@@ -92,6 +92,16 @@ def command_writer_fault(infos: Iterable, expected: str, matched: int | None = N
     if full_name(infos[0]) != expected:
         return f"the writer {_describe(infos[0])} is not {expected}"
     return None
+
+
+def _same_name_hint(infos: list) -> str:
+    """What two writers of one node name most likely are, for :func:`command_writer_fault`."""
+    names = [full_name(i) for i in infos if i.node_name != UNKNOWN_NODE]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if not twice:
+        return ""
+    return (f"; {' and '.join(twice)} twice: another graph on this DDS domain (`udv launch --domain-id N` "
+            "runs on another), or a killed instance whose participant lease has not run out")
 
 
 def unknown_gids(infos: Iterable) -> frozenset[bytes]:

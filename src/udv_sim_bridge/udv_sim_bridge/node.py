@@ -437,8 +437,8 @@ class SimBridgeNode(Node):
             self.get_logger().info(f"graph matched: lockstep run of '{self.p.scenario}', {self.n_steps} steps")
             self._publish_step()
         elif missing and now - self.wall_start > self.p.start_timeout_s:
-            msg = f"graph not matched within start_timeout_s ({self.p.start_timeout_s:g} s): waiting for " + \
-                "; ".join(missing)
+            msg = (f"graph not matched within start_timeout_s ({self.p.start_timeout_s:g} s) on ROS_DOMAIN_ID "
+                   f"{self.context.get_domain_id()}: waiting for " + "; ".join(missing))
             self.get_logger().error(msg + "; giving up")
             raise Failed(msg)
 

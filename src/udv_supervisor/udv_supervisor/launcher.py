@@ -53,6 +53,7 @@ import datetime as _dt
 import contextlib
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -187,6 +188,30 @@ class LaunchResult:
     #: Ended by Ctrl-C / SIGTERM (the nodes were stopped cleanly); a caller running several
     #: launches (``udv soak``) stops there instead of going on with the next.
     interrupted: bool = False
+
+
+#: The line a node process writes when it stops on an error (``node_tools.run_nodes``):
+#: ``[udv_sim_bridge] failed: ...`` or ``[udv_supervisor] parameter error: ...``.
+_REASON_LINE = re.compile(r"^\[[^\]\s]+\] (?:failed|parameter error): (.*)$")
+
+
+def failure_reasons(res: LaunchResult, max_chars: int = 800) -> dict[str, str]:
+    """Why each process of ``res`` that exited with an error stopped, from its log: the node's
+    own ``failed:`` or ``parameter error:`` line (the last one), else the log's last line; so a
+    failed run says why without the logs being opened."""
+    out = {}
+    for name, code in res.returncodes.items():
+        if code == 0 or code is None:
+            continue
+        try:
+            lines = (res.log_dir / f"{name}.log").read_text(errors="replace").splitlines()
+        except OSError:
+            out[name] = "(no log)"
+            continue
+        said = [m.group(0) for m in map(_REASON_LINE.match, lines) if m]
+        why = said[-1] if said else next((ln.strip() for ln in reversed(lines) if ln.strip()), "(empty log)")
+        out[name] = why if len(why) <= max_chars else why[:max_chars] + " ..."
+    return out
 
 
 class LaunchError(ValueError):
@@ -964,6 +989,8 @@ def cmd_sim_bridge(a: argparse.Namespace) -> int:
     print(f"sim bridge {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (logs: {res.log_dir})")
     if not res.ok:
         print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
+        for n, why in failure_reasons(res).items():
+            print(f"  {n}: {why}")
     return 0 if res.ok else 1
 
 
