@@ -317,3 +317,38 @@ def test_resim_refuses_a_shared_domain(bag, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and f"DDS domain {domain} is in use" in err and "udv_live_graph_node" in err, err
     assert not list(bag.parent.glob("run_resim*"))
+
+
+def test_replay_refuses_a_live_graph_unless_forced(bag):
+    """Another node publishing a played topic (a live graph on the domain: its readers would get
+    two sources): the player refuses before its first message, names the topic and the node,
+    and stops when such a writer shows up while it plays; --force plays anyway."""
+    from rosutil import Probe
+
+    from udv_msgs_py.topics import topic
+
+    live = Probe("udv_test_live_graph")
+    try:
+        imu = live.pub(topic("imu"))
+        r = run_udv(["replay", str(bag), "--delay", "1.5", "--duration", "0.5"])
+        assert r.returncode == 2, r.stdout + r.stderr
+        assert f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']} has a live graph: other nodes publish " \
+               "/udv/imu (/udv_test_live_graph)" in r.stderr, r.stderr
+        assert "udv replay: published" not in r.stdout and "Traceback" not in r.stderr, r.stdout + r.stderr
+        r = run_udv(["replay", str(bag), "--delay", "1.5", "--duration", "0.5", "--force"])
+        assert r.returncode == 0 and "udv replay: published" in r.stdout, r.stdout + r.stderr
+        live.node.destroy_publisher(imu)
+        # The writer appears while the player plays (looping): it stops within seconds.
+        proc = subprocess.Popen([UDV, "replay", str(bag), "--loop", "--delay", "0"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            assert "udv replay" in proc.stdout.readline()
+            time.sleep(1.0)
+            assert proc.poll() is None, proc.stderr.read()
+            imu = live.pub(topic("imu"))
+            out, err = proc.communicate(timeout=30)
+        finally:
+            stop_group(proc, grace=20.0, sig=signal.SIGKILL)
+        assert proc.returncode == 2 and "other nodes publish /udv/imu (/udv_test_live_graph)" in err, out + err
+    finally:
+        live.close()

@@ -91,3 +91,27 @@ def test_replay_window_and_topic_selection(tmp_path):
         from rclpy.qos import DurabilityPolicy
 
         assert qos_for(conns[0]).durability == DurabilityPolicy.TRANSIENT_LOCAL  # from the contract
+
+
+def test_the_player_finds_the_other_writers_of_its_topics():
+    """``other_writers``: every writer but the player's own one per topic, a second player
+    included; topics that have none are left out. ``live_graph_error`` names them and the way out."""
+    from types import SimpleNamespace
+
+    from udv_supervisor.replay import live_graph_error, other_writers
+
+    def ep(name, ns="/"):
+        return SimpleNamespace(node_name=name, node_namespace=ns)
+
+    infos = {"/udv/imu": [ep("udv_replay"), ep("udv_sim_bridge")],
+             "/clock": [ep("udv_replay"), ep("udv_sim_bridge"), ep("udv_replay")],
+             "/udv/mode": [ep("udv_replay")],
+             "/udv/wheels/joint_states": [ep("udv_sim_bridge", "/robot2")]}
+    others = other_writers(infos)
+    assert others == {"/udv/imu": ["/udv_sim_bridge"], "/clock": ["/udv_replay", "/udv_sim_bridge"],
+                      "/udv/wheels/joint_states": ["/robot2/udv_sim_bridge"]}
+    assert other_writers({"/udv/mode": infos["/udv/mode"]}) == {}
+    text = live_graph_error(others, 5)
+    assert text.startswith("ROS_DOMAIN_ID 5 has a live graph: other nodes publish /clock (/udv_replay, /udv_sim_bridge); "
+                           "/udv/imu (/udv_sim_bridge); /udv/wheels/joint_states (/robot2/udv_sim_bridge)")
+    assert "--force" in text and "--topics" in text

@@ -25,6 +25,10 @@ What it does:
 * Start: after ``--wait-subscribers N`` (that many subscriptions matched
   over all played topics and ``/clock``, so nothing is published before a
   known reader listens) and ``--delay`` seconds (discovery of the rest).
+* Not onto a live graph: when another node publishes a played topic or
+  ``/clock``, the player refuses before its first message and stops if such a
+  writer shows up while it plays (:func:`other_writers`, looked at every
+  :data:`LIVE_CHECK_S`); ``force`` (``--force``) plays anyway.
 * Ctrl-C (or SIGTERM) stops at once and cleanly: publishers destroyed,
   context shut down, a one-line summary, exit code 0.
 
@@ -180,6 +184,7 @@ class ReplayOptions:
     wait_timeout_s: float = 60.0
     clock_hz: float = 100.0  # /clock ticks in gaps between messages; 0: only at messages
     quiet: bool = False
+    force: bool = False  # play even onto topics that another node publishes (a live graph)
 
 
 @dataclass
@@ -239,6 +244,35 @@ def select(src: BagSource, opts: ReplayOptions) -> tuple[list, int, int]:
     return conns, t0, min(t1, src.end_ns + 1)
 
 
+#: The player's node; its own publishers are the one writer of this name on each topic.
+PLAYER_NODE = "/udv_replay"
+#: How often (wall clock) the player looks again for other writers while it plays.
+LIVE_CHECK_S = 1.0
+
+
+def other_writers(infos_by_topic: dict[str, list]) -> dict[str, list[str]]:
+    """The writers other than the player on each topic it plays (``infos_by_topic``: a topic's
+    ``get_publishers_info_by_topic``, the player's own publisher among them): ``{topic: [node
+    names]}`` for the topics that have any. A second ``udv replay`` counts as another."""
+    out = {}
+    for name, infos in infos_by_topic.items():
+        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+        if PLAYER_NODE in names:
+            names.remove(PLAYER_NODE)
+        if names:
+            out[name] = names
+    return out
+
+
+def live_graph_error(others: dict[str, list[str]], domain_id: int) -> str:
+    """Why the player refuses to play onto ``others`` (:func:`other_writers`, non-empty)."""
+    listed = "; ".join(f"{t} ({', '.join(n)})" for t, n in sorted(others.items()))
+    return (f"ROS_DOMAIN_ID {domain_id} has a live graph: other nodes publish {listed}. Playing the bag "
+            "would give their readers two sources (and two clocks on /clock). Stop that graph, play "
+            "into another domain (ROS_DOMAIN_ID=N udv replay ...), leave those topics out (--topics), "
+            "or pass --force")
+
+
 def replay(opts: ReplayOptions) -> ReplayStats:
     """Play the bag; returns when done or interrupted (Ctrl-C, SIGTERM)."""
     import rclpy
@@ -290,6 +324,23 @@ def replay(opts: ReplayOptions) -> ReplayStats:
                                    f"after {opts.wait_timeout_s:g} s")
                 time.sleep(0.01)
         time.sleep(opts.delay_s)
+        watched = dict(pubs, **{CLOCK_TOPIC: clock_pub})
+        next_check = [0.0]
+
+        def check_live() -> None:
+            """Refuse (BagError) once another node publishes a played topic or /clock: looked at
+            before the first message and every LIVE_CHECK_S while playing (discovery can take a
+            few seconds to show a participant)."""
+            if opts.force or time.monotonic() < next_check[0]:
+                return
+            next_check[0] = time.monotonic() + LIVE_CHECK_S
+            crowded = [t for t, p in watched.items() if node.count_publishers(t) > 1]
+            if crowded:
+                others = other_writers({t: node.get_publishers_info_by_topic(t) for t in crowded})
+                if others:
+                    raise BagError(live_graph_error(others, node.context.get_domain_id()))
+
+        check_live()
         tick_ns = int(1e9 / opts.clock_hz) if opts.clock_hz > 0 else 0
         wall_start = time.monotonic()
         while True:
@@ -310,6 +361,7 @@ def replay(opts: ReplayOptions) -> ReplayStats:
                 return target
 
             for conn, ns, raw in src.messages(want, t0, t1):
+                check_live()
                 if tick_ns and last_clock is not None:
                     while last_clock + tick_ns < ns:
                         last_clock += tick_ns
@@ -349,7 +401,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
     """CLI entry (see :func:`udv_supervisor.cli.build_parser`)."""
     opts = ReplayOptions(Path(a.dir), rate=a.rate, loop=a.loop, topics=a.topics or None, start_s=a.start,
                          duration_s=a.duration, delay_s=a.delay, clock_hz=a.clock_hz,
-                         wait_subscribers=a.wait_subscribers)
+                         wait_subscribers=a.wait_subscribers, force=a.force)
     try:
         stats = replay(opts)
     except (BagError, ValueError) as exc:
@@ -377,4 +429,6 @@ def add_parser(sub: "argparse._SubParsersAction") -> None:
                         "(then --delay); a subscriber of 3 topics counts 3")
     p.add_argument("--clock-hz", type=float, default=100.0,
                    help="/clock ticks between messages [Hz]; 0 = only at message times")
+    p.add_argument("--force", action="store_true",
+                   help="play even onto topics (or /clock) that another node publishes: a live graph")
     p.set_defaults(func=cmd_replay)
