@@ -338,22 +338,30 @@ def test_a_lockstep_run_that_meets_another_graphs_supervisor_says_so(probe, tmp_
     the domain, which ``udv launch`` prints when the run fails (``failure_reasons``)."""
     import os
 
+    import rclpy
+
     from rosutil import Probe
 
     for k in ("imu", "wheels", "steering", "slider", "drive_status"):
         probe.collect(topic(k))
     drive = probe.pub(topic("cmd_drive"))
-    sups = [Probe("udv_supervisor") for _ in range(2)]
+    # Both impostors in one participant, so that the bridge discovers them together, and a
+    # settle time that a moment with one of them alone (obeyed) cannot fill: a run that started
+    # would wait for their commands for good.
+    sup = Probe("udv_supervisor")
+    second = rclpy.create_node("udv_supervisor", context=sup.ctx)
+    vc = topic("voltage_cmd")
     try:
-        cmds = [s.node.create_publisher(topic("voltage_cmd").msg_class, topic("voltage_cmd").name,
-                                        topic("voltage_cmd").qos_profile) for s in sups]
+        cmds = [n.create_publisher(vc.msg_class, vc.name, vc.qos_profile) for n in (sup.node, second)]
+        assert probe.spin_until(lambda: probe.node.count_publishers(vc.name) == 2, 10)
         log = tmp_path / "sim.log"
         with node_process("udv_sim_bridge", {"scenario": "steady-turn", "expect_subscribers": 1,
-                                             "start_timeout_s": 3.0, "drive_writer": PROBE}, log) as proc:
-            assert probe.spin_until(lambda: proc.poll() is not None, 60)
+                                             "start_timeout_s": 5.0, "start_settle_s": 2.0,
+                                             "drive_writer": PROBE}, log) as proc:
+            assert probe.spin_until(lambda: proc.poll() is not None, 60), log.read_text()
     finally:
-        for s in sups:
-            s.close()
+        second.destroy_node()
+        sup.close()
     text = log.read_text()
     assert proc.returncode == 1, text
     reason = [ln for ln in text.splitlines() if ln.startswith("[udv_sim_bridge] failed: ")]

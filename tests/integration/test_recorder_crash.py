@@ -317,13 +317,17 @@ def test_recorder_frozen_as_the_run_ends_still_gets_the_last_steps(tmp_path):
 
 
 def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path):
-    """The recorder frozen (SIGSTOP) for 4 s mid-run at 1 kHz: a lockstep graph that did not wait for
+    """The recorder frozen (SIGSTOP) mid-run at 1 kHz: a lockstep graph that did not wait for
     it ran on 2011 steps in a 3 s freeze (the wait taken out), more than a publisher's history
     (PUBLISHER_DEPTH, 2000) keeps for a reader that does not acknowledge. The
     sim bridge waits while the recorder's progress is more than ``recorder_lag_steps`` behind, so
     the graph stops short of that, and the bag has every step with nothing lost. The lag is 300
     steps here (1000 by default, at most half the history): the graph without the wait ran on
-    1593-2011 steps, well apart from where the wait holds it."""
+    1593-2011 steps, well apart from where the wait holds it. The recorder stays frozen until
+    the bridge's /diagnostics report a wait, and 1 s more: the graph reaches the lag 0.5 s after
+    the freeze on an idle hour, but in whole-suite runs it took 3 s and more (a fixed 4 s
+    freeze then ended before the graph was held, twice in one session), and beside CPU hogs
+    the niced graph can stand still for a second without being held."""
     rate, duration, lag = 1000.0, 3.0, 300
     dt_ns = int(round(1e9 / rate))
     n_steps = int(round(duration * rate))
@@ -331,13 +335,20 @@ def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path
     params = tmp_path / "lag.yaml"
     params.write_text(f"udv_sim_bridge:\n  ros__parameters:\n    recorder_lag_steps: {lag}\n")
     probe, clock = _clock_probe()
+    diags = probe.collect(topic("diagnostics"))
     run = Run("steady-turn", bag, duration, rate=rate, extra=("--params", str(params)))
     try:
         nodes = run.find_nodes()
         assert probe.spin_until(lambda: clock and clock[-1][0] >= 0.3e9, timeout=90), "run did not start"
         os.kill(nodes["udv_recorder"], signal.SIGSTOP)
         frozen_at = clock[-1][0]
-        probe.spin_for(4.0)
+
+        def bridge_waits() -> bool:
+            return any(int(kv.value) >= 1 for arr in diags for st in arr.status if st.name.startswith("udv_sim_bridge")
+                       for kv in st.values if kv.key == "recorder_waits")
+
+        assert probe.spin_until(bridge_waits, 60), "the sim bridge never waited for the frozen recorder"
+        probe.spin_for(1.0)
         held = clock[-1][0]
         t_cont = time.monotonic()
         os.kill(nodes["udv_recorder"], signal.SIGCONT)
@@ -348,6 +359,7 @@ def test_recorder_frozen_mid_run_holds_the_lockstep_and_nothing_is_lost(tmp_path
     # Held within the lag of the recorder's last report, which is at or before the freeze (give or
     # take the steps the probe had not taken yet: 0.2 s), before the history would drop what the
     # recorder lacks.
+    assert held < (n_steps - 1) * dt_ns, "the run went on to its end with the recorder frozen"
     assert held - frozen_at <= (lag + 200) * dt_ns, f"ran {(held - frozen_at) // dt_ns} steps past the freeze"
     custom = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]
     assert custom["udv_recorder.lost_total"] == "0" and custom["udv_recorder.dds_lost_total"] == "0"
