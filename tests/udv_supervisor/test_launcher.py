@@ -472,7 +472,7 @@ def test_a_failed_run_says_why_from_each_failed_process_log(tmp_path):
     """``failure_reasons``: a failed process's own ``failed:`` / ``parameter error:`` line (the
     last one, not a ROS log line that mentions a failure), else its log's last line; processes
     that exited 0 are left out."""
-    from udv_supervisor.launcher import LaunchResult, failure_reasons
+    from udv_supervisor.launcher import LaunchResult, failure_lines, failure_reasons
 
     (tmp_path / "udv_sim_bridge.log").write_text(
         "[ERROR] [1.0] [udv_sim_bridge]: graph not matched ...; giving up\n"
@@ -490,6 +490,10 @@ def test_a_failed_run_says_why_from_each_failed_process_log(tmp_path):
         "udv_walking_ctrl": "Segmentation fault",
         "udv_steering_ctrl": "(no log)",
     }
+    lines = failure_lines(res)  # what udv launch prints under the run's FAILED line
+    assert lines[0] == ("exit codes: udv_sim_bridge=1, udv_supervisor=3, udv_walking_ctrl=-11, udv_driver=0, "
+                        "udv_steering_ctrl=-9")
+    assert lines[1:] == [f"  {n}: {w}" for n, w in failure_reasons(res).items()] and len(lines) == 5
     (tmp_path / "udv_sim_bridge.log").write_text("[udv_sim_bridge] failed: " + "x" * 2000 + "\n")
     why = failure_reasons(res, max_chars=100)["udv_sim_bridge"]
     assert len(why) == 104 and why.endswith(" ...")

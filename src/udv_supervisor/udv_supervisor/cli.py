@@ -56,7 +56,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
     """``udv launch SCENARIO``: run it through the node graph; the recorded run's summary after it."""
     from udv_supervisor import bagtools
     from udv_supervisor.launcher import (LOCKSTEP_RATE_HZ, REALTIME_RATE_HZ, LaunchConfig, LaunchError,
-                                         apply_dds_args, check, default_bag_dir, failure_reasons,
+                                         apply_dds_args, check, default_bag_dir, failure_lines,
                                          launch, transport_of)
     from udv_sim_bridge.scenarios import SCENARIOS
 
@@ -102,9 +102,7 @@ def cmd_launch(a: argparse.Namespace) -> int:
         print(f"respawned {n} {k} time(s)")
     print(f"run {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (node logs: {res.log_dir})")
     if not res.ok:
-        print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
-        for n, why in failure_reasons(res).items():
-            print(f"  {n}: {why}")
+        print("\n".join(failure_lines(res)))
     if record is not None and (record / "metadata.yaml").exists():
         s = bagtools.summarize(record)
         phases = None

@@ -214,6 +214,13 @@ def failure_reasons(res: LaunchResult, max_chars: int = 800) -> dict[str, str]:
     return out
 
 
+def failure_lines(res: LaunchResult) -> list[str]:
+    """What ``udv launch`` and ``udv sim-bridge`` print under a failed run: every process's exit
+    code, then :func:`failure_reasons`."""
+    return (["exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items())]
+            + [f"  {n}: {why}" for n, why in failure_reasons(res).items()])
+
+
 class LaunchError(ValueError):
     """A launch configuration that cannot run (a clear message, no traceback)."""
 
@@ -988,9 +995,7 @@ def cmd_sim_bridge(a: argparse.Namespace) -> int:
     res = launch(cfg)
     print(f"sim bridge {'finished' if res.ok else 'FAILED'} in {res.wall_s:.1f} s wall (logs: {res.log_dir})")
     if not res.ok:
-        print("exit codes: " + ", ".join(f"{n}={c}" for n, c in res.returncodes.items()))
-        for n, why in failure_reasons(res).items():
-            print(f"  {n}: {why}")
+        print("\n".join(failure_lines(res)))
     return 0 if res.ok else 1
 
 

@@ -254,9 +254,11 @@ def other_writers(infos_by_topic: dict[str, list]) -> dict[str, list[str]]:
     """The writers other than the player on each topic it plays (``infos_by_topic``: a topic's
     ``get_publishers_info_by_topic``, the player's own publisher among them): ``{topic: [node
     names]}`` for the topics that have any. A second ``udv replay`` counts as another."""
+    from udv_msgs_py.writers import full_name
+
     out = {}
     for name, infos in infos_by_topic.items():
-        names = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+        names = sorted(full_name(i) for i in infos)
         if PLAYER_NODE in names:
             names.remove(PLAYER_NODE)
         if names:
@@ -325,15 +327,16 @@ def replay(opts: ReplayOptions) -> ReplayStats:
                 time.sleep(0.01)
         time.sleep(opts.delay_s)
         watched = dict(pubs, **{CLOCK_TOPIC: clock_pub})
-        next_check = [0.0]
+        next_check = 0.0
 
         def check_live() -> None:
             """Refuse (BagError) once another node publishes a played topic or /clock: looked at
             before the first message and every LIVE_CHECK_S while playing (discovery can take a
             few seconds to show a participant)."""
-            if opts.force or time.monotonic() < next_check[0]:
+            nonlocal next_check
+            if opts.force or time.monotonic() < next_check:
                 return
-            next_check[0] = time.monotonic() + LIVE_CHECK_S
+            next_check = time.monotonic() + LIVE_CHECK_S
             crowded = [t for t, p in watched.items() if node.count_publishers(t) > 1]
             if crowded:
                 others = other_writers({t: node.get_publishers_info_by_topic(t) for t in crowded})
