@@ -98,7 +98,8 @@ def test_the_player_finds_the_other_writers_of_its_topics():
     included; topics that have none are left out. ``live_graph_error`` names them and the way out."""
     from types import SimpleNamespace
 
-    from udv_supervisor.replay import live_graph_error, other_writers
+    from udv_msgs_py.writers import UNKNOWN_NODE
+    from udv_supervisor.replay import UNNAMED, live_graph_error, other_writers
 
     def ep(name, ns="/"):
         return SimpleNamespace(node_name=name, node_namespace=ns)
@@ -111,6 +112,9 @@ def test_the_player_finds_the_other_writers_of_its_topics():
     assert others == {"/udv/imu": ["/udv_sim_bridge"], "/clock": ["/udv_replay", "/udv_sim_bridge"],
                       "/udv/wheels/joint_states": ["/robot2/udv_sim_bridge"]}
     assert other_writers({"/udv/mode": infos["/udv/mode"]}) == {}
+    # A writer whose node the graph has not learned yet is named as such, not as rmw's placeholder.
+    assert other_writers({"/udv/imu": [ep("udv_replay"), ep(UNKNOWN_NODE, "_NODE_NAMESPACE_UNKNOWN_")]}) == \
+        {"/udv/imu": [UNNAMED]}
     text = live_graph_error(others, 5)
     assert text.startswith("ROS_DOMAIN_ID 5 has a live graph: other nodes publish /clock (/udv_replay, /udv_sim_bridge); "
                            "/udv/imu (/udv_sim_bridge); /udv/wheels/joint_states (/robot2/udv_sim_bridge)")

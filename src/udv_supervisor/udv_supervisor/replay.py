@@ -248,17 +248,24 @@ def select(src: BagSource, opts: ReplayOptions) -> tuple[list, int, int]:
 PLAYER_NODE = "/udv_replay"
 #: How often (wall clock) the player looks again for other writers while it plays.
 LIVE_CHECK_S = 1.0
+#: How the refusal names a writer whose node the ROS graph has not learned yet.
+UNNAMED = "a node not yet named"
+#: How long (wall clock) the player waits for the graph to name such a writer before it refuses
+#: anyway: the graph learns an endpoint's node a moment after the endpoint (a fresh clone's
+#: CI caught the refusal in between, naming ``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_``).
+NAME_WAIT_S = 2.0
 
 
 def other_writers(infos_by_topic: dict[str, list]) -> dict[str, list[str]]:
     """The writers other than the player on each topic it plays (``infos_by_topic``: a topic's
     ``get_publishers_info_by_topic``, the player's own publisher among them): ``{topic: [node
-    names]}`` for the topics that have any. A second ``udv replay`` counts as another."""
-    from udv_msgs_py.writers import full_name
+    names]}`` for the topics that have any. A second ``udv replay`` counts as another; a writer
+    the graph has not named yet is :data:`UNNAMED`."""
+    from udv_msgs_py.writers import UNKNOWN_NODE, full_name
 
     out = {}
     for name, infos in infos_by_topic.items():
-        names = sorted(full_name(i) for i in infos)
+        names = sorted(UNNAMED if i.node_name == UNKNOWN_NODE else full_name(i) for i in infos)
         if PLAYER_NODE in names:
             names.remove(PLAYER_NODE)
         if names:
@@ -338,10 +345,17 @@ def replay(opts: ReplayOptions) -> ReplayStats:
                 return
             next_check = time.monotonic() + LIVE_CHECK_S
             crowded = [t for t, p in watched.items() if node.count_publishers(t) > 1]
-            if crowded:
+            if not crowded:
+                return
+            named_by = time.monotonic() + NAME_WAIT_S
+            while True:
                 others = other_writers({t: node.get_publishers_info_by_topic(t) for t in crowded})
-                if others:
-                    raise BagError(live_graph_error(others, node.context.get_domain_id()))
+                unnamed = any(UNNAMED in n for n in others.values())
+                if not unnamed or time.monotonic() > named_by:
+                    break
+                time.sleep(0.05)
+            if others:
+                raise BagError(live_graph_error(others, node.context.get_domain_id()))
 
         check_live()
         tick_ns = int(1e9 / opts.clock_hz) if opts.clock_hz > 0 else 0
