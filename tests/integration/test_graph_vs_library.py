@@ -68,6 +68,8 @@ def test_mission_mode_sequence_and_recording(mission_bags):
     bag, s = mission_bags["separate"]
     assert s.mode_sequence == [4, 3, 1, 3, 4, 2, 4]
     assert [t.split()[0] for t in s.transitions] == ["S43", "S31", "S13", "S34", "S42", "S24"]
+    # From the bag's start, which is sim time 0 in lockstep.
+    assert s.transition_times_s == pytest.approx([t for t, _dst in s.mode_changes], abs=1e-9)
     assert segment_faults(by_name("mission", DEFAULT_VEHICLE.L).segments, 4, s.mode_changes) == []
     assert abs(s.K_after - 0.0024) / 0.0024 < 0.01
     # Every contract topic is in the bag, with the control topics at one message per step.

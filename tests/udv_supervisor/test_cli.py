@@ -100,12 +100,15 @@ def test_the_launch_summary_checks_the_scenarios_phases():
 
     phases = list(steady_turn(DEFAULT_VEHICLE.L).segments)
 
-    def summary(changes):
+    def summary(changes, transitions=(), times=()):
         return SimpleNamespace(mode_sequence=[4] + [m for _t, m in changes], mode_changes=changes,
-                               transitions=[], K_before=None, slider_x_min=0.0, slider_x_max=0.0,
+                               transitions=list(transitions), transition_times_s=list(times), K_before=None, slider_x_min=0.0, slider_x_max=0.0,
                                slider_x_final=0.0, counts={}, duration_s=9.0)
     assert "Phases: each of the 3 ended in its mode" in cli.summary_text(summary([(0.2, 3), (3.21, 1)]), Path("b"),
                                                                         phases)
     text = cli.summary_text(summary([(0.2, 3)]), Path("b"), phases)  # Q1 never came
     assert "Phases NOT as planned: turn, control on" in text
     assert "Phases" not in cli.summary_text(summary([(0.2, 3)]), Path("b"))  # real time: not checked
+    # Each transition with its time in the bag: in real time the supervisor's own t= is the epoch.
+    text = cli.summary_text(summary([(1798211450.215, 3)], ["S43 Q4->Q3 t=1798211450.215"], [0.215]), Path("b"))
+    assert "Mode timeline: Q4 -> Q3\n    0.215 s  S43 Q4->Q3 t=1798211450.215\n" in text, text

@@ -477,3 +477,23 @@ def test_a_report_that_cannot_be_written_fails_before_the_bag_is_read(tmp_path, 
     out = tmp_path / "new_report"
     assert cli.main(["report", str(tmp_path / "no_bag"), "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def test_the_launch_summary_times_transitions_from_the_bags_start(tmp_path):
+    """A real-time run's supervisor stamps its transitions with the wall clock's epoch: the
+    summary ``udv launch`` prints times them from the bag's start; a text that does not parse
+    is timed by when the recorder got it."""
+    from udv_supervisor import bagtools
+
+    t0 = 1798211450.0
+    b = BagWriter(tmp_path / "bag")
+    b.write("slider", t0, convert.slider_to_msg(int(t0 * NS), SliderReading(t0, (0.0, 0.0), (0.0, 0.0))))
+    b.write("transitions", t0 + 0.30, String(data=f"S43 Q4->Q3 t={t0 + 0.215:.3f}"))
+    b.write("transitions", t0 + 1.00, String(data=f"S31 Q3->Q1 t={t0 + 0.960:.3f}"))
+    b.write("transitions", t0 + 2.50, String(data="not a transition"))
+    b.close()
+    s = bagtools.summarize(tmp_path / "bag")
+    assert s.transition_times_s == pytest.approx([0.215, 0.960, 2.5], abs=1e-6)
+    assert s.mode_sequence == [4, 3, 1]
+    text = cli.summary_text(s, tmp_path / "bag")
+    assert "\n    0.215 s  S43 Q4->Q3 t=1798211450.215\n    0.960 s  S31 Q3->Q1 t=1798211450.960\n" in text, text

@@ -169,6 +169,10 @@ class RunSummary:
     gain ``K`` (first, last and its series), the X slider's range [m] and the counts per topic."""
 
     transitions: list[str]
+    #: When the supervisor made each of ``transitions``, in seconds from the bag's start (its
+    #: ``t=`` is sim time in lockstep but the wall clock's epoch in real time); for a text that
+    #: does not parse, when the recorder got it.
+    transition_times_s: list[float]
     mode_sequence: list[int]
     #: ``(t, target mode)`` of each transition, ``t`` the supervisor's step time [s] (sim time in
     #: lockstep: the scenario's own clock, as its segments are; ``scenarios.segment_faults``).
@@ -188,14 +192,19 @@ def summarize(path: Path) -> RunSummary:
     """The :class:`RunSummary` of a recorded run (what ``udv launch`` prints after it)."""
     data = read_topics(path, ["/udv/mode_transitions", "/udv/steering_ctrl/state",
                               "/udv/slider/joint_states", "/udv/mode"])
+    with _reader(path) as reader:
+        start = reader.start_time
     transitions = [m.data for _ns, m in data["/udv/mode_transitions"]]
     modes = [int(m.data) for _ns, m in data["/udv/mode"]]
-    records = []
-    for text in transitions:
+    records, transition_times = [], []
+    for ns, m in data["/udv/mode_transitions"]:
         try:
-            records.append(convert.transition_from_text(text))
-        except convert.BadMessage:
+            r = convert.transition_from_text(m.data)
+        except convert.BadMessage:  # timed by when the recorder got it
+            transition_times.append((ns - start) * 1e-9)
             continue
+        records.append(r)
+        transition_times.append(r.t - start * 1e-9)
     seq = [records[0].source] + [r.target for r in records] if records else modes[:1]
     iK = STATE_LABELS.index("K")
     it = STATE_LABELS.index("t")
@@ -204,7 +213,7 @@ def summarize(path: Path) -> RunSummary:
     K = np.array([m.data[iK] for _ns, m in st])
     xs = np.array([m.position[0] for _ns, m in data["/udv/slider/joint_states"]])
     times = [ns for ns, _m in data["/udv/slider/joint_states"]]
-    return RunSummary(transitions, seq, [(r.t, r.target) for r in records], float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
+    return RunSummary(transitions, transition_times, seq, [(r.t, r.target) for r in records], float(K[0]) if len(K) else None, float(K[-1]) if len(K) else None,
                       float(xs.min()) if len(xs) else 0.0, float(xs.max()) if len(xs) else 0.0,
                       float(xs[-1]) if len(xs) else 0.0,
                       (times[-1] - times[0]) * 1e-9 if len(times) > 1 else 0.0, K_t, K, topic_counts(path))

@@ -123,8 +123,8 @@ def summary_text(s: RunSummary, bag: Path, phases: list | None = None) -> str:
     from udv_sim_bridge.scenarios import segment_faults
 
     lines = ["", "Mode timeline: " + (" -> ".join(f"Q{m}" for m in s.mode_sequence))]
-    for t in s.transitions:
-        lines.append(f"  {t}")
+    for t_s, text in zip(s.transition_times_s, s.transitions):
+        lines.append(f"  {t_s:7.3f} s  {text}")  # as ``udv bag info`` has them
     if phases:
         faults = segment_faults(tuple(phases), s.mode_sequence[0] if s.mode_sequence else 4, s.mode_changes)
         lines.append(f"Phases: each of the {len(phases)} ended in its mode" if not faults
