@@ -41,9 +41,13 @@ SEED_MAX = 2**31 - 1
 
 
 def param(default: Any, description: str, *, lo: float | None = None,
-          hi: float | None = None, unit: str = "", choices: tuple | None = None) -> Any:
-    """A dataclass field with its ROS parameter metadata."""
-    meta = {"description": description, "lo": lo, "hi": hi, "unit": unit, "choices": choices}
+          hi: float | None = None, unit: str = "", choices: tuple | None = None,
+          tunable: bool = False) -> Any:
+    """A dataclass field with its ROS parameter metadata. ``tunable``: the node takes a new value
+    while it runs (``ros2 param set``; a controller's gains), where every other parameter is
+    read-only once the node has started."""
+    meta = {"description": description, "lo": lo, "hi": hi, "unit": unit, "choices": choices,
+            "tunable": tunable}
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for sequence parameters")
     return dataclasses.field(default=default, metadata=meta)
@@ -245,5 +249,22 @@ def describe(cls: type) -> list[dict[str, Any]]:
         if m.get("choices"):
             rng = " / ".join(map(str, m["choices"]))
         rows.append({"name": name, "type": getattr(tp, "__name__", str(tp)), "default": dflt[name],
-                     "range": rng, "unit": m.get("unit", ""), "description": m.get("description", "")})
+                     "range": rng, "unit": m.get("unit", ""), "description": m.get("description", ""),
+                     "tunable": bool(m.get("tunable"))})
     return rows
+
+
+def tunable_names(cls: type) -> tuple[str, ...]:
+    """The dotted names of ``cls``'s parameters declared ``tunable`` (:func:`param`)."""
+    return tuple(name for name, _tp, f in flat_fields(cls) if f.metadata.get("tunable"))
+
+
+def values_of(inst: Any) -> dict[str, Any]:
+    """Flat dotted ``{name: value}`` of a parameter dataclass instance (:func:`build`'s inverse)."""
+    out: dict[str, Any] = {}
+    for name, _tp, _f in flat_fields(type(inst)):
+        v = inst
+        for part in name.split("."):
+            v = getattr(v, part)
+        out[name] = v
+    return out

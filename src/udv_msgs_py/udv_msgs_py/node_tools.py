@@ -66,7 +66,7 @@ def declare_and_load(node: Node, cls: type, extra_ok: tuple[str, ...] = ("use_si
     dflt = config.defaults(cls)
     for name, tp, f in config.flat_fields(cls):
         m = f.metadata
-        desc = ParameterDescriptor(name=name, type=_ptype(tp), read_only=True,
+        desc = ParameterDescriptor(name=name, type=_ptype(tp), read_only=not m.get("tunable"),
                                    description=(m.get("description", "") +
                                                 (f" [{m['unit']}]" if m.get("unit") else "")))
         lo, hi = m.get("lo"), m.get("hi")
@@ -90,6 +90,77 @@ def declare_and_load(node: Node, cls: type, extra_ok: tuple[str, ...] = ("use_si
         v = node.get_parameter(name).value
         values[name] = v
     return config.build(cls, values)
+
+
+class Retuning:
+    """A node's tunable parameters (``config.param(tunable=True)``: a controller's gains) taken
+    while it runs, as ``ros2 param set`` sends them. Every other parameter is read-only, which
+    rclpy refuses by itself.
+
+    A request is checked whole before anything changes: the new dataclass is built from the
+    current values and the request (``config.build``: types, ranges, the cross-field checks)
+    and handed to ``check`` (the core's ``check_retune``); a refusal names the parameter and
+    the reason and leaves the node as it was. Accepted, ``apply`` gets the new dataclass once
+    rclpy has stored the values (its post-set callback): callbacks of one executor never run
+    inside a control step, so the change takes effect from the node's next step. Each change
+    is logged (name, old and new value, the node's clock) and counted on ``/diagnostics``
+    (``retunes``, and ``retuned.<name>``: the latest value and when), which the recorder
+    keeps, so a bag says that and when a run's gains changed.
+    """
+
+    def __init__(self, node: Node, cls: type, current: Callable[[], Any], check: Callable[[Any], None],
+                 apply: Callable[[Any], None], diag: "Diagnostics | None" = None) -> None:
+        from rcl_interfaces.msg import SetParametersResult
+
+        self.node, self.cls, self.current, self.check, self.apply, self.diag = node, cls, current, check, apply, diag
+        self.names = frozenset(config.tunable_names(cls))
+        self.count = 0
+        self._result = SetParametersResult
+        self._pending: Any = None
+        if diag is not None:
+            diag.values["retunes"] = "0"
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def proposal(self, changes: dict[str, Any]) -> Any:
+        """The dataclass ``changes`` (``{dotted name: value}``, tunable names only) would give;
+        :class:`ParameterError` or ``ValueError`` naming the parameter where it is refused."""
+        values = config.values_of(self.current())
+        for name, v in changes.items():
+            values[name] = tuple(v) if isinstance(v, list) else v
+        new = config.build(self.cls, values)  # types, ranges, finite, the cross-field checks
+        try:
+            self.check(new)
+        except ValueError as exc:
+            raise ParameterError(f"parameter(s) {', '.join(sorted(changes))}: {exc}") from exc
+        return new
+
+    def _on_set(self, params: list) -> Any:
+        changes = {p.name: p.value for p in params if p.name in self.names}
+        self._pending = None
+        if not changes:
+            return self._result(successful=True)
+        try:
+            self._pending = (self.proposal(changes), changes)
+        except (ParameterError, ValueError) as exc:
+            self.node.get_logger().warning(f"retune refused: {exc}")
+            return self._result(successful=False, reason=str(exc))
+        return self._result(successful=True)
+
+    def _post_set(self, _params: list) -> None:
+        if self._pending is None:
+            return
+        (new, changes), self._pending = self._pending, None
+        old = config.values_of(self.current())
+        self.apply(new)
+        self.count += 1
+        t = self.node.get_clock().now().nanoseconds * 1e-9
+        for name in sorted(changes):
+            self.node.get_logger().info(f"retuned {name}: {old[name]!r} -> {changes[name]!r} (t={t:.3f} s)")
+            if self.diag is not None:
+                self.diag.values[f"retuned.{name}"] = f"{changes[name]!r} at t={t:.3f}"
+        if self.diag is not None:
+            self.diag.values["retunes"] = str(self.count)
 
 
 class StepSync:

@@ -16,7 +16,7 @@ pushed further out.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from udv_model import paper
 from udv_model.config import param
@@ -31,17 +31,18 @@ STATE_LABELS = ("t", "K", "K_d", "Ke", "Kec", "kp", "ki", "kd", "u_x", "K_measur
 
 @dataclass(frozen=True)
 class GainParams:
-    """Fuzzy-PID gains and quantisation factors (section 4.2-2, Table 2); the ``gains.*`` parameters."""
+    """Fuzzy-PID gains and quantisation factors (section 4.2-2, Table 2); the ``gains.*`` parameters,
+    tunable while the node runs (:meth:`SteeringController.retune`)."""
 
-    kp0: float = param(paper.FPID_KP0, "initial proportional gain kp0 (section 4.2-2)", lo=0.0, hi=1e3)
-    ki0: float = param(paper.FPID_KI0, "initial integral gain ki0 (section 4.2-2)", lo=0.0, hi=1e3, unit="1/s")
-    kd0: float = param(paper.FPID_KD0, "initial derivative gain kd0 (section 4.2-2)", lo=0.0, hi=1e3, unit="s")
-    k_e: float = param(40.0, "quantisation factor Ke = k_e (K - K_d) (docs/parameters.md)", lo=1e-3, hi=1e7, unit="m^2/s^2")
-    k_ec: float = param(3.4, "quantisation factor Kec = k_ec d(K - K_d)/dt", lo=1e-3, hi=1e7, unit="m^2/s")
-    k_u: float = param(50.0, "output scale: volts per unit of PID output", lo=1e-3, hi=1e4, unit="V")
-    i_max: float = param(0.02, "integrator clamp on integral(Ke)", lo=0.0, hi=1e3, unit="s")
-    integral_band: float = param(0.02, "integral separation: integrate only while |Ke| <= this", lo=0.0, hi=0.1)
-    derivative_tau: float = param(0.07, "time constant of the derivative filter", lo=0.0, hi=1.0, unit="s")
+    kp0: float = param(paper.FPID_KP0, "initial proportional gain kp0 (section 4.2-2)", lo=0.0, hi=1e3, tunable=True)
+    ki0: float = param(paper.FPID_KI0, "initial integral gain ki0 (section 4.2-2)", lo=0.0, hi=1e3, unit="1/s", tunable=True)
+    kd0: float = param(paper.FPID_KD0, "initial derivative gain kd0 (section 4.2-2)", lo=0.0, hi=1e3, unit="s", tunable=True)
+    k_e: float = param(40.0, "quantisation factor Ke = k_e (K - K_d) (docs/parameters.md)", lo=1e-3, hi=1e7, unit="m^2/s^2", tunable=True)
+    k_ec: float = param(3.4, "quantisation factor Kec = k_ec d(K - K_d)/dt", lo=1e-3, hi=1e7, unit="m^2/s", tunable=True)
+    k_u: float = param(50.0, "output scale: volts per unit of PID output", lo=1e-3, hi=1e4, unit="V", tunable=True)
+    i_max: float = param(0.02, "integrator clamp on integral(Ke)", lo=0.0, hi=1e3, unit="s", tunable=True)
+    integral_band: float = param(0.02, "integral separation: integrate only while |Ke| <= this", lo=0.0, hi=0.1, tunable=True)
+    derivative_tau: float = param(0.07, "time constant of the derivative filter", lo=0.0, hi=1.0, unit="s", tunable=True)
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,12 @@ class SteeringParams:
                              f"the measured K would never come")
 
 
+def _pid_gains(params: SteeringParams) -> FuzzyPidGains:
+    g = params.gains
+    return FuzzyPidGains(g.kp0, g.ki0, g.kd0, g.k_e, g.k_ec, g.k_u, params.voltage_limit,
+                         g.i_max, g.integral_band, g.derivative_tau, params.controller == "fuzzy-pid")
+
+
 class SteeringController:
     """The pure Q1 controller. ``step(frame)`` once per control period."""
 
@@ -84,16 +91,28 @@ class SteeringController:
         params.validate()
         self.p = params
         self.vehicle = vehicle
-        g = params.gains
-        self.pid = FuzzyPid(FuzzyPidGains(g.kp0, g.ki0, g.kd0, g.k_e, g.k_ec, g.k_u, params.voltage_limit,
-                                          g.i_max, g.integral_band, g.derivative_tau, params.controller == "fuzzy-pid"),
-                            1.0 / params.control_rate_hz)
+        self.pid = FuzzyPid(_pid_gains(params), 1.0 / params.control_rate_hz)
         self.estimator = KEstimator(vehicle.L, params.estimator)
         self.last: PidOutput | None = None
         self.last_K = math.nan
         self.last_K_measured: float | None = None
         self._decim = params.estimator_decimation
         self._n = 0
+
+    def retune(self, params: SteeringParams) -> None:
+        """Take ``params``, which may differ from the current ones in the ``gains.*`` alone (the
+        tunable ones: ``ValueError`` otherwise), from the next step on; the PID keeps its state
+        (:meth:`FuzzyPid.retune`), so a new gain bumps the output by what it multiplies, not by a
+        restart."""
+        self.check_retune(params)
+        self.pid.retune(_pid_gains(params))
+        self.p = params
+
+    def check_retune(self, params: SteeringParams) -> None:
+        """``ValueError`` where :meth:`retune` would refuse ``params``; changes nothing."""
+        params.validate()
+        if replace(params, gains=self.p.gains) != self.p:
+            raise ValueError("only the gains.* parameters change while the controller runs")
 
     def reset(self) -> None:
         """Forget the PID's and the estimator's past (on activation: no bump from old state)."""

@@ -88,6 +88,21 @@ class FuzzyPid:
             self.engine = None
         self.reset()
 
+    def retune(self, gains: FuzzyPidGains) -> None:
+        """New gains from the next step on, the state kept. The integral, the previous error and
+        its filtered derivative are kept in quantised units (``k_e`` times the error), so a new
+        ``k_e`` rescales them: the controller goes on as if it had always quantised with it (up
+        to the integral's clamp and band; no derivative kick), and a change of the other gains leaves them as they are. ``fuzzy``
+        (the control law) cannot change here."""
+        if gains.fuzzy != self.g.fuzzy:
+            raise ValueError("the control law (fuzzy or fixed-gain PID) cannot change while it runs")
+        ratio = gains.k_e / self.g.k_e  # 1.0 exactly when k_e stays: the state is unchanged
+        self.integral = min(max(self.integral * ratio, -gains.i_max), gains.i_max)
+        if self.prev_ke is not None:
+            self.prev_ke *= ratio
+        self.dke *= ratio
+        self.g = gains
+
     def reset(self) -> None:
         """Forget the past (called on activation: no bump from old state)."""
         self.integral = 0.0

@@ -25,7 +25,7 @@ from udv_model.signals import HOLD, SensorFrame
 from udv_msgs_py import convert, shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import FrameAssembler
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, exit_process, run_node
+from udv_msgs_py.node_tools import Diagnostics, Retuning, declare_and_load, hold_first_publish, exit_process, run_node
 from udv_msgs_py.patched_bytes import SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_steering_ctrl.controller import STATE_LABELS, SteeringController, SteeringParams
@@ -46,6 +46,13 @@ class SteeringCtrlNode(ControllerNode):
         self.diag = Diagnostics(self, "udv_steering_ctrl")
         self.timing = self.diag.timing(1.0 / self.params.control_rate_hz,
                                        not self.get_parameter("use_sim_time").value)
+        # The gains.* take ros2 param set while the node runs.
+        self.retuning = Retuning(self, SteeringParams, lambda: self.params, self.ctrl.check_retune, self._retune,
+                                 self.diag)
+
+    def _retune(self, params: SteeringParams) -> None:
+        self.ctrl.retune(params)
+        self.params = params
 
     # -- lifecycle (udv_msgs_py.controller_node) ------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:

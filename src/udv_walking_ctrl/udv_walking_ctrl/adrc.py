@@ -133,18 +133,18 @@ class AdrcParams:
     """ADRC gains of one axis; the defaults are the X axis of section 5.2."""
 
     omega_o: float = param(paper.ADRC_X_OMEGA_O, "ESO bandwidth w0 (section 5.2)",
-                           lo=1.0, hi=1e5, unit="rad/s")
+                           lo=1.0, hi=1e5, unit="rad/s", tunable=True)
     omega_c: float = param(paper.ADRC_X_OMEGA_C, "controller bandwidth wc: the sampled loop's two poles at "
                            "exp(-wc dt) (sef_gains; kp = wc^2, kd = 2 wc of Eq. 37 as dt -> 0)",
-                           lo=0.1, hi=1e4, unit="rad/s")
+                           lo=0.1, hi=1e4, unit="rad/s", tunable=True)
     b0: float = param(paper.SLIDER_B0, "input coefficient b0 = Ka Kt rg / J (Eq. 19, section 5.2)",
-                      lo=1e-6, hi=1e3, unit="m/(s^2 V)")
+                      lo=1e-6, hi=1e3, unit="m/(s^2 V)", tunable=True)
     td_r: float = param(_TD_R, "tracking-differentiator speed factor r: acceleration bound of the smoothed "
                         "reference (Eq. 28; not in the paper; small, as the battery's acceleration "
                         "moves the ZMP the wrong way)",
-                        lo=1e-3, hi=1e4, unit="m/s^2")
+                        lo=1e-3, hi=1e4, unit="m/s^2", tunable=True)
     td_h0: float = param(_TD_H0, "tracking-differentiator filter factor h0 (Eq. 28; >= the control period)",
-                         lo=1e-5, hi=1.0, unit="s")
+                         lo=1e-5, hi=1.0, unit="s", tunable=True)
 
     def validate(self) -> None:
         """Raise ``ValueError`` unless every gain and TD factor is positive and finite."""
@@ -159,10 +159,10 @@ class AdrcParamsY(AdrcParams):
     """ADRC gains of the Y axis (section 5.2: w0 = 1200, wc = 250, b0 = 0.08)."""
 
     omega_o: float = param(paper.ADRC_Y_OMEGA_O, "ESO bandwidth w0 (section 5.2)",
-                           lo=1.0, hi=1e5, unit="rad/s")
+                           lo=1.0, hi=1e5, unit="rad/s", tunable=True)
     omega_c: float = param(paper.ADRC_Y_OMEGA_C, "controller bandwidth wc: the sampled loop's two poles at "
                            "exp(-wc dt) (sef_gains; kp = wc^2, kd = 2 wc of Eq. 37 as dt -> 0)",
-                           lo=0.1, hi=1e4, unit="rad/s")
+                           lo=0.1, hi=1e4, unit="rad/s", tunable=True)
 
 
 class AdrcOutput(NamedTuple):
@@ -305,19 +305,36 @@ class Adrc:
         params.validate()
         if not (math.isfinite(u_max) and u_max > 0.0):
             raise ValueError(f"u_max must be positive and finite, got {u_max!r}")
-        self.params = params
         self.dt = float(dt)
         self.u_max = float(u_max)
         self.td = TrackingDifferentiator(params.td_r, params.td_h0, dt)
+        self._hdt2 = 0.5 * dt * dt
+        self._gains(params)
+        self.reset()
+
+    def _gains(self, params: AdrcParams) -> None:
+        dt = self.dt
+        self.params = params
         self._l1, self._l2, self._l3 = eso_gains(params.omega_o, dt)
         self.kp, self.kd = sef_gains(params.omega_c, dt)  # the poles of (s + wc)^2, sampled
         b0 = params.b0
         self._b0 = b0
         self._inv_b0 = 1.0 / b0
-        self._hdt2 = 0.5 * dt * dt
         self._bd1 = b0 * self._hdt2
         self._bd2 = b0 * dt
-        self.reset()
+
+    def retune(self, params: AdrcParams) -> None:
+        """New bandwidths, ``b0`` and TD factors from the next step on, the state kept: the
+        tracked reference ``(rd1, rd2)``, the estimated displacement and velocity, and the
+        estimated acceleration ``z3 + b0 u`` (Eq. 20: y'' = f + b0 u), so a new ``b0`` moves the
+        disturbance estimate by ``(b0_old - b0_new) u`` rather than reading its own change as a
+        disturbance."""
+        params.validate()
+        if params.td_h0 < self.dt:  # as WalkingParams.validate
+            raise ValueError(f"td_h0 = {params.td_h0!r} s is below the control period {self.dt!r} s")
+        self._z3 += (self._b0 - params.b0) * self._u
+        self.td.r, self.td.h0 = float(params.td_r), float(params.td_h0)
+        self._gains(params)
 
     @property
     def z(self) -> tuple[float, float, float]:

@@ -53,7 +53,7 @@ levels JSON file written by :func:`udv_walking_ctrl.levels.save_levels`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -100,11 +100,11 @@ class PidParams:
     of a grid over seeds 0-2 of ``udv sim walking`` (docs/parameters.md,
     section 14): kp in (10, 20, 40, 80, 600) V/m with ki = kp/2, kd = kp/30."""
 
-    kp: float = param(20.0, "proportional gain on ZMP_e", lo=0.0, hi=1e6, unit="V/m")
+    kp: float = param(20.0, "proportional gain on ZMP_e", lo=0.0, hi=1e6, unit="V/m", tunable=True)
     ki: float = param(10.0, "integral gain (keep ki < (Bz/J) kp = 1.92 kp for the screw's lag)",
-                      lo=0.0, hi=1e6, unit="V/(m s)")
-    kd: float = param(0.7, "derivative gain on the filtered ZMP_ec", lo=0.0, hi=1e6, unit="V s/m")
-    i_max: float = param(2.4, "clamp on the integral of ZMP_e (ki * i_max = 24 V)", lo=0.0, hi=100.0, unit="m s")
+                      lo=0.0, hi=1e6, unit="V/(m s)", tunable=True)
+    kd: float = param(0.7, "derivative gain on the filtered ZMP_ec", lo=0.0, hi=1e6, unit="V s/m", tunable=True)
+    i_max: float = param(2.4, "clamp on the integral of ZMP_e (ki * i_max = 24 V)", lo=0.0, hi=100.0, unit="m s", tunable=True)
 
 
 @dataclass(frozen=True)
@@ -240,6 +240,29 @@ class WalkingController:
     def controller(self) -> str:
         """The control law, one of :data:`CONTROLLERS`."""
         return self.p.controller
+
+    def retune(self, params: WalkingParams) -> None:
+        """Take ``params``, which may differ from the current ones in the tunable groups alone
+        (``pid.*``, ``vufc_x.*``, ``vufc_y.*``, ``adrc_x.*``, ``adrc_y.*``; ``ValueError``
+        otherwise, or when they do not validate), from the next step on. The state is kept: the
+        filters, the grading history and the PID's integral; the VUFC has none; each ADRC keeps
+        its own (:meth:`udv_walking_ctrl.adrc.Adrc.retune`)."""
+        self.check_retune(params)
+        mode = self._axes[0].vufc.mode
+        for ax, vufc, adrc in zip(self._axes, (params.vufc_x, params.vufc_y), (params.adrc_x, params.adrc_y)):
+            if vufc != ax.vufc.params:
+                ax.vufc = Vufc(vufc, mode)
+            if adrc != ax.adrc.params:
+                ax.adrc.retune(adrc)
+        self.p = params
+
+    def check_retune(self, params: WalkingParams) -> None:
+        """``ValueError`` where :meth:`retune` would refuse ``params``; changes nothing."""
+        params.validate()
+        same = replace(params, pid=self.p.pid, vufc_x=self.p.vufc_x, vufc_y=self.p.vufc_y,
+                       adrc_x=self.p.adrc_x, adrc_y=self.p.adrc_y)
+        if same != self.p:
+            raise ValueError("only the pid.*, vufc_*.* and adrc_*.* parameters change while the controller runs")
 
     def reset(self) -> None:
         """Forget all state; the next step restarts the ADRC at the slider's position."""

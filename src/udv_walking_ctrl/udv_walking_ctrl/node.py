@@ -31,7 +31,7 @@ from udv_model.signals import SliderCommand
 from udv_msgs_py import shared_readers
 from udv_msgs_py.controller_node import ControllerNode
 from udv_msgs_py.frames import PartsAssembler
-from udv_msgs_py.node_tools import Diagnostics, declare_and_load, hold_first_publish, exit_process, run_node
+from udv_msgs_py.node_tools import Diagnostics, Retuning, declare_and_load, hold_first_publish, exit_process, run_node
 from udv_msgs_py.patched_bytes import PointBytes, SliderCmdBytes, TelemetryBytes
 from udv_msgs_py.topics import topic
 from udv_walking_ctrl.controller import WalkingController, WalkingParams
@@ -65,6 +65,12 @@ class WalkingCtrlNode(ControllerNode):
         self.last_error = ""
         self.diag = Diagnostics(self, "udv_walking_ctrl")
         self.timing = self.diag.timing(self.params.dt, not self.get_parameter("use_sim_time").value)
+        # The gains (pid.*, vufc_*.*, adrc_*.*) take ros2 param set while the node runs.
+        self.retuning = Retuning(self, WalkingParams, lambda: self.params, ctrl.check_retune, self._retune, self.diag)
+
+    def _retune(self, params: WalkingParams) -> None:
+        self.stepper.retune(params)
+        self.params = params
 
     # -- lifecycle (udv_msgs_py.controller_node) ---------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:

@@ -100,6 +100,11 @@ class WalkingStepper:
         self.ctrl = controller if controller is not None else WalkingController(params)
         self.walking = False
 
+    def retune(self, params: WalkingParams) -> None:
+        """New tunable parameters from the next step on (:meth:`WalkingController.retune`)."""
+        self.ctrl.retune(params)
+        self.p = params
+
     def reset(self) -> None:
         """Reset the controller; the next walking step counts as the gait's start."""
         self.ctrl.reset()

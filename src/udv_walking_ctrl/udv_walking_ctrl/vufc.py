@@ -97,12 +97,12 @@ class VufcParams:
     """Quantisation and output factors of one axis; defaults are the X axis."""
 
     k_e: float = param(8.0, "quantisation factor of ZMP_e = ZMP - ZMP_d (full scale 1/k_e = 0.125 m, "
-                       "just beyond Table 1's L5 |ZMP_ex| = 0.1149 m)", lo=1e-3, hi=1e6, unit="1/m")
+                       "just beyond Table 1's L5 |ZMP_ex| = 0.1149 m)", lo=1e-3, hi=1e6, unit="1/m", tunable=True)
     k_ec: float = param(16.0, "quantisation factor of the ZMP_e rate (full scale 0.0625 m/s; a tuned "
                         "choice, module docstring)",
-                        lo=1e-3, hi=1e6, unit="s/m")
+                        lo=1e-3, hi=1e6, unit="s/m", tunable=True)
     k_y: float = param(0.2, "output factor: slider displacement per unit of y_d (k_y * 1.5 within the "
-                       "soft limit)", lo=0.0, hi=1.0, unit="m")
+                       "soft limit)", lo=0.0, hi=1.0, unit="m", tunable=True)
 
     def validate(self) -> None:
         """Raise ``ValueError`` unless ``k_e`` and ``k_ec`` are positive and ``k_y`` non-negative, all finite."""
@@ -118,10 +118,10 @@ class VufcParamsY(VufcParams):
     """Quantisation and output factors of the Y axis."""
 
     k_e: float = param(16.0, "quantisation factor of ZMP_e (full scale 0.0625 m, just beyond Table 1's "
-                       "L5 |ZMP_ey| = 0.0607 m)", lo=1e-3, hi=1e6, unit="1/m")
+                       "L5 |ZMP_ey| = 0.0607 m)", lo=1e-3, hi=1e6, unit="1/m", tunable=True)
     k_ec: float = param(18.0, "quantisation factor of the ZMP_e rate (full scale 0.0556 m/s; a tuned "
                         "choice, module docstring)",
-                        lo=1e-3, hi=1e6, unit="s/m")
+                        lo=1e-3, hi=1e6, unit="s/m", tunable=True)
 
 
 class VufcOutput(NamedTuple):
