@@ -112,3 +112,11 @@ def test_the_launch_summary_checks_the_scenarios_phases():
     # Each transition with its time in the bag: in real time the supervisor's own t= is the epoch.
     text = cli.summary_text(summary([(1798211450.215, 3)], ["S43 Q4->Q3 t=1798211450.215"], [0.215]), Path("b"))
     assert "Mode timeline: Q4 -> Q3\n    0.215 s  S43 Q4->Q3 t=1798211450.215\n" in text, text
+
+
+def test_udv_params_marks_the_parameters_that_take_a_new_value_while_running(capsys):
+    assert cli.main(["params"]) == 0
+    rows = {line.split("|")[1].strip(): line for line in capsys.readouterr().out.splitlines()
+            if line.startswith("| `")}
+    assert "| tunable |" in rows["`gains.k_u`"] and "| tunable |" in rows["`adrc_x.omega_c`"]
+    assert "| read-only |" in rows["`controller`"] and "| read-only |" in rows["`control_rate_hz`"]

@@ -130,7 +130,7 @@ def test_the_markdown_tables_keep_their_columns(capsys):
 
     from udv_supervisor import cli
 
-    for cmd, cells in (("params", 6), ("topics", 9)):
+    for cmd, cells in (("params", 7), ("topics", 9)):
         assert cli.main([cmd]) == 0
         rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ")]
         assert rows

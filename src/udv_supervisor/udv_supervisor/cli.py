@@ -473,19 +473,21 @@ def cmd_topics(_a: argparse.Namespace) -> int:
 
 
 def cmd_params(_a: argparse.Namespace) -> int:
-    """``udv params``: every node's parameters as markdown tables."""
+    """``udv params``: every node's parameters as markdown tables, each marked tunable (``ros2
+    param set`` while the node runs) or read-only."""
     from udv_supervisor.param_files import NODES, param_classes
 
     for node in NODES:
         for i, cls in enumerate(param_classes(node)):
             title = node if i == 0 else f"{node} ({cls.__name__})"
-            print(f"\n#### {title}\n\n| parameter | type | default | range | unit | description |\n"
-                  "|---|---|---|---|---|---|")
+            print(f"\n#### {title}\n\n| parameter | type | default | range | unit | while running | description |\n"
+                  "|---|---|---|---|---|---|---|")
             for r in config.describe(cls):
                 d = r["default"]
                 d = f"{d:.6g}" if isinstance(d, float) and math.isfinite(d) else d
                 desc = r["description"].replace("|", "\\|")  # a literal bar inside a markdown table cell
-                print(f"| `{r['name']}` | {r['type']} | {d} | {r['range']} | {r['unit']} | {desc} |")
+                live = "tunable" if r["tunable"] else "read-only"  # ros2 param set (node_tools.Retuning)
+                print(f"| `{r['name']}` | {r['type']} | {d} | {r['range']} | {r['unit']} | {live} | {desc} |")
     return 0
 
 
@@ -577,8 +579,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("dir")
     rp.add_argument("--out", required=True, help="report directory (created; files in it are replaced)")
     rp.set_defaults(func=_cmd_report)
-    from udv_supervisor import dds_shm, kill_loop, replay, resim, soak
+    from udv_supervisor import dds_shm, kill_loop, param_cli, replay, resim, soak
 
+    param_cli.add_parser(sub)
     replay.add_parser(sub)
     resim.add_parser(sub)
     soak.add_parser(sub)

@@ -186,8 +186,19 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     modes: list[tuple[int, int]] = []
     trans: list[tuple[float, int]] = []
     rec_raw: dict[str, list[tuple[int, object]]] = {t: [] for t in out_topics + stamped_topics}
-    for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t} | set(rec_raw)):
-        if conn.topic in in_topics:
+    diag_t = topic("diagnostics").name
+    retuned: dict[str, str] = {}  # the node's latest retuned.<name> values (node_tools.Retuning)
+    n_retunes = 0  # the most its diagnostics counted (a respawned instance counts from 0 again)
+    for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t, diag_t} | set(rec_raw)):
+        if conn.topic == diag_t:
+            for st in _decode(store, raw, conn.msgtype).status:
+                if st.name == spec.node_name:
+                    for kv in st.values:
+                        if kv.key.startswith("retuned."):
+                            retuned[kv.key[len("retuned."):]] = kv.value
+                        elif kv.key == "retunes" and kv.value.isdigit():
+                            n_retunes = max(n_retunes, int(kv.value))
+        elif conn.topic in in_topics:
             h = _decode(store, raw, conn.msgtype).header.stamp
             by_stamp.setdefault(int(h.sec) * 1_000_000_000 + int(h.nanosec), []).append((conn.topic, raw))
         elif conn.topic == mode_t:
@@ -272,6 +283,11 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     elif mismatch:
         warnings.append(f"on {len(mismatch)} step(s) the mode timeline and the recorded outputs disagree on "
                         f"whether the controller ran (first t={mismatch[0] * 1e-9:.6f} s)")
+    if n_retunes or retuned:
+        latest = "; ".join(f"{k} = {v}" for k, v in sorted(retuned.items()))
+        warnings.append(f"the recorded {spec.node_name} was retuned while it ran ({n_retunes} time(s); "
+                        f"latest: {latest}; every change is in its log): resim runs the parameters given "
+                        f"throughout, so its outputs differ from the first change on")
     return Plan(complete, [by_stamp[s] for s in complete], act, recorded, labels, rate,
                 incomplete_steps=len(by_stamp) - len(complete), unmatched_recorded=unmatched,
                 activity_mismatch=mismatch, recorded_answers=n_rec, warnings=warnings)

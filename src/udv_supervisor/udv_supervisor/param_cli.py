@@ -1,0 +1,150 @@
+"""``udv param get|set NODE NAME [VALUE]``: a running node's parameter, through its parameter
+services, as ``ros2 param get`` / ``ros2 param set`` do (the ROS 2 from pip has no ``ros2``
+command line). The controllers take their gains while they run (``udv params`` marks them
+tunable; ``udv_msgs_py.node_tools.Retuning``); every other parameter is read-only and the node
+says so.
+
+VALUE is read as YAML, as ``ros2 param set`` reads it (``60``, ``0.5``, ``true``, ``[1, 2]``);
+for a parameter of type double a whole number (``60``) or a number YAML reads as text
+(``1e-3``) is taken as that double, which ``ros2 param set`` refuses as the wrong type. Exit status: 0 done, 1 the node refused or did not answer, 2 a
+bad argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+#: How long ``udv param`` waits for the node's parameter services [s] (discovery included).
+WAIT_S = 10.0
+
+
+class ParamCliError(RuntimeError):
+    """The node is not there, has no such parameter or refused the value: what to print."""
+
+
+def parse_value(text: str) -> Any:
+    """VALUE as ``ros2 param set`` reads it: YAML; a list stays a list (``ValueError`` for a
+    mapping or a null, which no parameter holds)."""
+    import yaml
+
+    try:
+        v = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"VALUE {text!r} is not YAML: {exc}") from exc
+    if v is None or isinstance(v, dict):
+        raise ValueError(f"VALUE {text!r} is not a parameter value (a number, bool, string or list)")
+    return v
+
+
+def _float_text(value: Any) -> float | None:
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def as_type(value: Any, ptype: int) -> Any:
+    """``value`` for a parameter of rcl type ``ptype``: a whole number where a double (array) is
+    declared becomes that double, and so does a number YAML 1.1 reads as a string (``1e-3``:
+    its floats need a dot, ``1.0e-3``); anything else is left for the node to judge."""
+    from rcl_interfaces.msg import ParameterType as T
+
+    if ptype == T.PARAMETER_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if ptype == T.PARAMETER_DOUBLE and _float_text(value) is not None:
+        return _float_text(value)
+    if ptype == T.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
+    return value
+
+
+def _value_of(pv) -> Any:
+    from rclpy.parameter import parameter_value_to_python
+
+    return parameter_value_to_python(pv)
+
+
+def run(action: str, node_name: str, name: str, text: str | None = None, wait_s: float = WAIT_S) -> str:
+    """Get or set ``name`` on ``node_name``; the line to print, or :class:`ParamCliError`."""
+    import rclpy
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.signals import SignalHandlerOptions
+
+    value = parse_value(text) if action == "set" else None
+    target = node_name if node_name.startswith("/") else "/" + node_name
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("udv_param")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    domain = node.context.get_domain_id()
+    try:
+        client = AsyncParameterClient(node, target)
+        if not client.wait_for_services(timeout_sec=wait_s):
+            raise ParamCliError(f"no node {target} answered on ROS_DOMAIN_ID {domain} within {wait_s:g} s "
+                                "(is the graph running there? udv param --domain-id N)")
+
+        def call(fut):
+            ex.spin_until_future_complete(fut, timeout_sec=wait_s)
+            if not fut.done():
+                raise ParamCliError(f"{target} did not answer within {wait_s:g} s")
+            return fut.result()
+
+        found = call(client.describe_parameters([name])).descriptors
+        if not found or found[0].type == ParameterType.PARAMETER_NOT_SET:
+            raise ParamCliError(f"{target} has no parameter {name!r} (udv params lists them)")
+        if action == "get":
+            (pv,) = call(client.get_parameters([name])).values
+            return f"{target} {name} = {_value_of(pv)!r}"
+        value = as_type(value, found[0].type)
+        (res,) = call(client.set_parameters([Parameter(name, value=value)])).results
+        if not res.successful:
+            raise ParamCliError(f"{target} refused {name} = {value!r}: {res.reason}")
+        return f"{target} {name} = {value!r}"
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def cmd_param(a: argparse.Namespace) -> int:
+    """CLI entry (see :func:`add_parser`)."""
+    if a.action == "set" and a.value is None:
+        print("udv param set: VALUE is missing (udv param set NODE NAME VALUE)", file=sys.stderr)
+        return 2
+    if a.action == "get" and a.value is not None:
+        print("udv param get: takes no VALUE", file=sys.stderr)
+        return 2
+    if a.domain_id is not None:
+        if not 0 <= a.domain_id <= 232:
+            print(f"udv param: --domain-id must be in 0..232, not {a.domain_id}", file=sys.stderr)
+            return 2
+        os.environ["ROS_DOMAIN_ID"] = str(a.domain_id)
+    try:
+        print(run(a.action, a.node, a.name, a.value, a.wait))
+    except ValueError as exc:
+        print(f"udv param {a.action}: {exc}", file=sys.stderr)
+        return 2
+    except ParamCliError as exc:
+        print(f"udv param {a.action}: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def add_parser(sub: "argparse._SubParsersAction") -> None:
+    """Register ``udv param`` on the CLI's subparsers."""
+    p = sub.add_parser("param", help="get or set a running node's parameter (a controller's gains while it runs)")
+    p.add_argument("action", choices=["get", "set"])
+    p.add_argument("node", help="node name, e.g. udv_steering_ctrl")
+    p.add_argument("name", help="parameter, e.g. gains.kp0")
+    p.add_argument("value", nargs="?", help="set: the new value, read as YAML")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the graph (default: the environment's)")
+    p.add_argument("--wait", type=float, default=WAIT_S, help=f"seconds to wait for the node (default {WAIT_S:g})")
+    p.set_defaults(func=cmd_param)
