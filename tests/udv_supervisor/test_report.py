@@ -497,3 +497,35 @@ def test_the_launch_summary_times_transitions_from_the_bags_start(tmp_path):
     assert s.mode_sequence == [4, 3, 1]
     text = cli.summary_text(s, tmp_path / "bag")
     assert "\n    0.215 s  S43 Q4->Q3 t=1798211450.215\n    0.960 s  S31 Q3->Q1 t=1798211450.960\n" in text, text
+
+
+def test_a_run_retuned_while_running_says_so(tmp_path, steering_report):
+    """A controller's gains set while it ran (node_tools.Retuning) show in metrics.json, in an
+    assumption that the figures mix the gains, and in index.html; a run without has none."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    assert steering_report[1]["retuned_while_running"] == {}
+    b = BagWriter(tmp_path / "bag")
+    for t, vals in ((1.0, {"retunes": "0"}), (2.0, {"retunes": "1", "retuned.gains.kp0": "60.0 at t=1.500"}),
+                    (3.0, {"retunes": "0"}),  # respawned: counts from 0 again
+                    (4.0, {"retunes": "1", "retuned.gains.k_u": "45.0 at t=3.700"})):
+        st = DiagnosticStatus(name="udv_steering_ctrl", values=[KeyValue(key=k, value=v) for k, v in vals.items()])
+        b.write("diagnostics", t, DiagnosticArray(status=[st]))
+    st = DiagnosticStatus(name="udv_walking_ctrl", values=[KeyValue(key="retunes", value="0")])
+    b.write("diagnostics", 4.0, DiagnosticArray(status=[st]))
+    b.close()
+    out = tmp_path / "out"
+    assert cli.main(["report", str(tmp_path / "bag"), "--out", str(out)]) == 0
+    m = strict_json((out / "metrics.json").read_text())
+    assert m["retuned_while_running"] == {"udv_steering_ctrl": {
+        "count": 2, "latest": {"gains.k_u": "45.0 at t=3.700", "gains.kp0": "60.0 at t=1.500"}}}
+    assert any(a.startswith("udv_steering_ctrl was retuned while it ran") for a in m["assumptions"])
+    assert "<h2>Retuned while running</h2>" in (out / "index.html").read_text()
+
+
+@pytest.mark.parametrize("counts,total", [([], 0), ([0, 0], 0), ([0, 1, 1, 3], 3), ([2, 2, 0, 1], 3),
+                                          ([1, 0, 0, 2, 1], 4)])
+def test_a_counter_counts_on_across_the_nodes_restarts(counts, total):
+    from udv_supervisor.bagtools import count_across_restarts
+
+    assert count_across_restarts(counts) == total

@@ -118,6 +118,18 @@ def topic_spans(path: Path) -> dict[str, tuple[int, int]]:
     return spans
 
 
+def count_across_restarts(counts: Iterable[int]) -> int:
+    """The total of a counter a node reports again and again (``/diagnostics``), across the
+    restarts of the node: a respawned instance counts from 0 again, so a fall starts a new
+    instance whose count adds to the ones before."""
+    total = prev = 0
+    for n in counts:
+        if n < prev:
+            total += prev
+        prev = n
+    return total + prev
+
+
 def info(path: Path) -> dict:
     """What ``udv bag info`` prints: topics, types, counts, when each topic was published and at
     what rate (its count over its own first-to-last span: a topic of one phase shows the rate it

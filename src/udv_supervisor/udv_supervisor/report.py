@@ -554,6 +554,30 @@ def custom_data(path: Path) -> dict[str, str]:
     return {str(k): str(v) for k, v in cd.items()} if isinstance(cd, dict) else {}
 
 
+def live_retunes(d: BagData) -> dict:
+    """The nodes whose parameters were set while they ran (``ros2 param set`` / ``udv param set``
+    of a controller's gains, ``udv_msgs_py.node_tools.Retuning``), from their ``/diagnostics``:
+    ``{node: {"count": n, "latest": {parameter: "value at t=..."}}}``, the nodes with a retune
+    only (``count`` over the node's instances: a respawned one counts from 0 again,
+    :func:`udv_supervisor.bagtools.count_across_restarts`)."""
+    from udv_supervisor.bagtools import count_across_restarts
+
+    counts: dict[str, list[int]] = {}
+    latest: dict[str, dict[str, str]] = {}
+    for _t, name, _lvl, _msg, values in d.diagnostics:
+        n = values.get("retunes", "")
+        if n.isdigit():
+            counts.setdefault(name, []).append(int(n))
+        latest.setdefault(name, {}).update({k[len("retuned."):]: v for k, v in values.items()
+                                            if k.startswith("retuned.")})
+    out = {}
+    for name in sorted(set(counts) | set(latest)):
+        n = count_across_restarts(counts.get(name, []))
+        if n or latest.get(name):
+            out[name] = {"count": n, "latest": dict(sorted(latest.get(name, {}).items()))}
+    return out
+
+
 def message_drops(d: BagData) -> dict:
     """Lost messages as the recorder accounted them, and inputs the nodes rejected.
 
@@ -831,6 +855,11 @@ def build_metrics(d: BagData) -> tuple[dict, dict]:
                  for a, b in q2]
     m["walking_segments"] = walks
     m["message_drops"] = message_drops(d)
+    m["retuned_while_running"] = live_retunes(d)
+    for name, r in m["retuned_while_running"].items():
+        m["assumptions"].append(f"{name} was retuned while it ran ({r['count']} time(s); latest "
+                                + ", ".join(f"{k} = {v}" for k, v in r["latest"].items())
+                                + "): its segments' figures mix the gains before and after")
     m["malformed_messages"] = dict(sorted(d.malformed.items()))  # skipped by the report (wrong shape)
     return m, figs
 
@@ -976,6 +1005,8 @@ def render_html(m: dict, made: list[str]) -> str:
                 parts.append(_img(FIGURES[k]))
         for i, w in enumerate(m["walking_segments"]):
             parts.append(f"<h3>Segment {i + 1}: {_fmt(w['t0_s'])} – {_fmt(w['t1_s'])} s</h3>" + _kv(w))
+    if m["retuned_while_running"]:
+        parts += ["<h2>Retuned while running</h2>", _kv(m["retuned_while_running"])]
     parts += ["<h2>Messages</h2>", _kv(m["message_drops"])]
     if m["malformed_messages"]:
         parts += ["<p>Messages skipped by this report (wrong shape):</p>", _kv(m["malformed_messages"])]

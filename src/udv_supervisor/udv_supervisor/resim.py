@@ -188,7 +188,7 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     rec_raw: dict[str, list[tuple[int, object]]] = {t: [] for t in out_topics + stamped_topics}
     diag_t = topic("diagnostics").name
     retuned: dict[str, str] = {}  # the node's latest retuned.<name> values (node_tools.Retuning)
-    n_retunes = 0  # the most its diagnostics counted (a respawned instance counts from 0 again)
+    retune_counts: list[int] = []  # what its diagnostics counted, report by report
     for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t, diag_t} | set(rec_raw)):
         if conn.topic == diag_t:
             for st in _decode(store, raw, conn.msgtype).status:
@@ -197,7 +197,7 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
                         if kv.key.startswith("retuned."):
                             retuned[kv.key[len("retuned."):]] = kv.value
                         elif kv.key == "retunes" and kv.value.isdigit():
-                            n_retunes = max(n_retunes, int(kv.value))
+                            retune_counts.append(int(kv.value))
         elif conn.topic in in_topics:
             h = _decode(store, raw, conn.msgtype).header.stamp
             by_stamp.setdefault(int(h.sec) * 1_000_000_000 + int(h.nanosec), []).append((conn.topic, raw))
@@ -283,6 +283,9 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     elif mismatch:
         warnings.append(f"on {len(mismatch)} step(s) the mode timeline and the recorded outputs disagree on "
                         f"whether the controller ran (first t={mismatch[0] * 1e-9:.6f} s)")
+    from udv_supervisor.bagtools import count_across_restarts
+
+    n_retunes = count_across_restarts(retune_counts)
     if n_retunes or retuned:
         latest = "; ".join(f"{k} = {v}" for k, v in sorted(retuned.items()))
         warnings.append(f"the recorded {spec.node_name} was retuned while it ran ({n_retunes} time(s); "
