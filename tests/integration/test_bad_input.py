@@ -130,8 +130,11 @@ def test_supervisor_exits_when_the_lockstep_is_lost(probe, tmp_path, announced):
     clock = probe.pub(topic("clock"))
     log = tmp_path / "sup.log"
     with node_process("udv_supervisor", {"use_sim_time": "true", "lockstep_lost_s": "1.5"}, log) as proc:
+        # Its command writer too: a step answered before the probe's reader has met the writer
+        # is lost to the probe (volatile), which then waited in vain for it (a whole-suite run).
         assert probe.spin_until(lambda: probe.node.count_subscribers(topic("imu").name) >= 1
-                                and probe.node.count_subscribers(topic("clock").name) >= 1, 30)
+                                and probe.node.count_subscribers(topic("clock").name) >= 1
+                                and probe.node.count_publishers(topic("voltage_cmd").name) >= 1, 30)
         probe.spin_for(0.5)
         ns = 1_000_000
         for k in range(5):

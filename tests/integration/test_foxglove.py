@@ -396,3 +396,70 @@ def test_a_dead_live_view_does_not_stop_the_run(tmp_path: Path):
     bridge = (logs / "udv_sim_bridge.log").read_text()
     assert "finished 600 steps" in bridge and "giving up" not in bridge, bridge
 
+
+
+def _param_reply(c: WsClient, req_id: str, timeout: float) -> tuple[dict, list[dict]]:
+    """The ``parameterValues`` answer to request ``req_id`` and the status messages before it."""
+    statuses = []
+    deadline = time.monotonic() + timeout
+    c.sock.settimeout(1.0)
+    while time.monotonic() < deadline:
+        try:
+            op, data = c.recv()
+        except socket.timeout:
+            continue
+        if op != 1:
+            continue
+        msg = json.loads(data)
+        if msg["op"] == "status":
+            statuses.append(msg)
+        elif msg["op"] == "parameterValues" and msg.get("id") == req_id:
+            return {p["name"]: p.get("value") for p in msg["parameters"]}, statuses
+    raise AssertionError(f"no parameterValues for {req_id} within {timeout} s (statuses {statuses})")
+
+
+def test_the_live_view_serves_the_parameters_and_sets_the_tunable_ones(tmp_path: Path):
+    """Foxglove's Parameters panel: every parameter of the stack's nodes is read, a controller's
+    gain is set on the running node, a read-only one is refused with the node's reason, as a
+    status message, and the value the node keeps is what the panel gets back."""
+    port, proc, log = _launch_with_live_view(tmp_path, 600.0)
+    try:
+        c = WsClient(port, timeout=30.0)
+        c.sock.settimeout(30.0)
+        op, data = c.recv()
+        info = json.loads(data)
+        assert info["op"] == "serverInfo" and "parameters" in info["capabilities"], info
+        # Every parameter of every node that is up (the panel's first request: no names).
+        deadline = time.monotonic() + 60.0
+        while True:
+            c.send_json({"op": "getParameters", "parameterNames": [], "id": "all"})
+            values, _ = _param_reply(c, "all", 30.0)
+            if "/udv_steering_ctrl.gains.kp0" in values and "/udv_walking_ctrl.adrc_x.omega_c" in values \
+                    or time.monotonic() > deadline:
+                break
+            time.sleep(1.0)
+        assert values["/udv_steering_ctrl.gains.kp0"] == 15.0 and values["/udv_supervisor.use_sim_time"] is True
+        assert values["/udv_walking_ctrl.controller"] == "vufc-adrc-kmeans"
+        c.send_json({"op": "setParameters", "id": "set1",
+                     "parameters": [{"name": "/udv_steering_ctrl.gains.kp0", "value": 22}]})  # a whole number
+        values, statuses = _param_reply(c, "set1", 30.0)
+        assert values == {"/udv_steering_ctrl.gains.kp0": 22.0} and not statuses, (values, statuses)
+        c.send_json({"op": "setParameters", "id": "set2",
+                     "parameters": [{"name": "/udv_steering_ctrl.controller", "value": "pid"}]})
+        values, statuses = _param_reply(c, "set2", 30.0)
+        assert values == {"/udv_steering_ctrl.controller": "fuzzy-pid"}, values
+        assert any("refused" in s["message"] and "read-only" in s["message"] for s in statuses), statuses
+        c.send_json({"op": "getParameters", "parameterNames": ["/udv_steering_ctrl.gains.kp0", "no_node_here"],
+                     "id": "bad"})
+        values, statuses = _param_reply(c, "bad", 30.0)  # a bad name: said, and the server goes on
+        assert any("NODE.PARAMETER" in s["message"] for s in statuses), statuses
+        c.send_json({"op": "getParameters", "parameterNames": ["/udv_steering_ctrl.gains.kp0"], "id": "again"})
+        values, _ = _param_reply(c, "again", 30.0)
+        assert values == {"/udv_steering_ctrl.gains.kp0": 22.0}
+        c.close_abruptly()
+        assert proc.poll() is None, "the run ended before the test stopped it"
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=120)
+    finally:
+        stop_group(proc, grace=40.0)
+        log.close()

@@ -37,8 +37,12 @@ node's share), so they never stand in for a node the lockstep waits for.
 Client connections and subscriptions are handled by the SDK's own threads;
 the listener only counts them and never raises.
 
+The ``parameters`` capability (parameter ``parameters``, on by default) serves the stack's
+nodes' parameters to Foxglove's Parameters panel and sets the tunable ones through each node's
+parameter services (:mod:`udv_supervisor.foxglove_params`).
+
 Health on ``/diagnostics`` (``udv_foxglove``) every second: clients,
-subscriptions, messages received and forwarded per second.
+subscriptions, messages received and forwarded per second, parameter requests.
 """
 
 from __future__ import annotations
@@ -88,6 +92,12 @@ class FoxgloveParams:
                                "topic go to the clients, evenly spaced (0: every message); for a slow client or "
                                "link, which otherwise falls behind; latched topics are never thinned",
                                lo=0.0, hi=1_000_000.0, unit="Hz")
+    parameters: bool = param(True, "serve the stack's parameters to Foxglove's Parameters panel (read every one, "
+                             "set the tunable ones: udv_supervisor.foxglove_params)")
+
+
+#: The nodes whose parameters the live view serves (the recorder and the live view have none to tune).
+PARAMETER_NODES = ("udv_supervisor", "udv_steering_ctrl", "udv_walking_ctrl", "udv_sim_bridge", "udv_driver")
 
 
 def port_problem(host: str, port: int) -> str | None:
@@ -132,7 +142,8 @@ def make_channels(context: foxglove.Context | None = None) -> dict[str, object]:
 
 
 class _Listener:
-    """Counts clients and subscriptions (the SDK calls it from its own threads); never raises."""
+    """Counts clients and subscriptions and answers parameter requests (the SDK calls it from its
+    own threads); never raises."""
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
@@ -140,6 +151,10 @@ class _Listener:
         self.connects = 0
         #: Channels a client subscribed to since the last :meth:`take_new` (their latched state is resent).
         self.new: set[int] = set()
+        #: A ParameterBridge when the live view serves parameters; the server, for status messages.
+        self.params = None
+        self.server = None
+        self.param_counts = {"gets": 0, "sets": 0, "refused": 0, "failed": 0}
 
     def on_subscribe(self, client, channel) -> None:
         try:
@@ -171,6 +186,42 @@ class _Listener:
         """(clients with a subscription, subscriptions, clients seen so far)."""
         with self.lock:
             return len(self.subs), sum(len(s) for s in self.subs.values()), self.connects
+
+    # -- parameters (Capability.Parameters; udv_supervisor.foxglove_params) ----------------------
+    def _warn(self, text: str) -> None:
+        from foxglove.websocket import StatusLevel
+
+        try:
+            if self.server is not None:
+                self.server.publish_status(text, StatusLevel.Warning)
+        except Exception:
+            pass
+
+    def on_get_parameters(self, client, param_names, request_id=None) -> list:
+        from foxglove.websocket import Parameter
+
+        try:
+            self.param_counts["gets"] += 1
+            return [Parameter(n, value=v) for n, v in self.params.get(list(param_names))]
+        except Exception as exc:  # a node gone, a bad name: the client hears why, the server goes on
+            self.param_counts["failed"] += 1
+            self._warn(f"parameters: {exc}")
+            return []
+
+    def on_set_parameters(self, client, parameters, request_id=None) -> list:
+        from foxglove.websocket import Parameter
+
+        try:
+            self.param_counts["sets"] += 1
+            held, refused = self.params.set([(p.name, p.get_value()) for p in parameters])
+            for line in refused:
+                self.param_counts["refused"] += 1
+                self._warn(f"parameter refused: {line}")
+            return [Parameter(n, value=v) for n, v in held]
+        except Exception as exc:
+            self.param_counts["failed"] += 1
+            self._warn(f"parameters: {exc}")
+            return []
 
 
 class SimClockMap:
@@ -247,12 +298,19 @@ class FoxgloveNode(Node):
         self.fg_context = foxglove.Context()
         self.channels = make_channels(self.fg_context)
         self.listener = _Listener()
+        capabilities = [Capability.Time]
+        if self.p.parameters:
+            from udv_supervisor.foxglove_params import ParameterBridge
+
+            self.listener.params = ParameterBridge(PARAMETER_NODES)
+            capabilities.append(Capability.Parameters)
         try:
             self.server = foxglove.start_server(
-                name="udv", host=self.p.host, port=self.p.port, capabilities=[Capability.Time],
+                name="udv", host=self.p.host, port=self.p.port, capabilities=capabilities,
                 server_listener=self.listener, context=self.fg_context, message_backlog_size=self.p.backlog)
         except Exception as exc:  # the SDK raises its own error types
             raise ParameterError(f"parameters 'host'/'port': cannot serve on {self.p.host}:{self.p.port}: {exc}") from exc
+        self.listener.server = self.server
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_map = SimClockMap()
         self.stamped = {t.name: leads_with_time(t.msg_class) for t in TOPICS}
@@ -353,6 +411,8 @@ class FoxgloveNode(Node):
             "forwarded": str(self.forwarded), "thinned": str(self.thinning.skipped),
             "received_per_s": f"{(self.received - r0) / dt:.0f}",
             "forwarded_per_s": f"{(self.forwarded - f0) / dt:.0f}"})
+        if self.listener.params is not None:
+            self.diag.values.update({f"parameters.{k}": str(v) for k, v in self.listener.param_counts.items()})
         self.diag.publish(DiagnosticStatus.OK, f"serving, {clients} client(s)")
 
     def run(self, stop: list) -> None:
@@ -378,10 +438,15 @@ class FoxgloveNode(Node):
         server = getattr(self, "server", None)
         if server is not None:
             self.server = None
+            self.listener.server = None
             try:
                 server.stop()
             except Exception:
                 pass
+        bridge = getattr(getattr(self, "listener", None), "params", None)
+        if bridge is not None:
+            self.listener.params = None
+            bridge.close()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,0 +1,149 @@
+"""The live view's parameters: Foxglove's Parameters panel reads the stack's ROS parameters and
+sets the tunable ones (the controllers' gains, ``udv_msgs_py.node_tools.Retuning``).
+
+A parameter is named as foxglove_bridge names it, the fully qualified node, a dot, the
+parameter: ``/udv_steering_ctrl.gains.kp0`` (a node name holds no dot, so the first one splits
+them). Requests go to each node's own parameter services, as ``ros2 param`` and ``udv param``
+send them, so a node checks a value from the live view as it checks any other: a read-only
+parameter, a value out of range or one its controller cannot take is refused, the live view
+answers with the value the node keeps, and a warning status with the node's reason goes to the
+clients.
+
+The foxglove-sdk calls its listener from its own threads while the live view's loop polls its
+readers (it has no executor), so the service calls go through a node of their own,
+``udv_foxglove_params``, whose executor spins in a thread; a call waits at most ``timeout_s``.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any, Iterable
+
+#: Between the node and the parameter in a Foxglove parameter name (foxglove_bridge's PARAM_SEP).
+SEP = "."
+
+
+def split_name(full: str) -> tuple[str, str]:
+    """``/node.param.sub`` -> ``("/node", "param.sub")``; ``ValueError`` without both parts."""
+    node, sep, name = full.partition(SEP)
+    if not sep or not name or not node.strip("/"):
+        raise ValueError(f"{full!r} is not NODE{SEP}PARAMETER (e.g. /udv_steering_ctrl{SEP}gains.kp0)")
+    return qualified(node), name
+
+
+def qualified(node: str) -> str:
+    """``udv_steering_ctrl`` -> ``/udv_steering_ctrl`` (a node in the root namespace)."""
+    return node if node.startswith("/") else "/" + node
+
+
+def join_name(node: str, name: str) -> str:
+    """The Foxglove name of ``node``'s parameter ``name``."""
+    return f"{qualified(node)}{SEP}{name}"
+
+
+def group(names: Iterable[str]) -> dict[str, list[str]]:
+    """``{node: [parameter, ...]}`` of Foxglove names, in their order; ``ValueError`` on a bad one."""
+    out: dict[str, list[str]] = {}
+    for full in names:
+        node, name = split_name(full)
+        out.setdefault(node, []).append(name)
+    return out
+
+
+class ParameterBridge:
+    """Get and set the parameters of ``nodes`` (fully qualified names) for the live view."""
+
+    def __init__(self, nodes: Iterable[str], timeout_s: float = 5.0) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter_client import AsyncParameterClient
+
+        self.timeout_s = timeout_s
+        self.node = rclpy.create_node("udv_foxglove_params", start_parameter_services=False)
+        self.clients = {qualified(n): AsyncParameterClient(self.node, qualified(n)) for n in nodes}
+        self._lock = threading.Lock()  # one request at a time: the SDK may call from several threads
+        self._ex = SingleThreadedExecutor()
+        self._ex.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name="udv_foxglove_params", daemon=True)
+        self._stop = threading.Event()
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._ex.spin_once(timeout_sec=0.1)
+            except Exception:  # shutting down; never let the thread die loudly
+                if self._stop.is_set():
+                    return
+
+    def _wait(self, fut, what: str):
+        done = threading.Event()
+        fut.add_done_callback(lambda _f: done.set())
+        if not done.wait(self.timeout_s):
+            raise TimeoutError(f"{what}: no answer within {self.timeout_s:g} s")
+        return fut.result()
+
+    def _client(self, node: str):
+        c = self.clients.get(node)
+        if c is None:
+            raise KeyError(f"{node} is not a node of this stack (the live view serves {', '.join(self.clients)})")
+        return c
+
+    def _values(self, node: str, names: list[str]) -> list[tuple[str, Any]]:
+        """``(name, python value)`` of ``node``'s parameters that it has, in order."""
+        from rcl_interfaces.msg import ParameterType
+        from rclpy.parameter import parameter_value_to_python
+
+        res = self._wait(self._client(node).get_parameters(names), f"{node} get_parameters")
+        return [(n, parameter_value_to_python(v)) for n, v in zip(names, res.values)
+                if v.type != ParameterType.PARAMETER_NOT_SET]
+
+    def get(self, full_names: list[str]) -> list[tuple[str, Any]]:
+        """``(Foxglove name, value)`` of the named parameters, or of every parameter of every node
+        that is up when ``full_names`` is empty (the Parameters panel's first request)."""
+        with self._lock:
+            if full_names:
+                wanted = group(full_names)
+            else:
+                wanted = {}
+                for node, c in self.clients.items():
+                    if c.services_are_ready():
+                        res = self._wait(c.list_parameters(), f"{node} list_parameters")
+                        wanted[node] = sorted(res.result.names)
+            out = []
+            for node, names in wanted.items():
+                if node in self.clients and self.clients[node].services_are_ready():
+                    out += [(join_name(node, n), v) for n, v in self._values(node, names)]
+            return out
+
+    def set(self, values: list[tuple[str, Any]]) -> tuple[list[tuple[str, Any]], list[str]]:
+        """Set ``(Foxglove name, value)`` pairs, each on its own (as ``ros2 param set``); returns the
+        values the nodes hold afterwards and a line per refusal (``/node.name = v: reason``)."""
+        from rclpy.parameter import Parameter
+
+        from udv_supervisor.param_cli import as_type
+
+        refused: list[str] = []
+        with self._lock:
+            by_node: dict[str, list[tuple[str, Any]]] = {}
+            for full, v in values:
+                node, name = split_name(full)
+                by_node.setdefault(node, []).append((name, v))
+            held = []
+            for node, pairs in by_node.items():
+                c = self._client(node)
+                names = [n for n, _ in pairs]
+                desc = self._wait(c.describe_parameters(names), f"{node} describe_parameters").descriptors
+                params = [Parameter(n, value=as_type(v, d.type)) for (n, v), d in zip(pairs, desc)]
+                res = self._wait(c.set_parameters(params), f"{node} set_parameters").results
+                refused += [f"{join_name(node, p.name)} = {p.value!r}: {r.reason}"
+                            for p, r in zip(params, res) if not r.successful]
+                held += [(join_name(node, n), v) for n, v in self._values(node, names)]
+            return held, refused
+
+    def close(self) -> None:
+        """Stop the spinning thread and destroy the node."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self._ex.shutdown()
+        self.node.destroy_node()
