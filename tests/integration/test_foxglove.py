@@ -456,6 +456,14 @@ def test_the_live_view_serves_the_parameters_and_sets_the_tunable_ones(tmp_path:
         c.send_json({"op": "getParameters", "parameterNames": ["/udv_steering_ctrl.gains.kp0"], "id": "again"})
         values, _ = _param_reply(c, "again", 30.0)
         assert values == {"/udv_steering_ctrl.gains.kp0": 22.0}
+        # A change made elsewhere reaches a client subscribed to the parameter.
+        c.send_json({"op": "subscribeParameterUpdates", "parameterNames": ["/udv_steering_ctrl.gains.kp0"]})
+        time.sleep(0.5)
+        r = subprocess.run([executable("udv"), "param", "set", "udv_steering_ctrl", "gains.kp0", "31.5"],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+        values, _ = _param_reply(c, None, 30.0)  # an update carries no request id
+        assert values == {"/udv_steering_ctrl.gains.kp0": 31.5}, values
         c.close_abruptly()
         assert proc.poll() is None, "the run ended before the test stopped it"
         proc.send_signal(signal.SIGINT)

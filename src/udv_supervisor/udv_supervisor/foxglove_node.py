@@ -154,7 +154,7 @@ class _Listener:
         #: A ParameterBridge when the live view serves parameters; the server, for status messages.
         self.params = None
         self.server = None
-        self.param_counts = {"gets": 0, "sets": 0, "refused": 0, "failed": 0}
+        self.param_counts = {"gets": 0, "sets": 0, "refused": 0, "failed": 0, "updates": 0}
 
     def on_subscribe(self, client, channel) -> None:
         try:
@@ -194,6 +194,17 @@ class _Listener:
         try:
             if self.server is not None:
                 self.server.publish_status(text, StatusLevel.Warning)
+        except Exception:
+            pass
+
+    def publish_values(self, values: list) -> None:
+        """New values of served parameters to the clients subscribed to them (the bridge's thread)."""
+        from foxglove.websocket import Parameter
+
+        try:
+            if self.server is not None:
+                self.server.publish_parameter_values([Parameter(n, value=v) for n, v in values])
+                self.param_counts["updates"] += 1
         except Exception:
             pass
 
@@ -302,7 +313,7 @@ class FoxgloveNode(Node):
         if self.p.parameters:
             from udv_supervisor.foxglove_params import ParameterBridge
 
-            self.listener.params = ParameterBridge(PARAMETER_NODES)
+            self.listener.params = ParameterBridge(PARAMETER_NODES, on_change=self.listener.publish_values)
             capabilities.append(Capability.Parameters)
         try:
             self.server = foxglove.start_server(

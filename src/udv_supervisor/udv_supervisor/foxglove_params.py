@@ -9,6 +9,10 @@ parameter, a value out of range or one its controller cannot take is refused, th
 answers with the value the node keeps, and a warning status with the node's reason goes to the
 clients.
 
+A change made elsewhere (``udv param set``, ``ros2 param set``) reaches the clients that
+subscribed to that parameter: the bridge reads ``/parameter_events`` and the live view
+publishes the new values (``on_change``).
+
 The foxglove-sdk calls its listener from its own threads while the live view's loop polls its
 readers (it has no executor), so the service calls go through a node of their own,
 ``udv_foxglove_params``, whose executor spins in a thread; a call waits at most ``timeout_s``.
@@ -17,7 +21,7 @@ readers (it has no executor), so the service calls go through a node of their ow
 from __future__ import annotations
 
 import threading
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 #: Between the node and the parameter in a Foxglove parameter name (foxglove_bridge's PARAM_SEP).
 SEP = "."
@@ -53,14 +57,23 @@ def group(names: Iterable[str]) -> dict[str, list[str]]:
 class ParameterBridge:
     """Get and set the parameters of ``nodes`` (fully qualified names) for the live view."""
 
-    def __init__(self, nodes: Iterable[str], timeout_s: float = 5.0) -> None:
+    def __init__(self, nodes: Iterable[str], timeout_s: float = 5.0,
+                 on_change: Callable[[list[tuple[str, Any]]], None] | None = None) -> None:
         import rclpy
+        from rcl_interfaces.msg import ParameterEvent
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import qos_profile_parameter_events
 
         self.timeout_s = timeout_s
         self.node = rclpy.create_node("udv_foxglove_params", start_parameter_services=False)
         self.clients = {qualified(n): AsyncParameterClient(self.node, qualified(n)) for n in nodes}
+        #: Called (from the bridge's thread) with ``(Foxglove name, value)`` of the parameters a
+        #: served node changed, whoever changed them (``udv param set``, ``ros2 param set``, the panel).
+        self.on_change = on_change
+        if on_change is not None:
+            self.node.create_subscription(ParameterEvent, "/parameter_events", self._on_event,
+                                          qos_profile_parameter_events)
         self._lock = threading.Lock()  # one request at a time: the SDK may call from several threads
         self._ex = SingleThreadedExecutor()
         self._ex.add_node(self.node)
@@ -75,6 +88,18 @@ class ParameterBridge:
             except Exception:  # shutting down; never let the thread die loudly
                 if self._stop.is_set():
                     return
+
+    def _on_event(self, ev) -> None:
+        """A ``/parameter_events`` message: the changed values of a served node to ``on_change``."""
+        from rclpy.parameter import parameter_value_to_python
+
+        if ev.node not in self.clients or not ev.changed_parameters:
+            return
+        try:
+            self.on_change([(join_name(ev.node, p.name), parameter_value_to_python(p.value))
+                            for p in ev.changed_parameters])
+        except Exception:  # a client gone mid-call: the next change is sent again
+            pass
 
     def _wait(self, fut, what: str):
         done = threading.Event()
