@@ -5,7 +5,6 @@ the bag says that and when the gain changed, and ``udv resim`` warns that its ru
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
@@ -85,10 +84,9 @@ def test_a_gain_set_while_the_graph_runs_reaches_the_controller_and_the_bag(tmp_
     assert "WARNING: the recorded udv_steering_ctrl was retuned while it ran (1 time(s); latest: gains.kp0 = " \
            "60.0 at t=" in out, out
     assert "identical" not in out.split("/udv/steering_ctrl/state")[1].splitlines()[0], out
-    # And the run's report says so.
-    from udv_supervisor import cli
+    # And the run's report says so (its metrics of the bag; test_report.py has the files).
+    from udv_supervisor import report
 
-    assert cli.main(["report", str(bag), "--out", str(tmp_path / "report")]) == 0
-    rep = json.loads((tmp_path / "report" / "metrics.json").read_text())
-    assert rep["retuned_while_running"]["udv_steering_ctrl"]["count"] == 1, rep["retuned_while_running"]
-    assert rep["retuned_while_running"]["udv_steering_ctrl"]["latest"]["gains.kp0"].startswith("60.0 at t=")
+    live = report.live_retunes(report.read_bag(bag))
+    assert live["udv_steering_ctrl"]["count"] == 1, live
+    assert live["udv_steering_ctrl"]["latest"]["gains.kp0"].startswith("60.0 at t="), live
