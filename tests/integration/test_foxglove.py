@@ -225,6 +225,13 @@ def _launch_with_live_view(tmp_path: Path, duration: float):
     return port, proc, log
 
 
+def _interrupt(proc) -> None:
+    """Ctrl-C on a run that must still be going (the test stops it, not its duration)."""
+    assert proc.poll() is None, "the run ended before the test stopped it"
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=120)
+
+
 def test_launch_serves_every_topic_live(tmp_path: Path):
     # The run must still be going when the second client has every topic. A run of fixed sim
     # time ended first on a fast hour: 8 s of sim time took 1.5 s of wall time, and the live
@@ -280,9 +287,7 @@ def test_launch_serves_every_topic_live(tmp_path: Path):
         stamps = [lt for n, lt, _ in got1 + got2 if n == imu]
         assert stamps[0] < 600 * 10**9 and all(b >= a for a, b in zip(stamps, stamps[1:])), stamps[:5]
         c2.close_abruptly()
-        assert proc.poll() is None, "the run ended before the test stopped it"
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=120)
+        _interrupt(proc)
     finally:
         stop_group(proc, grace=40.0)
         log.close()
@@ -449,6 +454,9 @@ def test_the_live_view_serves_the_parameters_and_sets_the_tunable_ones(tmp_path:
         values, statuses = _param_reply(c, "set2", 30.0)
         assert values == {"/udv_steering_ctrl.controller": "fuzzy-pid"}, values
         assert any("refused" in s["message"] and "read-only" in s["message"] for s in statuses), statuses
+        c.send_json({"op": "setParameters", "id": "set3", "parameters": [{"name": "/udv_steering_ctrl.nope", "value": 1}]})
+        values, statuses = _param_reply(c, "set3", 30.0)
+        assert values == {} and any("no such parameter" in s["message"] for s in statuses), (values, statuses)
         c.send_json({"op": "getParameters", "parameterNames": ["/udv_steering_ctrl.gains.kp0", "no_node_here"],
                      "id": "bad"})
         values, statuses = _param_reply(c, "bad", 30.0)  # a bad name: said, and the server goes on
@@ -465,9 +473,7 @@ def test_the_live_view_serves_the_parameters_and_sets_the_tunable_ones(tmp_path:
         values, _ = _param_reply(c, None, 30.0)  # an update carries no request id
         assert values == {"/udv_steering_ctrl.gains.kp0": 31.5}, values
         c.close_abruptly()
-        assert proc.poll() is None, "the run ended before the test stopped it"
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=120)
+        _interrupt(proc)
     finally:
         stop_group(proc, grace=40.0)
         log.close()

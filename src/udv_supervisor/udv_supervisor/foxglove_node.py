@@ -39,7 +39,7 @@ the listener only counts them and never raises.
 
 The ``parameters`` capability (parameter ``parameters``, on by default) serves the stack's
 nodes' parameters to Foxglove's Parameters panel and sets the tunable ones through each node's
-parameter services (:mod:`udv_supervisor.foxglove_params`).
+parameter services (:mod:`udv_supervisor.param_client`).
 
 Health on ``/diagnostics`` (``udv_foxglove``) every second: clients,
 subscriptions, messages received and forwarded per second, parameter requests.
@@ -93,7 +93,7 @@ class FoxgloveParams:
                                "link, which otherwise falls behind; latched topics are never thinned",
                                lo=0.0, hi=1_000_000.0, unit="Hz")
     parameters: bool = param(True, "serve the stack's parameters to Foxglove's Parameters panel (read every one, "
-                             "set the tunable ones: udv_supervisor.foxglove_params)")
+                             "set the tunable ones: udv_supervisor.param_client)")
 
 
 #: The nodes whose parameters the live view serves (the recorder and the live view have none to tune).
@@ -187,7 +187,7 @@ class _Listener:
         with self.lock:
             return len(self.subs), sum(len(s) for s in self.subs.values()), self.connects
 
-    # -- parameters (Capability.Parameters; udv_supervisor.foxglove_params) ----------------------
+    # -- parameters (Capability.Parameters; udv_supervisor.param_client) ----------------------
     def _warn(self, text: str) -> None:
         from foxglove.websocket import StatusLevel
 
@@ -311,7 +311,7 @@ class FoxgloveNode(Node):
         self.listener = _Listener()
         capabilities = [Capability.Time]
         if self.p.parameters:
-            from udv_supervisor.foxglove_params import ParameterBridge
+            from udv_supervisor.param_client import ParameterBridge
 
             self.listener.params = ParameterBridge(PARAMETER_NODES, on_change=self.listener.publish_values)
             capabilities.append(Capability.Parameters)

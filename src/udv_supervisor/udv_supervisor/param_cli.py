@@ -1,6 +1,6 @@
 """``udv param get|set NODE NAME [VALUE]``: a running node's parameter, through its parameter
-services, as ``ros2 param get`` / ``ros2 param set`` do (the ROS 2 from pip has no ``ros2``
-command line). The controllers take their gains while they run (``udv params`` marks them
+services (``udv_supervisor.param_client``), as ``ros2 param get`` / ``ros2 param set`` do (the
+ROS 2 from pip has no ``ros2`` command line). The controllers take their gains while they run (``udv params`` marks them
 tunable; ``udv_msgs_py.node_tools.Retuning``); every other parameter is read-only and the node
 says so.
 
@@ -63,54 +63,41 @@ def as_type(value: Any, ptype: int) -> Any:
     return value
 
 
-def _value_of(pv) -> Any:
-    from rclpy.parameter import parameter_value_to_python
-
-    return parameter_value_to_python(pv)
-
-
 def run(action: str, node_name: str, name: str, text: str | None = None, wait_s: float = WAIT_S) -> str:
-    """Get or set ``name`` on ``node_name``; the line to print, or :class:`ParamCliError`."""
+    """Get or set ``name`` on ``node_name`` (``udv_supervisor.param_client``); the line to print,
+    or :class:`ParamCliError`."""
     import rclpy
-    from rcl_interfaces.msg import ParameterType
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
     from rclpy.signals import SignalHandlerOptions
 
+    from udv_supervisor.param_client import ParameterBridge, join_name, qualified
+
     value = parse_value(text) if action == "set" else None
-    target = node_name if node_name.startswith("/") else "/" + node_name
+    target = qualified(node_name)
+    full = join_name(target, name)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("udv_param")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    domain = node.context.get_domain_id()
+    bridge = None
     try:
-        client = AsyncParameterClient(node, target)
-        if not client.wait_for_services(timeout_sec=wait_s):
-            raise ParamCliError(f"no node {target} answered on ROS_DOMAIN_ID {domain} within {wait_s:g} s "
-                                "(is the graph running there? udv param --domain-id N)")
-
-        def call(fut):
-            ex.spin_until_future_complete(fut, timeout_sec=wait_s)
-            if not fut.done():
-                raise ParamCliError(f"{target} did not answer within {wait_s:g} s")
-            return fut.result()
-
-        found = call(client.describe_parameters([name])).descriptors
-        if not found or found[0].type == ParameterType.PARAMETER_NOT_SET:
-            raise ParamCliError(f"{target} has no parameter {name!r} (udv params lists them)")
-        if action == "get":
-            (pv,) = call(client.get_parameters([name])).values
-            return f"{target} {name} = {_value_of(pv)!r}"
-        value = as_type(value, found[0].type)
-        (res,) = call(client.set_parameters([Parameter(name, value=value)])).results
-        if not res.successful:
-            raise ParamCliError(f"{target} refused {name} = {value!r}: {res.reason}")
-        return f"{target} {name} = {value!r}"
+        bridge = ParameterBridge([target], timeout_s=wait_s, node_name="udv_param")
+        if not bridge.ready(target, wait_s):
+            raise ParamCliError(f"no node {target} answered on ROS_DOMAIN_ID {bridge.node.context.get_domain_id()} "
+                                f"within {wait_s:g} s (is the graph running there? udv param --domain-id N)")
+        try:
+            if action == "get":
+                held = bridge.get([full])
+                if not held:
+                    raise ParamCliError(f"{target} has no parameter {name!r} (udv params lists them)")
+            else:
+                held, refused = bridge.set([(full, value)])
+                if refused:
+                    raise ParamCliError(f"refused {refused[0]}")
+                if not held:  # set, then gone: the node stopped in between
+                    raise ParamCliError(f"{target} did not say what {name} holds now")
+        except TimeoutError as exc:
+            raise ParamCliError(str(exc)) from exc
+        return f"{target} {name} = {held[0][1]!r}"
     finally:
-        ex.shutdown()
-        node.destroy_node()
+        if bridge is not None:
+            bridge.close()
         rclpy.try_shutdown()
 
 

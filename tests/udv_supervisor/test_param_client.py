@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import rclpy
 
-from udv_supervisor.foxglove_params import group, join_name, split_name
+from udv_supervisor.param_client import group, join_name, split_name
 
 
 @pytest.mark.parametrize("full,node,name", [

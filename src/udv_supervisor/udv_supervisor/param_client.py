@@ -1,21 +1,23 @@
-"""The live view's parameters: Foxglove's Parameters panel reads the stack's ROS parameters and
-sets the tunable ones (the controllers' gains, ``udv_msgs_py.node_tools.Retuning``).
+"""A running node's parameters through its parameter services, as ``ros2 param`` reads and
+sets them: for ``udv param get|set`` and for the live view's Parameters panel in Foxglove
+(``udv_supervisor.foxglove_node``). Every parameter can be read; the tunable ones (the
+controllers' gains, ``udv_msgs_py.node_tools.Retuning``) can be set while the node runs.
 
 A parameter is named as foxglove_bridge names it, the fully qualified node, a dot, the
 parameter: ``/udv_steering_ctrl.gains.kp0`` (a node name holds no dot, so the first one splits
-them). Requests go to each node's own parameter services, as ``ros2 param`` and ``udv param``
-send them, so a node checks a value from the live view as it checks any other: a read-only
-parameter, a value out of range or one its controller cannot take is refused, the live view
-answers with the value the node keeps, and a warning status with the node's reason goes to the
-clients.
+them). The node checks a value as it checks any other: a read-only parameter, a value out of
+range or one its controller cannot take is refused, and the reply is the value the node keeps
+with a line per refusal giving the node's reason (a warning status in the live view, exit
+status 1 for ``udv param``). A whole number, or a number YAML reads as text, for a parameter
+of type double is sent as that double (``udv_supervisor.param_cli.as_type``).
 
-A change made elsewhere (``udv param set``, ``ros2 param set``) reaches the clients that
-subscribed to that parameter: the bridge reads ``/parameter_events`` and the live view
-publishes the new values (``on_change``).
+A change made elsewhere (``udv param set``, ``ros2 param set``) reaches the live view's clients
+that subscribed to that parameter: the bridge reads ``/parameter_events`` and hands the new
+values to ``on_change``.
 
-The foxglove-sdk calls its listener from its own threads while the live view's loop polls its
-readers (it has no executor), so the service calls go through a node of their own,
-``udv_foxglove_params``, whose executor spins in a thread; a call waits at most ``timeout_s``.
+The callers call from threads of their own (the foxglove-sdk's; the live view's loop polls its
+readers without an executor), so the service calls go through a node of the bridge's own whose
+executor spins in a thread; a call waits at most ``timeout_s``.
 """
 
 from __future__ import annotations
@@ -55,10 +57,11 @@ def group(names: Iterable[str]) -> dict[str, list[str]]:
 
 
 class ParameterBridge:
-    """Get and set the parameters of ``nodes`` (fully qualified names) for the live view."""
+    """Get and set the parameters of ``nodes`` (their names; module docstring)."""
 
     def __init__(self, nodes: Iterable[str], timeout_s: float = 5.0,
-                 on_change: Callable[[list[tuple[str, Any]]], None] | None = None) -> None:
+                 on_change: Callable[[list[tuple[str, Any]]], None] | None = None,
+                 node_name: str = "udv_foxglove_params") -> None:
         import rclpy
         from rcl_interfaces.msg import ParameterEvent
         from rclpy.executors import SingleThreadedExecutor
@@ -66,7 +69,7 @@ class ParameterBridge:
         from rclpy.qos import qos_profile_parameter_events
 
         self.timeout_s = timeout_s
-        self.node = rclpy.create_node("udv_foxglove_params", start_parameter_services=False)
+        self.node = rclpy.create_node(node_name, start_parameter_services=False)
         self.clients = {qualified(n): AsyncParameterClient(self.node, qualified(n)) for n in nodes}
         #: Called (from the bridge's thread) with ``(Foxglove name, value)`` of the parameters a
         #: served node changed, whoever changed them (``udv param set``, ``ros2 param set``, the panel).
@@ -108,6 +111,10 @@ class ParameterBridge:
             raise TimeoutError(f"{what}: no answer within {self.timeout_s:g} s")
         return fut.result()
 
+    def ready(self, node: str, timeout_s: float) -> bool:
+        """Whether ``node``'s parameter services answer within ``timeout_s`` (discovery included)."""
+        return self._client(qualified(node)).wait_for_services(timeout_sec=timeout_s)
+
     def _client(self, node: str):
         c = self.clients.get(node)
         if c is None:
@@ -144,6 +151,7 @@ class ParameterBridge:
     def set(self, values: list[tuple[str, Any]]) -> tuple[list[tuple[str, Any]], list[str]]:
         """Set ``(Foxglove name, value)`` pairs, each on its own (as ``ros2 param set``); returns the
         values the nodes hold afterwards and a line per refusal (``/node.name = v: reason``)."""
+        from rcl_interfaces.msg import ParameterType
         from rclpy.parameter import Parameter
 
         from udv_supervisor.param_cli import as_type
@@ -158,11 +166,20 @@ class ParameterBridge:
             for node, pairs in by_node.items():
                 c = self._client(node)
                 names = [n for n, _ in pairs]
-                desc = self._wait(c.describe_parameters(names), f"{node} describe_parameters").descriptors
-                params = [Parameter(n, value=as_type(v, d.type)) for (n, v), d in zip(pairs, desc)]
-                res = self._wait(c.set_parameters(params), f"{node} set_parameters").results
-                refused += [f"{join_name(node, p.name)} = {p.value!r}: {r.reason}"
-                            for p, r in zip(params, res) if not r.successful]
+                # An undeclared name has no descriptor in the answer, or one of type NOT_SET.
+                desc = {d.name: d for d in
+                        self._wait(c.describe_parameters(names), f"{node} describe_parameters").descriptors}
+                params = []
+                for n, v in pairs:
+                    d = desc.get(n)
+                    if d is None or d.type == ParameterType.PARAMETER_NOT_SET:
+                        refused.append(f"{join_name(node, n)}: {node} has no such parameter (udv params lists them)")
+                    else:
+                        params.append(Parameter(n, value=as_type(v, d.type)))
+                if params:
+                    res = self._wait(c.set_parameters(params), f"{node} set_parameters").results
+                    refused += [f"{join_name(node, p.name)} = {p.value!r}: {r.reason}"
+                                for p, r in zip(params, res) if not r.successful]
                 held += [(join_name(node, n), v) for n, v in self._values(node, names)]
             return held, refused
 
