@@ -6,7 +6,8 @@ import pytest
 from rcl_interfaces.msg import ParameterType as T
 
 from udv_supervisor import cli
-from udv_supervisor.param_cli import as_type, parse_value
+from udv_supervisor.param_cli import parse_value
+from udv_supervisor.param_client import as_type
 
 
 @pytest.mark.parametrize("text,value", [("60", 60), ("0.5", 0.5), ("true", True), ("pid", "pid"),

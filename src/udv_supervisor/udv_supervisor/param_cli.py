@@ -1,13 +1,13 @@
 """``udv param get|set NODE NAME [VALUE]``: a running node's parameter, through its parameter
 services (``udv_supervisor.param_client``), as ``ros2 param get`` / ``ros2 param set`` do (the
-ROS 2 from pip has no ``ros2`` command line). The controllers take their gains while they run (``udv params`` marks them
-tunable; ``udv_msgs_py.node_tools.Retuning``); every other parameter is read-only and the node
-says so.
+ROS 2 from pip has no ``ros2`` command line). The controllers take their gains while they run
+(``udv params`` marks them tunable; ``udv_msgs_py.node_tools.Retuning``); every other
+parameter is read-only and the node says so.
 
 VALUE is read as YAML, as ``ros2 param set`` reads it (``60``, ``0.5``, ``true``, ``[1, 2]``);
 for a parameter of type double a whole number (``60``) or a number YAML reads as text
-(``1e-3``) is taken as that double, which ``ros2 param set`` refuses as the wrong type. Exit status: 0 done, 1 the node refused or did not answer, 2 a
-bad argument.
+(``1e-3``) is taken as that double (``param_client.as_type``), which ``ros2 param set`` refuses
+as the wrong type. Exit status: 0 done, 1 the node refused or did not answer, 2 a bad argument.
 """
 
 from __future__ import annotations
@@ -37,30 +37,6 @@ def parse_value(text: str) -> Any:
     if v is None or isinstance(v, dict):
         raise ValueError(f"VALUE {text!r} is not a parameter value (a number, bool, string or list)")
     return v
-
-
-def _float_text(value: Any) -> float | None:
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return None
-    return None
-
-
-def as_type(value: Any, ptype: int) -> Any:
-    """``value`` for a parameter of rcl type ``ptype``: a whole number where a double (array) is
-    declared becomes that double, and so does a number YAML 1.1 reads as a string (``1e-3``:
-    its floats need a dot, ``1.0e-3``); anything else is left for the node to judge."""
-    from rcl_interfaces.msg import ParameterType as T
-
-    if ptype == T.PARAMETER_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if ptype == T.PARAMETER_DOUBLE and _float_text(value) is not None:
-        return _float_text(value)
-    if ptype == T.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
-        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
-    return value
 
 
 def run(action: str, node_name: str, name: str, text: str | None = None, wait_s: float = WAIT_S) -> str:

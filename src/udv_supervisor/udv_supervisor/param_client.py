@@ -9,7 +9,7 @@ them). The node checks a value as it checks any other: a read-only parameter, a 
 range or one its controller cannot take is refused, and the reply is the value the node keeps
 with a line per refusal giving the node's reason (a warning status in the live view, exit
 status 1 for ``udv param``). A whole number, or a number YAML reads as text, for a parameter
-of type double is sent as that double (``udv_supervisor.param_cli.as_type``).
+of type double is sent as that double (:func:`as_type`).
 
 A change made elsewhere (``udv param set``, ``ros2 param set``) reaches the live view's clients
 that subscribed to that parameter: the bridge reads ``/parameter_events`` and hands the new
@@ -54,6 +54,30 @@ def group(names: Iterable[str]) -> dict[str, list[str]]:
         node, name = split_name(full)
         out.setdefault(node, []).append(name)
     return out
+
+
+def _float_text(value: Any) -> float | None:
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def as_type(value: Any, ptype: int) -> Any:
+    """``value`` for a parameter of rcl type ``ptype``: a whole number where a double (array) is
+    declared becomes that double, and so does a number YAML 1.1 reads as a string (``1e-3``:
+    its floats need a dot, ``1.0e-3``); anything else is left for the node to judge."""
+    from rcl_interfaces.msg import ParameterType as T
+
+    if ptype == T.PARAMETER_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if ptype == T.PARAMETER_DOUBLE and _float_text(value) is not None:
+        return _float_text(value)
+    if ptype == T.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
+    return value
 
 
 class ParameterBridge:
@@ -154,7 +178,6 @@ class ParameterBridge:
         from rcl_interfaces.msg import ParameterType
         from rclpy.parameter import Parameter
 
-        from udv_supervisor.param_cli import as_type
 
         refused: list[str] = []
         with self._lock:
