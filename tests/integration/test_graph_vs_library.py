@@ -182,7 +182,12 @@ def test_one_process_unrecorded_hands_its_messages_on_inside_and_runs_the_same_m
     assert _handed_on(log) >= 10 * steps  # /clock, nine sensor messages and the driver's command a step
     name = "/udv/slider/voltage_cmd"
     ref = [list(m.data) for _ns, m in bagtools.read_topics(mission_bags["separate"][0], [name])[name]]
-    assert len(ref) == steps and len(got) > 0.95 * steps
+    # The observer is no part of the run's start gate: it has the commands from when it met the
+    # supervisor's writer on, which a fresh clone's CI found 0.37 s of sim time into the run (this
+    # layout runs about four times the wall clock). They must reach back before Q1, so that
+    # both controllers' steps are compared.
+    t_q1 = next(t for t, dst in mission_bags["separate"][1].mode_changes if dst == 1)
+    assert len(ref) == steps and len(got) > steps - t_q1 * RATE, (len(got), steps)
     assert got == ref[len(ref) - len(got):]
 
 
