@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
+                                ParameterType, SetParametersResult)
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -110,12 +110,9 @@ class Retuning:
 
     def __init__(self, node: Node, cls: type, current: Callable[[], Any], check: Callable[[Any], None],
                  apply: Callable[[Any], None], diag: "Diagnostics | None" = None) -> None:
-        from rcl_interfaces.msg import SetParametersResult
-
         self.node, self.cls, self.current, self.check, self.apply, self.diag = node, cls, current, check, apply, diag
         self.names = frozenset(config.tunable_names(cls))
         self.count = 0
-        self._result = SetParametersResult
         self._pending: Any = None
         if diag is not None:
             diag.values["retunes"] = "0"
@@ -139,13 +136,13 @@ class Retuning:
         changes = {p.name: p.value for p in params if p.name in self.names}
         self._pending = None
         if not changes:
-            return self._result(successful=True)
+            return SetParametersResult(successful=True)
         try:
             self._pending = (self.proposal(changes), changes)
         except (ParameterError, ValueError) as exc:
             self.node.get_logger().warning(f"retune refused: {exc}")
-            return self._result(successful=False, reason=str(exc))
-        return self._result(successful=True)
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
     def _post_set(self, _params: list) -> None:
         if self._pending is None:

@@ -130,6 +130,27 @@ def count_across_restarts(counts: Iterable[int]) -> int:
     return total + prev
 
 
+def retunes(reports: Iterable[tuple[str, dict[str, str]]]) -> dict[str, dict]:
+    """The nodes whose parameters were set while they ran (``udv_msgs_py.node_tools.Retuning``),
+    from their ``/diagnostics`` reports in bag order (``(status name, key-values)``):
+    ``{node: {"count": n, "latest": {parameter: "value at t=..."}}}``, the nodes with a retune
+    only; ``count`` over the node's instances (:func:`count_across_restarts`)."""
+    counts: dict[str, list[int]] = {}
+    latest: dict[str, dict[str, str]] = {}
+    for name, values in reports:
+        n = values.get("retunes", "")
+        if n.isdigit():
+            counts.setdefault(name, []).append(int(n))
+        latest.setdefault(name, {}).update({k[len("retuned."):]: v for k, v in values.items()
+                                            if k.startswith("retuned.")})
+    out = {}
+    for name in sorted(set(counts) | set(latest)):
+        n = count_across_restarts(counts.get(name, []))
+        if n or latest.get(name):
+            out[name] = {"count": n, "latest": dict(sorted(latest.get(name, {}).items()))}
+    return out
+
+
 def info(path: Path) -> dict:
     """What ``udv bag info`` prints: topics, types, counts, when each topic was published and at
     what rate (its count over its own first-to-last span: a topic of one phase shows the rate it

@@ -71,10 +71,11 @@ def as_type(value: Any, ptype: int) -> Any:
     its floats need a dot, ``1.0e-3``); anything else is left for the node to judge."""
     from rcl_interfaces.msg import ParameterType as T
 
-    if ptype == T.PARAMETER_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if ptype == T.PARAMETER_DOUBLE and _float_text(value) is not None:
-        return _float_text(value)
+    if ptype == T.PARAMETER_DOUBLE:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        f = _float_text(value)
+        return value if f is None else f
     if ptype == T.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
         return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
     return value
@@ -104,7 +105,7 @@ class ParameterBridge:
         self._lock = threading.Lock()  # one request at a time: the SDK may call from several threads
         self._ex = SingleThreadedExecutor()
         self._ex.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, name="udv_foxglove_params", daemon=True)
+        self._thread = threading.Thread(target=self._spin, name=node_name, daemon=True)
         self._stop = threading.Event()
         self._thread.start()
 

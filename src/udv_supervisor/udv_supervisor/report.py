@@ -556,26 +556,10 @@ def custom_data(path: Path) -> dict[str, str]:
 
 def live_retunes(d: BagData) -> dict:
     """The nodes whose parameters were set while they ran (``ros2 param set`` / ``udv param set``
-    of a controller's gains, ``udv_msgs_py.node_tools.Retuning``), from their ``/diagnostics``:
-    ``{node: {"count": n, "latest": {parameter: "value at t=..."}}}``, the nodes with a retune
-    only (``count`` over the node's instances: a respawned one counts from 0 again,
-    :func:`udv_supervisor.bagtools.count_across_restarts`)."""
-    from udv_supervisor.bagtools import count_across_restarts
+    of a controller's gains), from their ``/diagnostics``: :func:`udv_supervisor.bagtools.retunes`."""
+    from udv_supervisor.bagtools import retunes
 
-    counts: dict[str, list[int]] = {}
-    latest: dict[str, dict[str, str]] = {}
-    for _t, name, _lvl, _msg, values in d.diagnostics:
-        n = values.get("retunes", "")
-        if n.isdigit():
-            counts.setdefault(name, []).append(int(n))
-        latest.setdefault(name, {}).update({k[len("retuned."):]: v for k, v in values.items()
-                                            if k.startswith("retuned.")})
-    out = {}
-    for name in sorted(set(counts) | set(latest)):
-        n = count_across_restarts(counts.get(name, []))
-        if n or latest.get(name):
-            out[name] = {"count": n, "latest": dict(sorted(latest.get(name, {}).items()))}
-    return out
+    return retunes((name, values) for _t, name, _lvl, _msg, values in d.diagnostics)
 
 
 def message_drops(d: BagData) -> dict:

@@ -187,17 +187,12 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     trans: list[tuple[float, int]] = []
     rec_raw: dict[str, list[tuple[int, object]]] = {t: [] for t in out_topics + stamped_topics}
     diag_t = topic("diagnostics").name
-    retuned: dict[str, str] = {}  # the node's latest retuned.<name> values (node_tools.Retuning)
-    retune_counts: list[int] = []  # what its diagnostics counted, report by report
+    diag_reports: list[tuple[str, dict[str, str]]] = []  # the node's, for bagtools.retunes
     for conn, ns, raw in src.messages(in_topics | {mode_t, tr_t, diag_t} | set(rec_raw)):
         if conn.topic == diag_t:
             for st in _decode(store, raw, conn.msgtype).status:
                 if st.name == spec.node_name:
-                    for kv in st.values:
-                        if kv.key.startswith("retuned."):
-                            retuned[kv.key[len("retuned."):]] = kv.value
-                        elif kv.key == "retunes" and kv.value.isdigit():
-                            retune_counts.append(int(kv.value))
+                    diag_reports.append((st.name, {kv.key: kv.value for kv in st.values}))
         elif conn.topic in in_topics:
             h = _decode(store, raw, conn.msgtype).header.stamp
             by_stamp.setdefault(int(h.sec) * 1_000_000_000 + int(h.nanosec), []).append((conn.topic, raw))
@@ -283,12 +278,12 @@ def make_plan(src: BagSource, spec: NodeSpec) -> Plan:
     elif mismatch:
         warnings.append(f"on {len(mismatch)} step(s) the mode timeline and the recorded outputs disagree on "
                         f"whether the controller ran (first t={mismatch[0] * 1e-9:.6f} s)")
-    from udv_supervisor.bagtools import count_across_restarts
+    from udv_supervisor.bagtools import retunes
 
-    n_retunes = count_across_restarts(retune_counts)
-    if n_retunes or retuned:
-        latest = "; ".join(f"{k} = {v}" for k, v in sorted(retuned.items()))
-        warnings.append(f"the recorded {spec.node_name} was retuned while it ran ({n_retunes} time(s); "
+    retuned = retunes(diag_reports).get(spec.node_name)
+    if retuned:
+        latest = "; ".join(f"{k} = {v}" for k, v in retuned["latest"].items())
+        warnings.append(f"the recorded {spec.node_name} was retuned while it ran ({retuned['count']} time(s); "
                         f"latest: {latest}; every change is in its log): resim runs the parameters given "
                         f"throughout, so its outputs differ from the first change on")
     return Plan(complete, [by_stamp[s] for s in complete], act, recorded, labels, rate,
