@@ -439,8 +439,10 @@ def test_the_live_view_serves_the_parameters_and_sets_the_tunable_ones(tmp_path:
         while True:
             c.send_json({"op": "getParameters", "parameterNames": [], "id": "all"})
             values, _ = _param_reply(c, "all", 30.0)
-            if "/udv_steering_ctrl.gains.kp0" in values and "/udv_walking_ctrl.adrc_x.omega_c" in values \
-                    or time.monotonic() > deadline:
+            # Until every node asked about below is up (a node whose services do not answer yet
+            # is left out: CI once got the controllers' and not yet the supervisor's).
+            if {"/udv_steering_ctrl.gains.kp0", "/udv_walking_ctrl.controller", "/udv_supervisor.use_sim_time"} \
+                    <= set(values) or time.monotonic() > deadline:
                 break
             time.sleep(1.0)
         assert values["/udv_steering_ctrl.gains.kp0"] == 15.0 and values["/udv_supervisor.use_sim_time"] is True
